@@ -1,0 +1,225 @@
+//! Alias elimination: equations `a = b`, `a = -b` and `a = <parameter expression>`
+//! (the bulk of what connections produce) are removed and the eliminated variables
+//! rewritten in terms of a representative, so the DAE handed to the structural stage
+//! is several times smaller than the flat model.
+
+use std::collections::HashMap;
+
+use crate::expr::{ExprId, ExprPool, Node, VarId};
+use crate::flat::{FlatEquation, FlatModel};
+
+/// How a flat variable is computed after alias elimination.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Alias {
+    /// Still an unknown.
+    Keep,
+    /// `sign * rep`, where `rep` is kept.
+    Of { sign: f64, rep: VarId },
+    /// A function of parameters only.
+    Value(ExprId),
+}
+
+#[derive(Clone, Debug)]
+pub struct Simplified {
+    pub flat: FlatModel,
+    pub alias: Vec<Alias>,
+    /// Equations removed as aliases, for `ehac check`.
+    pub removed: usize,
+}
+
+/// `c + s * v` for one variable, or `s1 * a + s2 * b` for two, read off a residual.
+enum Shape {
+    Bind { var: VarId, sign: f64, rest: ExprId },
+    Pair { a: VarId, b: VarId, sign: f64 },
+}
+
+pub fn eliminate(mut flat: FlatModel) -> Simplified {
+    let n = flat.vars.len();
+    let differentiated = differentiated_vars(&flat);
+    // Signed union-find: value(v) = sign[v] * value(parent[v]).
+    let mut parent: Vec<usize> = (0..n).collect();
+    let mut sign = vec![1.0; n];
+    let mut bound: Vec<Option<ExprId>> = vec![None; n];
+    let mut keep = Vec::new();
+    let mut removed = 0;
+    for eq in std::mem::take(&mut flat.equations) {
+        let shape = shape(&mut flat.pool, eq.residual);
+        let merged = match shape {
+            Some(Shape::Pair { a, b, sign: s }) => {
+                let (ra, sa) = find(&mut parent, &mut sign, a.0 as usize);
+                let (rb, sb) = find(&mut parent, &mut sign, b.0 as usize);
+                // a = s * b  =>  sa * A = s * sb * B
+                if ra == rb || (bound[ra].is_some() && bound[rb].is_some()) {
+                    false
+                } else {
+                    let rel = s * sb * sa;
+                    let (child, root) = if prefer(&flat, &differentiated, ra, rb) { (rb, ra) } else { (ra, rb) };
+                    parent[child] = root;
+                    sign[child] = rel;
+                    if let Some(value) = bound[child].take() {
+                        // child = rel * root, so root = child / rel = rel * child.
+                        let k = flat.pool.constant(rel);
+                        bound[root] = Some(flat.pool.mul(k, value));
+                    }
+                    carry_start(&mut flat, child, root, rel);
+                    true
+                }
+            }
+            Some(Shape::Bind { var, sign: s, rest }) => {
+                // s * var + rest = 0  =>  var = -rest / s
+                let (r, sr) = find(&mut parent, &mut sign, var.0 as usize);
+                if bound[r].is_some() {
+                    false
+                } else {
+                    let k = flat.pool.constant(-1.0 / (s * sr));
+                    bound[r] = Some(flat.pool.mul(k, rest));
+                    true
+                }
+            }
+            None => false,
+        };
+        if merged {
+            removed += 1;
+        } else {
+            keep.push(eq);
+        }
+    }
+    let mut alias = vec![Alias::Keep; n];
+    for v in 0..n {
+        let (r, s) = find(&mut parent, &mut sign, v);
+        alias[v] = match bound[r] {
+            Some(value) => {
+                let k = flat.pool.constant(s);
+                Alias::Value(flat.pool.mul(k, value))
+            }
+            None if r == v => Alias::Keep,
+            None => Alias::Of { sign: s, rep: VarId(r as u32) },
+        };
+    }
+    let mut memo = HashMap::new();
+    let zero = flat.pool.constant(0.0);
+    let mut rewrite = |pool: &mut ExprPool, node: Node| -> Option<ExprId> {
+        match node {
+            Node::Var(v) => match alias[v.0 as usize] {
+                Alias::Keep => None,
+                Alias::Of { sign, rep } => {
+                    let r = pool.var(rep);
+                    Some(if sign < 0.0 { pool.neg(r) } else { r })
+                }
+                Alias::Value(e) => Some(e),
+            },
+            Node::Der(v) => match alias[v.0 as usize] {
+                Alias::Keep => None,
+                Alias::Of { sign, rep } => {
+                    let r = pool.der(rep);
+                    Some(if sign < 0.0 { pool.neg(r) } else { r })
+                }
+                Alias::Value(_) => Some(zero),
+            },
+            _ => None,
+        }
+    };
+    let mut rewrite_all = |pool: &mut ExprPool, eqs: Vec<FlatEquation>| -> Vec<FlatEquation> {
+        eqs.into_iter()
+            .map(|eq| FlatEquation { residual: pool.substitute(eq.residual, &mut rewrite, &mut memo), ..eq })
+            .collect()
+    };
+    flat.equations = rewrite_all(&mut flat.pool, keep);
+    let initial = std::mem::take(&mut flat.initial_equations);
+    flat.initial_equations = rewrite_all(&mut flat.pool, initial);
+    Simplified { flat, alias, removed }
+}
+
+fn find(parent: &mut [usize], sign: &mut [f64], v: usize) -> (usize, f64) {
+    let mut path = Vec::new();
+    let mut x = v;
+    while parent[x] != x {
+        path.push(x);
+        x = parent[x];
+    }
+    // Compress, from the node nearest the root down, so each sign is relative to the root.
+    for &p in path.iter().rev() {
+        let up = parent[p];
+        if up != x {
+            sign[p] *= sign[up];
+        }
+        parent[p] = x;
+    }
+    (x, if v == x { 1.0 } else { sign[v] })
+}
+
+/// `true` if `a` should represent the merged set rather than `b`: a differentiated
+/// variable first, then one with a start value, then the shorter (declared) name.
+fn prefer(flat: &FlatModel, differentiated: &[bool], a: usize, b: usize) -> bool {
+    let key = |v: usize| {
+        let var = &flat.vars[v];
+        (!differentiated[v], var.start.is_none(), var.name.matches('.').count(), var.name.len(), v)
+    };
+    key(a) < key(b)
+}
+
+fn carry_start(flat: &mut FlatModel, child: usize, root: usize, rel: f64) {
+    if flat.vars[root].start.is_none() {
+        if let Some(start) = flat.vars[child].start {
+            let k = flat.pool.constant(rel);
+            flat.vars[root].start = Some(flat.pool.mul(k, start));
+            flat.vars[root].fixed = flat.vars[root].fixed.or(flat.vars[child].fixed);
+        }
+    }
+}
+
+fn differentiated_vars(flat: &FlatModel) -> Vec<bool> {
+    let mut out = vec![false; flat.vars.len()];
+    for eq in flat.equations.iter().chain(&flat.initial_equations) {
+        for (v, is_der) in flat.pool.variables(eq.residual) {
+            if is_der {
+                out[v.0 as usize] = true;
+            }
+        }
+    }
+    out
+}
+
+/// Recognises `±a ± b`, `±a + rest` with `rest` free of unknowns (relations and time
+/// excluded), and plain `a`.
+fn shape(pool: &mut ExprPool, residual: ExprId) -> Option<Shape> {
+    let signed_var = |pool: &ExprPool, e: ExprId| match pool.node(e) {
+        Node::Var(v) => Some((v, 1.0)),
+        Node::Neg(inner) => match pool.node(inner) {
+            Node::Var(v) => Some((v, -1.0)),
+            _ => None,
+        },
+        _ => None,
+    };
+    let is_known = |pool: &ExprPool, e: ExprId| {
+        let mut ok = true;
+        pool.postorder(&[e], |id| {
+            if matches!(pool.node(id), Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_)) {
+                ok = false;
+            }
+        });
+        ok
+    };
+    if let Some((v, s)) = signed_var(pool, residual) {
+        let zero = pool.constant(0.0);
+        return Some(Shape::Bind { var: v, sign: s, rest: zero });
+    }
+    let (a, b, minus) = match pool.node(residual) {
+        Node::Add(a, b) => (a, b, false),
+        Node::Sub(a, b) => (a, b, true),
+        _ => return None,
+    };
+    let sb_factor = if minus { -1.0 } else { 1.0 };
+    match (signed_var(pool, a), signed_var(pool, b)) {
+        (Some((va, sa)), Some((vb, sb))) if va != vb => {
+            // sa*va + f*sb*vb = 0  =>  va = -(f*sb/sa) vb
+            Some(Shape::Pair { a: va, b: vb, sign: -(sb_factor * sb) / sa })
+        }
+        (Some((va, sa)), None) if is_known(pool, b) => {
+            let rest = if minus { pool.neg(b) } else { b };
+            Some(Shape::Bind { var: va, sign: sa, rest })
+        }
+        (None, Some((vb, sb))) if is_known(pool, a) => Some(Shape::Bind { var: vb, sign: sb_factor * sb, rest: a }),
+        _ => None,
+    }
+}

@@ -1,0 +1,782 @@
+//! The expression arena shared by every stage after flattening: hash-consed nodes
+//! (so equal subexpressions are stored once, which gives common-subexpression
+//! elimination for free), simplifying constructors, symbolic differentiation with
+//! respect to a variable or to time, and a reference evaluator.
+
+use std::collections::HashMap;
+
+/// A continuous or discrete unknown of the flat model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct VarId(pub u32);
+
+/// A parameter slot; values live outside the program and may change between runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ParamId(pub u32);
+
+/// An event-generating relation; its boolean value only changes at events.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RelationId(pub u32);
+
+/// A node of the arena.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ExprId(pub u32);
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Func1 {
+    Sin,
+    Cos,
+    Tan,
+    Asin,
+    Acos,
+    Atan,
+    Sinh,
+    Cosh,
+    Tanh,
+    Exp,
+    Log,
+    Log10,
+    Sqrt,
+    Abs,
+    Sign,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Func2 {
+    Atan2,
+    Min,
+    Max,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum CmpOp {
+    Lt,
+    Le,
+    Gt,
+    Ge,
+    Eq,
+    Ne,
+}
+
+impl CmpOp {
+    pub fn apply(self, a: f64, b: f64) -> bool {
+        match self {
+            CmpOp::Lt => a < b,
+            CmpOp::Le => a <= b,
+            CmpOp::Gt => a > b,
+            CmpOp::Ge => a >= b,
+            CmpOp::Eq => a == b,
+            CmpOp::Ne => a != b,
+        }
+    }
+
+    pub fn symbol(self) -> &'static str {
+        match self {
+            CmpOp::Lt => "<",
+            CmpOp::Le => "<=",
+            CmpOp::Gt => ">",
+            CmpOp::Ge => ">=",
+            CmpOp::Eq => "==",
+            CmpOp::Ne => "<>",
+        }
+    }
+}
+
+/// One arena node. Booleans are numbers: 1 for true, 0 for false.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Node {
+    /// A constant, stored as bits so nodes hash.
+    Const(u64),
+    Param(ParamId),
+    Var(VarId),
+    /// `der(v)`; the structural stage replaces these by derivative variables.
+    Der(VarId),
+    Time,
+    Neg(ExprId),
+    Add(ExprId, ExprId),
+    Sub(ExprId, ExprId),
+    Mul(ExprId, ExprId),
+    Div(ExprId, ExprId),
+    /// `a ^ n` with a constant integer exponent.
+    Powi(ExprId, i32),
+    Pow(ExprId, ExprId),
+    F1(Func1, ExprId),
+    F2(Func2, ExprId, ExprId),
+    /// A comparison evaluated directly (inside `noEvent`, or in parameter code).
+    Cmp(CmpOp, ExprId, ExprId),
+    /// The held value of an event-generating relation.
+    Relation(RelationId),
+    And(ExprId, ExprId),
+    Or(ExprId, ExprId),
+    Not(ExprId),
+    /// `if c then a else b`
+    Select(ExprId, ExprId, ExprId),
+}
+
+/// The relation behind a [`Node::Relation`]: its zero-crossing function is `lhs - rhs`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Relation {
+    pub op: CmpOp,
+    pub lhs: ExprId,
+    pub rhs: ExprId,
+}
+
+/// Values an expression can read while being evaluated outside the lowered program.
+pub trait EvalContext {
+    fn var(&self, v: VarId) -> f64;
+    fn der(&self, v: VarId) -> f64;
+    fn param(&self, p: ParamId) -> f64;
+    fn time(&self) -> f64;
+    fn relation(&self, r: RelationId) -> bool;
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct ExprPool {
+    nodes: Vec<Node>,
+    index: HashMap<Node, ExprId>,
+    relations: Vec<Relation>,
+    relation_index: HashMap<(CmpOp, ExprId, ExprId), RelationId>,
+}
+
+impl ExprPool {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    pub fn node(&self, id: ExprId) -> Node {
+        self.nodes[id.0 as usize]
+    }
+
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    pub fn relations(&self) -> &[Relation] {
+        &self.relations
+    }
+
+    pub fn relation(&self, r: RelationId) -> Relation {
+        self.relations[r.0 as usize]
+    }
+
+    fn intern(&mut self, node: Node) -> ExprId {
+        if let Some(&id) = self.index.get(&node) {
+            return id;
+        }
+        let id = ExprId(self.nodes.len() as u32);
+        self.nodes.push(node);
+        self.index.insert(node, id);
+        id
+    }
+
+    pub fn constant(&mut self, value: f64) -> ExprId {
+        // One zero: -0.0 and 0.0 are the same constant.
+        let value = if value == 0.0 { 0.0 } else { value };
+        self.intern(Node::Const(value.to_bits()))
+    }
+
+    pub fn as_const(&self, id: ExprId) -> Option<f64> {
+        match self.node(id) {
+            Node::Const(bits) => Some(f64::from_bits(bits)),
+            _ => None,
+        }
+    }
+
+    fn is_const(&self, id: ExprId, value: f64) -> bool {
+        self.as_const(id) == Some(value)
+    }
+
+    pub fn param(&mut self, p: ParamId) -> ExprId {
+        self.intern(Node::Param(p))
+    }
+
+    pub fn var(&mut self, v: VarId) -> ExprId {
+        self.intern(Node::Var(v))
+    }
+
+    pub fn der(&mut self, v: VarId) -> ExprId {
+        self.intern(Node::Der(v))
+    }
+
+    pub fn time(&mut self) -> ExprId {
+        self.intern(Node::Time)
+    }
+
+    pub fn neg(&mut self, a: ExprId) -> ExprId {
+        match self.node(a) {
+            Node::Const(_) => {
+                let v = -self.as_const(a).unwrap_or_default();
+                self.constant(v)
+            }
+            Node::Neg(inner) => inner,
+            _ => self.intern(Node::Neg(a)),
+        }
+    }
+
+    pub fn add(&mut self, a: ExprId, b: ExprId) -> ExprId {
+        match (self.as_const(a), self.as_const(b)) {
+            (Some(x), Some(y)) => self.constant(x + y),
+            (Some(x), _) if x == 0.0 => b,
+            (_, Some(y)) if y == 0.0 => a,
+            _ => match self.node(b) {
+                Node::Neg(nb) => self.sub(a, nb),
+                _ => self.intern(Node::Add(a, b)),
+            },
+        }
+    }
+
+    pub fn sub(&mut self, a: ExprId, b: ExprId) -> ExprId {
+        if a == b {
+            return self.constant(0.0);
+        }
+        match (self.as_const(a), self.as_const(b)) {
+            (Some(x), Some(y)) => self.constant(x - y),
+            (Some(x), _) if x == 0.0 => self.neg(b),
+            (_, Some(y)) if y == 0.0 => a,
+            _ => match self.node(b) {
+                Node::Neg(nb) => self.add(a, nb),
+                _ => self.intern(Node::Sub(a, b)),
+            },
+        }
+    }
+
+    pub fn mul(&mut self, a: ExprId, b: ExprId) -> ExprId {
+        match (self.as_const(a), self.as_const(b)) {
+            (Some(x), Some(y)) => self.constant(x * y),
+            (Some(x), _) if x == 0.0 => a,
+            (_, Some(y)) if y == 0.0 => b,
+            (Some(x), _) if x == 1.0 => b,
+            (_, Some(y)) if y == 1.0 => a,
+            (Some(x), _) if x == -1.0 => self.neg(b),
+            (_, Some(y)) if y == -1.0 => self.neg(a),
+            _ => self.intern(Node::Mul(a, b)),
+        }
+    }
+
+    pub fn div(&mut self, a: ExprId, b: ExprId) -> ExprId {
+        match (self.as_const(a), self.as_const(b)) {
+            (Some(x), Some(y)) if y != 0.0 => self.constant(x / y),
+            (Some(x), _) if x == 0.0 => a,
+            (_, Some(y)) if y == 1.0 => a,
+            (_, Some(y)) if y == -1.0 => self.neg(a),
+            _ => self.intern(Node::Div(a, b)),
+        }
+    }
+
+    pub fn powi(&mut self, a: ExprId, n: i32) -> ExprId {
+        match n {
+            0 => self.constant(1.0),
+            1 => a,
+            _ => match self.as_const(a) {
+                Some(x) => self.constant(x.powi(n)),
+                None => self.intern(Node::Powi(a, n)),
+            },
+        }
+    }
+
+    pub fn pow(&mut self, a: ExprId, b: ExprId) -> ExprId {
+        match self.as_const(b) {
+            Some(e) if e.fract() == 0.0 && e.abs() < 64.0 => self.powi(a, e as i32),
+            Some(e) if e == 0.5 => self.f1(Func1::Sqrt, a),
+            _ => match (self.as_const(a), self.as_const(b)) {
+                (Some(x), Some(y)) => self.constant(x.powf(y)),
+                _ => self.intern(Node::Pow(a, b)),
+            },
+        }
+    }
+
+    pub fn f1(&mut self, f: Func1, a: ExprId) -> ExprId {
+        match self.as_const(a) {
+            Some(x) => self.constant(eval_f1(f, x)),
+            None => self.intern(Node::F1(f, a)),
+        }
+    }
+
+    pub fn f2(&mut self, f: Func2, a: ExprId, b: ExprId) -> ExprId {
+        match (self.as_const(a), self.as_const(b)) {
+            (Some(x), Some(y)) => self.constant(eval_f2(f, x, y)),
+            _ => self.intern(Node::F2(f, a, b)),
+        }
+    }
+
+    pub fn cmp(&mut self, op: CmpOp, a: ExprId, b: ExprId) -> ExprId {
+        match (self.as_const(a), self.as_const(b)) {
+            (Some(x), Some(y)) => self.constant(f64::from(u8::from(op.apply(x, y)))),
+            _ => self.intern(Node::Cmp(op, a, b)),
+        }
+    }
+
+    /// An event-generating relation: the same comparison always gets the same id.
+    pub fn relation_node(&mut self, op: CmpOp, lhs: ExprId, rhs: ExprId) -> ExprId {
+        let next = RelationId(self.relations.len() as u32);
+        let id = *self.relation_index.entry((op, lhs, rhs)).or_insert(next);
+        if id == next {
+            self.relations.push(Relation { op, lhs, rhs });
+        }
+        self.intern(Node::Relation(id))
+    }
+
+    pub fn and(&mut self, a: ExprId, b: ExprId) -> ExprId {
+        self.intern(Node::And(a, b))
+    }
+
+    pub fn or(&mut self, a: ExprId, b: ExprId) -> ExprId {
+        self.intern(Node::Or(a, b))
+    }
+
+    pub fn not(&mut self, a: ExprId) -> ExprId {
+        self.intern(Node::Not(a))
+    }
+
+    pub fn select(&mut self, c: ExprId, a: ExprId, b: ExprId) -> ExprId {
+        if a == b {
+            return a;
+        }
+        match self.as_const(c) {
+            Some(x) if x != 0.0 => a,
+            Some(_) => b,
+            None => self.intern(Node::Select(c, a, b)),
+        }
+    }
+
+    /// Operands of a node, in order.
+    pub fn children(&self, id: ExprId) -> Children {
+        let mut out = Children::default();
+        match self.node(id) {
+            Node::Const(_)
+            | Node::Param(_)
+            | Node::Var(_)
+            | Node::Der(_)
+            | Node::Time
+            | Node::Relation(_) => {}
+            Node::Neg(a) | Node::Powi(a, _) | Node::F1(_, a) | Node::Not(a) => out.push(a),
+            Node::Add(a, b)
+            | Node::Sub(a, b)
+            | Node::Mul(a, b)
+            | Node::Div(a, b)
+            | Node::Pow(a, b)
+            | Node::F2(_, a, b)
+            | Node::Cmp(_, a, b)
+            | Node::And(a, b)
+            | Node::Or(a, b) => {
+                out.push(a);
+                out.push(b);
+            }
+            Node::Select(c, a, b) => {
+                out.push(c);
+                out.push(a);
+                out.push(b);
+            }
+        }
+        out
+    }
+
+    /// Visits every node reachable from `roots` once, children before parents.
+    pub fn postorder(&self, roots: &[ExprId], mut visit: impl FnMut(ExprId)) {
+        let mut seen = vec![false; self.nodes.len()];
+        let mut stack: Vec<(ExprId, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
+        while let Some((id, expanded)) = stack.pop() {
+            if expanded {
+                visit(id);
+                continue;
+            }
+            if std::mem::replace(&mut seen[id.0 as usize], true) {
+                continue;
+            }
+            stack.push((id, true));
+            for &c in self.children(id).as_slice().iter().rev() {
+                if !seen[c.0 as usize] {
+                    stack.push((c, false));
+                }
+            }
+        }
+    }
+
+    /// Variables (and `der` variables, flagged `true`) an expression reads, each once,
+    /// in first-seen order. Relations count with their operands.
+    pub fn variables(&self, root: ExprId) -> Vec<(VarId, bool)> {
+        let mut out = Vec::new();
+        let mut roots = vec![root];
+        let mut seen_rel = Vec::new();
+        while let Some(r) = roots.pop() {
+            self.postorder(&[r], |id| match self.node(id) {
+                Node::Var(v) => out.push((v, false)),
+                Node::Der(v) => out.push((v, true)),
+                Node::Relation(rel) if !seen_rel.contains(&rel) => {
+                    seen_rel.push(rel);
+                    let rel = self.relation(rel);
+                    roots.push(rel.lhs);
+                    roots.push(rel.rhs);
+                }
+                _ => {}
+            });
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    /// Rewrites variable and `der` leaves through `map`, rebuilding (and simplifying)
+    /// every node above a changed leaf. Relations are rebuilt too.
+    pub fn substitute(
+        &mut self,
+        root: ExprId,
+        map: &mut dyn FnMut(&mut ExprPool, Node) -> Option<ExprId>,
+        memo: &mut HashMap<ExprId, ExprId>,
+    ) -> ExprId {
+        let mut order = Vec::new();
+        self.postorder(&[root], |id| order.push(id));
+        for id in order {
+            if memo.contains_key(&id) {
+                continue;
+            }
+            let node = self.node(id);
+            let get = |memo: &HashMap<ExprId, ExprId>, e: ExprId| memo.get(&e).copied().unwrap_or(e);
+            let new = match node {
+                Node::Var(_) | Node::Der(_) => map(self, node).unwrap_or(id),
+                Node::Relation(rel) => {
+                    let r = self.relation(rel);
+                    let lhs = self.substitute(r.lhs, map, memo);
+                    let rhs = self.substitute(r.rhs, map, memo);
+                    if lhs == r.lhs && rhs == r.rhs {
+                        id
+                    } else {
+                        self.relation_node(r.op, lhs, rhs)
+                    }
+                }
+                _ => self.rebuild(node, |e| get(memo, e)),
+            };
+            memo.insert(id, new);
+        }
+        memo.get(&root).copied().unwrap_or(root)
+    }
+
+    /// Re-creates `node` with its operands mapped, through the simplifying constructors.
+    fn rebuild(&mut self, node: Node, f: impl Fn(ExprId) -> ExprId) -> ExprId {
+        match node {
+            Node::Const(_) | Node::Param(_) | Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_) => {
+                self.intern(node)
+            }
+            Node::Neg(a) => self.neg(f(a)),
+            Node::Add(a, b) => self.add(f(a), f(b)),
+            Node::Sub(a, b) => self.sub(f(a), f(b)),
+            Node::Mul(a, b) => self.mul(f(a), f(b)),
+            Node::Div(a, b) => self.div(f(a), f(b)),
+            Node::Powi(a, n) => self.powi(f(a), n),
+            Node::Pow(a, b) => self.pow(f(a), f(b)),
+            Node::F1(g, a) => self.f1(g, f(a)),
+            Node::F2(g, a, b) => self.f2(g, f(a), f(b)),
+            Node::Cmp(op, a, b) => self.cmp(op, f(a), f(b)),
+            Node::And(a, b) => self.and(f(a), f(b)),
+            Node::Or(a, b) => self.or(f(a), f(b)),
+            Node::Not(a) => self.not(f(a)),
+            Node::Select(c, a, b) => self.select(f(c), f(a), f(b)),
+        }
+    }
+
+    /// `d root / d leaf` where `leaf` is a `Var` or `Der` node. Relations and
+    /// comparisons are piecewise constant, so their derivative is zero.
+    pub fn diff(&mut self, root: ExprId, leaf: Node, memo: &mut HashMap<ExprId, ExprId>) -> ExprId {
+        let mut order = Vec::new();
+        self.postorder(&[root], |id| order.push(id));
+        let zero = self.constant(0.0);
+        let one = self.constant(1.0);
+        for id in order {
+            if memo.contains_key(&id) {
+                continue;
+            }
+            let d = |memo: &HashMap<ExprId, ExprId>, e: ExprId| memo.get(&e).copied().unwrap_or(zero);
+            let node = self.node(id);
+            let result = match node {
+                Node::Var(_) | Node::Der(_) => {
+                    if node == leaf {
+                        one
+                    } else {
+                        zero
+                    }
+                }
+                Node::Const(_)
+                | Node::Param(_)
+                | Node::Time
+                | Node::Relation(_)
+                | Node::Cmp(..)
+                | Node::And(..)
+                | Node::Or(..)
+                | Node::Not(_) => zero,
+                _ => self.diff_node(node, id, |e| d(memo, e)),
+            };
+            memo.insert(id, result);
+        }
+        memo.get(&root).copied().unwrap_or(zero)
+    }
+
+    /// Total time derivative `d root / dt`: every variable `v` contributes
+    /// `d root / d v * dv(v)`, where `dv` names the derivative of `v` as an expression.
+    pub fn time_derivative(&mut self, root: ExprId, dv: &mut dyn FnMut(&mut ExprPool, VarId) -> ExprId) -> ExprId {
+        let mut order = Vec::new();
+        self.postorder(&[root], |id| order.push(id));
+        let zero = self.constant(0.0);
+        let one = self.constant(1.0);
+        let mut memo: HashMap<ExprId, ExprId> = HashMap::new();
+        for id in order {
+            let node = self.node(id);
+            let result = match node {
+                Node::Var(v) => dv(self, v),
+                Node::Time => one,
+                // `der` leaves are replaced by derivative variables before any time
+                // differentiation happens; reaching one is a compiler bug, surfaced
+                // as a NaN residual rather than a crash.
+                Node::Der(_) => self.constant(f64::NAN),
+                Node::Const(_)
+                | Node::Param(_)
+                | Node::Relation(_)
+                | Node::Cmp(..)
+                | Node::And(..)
+                | Node::Or(..)
+                | Node::Not(_) => zero,
+                _ => {
+                    let memo_ref = &memo;
+                    self.diff_node(node, id, |e| memo_ref.get(&e).copied().unwrap_or(zero))
+                }
+            };
+            memo.insert(id, result);
+        }
+        memo.get(&root).copied().unwrap_or(zero)
+    }
+
+    /// The chain rule for one interior node, given the derivatives of its operands.
+    fn diff_node(&mut self, node: Node, id: ExprId, d: impl Fn(ExprId) -> ExprId) -> ExprId {
+        match node {
+            Node::Neg(a) => self.neg(d(a)),
+            Node::Add(a, b) => self.add(d(a), d(b)),
+            Node::Sub(a, b) => self.sub(d(a), d(b)),
+            Node::Mul(a, b) => {
+                let l = self.mul(d(a), b);
+                let r = self.mul(a, d(b));
+                self.add(l, r)
+            }
+            Node::Div(a, b) => {
+                // (a' b - a b') / b^2 written as a'/b - (a/b) b'/b to reuse `id`.
+                let l = self.div(d(a), b);
+                let q = self.mul(id, d(b));
+                let r = self.div(q, b);
+                self.sub(l, r)
+            }
+            Node::Powi(a, n) => {
+                let pow = self.powi(a, n - 1);
+                let coef = self.constant(f64::from(n));
+                let k = self.mul(coef, pow);
+                self.mul(k, d(a))
+            }
+            Node::Pow(a, b) => {
+                // d(a^b) = a^b (b' ln a + b a'/a)
+                let ln_a = self.f1(Func1::Log, a);
+                let t1 = self.mul(d(b), ln_a);
+                let ratio = self.div(d(a), a);
+                let t2 = self.mul(b, ratio);
+                let s = self.add(t1, t2);
+                self.mul(id, s)
+            }
+            Node::F1(f, a) => {
+                let da = d(a);
+                if self.is_const(da, 0.0) {
+                    return da;
+                }
+                let outer = self.f1_derivative(f, a, id);
+                self.mul(outer, da)
+            }
+            Node::F2(f, a, b) => {
+                let (da, db) = (d(a), d(b));
+                match f {
+                    Func2::Atan2 => {
+                        // atan2(a, b)' = (b a' - a b') / (a^2 + b^2)
+                        let num_l = self.mul(b, da);
+                        let num_r = self.mul(a, db);
+                        let num = self.sub(num_l, num_r);
+                        let a2 = self.powi(a, 2);
+                        let b2 = self.powi(b, 2);
+                        let den = self.add(a2, b2);
+                        self.div(num, den)
+                    }
+                    Func2::Min | Func2::Max => {
+                        let op = if f == Func2::Min { CmpOp::Lt } else { CmpOp::Gt };
+                        let c = self.cmp(op, a, b);
+                        self.select(c, da, db)
+                    }
+                }
+            }
+            Node::Select(c, a, b) => {
+                let (da, db) = (d(a), d(b));
+                self.select(c, da, db)
+            }
+            _ => self.constant(0.0),
+        }
+    }
+
+    /// `f'(a)` given `a` and the node `f(a)` itself.
+    fn f1_derivative(&mut self, f: Func1, a: ExprId, fa: ExprId) -> ExprId {
+        let one = self.constant(1.0);
+        match f {
+            Func1::Sin => self.f1(Func1::Cos, a),
+            Func1::Cos => {
+                let s = self.f1(Func1::Sin, a);
+                self.neg(s)
+            }
+            Func1::Tan => {
+                let t2 = self.powi(fa, 2);
+                self.add(one, t2)
+            }
+            Func1::Asin | Func1::Acos => {
+                let a2 = self.powi(a, 2);
+                let r = self.sub(one, a2);
+                let s = self.f1(Func1::Sqrt, r);
+                let inv = self.div(one, s);
+                if f == Func1::Asin {
+                    inv
+                } else {
+                    self.neg(inv)
+                }
+            }
+            Func1::Atan => {
+                let a2 = self.powi(a, 2);
+                let den = self.add(one, a2);
+                self.div(one, den)
+            }
+            Func1::Sinh => self.f1(Func1::Cosh, a),
+            Func1::Cosh => self.f1(Func1::Sinh, a),
+            Func1::Tanh => {
+                let t2 = self.powi(fa, 2);
+                self.sub(one, t2)
+            }
+            Func1::Exp => fa,
+            Func1::Log => self.div(one, a),
+            Func1::Log10 => {
+                let k = self.constant(std::f64::consts::LN_10);
+                let den = self.mul(k, a);
+                self.div(one, den)
+            }
+            Func1::Sqrt => {
+                let two = self.constant(2.0);
+                let den = self.mul(two, fa);
+                self.div(one, den)
+            }
+            Func1::Abs => self.f1(Func1::Sign, a),
+            Func1::Sign => self.constant(0.0),
+        }
+    }
+
+    /// Evaluates an expression directly; used for parameters, start values and checks,
+    /// never on the simulation's hot path.
+    pub fn eval(&self, root: ExprId, ctx: &dyn EvalContext) -> f64 {
+        let mut values: HashMap<ExprId, f64> = HashMap::new();
+        self.postorder(&[root], |id| {
+            let get = |e: ExprId| values.get(&e).copied().unwrap_or(f64::NAN);
+            let v = match self.node(id) {
+                Node::Const(bits) => f64::from_bits(bits),
+                Node::Param(p) => ctx.param(p),
+                Node::Var(x) => ctx.var(x),
+                Node::Der(x) => ctx.der(x),
+                Node::Time => ctx.time(),
+                Node::Relation(r) => f64::from(u8::from(ctx.relation(r))),
+                node => apply(node, get),
+            };
+            values.insert(id, v);
+        });
+        values.get(&root).copied().unwrap_or(f64::NAN)
+    }
+}
+
+/// The value of an interior node from its operands' values; shared by the reference
+/// evaluator and the lowered program so both agree bit for bit.
+pub fn apply(node: Node, get: impl Fn(ExprId) -> f64) -> f64 {
+    let truth = |x: f64| x != 0.0;
+    let num = |b: bool| f64::from(u8::from(b));
+    match node {
+        Node::Neg(a) => -get(a),
+        Node::Add(a, b) => get(a) + get(b),
+        Node::Sub(a, b) => get(a) - get(b),
+        Node::Mul(a, b) => get(a) * get(b),
+        Node::Div(a, b) => get(a) / get(b),
+        Node::Powi(a, n) => get(a).powi(n),
+        Node::Pow(a, b) => get(a).powf(get(b)),
+        Node::F1(f, a) => eval_f1(f, get(a)),
+        Node::F2(f, a, b) => eval_f2(f, get(a), get(b)),
+        Node::Cmp(op, a, b) => num(op.apply(get(a), get(b))),
+        Node::And(a, b) => num(truth(get(a)) && truth(get(b))),
+        Node::Or(a, b) => num(truth(get(a)) || truth(get(b))),
+        Node::Not(a) => num(!truth(get(a))),
+        Node::Select(c, a, b) => {
+            if truth(get(c)) {
+                get(a)
+            } else {
+                get(b)
+            }
+        }
+        Node::Const(_) | Node::Param(_) | Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_) => {
+            f64::NAN
+        }
+    }
+}
+
+pub fn eval_f1(f: Func1, x: f64) -> f64 {
+    match f {
+        Func1::Sin => x.sin(),
+        Func1::Cos => x.cos(),
+        Func1::Tan => x.tan(),
+        Func1::Asin => x.asin(),
+        Func1::Acos => x.acos(),
+        Func1::Atan => x.atan(),
+        Func1::Sinh => x.sinh(),
+        Func1::Cosh => x.cosh(),
+        Func1::Tanh => x.tanh(),
+        Func1::Exp => x.exp(),
+        Func1::Log => x.ln(),
+        Func1::Log10 => x.log10(),
+        Func1::Sqrt => x.sqrt(),
+        Func1::Abs => x.abs(),
+        Func1::Sign => {
+            if x > 0.0 {
+                1.0
+            } else if x < 0.0 {
+                -1.0
+            } else {
+                0.0
+            }
+        }
+    }
+}
+
+pub fn eval_f2(f: Func2, x: f64, y: f64) -> f64 {
+    match f {
+        Func2::Atan2 => x.atan2(y),
+        Func2::Min => x.min(y),
+        Func2::Max => x.max(y),
+    }
+}
+
+/// Operands of one node without allocating.
+#[derive(Default, Clone, Copy)]
+pub struct Children {
+    items: [ExprId; 3],
+    len: usize,
+}
+
+impl Children {
+    fn push(&mut self, e: ExprId) {
+        self.items[self.len] = e;
+        self.len += 1;
+    }
+
+    pub fn as_slice(&self) -> &[ExprId] {
+        &self.items[..self.len]
+    }
+}
+
+impl Default for ExprId {
+    fn default() -> Self {
+        ExprId(0)
+    }
+}

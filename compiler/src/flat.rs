@@ -1,0 +1,76 @@
+//! The flat model: every variable, parameter and equation of an instantiated model
+//! under its full dotted name, with the spans of the source that produced it.
+//! Connections are already equations here. This is the stable contract between the
+//! front end and the structural stages.
+
+use ehac_dsl::units::Dim;
+use ehac_dsl::Span;
+
+use crate::expr::{ExprId, ExprPool, ParamId, VarId};
+
+#[derive(Clone, Debug)]
+pub struct FlatVar {
+    pub name: String,
+    pub dim: Dim,
+    /// Start value, an expression over parameters.
+    pub start: Option<ExprId>,
+    /// `fixed` attribute: `Some(true)` forces the start value at initialization.
+    pub fixed: Option<bool>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug)]
+pub struct FlatParam {
+    pub name: String,
+    pub dim: Dim,
+    /// Default value: a constant, or an expression over other parameters (derived).
+    pub value: ExprId,
+    pub structural: bool,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug)]
+pub struct FlatEquation {
+    /// The equation as `residual = 0` (left side minus right side).
+    pub residual: ExprId,
+    pub span: Span,
+    /// Dotted path of the component instance the equation came from (`""` = top).
+    pub origin: String,
+}
+
+/// Solver settings from the model's `experiment` section, in SI units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Experiment {
+    pub start: f64,
+    pub stop: f64,
+    pub tolerance: f64,
+    /// Output interval; `None` lets the run choose (stop - start) / 500.
+    pub interval: Option<f64>,
+}
+
+impl Default for Experiment {
+    fn default() -> Self {
+        Experiment { start: 0.0, stop: 1.0, tolerance: 1e-6, interval: None }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct FlatModel {
+    pub name: String,
+    pub pool: ExprPool,
+    pub vars: Vec<FlatVar>,
+    pub params: Vec<FlatParam>,
+    pub equations: Vec<FlatEquation>,
+    pub initial_equations: Vec<FlatEquation>,
+    pub experiment: Experiment,
+}
+
+impl FlatModel {
+    pub fn var(&self, v: VarId) -> &FlatVar {
+        &self.vars[v.0 as usize]
+    }
+
+    pub fn param(&self, p: ParamId) -> &FlatParam {
+        &self.params[p.0 as usize]
+    }
+}

@@ -1,0 +1,32 @@
+//! The ehac compiler: from parsed `.eham` files to a [`CompiledModel`].
+//!
+//! ```text
+//! Library ──flatten──► FlatModel ──alias──► Simplified ──structure──► Structured ──lower──► CompiledModel
+//! ```
+//! Each stage is a function from one plain-data IR to the next; see
+//! `docs/architecture.md` for the invariants.
+
+pub mod alias;
+pub mod dump;
+pub mod expr;
+pub mod flat;
+pub mod flatten;
+pub mod graph;
+pub mod library;
+pub mod lower;
+pub mod structure;
+pub mod tape;
+
+use ehac_dsl::Diagnostics;
+
+pub use flat::{Experiment, FlatModel};
+pub use library::Library;
+pub use lower::CompiledModel;
+
+/// Every stage from the library to a compiled model.
+pub fn compile(library: &Library, model: &str) -> Result<CompiledModel, Diagnostics> {
+    let flat = flatten::flatten(library, model)?;
+    let simplified = alias::eliminate(flat);
+    let structured = structure::analyze(simplified)?;
+    lower::lower(structured)
+}

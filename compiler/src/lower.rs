@@ -1,0 +1,422 @@
+//! Lowering the index-1 DAE to a [`CompiledModel`]: residual, sparse Jacobian,
+//! zero-crossing and output tapes over parameter slots, the parameter table with its
+//! derived expressions, start values, and the initial-equation system.
+
+use std::collections::HashMap;
+
+use ehac_dsl::units::Dim;
+use ehac_dsl::{Diagnostic, Diagnostics, Span};
+
+use crate::alias::Alias;
+use crate::expr::{CmpOp, ExprId, ExprPool, Node, ParamId, RelationId, VarId};
+use crate::flat::Experiment;
+use crate::structure::{Slot, Structured};
+use crate::tape::{Leaves, Op, Tape, TapeBuilder};
+
+#[derive(Clone, Debug)]
+pub struct ParamInfo {
+    pub name: String,
+    pub dim: Dim,
+    pub structural: bool,
+    /// The default: a constant or an expression over other parameters.
+    pub default: ExprId,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug)]
+pub struct OutputInfo {
+    pub name: String,
+    pub dim: Dim,
+}
+
+/// An event-generating relation of the model.
+#[derive(Clone, Debug)]
+pub struct RelationInfo {
+    pub op: CmpOp,
+    /// Index into the root tape's outputs (`lhs - rhs`), for state events.
+    pub root: Option<usize>,
+    /// For a relation between `time` and parameters: the event time as an expression
+    /// of parameters, and whether `lhs - rhs` grows with time.
+    pub time_event: Option<(ExprId, bool)>,
+}
+
+/// One nonzero of the iteration matrix: `dF/dy + cj * dF/dy'`, each part an output
+/// of the Jacobian tape when present.
+#[derive(Clone, Copy, Debug)]
+pub struct JacEntry {
+    pub row: u32,
+    pub col: u32,
+    pub dy: Option<u32>,
+    pub dyp: Option<u32>,
+}
+
+/// What `ehac check` reports about the structural stages.
+#[derive(Clone, Debug, Default)]
+pub struct StructureReport {
+    pub flat_equations: usize,
+    pub flat_variables: usize,
+    pub aliases_removed: usize,
+    pub states: Vec<String>,
+    pub algebraic: Vec<String>,
+    /// Equations differentiated by index reduction: span, origin and how often.
+    pub differentiated: Vec<(Span, String, u32)>,
+    pub dummy_derivatives: Vec<String>,
+    pub blocks: usize,
+    pub largest_block: usize,
+}
+
+/// A model compiled once and simulated any number of times with new parameters.
+#[derive(Clone, Debug)]
+pub struct CompiledModel {
+    pub name: String,
+    pub experiment: Experiment,
+    pub pool: ExprPool,
+    pub params: Vec<ParamInfo>,
+    /// Parameters in an order where every derived one comes after its inputs.
+    pub param_order: Vec<ParamId>,
+    pub column_names: Vec<String>,
+    pub differential: Vec<bool>,
+    /// Start value expression (over parameters) and `fixed` attribute per column.
+    pub start: Vec<(Option<ExprId>, Option<bool>)>,
+    pub residual: Tape,
+    pub row_spans: Vec<Span>,
+    pub jacobian: Tape,
+    /// Nonzeros in column-compressed order.
+    pub jac_entries: Vec<JacEntry>,
+    pub col_start: Vec<usize>,
+    pub row_index: Vec<usize>,
+    pub relations: Vec<RelationInfo>,
+    pub roots: Tape,
+    pub outputs: Vec<OutputInfo>,
+    pub output_tape: Tape,
+    /// Residuals of the initial equations and their (dense-triplet) Jacobian.
+    pub initial: Tape,
+    pub initial_jac_tape: Tape,
+    pub initial_jac: Vec<JacEntry>,
+    pub initial_spans: Vec<Span>,
+    pub report: StructureReport,
+}
+
+impl CompiledModel {
+    pub fn size(&self) -> usize {
+        self.column_names.len()
+    }
+
+    pub fn param_index(&self, name: &str) -> Option<ParamId> {
+        self.params.iter().position(|p| p.name == name).map(|i| ParamId(i as u32))
+    }
+}
+
+/// Resolves arena leaves to tape inputs after structural analysis.
+struct Slots<'a> {
+    slot: &'a [Option<Slot>],
+    differential: &'a [bool],
+    derivative: Vec<Option<VarId>>,
+    relation: &'a HashMap<RelationId, u32>,
+}
+
+impl Slots<'_> {
+    /// Column and whether the leaf is that column's `y'`.
+    fn place(&self, v: VarId, is_der: bool) -> Option<(u32, bool)> {
+        let slot = self.slot.get(v.0 as usize).copied().flatten();
+        if !is_der {
+            return slot.map(|s| match s {
+                Slot::Y(k) => (k, false),
+                Slot::Yp(k) => (k, true),
+            });
+        }
+        match slot {
+            // `der(x)` of a state is IDA's y'; of anything else, its derivative variable.
+            Some(Slot::Y(k)) if self.differential[k as usize] => Some((k, true)),
+            _ => self.derivative[v.0 as usize].and_then(|d| self.place(d, false)),
+        }
+    }
+}
+
+impl Leaves for Slots<'_> {
+    fn leaf(&self, node: Node) -> Op {
+        let placed = |v, d| match self.place(v, d) {
+            Some((k, false)) => Op::Y(k),
+            Some((k, true)) => Op::Yp(k),
+            None => Op::Const(f64::NAN),
+        };
+        match node {
+            Node::Var(v) => placed(v, false),
+            Node::Der(v) => placed(v, true),
+            Node::Param(p) => Op::P(p.0),
+            Node::Time => Op::Time,
+            Node::Relation(r) => Op::Rel(self.relation.get(&r).copied().unwrap_or(0)),
+            _ => Op::Const(f64::NAN),
+        }
+    }
+}
+
+/// Nonzero cells of `dF/dy` and `dF/dy'` of `residuals`, in column-major order.
+type Parts = Vec<(u32, u32, Option<ExprId>, Option<ExprId>)>;
+
+fn jacobian_parts(pool: &mut ExprPool, residuals: &[ExprId], slots: &Slots) -> Parts {
+    let mut parts = Parts::new();
+    for (row, &residual) in residuals.iter().enumerate() {
+        let mut cells: Vec<(u32, Option<ExprId>, Option<ExprId>)> = Vec::new();
+        for (v, is_der) in pool.variables(residual) {
+            let Some((col, through_yp)) = slots.place(v, is_der) else { continue };
+            let leaf = if is_der { Node::Der(v) } else { Node::Var(v) };
+            let d = pool.diff(residual, leaf, &mut HashMap::new());
+            if pool.as_const(d) == Some(0.0) {
+                continue;
+            }
+            let idx = match cells.iter().position(|c| c.0 == col) {
+                Some(i) => i,
+                None => {
+                    cells.push((col, None, None));
+                    cells.len() - 1
+                }
+            };
+            let target = if through_yp { &mut cells[idx].2 } else { &mut cells[idx].1 };
+            *target = Some(match *target {
+                Some(prev) => pool.add(prev, d),
+                None => d,
+            });
+        }
+        parts.extend(cells.into_iter().map(|(c, dy, dyp)| (row as u32, c, dy, dyp)));
+    }
+    parts.sort_unstable_by_key(|&(r, c, _, _)| (c, r));
+    parts
+}
+
+fn jacobian_tape(pool: &ExprPool, leaves: &Slots, parts: &Parts) -> (Tape, Vec<JacEntry>) {
+    let mut b = TapeBuilder::new(pool, leaves);
+    let entries = parts
+        .iter()
+        .map(|&(row, col, dy, dyp)| JacEntry {
+            row,
+            col,
+            dy: dy.map(|d| b.output(d) as u32),
+            dyp: dyp.map(|d| b.output(d) as u32),
+        })
+        .collect();
+    (b.finish(), entries)
+}
+
+pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
+    let param_order = param_order(&s)?;
+    let n = s.columns.len();
+    let relation_list = reachable_relations(&s);
+    let relation_ids: HashMap<RelationId, u32> =
+        relation_list.iter().enumerate().map(|(i, &r)| (r, i as u32)).collect();
+    let derivative: Vec<Option<VarId>> = s.vars.iter().map(|v| v.derivative).collect();
+    let residuals: Vec<ExprId> = s.rows.iter().map(|&r| s.equations[r].residual).collect();
+    let row_spans: Vec<Span> = s.rows.iter().map(|&r| s.equations[r].span).collect();
+    let initial_residuals: Vec<ExprId> = s.simplified.flat.initial_equations.iter().map(|e| e.residual).collect();
+    let initial_spans: Vec<Span> = s.simplified.flat.initial_equations.iter().map(|e| e.span).collect();
+
+    // Everything that creates arena nodes happens before the tapes borrow the arena.
+    let (parts, initial_parts, relation_roots, output_roots) = {
+        let slots =
+            Slots { slot: &s.slot, differential: &s.differential, derivative: derivative.clone(), relation: &relation_ids };
+        let pool = &mut s.simplified.flat.pool;
+        let parts = jacobian_parts(pool, &residuals, &slots);
+        let initial_parts = jacobian_parts(pool, &initial_residuals, &slots);
+        let relation_roots: Vec<(CmpOp, Option<(ExprId, bool)>, ExprId)> = relation_list
+            .iter()
+            .map(|&r| {
+                let rel = pool.relation(r);
+                (rel.op, time_event(pool, rel.lhs, rel.rhs), pool.sub(rel.lhs, rel.rhs))
+            })
+            .collect();
+        let output_roots: Vec<ExprId> = (0..s.simplified.flat.vars.len())
+            .map(|v| match s.simplified.alias[v] {
+                Alias::Keep => pool.var(VarId(v as u32)),
+                Alias::Of { sign, rep } => {
+                    let r = pool.var(rep);
+                    if sign < 0.0 {
+                        pool.neg(r)
+                    } else {
+                        r
+                    }
+                }
+                Alias::Value(e) => e,
+            })
+            .collect();
+        (parts, initial_parts, relation_roots, output_roots)
+    };
+
+    let pool = s.pool();
+    let leaves = Slots { slot: &s.slot, differential: &s.differential, derivative, relation: &relation_ids };
+
+    let mut b = TapeBuilder::new(pool, &leaves);
+    for &r in &residuals {
+        b.output(r);
+    }
+    let residual = b.finish();
+
+    let (jacobian, jac_entries) = jacobian_tape(pool, &leaves, &parts);
+    let mut col_start = vec![0usize; n + 1];
+    for e in &jac_entries {
+        col_start[e.col as usize + 1] += 1;
+    }
+    for c in 0..n {
+        col_start[c + 1] += col_start[c];
+    }
+    let row_index = jac_entries.iter().map(|e| e.row as usize).collect();
+
+    let mut b = TapeBuilder::new(pool, &leaves);
+    let relations = relation_roots
+        .iter()
+        .map(|&(op, time_event, g)| RelationInfo { op, time_event, root: time_event.is_none().then(|| b.output(g)) })
+        .collect();
+    let roots = b.finish();
+
+    let mut b = TapeBuilder::new(pool, &leaves);
+    for &r in &output_roots {
+        b.output(r);
+    }
+    let output_tape = b.finish();
+    let outputs = s.simplified.flat.vars.iter().map(|v| OutputInfo { name: v.name.clone(), dim: v.dim }).collect();
+
+    let mut b = TapeBuilder::new(pool, &leaves);
+    for &r in &initial_residuals {
+        b.output(r);
+    }
+    let initial = b.finish();
+    let (initial_jac_tape, initial_jac) = jacobian_tape(pool, &leaves, &initial_parts);
+
+    let start = s
+        .columns
+        .iter()
+        .map(|&v| {
+            let flat = s.simplified.flat.vars.get(v.0 as usize);
+            (flat.and_then(|f| f.start), flat.and_then(|f| f.fixed))
+        })
+        .collect();
+    let column_names: Vec<String> = s.columns.iter().map(|&v| s.vars[v.0 as usize].name.clone()).collect();
+    let report = report(&s, &column_names);
+    let params = s
+        .simplified
+        .flat
+        .params
+        .iter()
+        .map(|p| ParamInfo { name: p.name.clone(), dim: p.dim, structural: p.structural, default: p.value, span: p.span })
+        .collect();
+    Ok(CompiledModel {
+        name: s.simplified.flat.name.clone(),
+        experiment: s.simplified.flat.experiment.clone(),
+        pool: s.simplified.flat.pool.clone(),
+        params,
+        param_order,
+        column_names,
+        differential: s.differential.clone(),
+        start,
+        residual,
+        row_spans,
+        jacobian,
+        jac_entries,
+        col_start,
+        row_index,
+        relations,
+        roots,
+        outputs,
+        output_tape,
+        initial,
+        initial_jac_tape,
+        initial_jac,
+        initial_spans,
+        report,
+    })
+}
+
+fn report(s: &Structured, column_names: &[String]) -> StructureReport {
+    let pick = |want: bool| {
+        column_names.iter().zip(&s.differential).filter(|(_, &d)| d == want).map(|(n, _)| n.clone()).collect()
+    };
+    StructureReport {
+        flat_equations: s.simplified.flat.equations.len() + s.simplified.removed,
+        flat_variables: s.simplified.flat.vars.len(),
+        aliases_removed: s.simplified.removed,
+        states: pick(true),
+        algebraic: pick(false),
+        differentiated: s
+            .differentiated()
+            .into_iter()
+            .map(|(e, times)| (s.equations[e].span, s.equations[e].origin.clone(), times))
+            .collect(),
+        dummy_derivatives: s.dummies().map(|v| v.name.clone()).collect(),
+        blocks: s.blocks.len(),
+        largest_block: s.blocks.iter().copied().max().unwrap_or(0),
+    }
+}
+
+/// Relations the residuals read, directly or inside other relations, numbered densely.
+fn reachable_relations(s: &Structured) -> Vec<RelationId> {
+    let pool = s.pool();
+    let mut seen: HashMap<RelationId, ()> = HashMap::new();
+    let mut list = Vec::new();
+    let mut pending: Vec<ExprId> = s.rows.iter().map(|&r| s.equations[r].residual).collect();
+    pending.extend(s.simplified.flat.initial_equations.iter().map(|e| e.residual));
+    while let Some(root) = pending.pop() {
+        pool.postorder(&[root], |id| {
+            if let Node::Relation(r) = pool.node(id) {
+                if seen.insert(r, ()).is_none() {
+                    list.push(r);
+                    let rel = pool.relation(r);
+                    pending.push(rel.lhs);
+                    pending.push(rel.rhs);
+                }
+            }
+        });
+    }
+    list
+}
+
+/// `Some((t_event, rising))` when a relation compares `time` with parameters only:
+/// such events are scheduled, never searched for.
+fn time_event(pool: &ExprPool, lhs: ExprId, rhs: ExprId) -> Option<(ExprId, bool)> {
+    let params_only = |e: ExprId| {
+        let mut ok = true;
+        pool.postorder(&[e], |id| {
+            if matches!(pool.node(id), Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_)) {
+                ok = false;
+            }
+        });
+        ok
+    };
+    match (pool.node(lhs), pool.node(rhs)) {
+        (Node::Time, _) if params_only(rhs) => Some((rhs, true)),
+        (_, Node::Time) if params_only(lhs) => Some((lhs, false)),
+        _ => None,
+    }
+}
+
+/// Orders parameters so that each derived one follows the parameters it reads;
+/// a cycle is an error naming the parameters in it.
+fn param_order(s: &Structured) -> Result<Vec<ParamId>, Diagnostics> {
+    let flat = &s.simplified.flat;
+    let n = flat.params.len();
+    let deps: Vec<Vec<usize>> = flat
+        .params
+        .iter()
+        .map(|p| {
+            let mut d = Vec::new();
+            flat.pool.postorder(&[p.value], |id| {
+                if let Node::Param(q) = flat.pool.node(id) {
+                    d.push(q.0 as usize);
+                }
+            });
+            d
+        })
+        .collect();
+    let comps = crate::graph::tarjan(&deps);
+    let mut order = Vec::with_capacity(n);
+    for comp in comps {
+        let cyclic = comp.len() > 1 || deps[comp[0]].contains(&comp[0]);
+        if cyclic {
+            let names: Vec<&str> = comp.iter().map(|&p| flat.params[p].name.as_str()).collect();
+            let p = &flat.params[comp[0]];
+            return Err(Diagnostic::error("E0601", format!("parameters depend on each other in a cycle: {}", names.join(", ")))
+                .at(p.span, "part of the cycle")
+                .into());
+        }
+        order.push(ParamId(comp[0] as u32));
+    }
+    Ok(order)
+}

@@ -1,0 +1,454 @@
+//! Structural analysis of the simplified DAE: structural regularity, index
+//! reduction by Pantelides' algorithm with dummy derivatives (Mattsson–Söderlind),
+//! and the block-lower-triangular order (Tarjan) in which the lowered program lays
+//! out unknowns and residuals.
+//!
+//! Every `der(x)` becomes a derivative variable linked to `x`. After dummy
+//! derivative selection, a link whose derivative is a dummy is cut: the derivative
+//! is then an ordinary algebraic unknown. A variable with an intact link to its
+//! derivative is a state: IDA integrates it, and its derivative is IDA's `y'`.
+
+use std::collections::HashMap;
+
+use ehac_dsl::{Diagnostic, Diagnostics, Span};
+
+use crate::alias::{Alias, Simplified};
+use crate::expr::{ExprId, ExprPool, Node, VarId};
+use crate::graph::{self, Augmenter, Matching, Visited};
+
+/// Differentiating one equation more often than this means the structure is broken.
+const MAX_DIFFERENTIATIONS: u32 = 8;
+
+#[derive(Clone, Debug)]
+pub struct SVar {
+    pub name: String,
+    /// `Some(x)` if this variable is `der(x)`.
+    pub integral: Option<VarId>,
+    pub derivative: Option<VarId>,
+    /// A derivative chosen as dummy: algebraic, its link to `integral` cut.
+    pub dummy: bool,
+    /// Still an unknown after alias elimination.
+    pub kept: bool,
+    /// The declaration (of the integral, for derivative variables).
+    pub span: Span,
+}
+
+#[derive(Clone, Debug)]
+pub struct SEquation {
+    pub residual: ExprId,
+    pub span: Span,
+    pub origin: String,
+    /// How often the source equation was differentiated to get this one.
+    pub order: u32,
+    /// The equation this one is the time derivative of.
+    pub derived_from: Option<usize>,
+    /// `true` for `der_x = x'` links the structural stage adds itself.
+    pub link: bool,
+}
+
+/// Where the lowered program reads a variable from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Slot {
+    Y(u32),
+    Yp(u32),
+}
+
+#[derive(Clone, Debug)]
+pub struct Structured {
+    pub simplified: Simplified,
+    pub vars: Vec<SVar>,
+    pub equations: Vec<SEquation>,
+    /// IDA unknowns in BLT order: the variable stored in each component.
+    pub columns: Vec<VarId>,
+    pub differential: Vec<bool>,
+    /// Residual rows in BLT order, as indices into `equations`.
+    pub rows: Vec<usize>,
+    pub slot: Vec<Option<Slot>>,
+    /// Sizes of the BLT blocks, in row order.
+    pub blocks: Vec<usize>,
+}
+
+impl Structured {
+    pub fn pool(&self) -> &ExprPool {
+        &self.simplified.flat.pool
+    }
+
+    pub fn dummies(&self) -> impl Iterator<Item = &SVar> {
+        self.vars.iter().filter(|v| v.dummy)
+    }
+
+    /// Equations Pantelides' algorithm differentiated, with how often.
+    pub fn differentiated(&self) -> Vec<(usize, u32)> {
+        let mut times: HashMap<usize, u32> = HashMap::new();
+        for eq in &self.equations {
+            if let Some(mut src) = eq.derived_from {
+                while let Some(up) = self.equations[src].derived_from {
+                    src = up;
+                }
+                let t = times.entry(src).or_default();
+                *t = (*t).max(eq.order);
+            }
+        }
+        let mut out: Vec<(usize, u32)> = times.into_iter().collect();
+        out.sort_unstable();
+        out
+    }
+}
+
+pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
+    let flat = &mut simplified.flat;
+    let mut vars: Vec<SVar> = flat
+        .vars
+        .iter()
+        .zip(&simplified.alias)
+        .map(|(v, a)| SVar {
+            name: v.name.clone(),
+            integral: None,
+            derivative: None,
+            dummy: false,
+            kept: *a == Alias::Keep,
+            span: v.span,
+        })
+        .collect();
+    let mut equations: Vec<SEquation> = Vec::with_capacity(flat.equations.len());
+    let mut memo = HashMap::new();
+    for eq in &flat.equations {
+        let mut to_var = |pool: &mut ExprPool, node: Node| match node {
+            Node::Der(v) => Some(pool.var(derivative_var(&mut vars, v))),
+            _ => None,
+        };
+        let residual = flat.pool.substitute(eq.residual, &mut to_var, &mut memo);
+        equations.push(SEquation {
+            residual,
+            span: eq.span,
+            origin: eq.origin.clone(),
+            order: 0,
+            derived_from: None,
+            link: false,
+        });
+    }
+    let pool = &mut flat.pool;
+    let mut adj: Vec<Vec<usize>> = equations.iter().map(|e| incidence(pool, e.residual)).collect();
+    check_regular(&vars, &equations, &adj)?;
+    pantelides(pool, &mut vars, &mut equations, &mut adj)?;
+    select_dummies(&mut vars, &equations, &adj);
+    let (columns, differential, slot, rows, blocks) = order(pool, &vars, &mut equations)?;
+    Ok(Structured { simplified, vars, equations, columns, differential, rows, slot, blocks })
+}
+
+fn derivative_var(vars: &mut Vec<SVar>, v: VarId) -> VarId {
+    if let Some(d) = vars[v.0 as usize].derivative {
+        return d;
+    }
+    let d = VarId(vars.len() as u32);
+    let name = format!("der({})", vars[v.0 as usize].name);
+    let span = vars[v.0 as usize].span;
+    vars.push(SVar { name, integral: Some(v), derivative: None, dummy: false, kept: true, span });
+    vars[v.0 as usize].derivative = Some(d);
+    d
+}
+
+fn incidence(pool: &ExprPool, residual: ExprId) -> Vec<usize> {
+    pool.variables(residual).into_iter().map(|(v, _)| v.0 as usize).collect()
+}
+
+fn base(vars: &[SVar], mut v: usize) -> usize {
+    while let Some(i) = vars[v].integral {
+        v = i.0 as usize;
+    }
+    v
+}
+
+/// The DAE is structurally regular if equations can be matched one to one with
+/// unknowns, a variable and its derivatives counting as one. Otherwise no index
+/// reduction can help, and the report names the equations and variables involved.
+fn check_regular(vars: &[SVar], equations: &[SEquation], adj: &[Vec<usize>]) -> Result<(), Diagnostics> {
+    let mut diags = Diagnostics::new();
+    for (e, cols) in adj.iter().enumerate() {
+        if cols.is_empty() {
+            diags.push(
+                Diagnostic::error("E0501", "this equation has no unknowns left")
+                    .at(equations[e].span, "after eliminating aliases it only relates constants and parameters")
+                    .with_note("it repeats what other equations already say (for example two grounds connected together), so the model is over-determined"),
+            );
+        }
+    }
+    if !diags.is_empty() {
+        return Err(diags);
+    }
+    let base_adj: Vec<Vec<usize>> = adj
+        .iter()
+        .map(|cols| {
+            let mut b: Vec<usize> = cols.iter().map(|&c| base(vars, c)).collect();
+            b.sort_unstable();
+            b.dedup();
+            b
+        })
+        .collect();
+    let (m, unmatched) = graph::match_all(&base_adj, vars.len(), &|c| vars[c].kept && vars[c].integral.is_none());
+    if unmatched.is_empty() {
+        return Ok(());
+    }
+    // Rows reachable from unmatched rows by alternating paths over-determine the
+    // columns they reach.
+    let mut rows = unmatched.clone();
+    let mut seen_row = vec![false; adj.len()];
+    let mut seen_col = vec![false; vars.len()];
+    let mut i = 0;
+    for &r in &rows {
+        seen_row[r] = true;
+    }
+    let mut cols = Vec::new();
+    while i < rows.len() {
+        let r = rows[i];
+        i += 1;
+        for &c in &base_adj[r] {
+            if !seen_col[c] {
+                seen_col[c] = true;
+                cols.push(c);
+                if let Some(r2) = m.row_of_col[c] {
+                    if !seen_row[r2] {
+                        seen_row[r2] = true;
+                        rows.push(r2);
+                    }
+                }
+            }
+        }
+    }
+    let names: Vec<&str> = cols.iter().map(|&c| vars[c].name.as_str()).collect();
+    let free: Vec<&str> = (0..vars.len())
+        .filter(|&c| vars[c].kept && vars[c].integral.is_none() && m.row_of_col[c].is_none())
+        .map(|c| vars[c].name.as_str())
+        .collect();
+    let mut d = Diagnostic::error(
+        "E0502",
+        format!("structurally singular model: {} equations over-determine {} unknowns", rows.len(), cols.len()),
+    );
+    for (k, &r) in rows.iter().take(12).enumerate() {
+        let label = if k == 0 { "this equation cannot be used to solve for any unknown" } else { "involved" };
+        d = if k == 0 { d.at(equations[r].span, label) } else { d.with_label(equations[r].span, label) };
+    }
+    d = d.with_note(format!("over-determined unknowns: {}", names.join(", ")));
+    if !free.is_empty() {
+        let shown: Vec<&str> = free.iter().take(12).copied().collect();
+        d = d.with_note(format!("no equation is left for: {}", shown.join(", ")));
+    }
+    Err(d.into())
+}
+
+/// Pantelides' algorithm: match every equation to a highest-order derivative; where
+/// an augmenting path fails, differentiate the equations it visited and move up to
+/// the derivatives of the variables it visited.
+fn pantelides(
+    pool: &mut ExprPool,
+    vars: &mut Vec<SVar>,
+    equations: &mut Vec<SEquation>,
+    adj: &mut Vec<Vec<usize>>,
+) -> Result<(), Diagnostics> {
+    let mut m = Matching::new(equations.len(), vars.len());
+    let mut aug = Augmenter::new(vars.len());
+    let mut visited = Visited::default();
+    let mut eq_derivative: Vec<Option<usize>> = vec![None; equations.len()];
+    let original = equations.len();
+    for k in 0..original {
+        let mut row = k;
+        loop {
+            let highest = |c: usize| vars[c].kept && vars[c].derivative.is_none();
+            m.grow(equations.len(), vars.len());
+            if aug.augment(row, adj, &highest, &mut m, &mut visited) {
+                break;
+            }
+            if let Some(&r) = visited.rows.iter().find(|&&r| equations[r].order >= MAX_DIFFERENTIATIONS) {
+                return Err(Diagnostic::error("E0503", "index reduction does not terminate")
+                    .at(equations[r].span, format!("differentiated {MAX_DIFFERENTIATIONS} times"))
+                    .with_note("the equations involved constrain the same unknowns again and again; check for a missing or repeated equation")
+                    .into());
+            }
+            let cols = visited.cols.clone();
+            let rows = visited.rows.clone();
+            for &c in &cols {
+                derivative_var(vars, VarId(c as u32));
+            }
+            for &r in &rows {
+                if eq_derivative[r].is_none() {
+                    let d = differentiate(pool, vars, equations, r);
+                    eq_derivative.push(None);
+                    eq_derivative[r] = Some(d);
+                    adj.push(incidence(pool, equations[d].residual));
+                }
+            }
+            m.grow(equations.len(), vars.len());
+            for &c in &cols {
+                let dc = vars[c].derivative.map(|d| d.0 as usize);
+                let er = m.row_of_col[c].and_then(|r| eq_derivative[r]);
+                if let (Some(dc), Some(er)) = (dc, er) {
+                    m.row_of_col[dc] = Some(er);
+                    m.col_of_row[er] = Some(dc);
+                }
+            }
+            match eq_derivative[row] {
+                Some(next) => row = next,
+                None => break,
+            }
+        }
+    }
+    Ok(())
+}
+
+fn differentiate(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquation>, r: usize) -> usize {
+    let residual = equations[r].residual;
+    let mut dv = |pool: &mut ExprPool, v: VarId| {
+        let d = derivative_var(vars, v);
+        pool.var(d)
+    };
+    let derived = pool.time_derivative(residual, &mut dv);
+    let src = &equations[r];
+    let eq = SEquation {
+        residual: derived,
+        span: src.span,
+        origin: src.origin.clone(),
+        order: src.order + 1,
+        derived_from: Some(r),
+        link: false,
+    };
+    equations.push(eq);
+    equations.len() - 1
+}
+
+/// Mattsson–Söderlind dummy derivatives, structurally: for the highest
+/// differentiated equations pick as many of their highest derivatives as there are
+/// equations (a matching), make those dummies, and repeat one order lower among
+/// the integrals of the chosen ones. Later-created (higher-order, later-declared)
+/// variables are preferred as dummies, so declared states such as positions stay
+/// states.
+fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]) {
+    let has_derivative: Vec<bool> = {
+        let mut h = vec![false; equations.len()];
+        for eq in equations {
+            if let Some(src) = eq.derived_from {
+                h[src] = true;
+            }
+        }
+        h
+    };
+    let mut group: Vec<usize> = (0..equations.len()).filter(|&e| equations[e].order >= 1 && !has_derivative[e]).collect();
+    let mut candidates: Option<Vec<bool>> = None;
+    while !group.is_empty() {
+        let allowed: Vec<bool> = match &candidates {
+            None => vars.iter().map(|v| v.kept && v.integral.is_some() && v.derivative.is_none()).collect(),
+            Some(c) => c.clone(),
+        };
+        let local: Vec<Vec<usize>> = group
+            .iter()
+            .map(|&e| {
+                let mut cols: Vec<usize> = adj[e].iter().copied().filter(|&c| allowed[c]).collect();
+                cols.sort_unstable_by(|a, b| b.cmp(a));
+                cols
+            })
+            .collect();
+        let (m, _) = graph::match_all(&local, vars.len(), &|c| allowed[c]);
+        let mut next = vec![false; vars.len()];
+        for col in m.col_of_row.iter().flatten() {
+            vars[*col].dummy = true;
+            if let Some(i) = vars[*col].integral {
+                if vars[i.0 as usize].integral.is_some() {
+                    next[i.0 as usize] = true;
+                }
+            }
+        }
+        candidates = Some(next);
+        group = group.iter().filter_map(|&e| equations[e].derived_from).filter(|&e| equations[e].order >= 1).collect();
+    }
+}
+
+type Ordering = (Vec<VarId>, Vec<bool>, Vec<Option<Slot>>, Vec<usize>, Vec<usize>);
+
+/// Assigns IDA components, adds link equations for states whose derivative is
+/// itself a state, and orders rows and columns block-lower-triangular.
+fn order(pool: &mut ExprPool, vars: &[SVar], equations: &mut Vec<SEquation>) -> Result<Ordering, Diagnostics> {
+    let intact = |v: &SVar| v.integral.is_some() && !v.dummy;
+    let is_state = |v: &SVar| v.derivative.is_some_and(|d| !vars[d.0 as usize].dummy);
+    let mut column_var: Vec<VarId> = Vec::new();
+    let mut col_of_var: Vec<Option<usize>> = vec![None; vars.len()];
+    for (i, v) in vars.iter().enumerate() {
+        if v.kept && !(intact(v) && !is_state(v)) {
+            col_of_var[i] = Some(column_var.len());
+            column_var.push(VarId(i as u32));
+        }
+    }
+    for (i, v) in vars.iter().enumerate() {
+        if v.kept && intact(v) && is_state(v) {
+            let x = v.integral.map(|x| x.0).unwrap_or_default();
+            let own = pool.var(VarId(i as u32));
+            let der = pool.der(VarId(x));
+            let residual = pool.sub(own, der);
+            let span = vars[x as usize].span;
+            equations.push(SEquation { residual, span, origin: vars[x as usize].name.clone(), order: 0, derived_from: None, link: true });
+        }
+    }
+    // Where each variable lives: its own column, or the y' of its integral's column.
+    let column_of = |v: usize| -> Option<usize> {
+        match col_of_var[v] {
+            Some(c) => Some(c),
+            None if vars[v].kept && intact(&vars[v]) => vars[v].integral.and_then(|x| col_of_var[x.0 as usize]),
+            None => None,
+        }
+    };
+    // The index-1 system keeps every equation: the originals and their derivatives.
+    let adj: Vec<Vec<usize>> = equations
+        .iter()
+        .map(|eq| {
+            let mut cols: Vec<usize> =
+                pool.variables(eq.residual).into_iter().filter_map(|(v, _)| column_of(v.0 as usize)).collect();
+            cols.sort_unstable();
+            cols.dedup();
+            cols
+        })
+        .collect();
+    let n = column_var.len();
+    if adj.len() != n {
+        return Err(Diagnostic::error(
+            "E0504",
+            format!("after index reduction the system has {} equations for {n} unknowns", adj.len()),
+        )
+        .with_note("this is a limitation of the structural analysis for this model; please report it")
+        .into());
+    }
+    let (m, unmatched) = graph::match_all(&adj, n, &|_| true);
+    if let Some(&r) = unmatched.first() {
+        let eq = &equations[r];
+        return Err(Diagnostic::error("E0504", "the index-reduced system is structurally singular")
+            .at(eq.span, "no unknown is left for this equation")
+            .into());
+    }
+    // Row r depends on the rows matched to the columns it reads.
+    let succ: Vec<Vec<usize>> = adj
+        .iter()
+        .enumerate()
+        .map(|(r, cols)| cols.iter().filter_map(|&c| m.row_of_col[c]).filter(|&r2| r2 != r).collect())
+        .collect();
+    let comps = graph::tarjan(&succ);
+    let mut rows = Vec::with_capacity(n);
+    let mut columns = Vec::with_capacity(n);
+    let mut blocks = Vec::with_capacity(comps.len());
+    let mut new_col = vec![0usize; n];
+    for comp in &comps {
+        blocks.push(comp.len());
+        for &r in comp {
+            let c = m.col_of_row[r].unwrap_or_default();
+            new_col[c] = columns.len();
+            rows.push(r);
+            columns.push(column_var[c]);
+        }
+    }
+    let mut slot = vec![None; vars.len()];
+    for v in 0..vars.len() {
+        if let Some(c) = col_of_var[v] {
+            slot[v] = Some(Slot::Y(new_col[c] as u32));
+        } else if let Some(c) = column_of(v) {
+            slot[v] = Some(Slot::Yp(new_col[c] as u32));
+        }
+    }
+    let differential = columns.iter().map(|&v| is_state(&vars[v.0 as usize])).collect();
+    Ok((columns, differential, slot, rows, blocks))
+}

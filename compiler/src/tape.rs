@@ -1,0 +1,200 @@
+//! The lowered program: a straight-line register tape evaluated in one pass, one
+//! register per instruction. Parameters are read from slots at run time, never
+//! folded in, so a compiled model runs with new parameter values unchanged.
+
+use std::collections::HashMap;
+
+use crate::expr::{apply, CmpOp, ExprId, ExprPool, Func1, Func2, Node};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Op {
+    Y(u32),
+    Yp(u32),
+    P(u32),
+    Time,
+    Const(f64),
+    /// The held value of relation `n` (0 or 1).
+    Rel(u32),
+    Neg(u32),
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    Powi(u32, i32),
+    Pow(u32, u32),
+    F1(Func1, u32),
+    F2(Func2, u32, u32),
+    Cmp(CmpOp, u32, u32),
+    And(u32, u32),
+    Or(u32, u32),
+    Not(u32),
+    Select(u32, u32, u32),
+}
+
+/// What a tape reads.
+#[derive(Clone, Copy)]
+pub struct Inputs<'a> {
+    pub t: f64,
+    pub y: &'a [f64],
+    pub yp: &'a [f64],
+    pub p: &'a [f64],
+    pub relations: &'a [bool],
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Tape {
+    pub ops: Vec<Op>,
+    /// Registers holding the results, in the order they were asked for.
+    pub outputs: Vec<u32>,
+}
+
+impl Tape {
+    /// Runs the tape; `regs` must have `ops.len()` entries (see [`Tape::scratch`]).
+    #[inline]
+    pub fn run(&self, inp: &Inputs, regs: &mut [f64]) {
+        for (i, op) in self.ops.iter().enumerate() {
+            let r = |k: u32| regs[k as usize];
+            let value = match *op {
+                Op::Y(k) => inp.y[k as usize],
+                Op::Yp(k) => inp.yp[k as usize],
+                Op::P(k) => inp.p[k as usize],
+                Op::Time => inp.t,
+                Op::Const(c) => c,
+                Op::Rel(k) => f64::from(u8::from(inp.relations[k as usize])),
+                Op::Neg(a) => -r(a),
+                Op::Add(a, b) => r(a) + r(b),
+                Op::Sub(a, b) => r(a) - r(b),
+                Op::Mul(a, b) => r(a) * r(b),
+                Op::Div(a, b) => r(a) / r(b),
+                Op::Powi(a, n) => r(a).powi(n),
+                Op::Pow(a, b) => r(a).powf(r(b)),
+                Op::F1(f, a) => crate::expr::eval_f1(f, r(a)),
+                Op::F2(f, a, b) => crate::expr::eval_f2(f, r(a), r(b)),
+                Op::Cmp(op, a, b) => f64::from(u8::from(op.apply(r(a), r(b)))),
+                Op::And(a, b) => f64::from(u8::from(r(a) != 0.0 && r(b) != 0.0)),
+                Op::Or(a, b) => f64::from(u8::from(r(a) != 0.0 || r(b) != 0.0)),
+                Op::Not(a) => f64::from(u8::from(r(a) == 0.0)),
+                Op::Select(c, a, b) => {
+                    if r(c) != 0.0 {
+                        r(a)
+                    } else {
+                        r(b)
+                    }
+                }
+            };
+            regs[i] = value;
+        }
+    }
+
+    /// Runs the tape and copies its outputs into `out`.
+    #[inline]
+    pub fn eval(&self, inp: &Inputs, regs: &mut [f64], out: &mut [f64]) {
+        self.run(inp, regs);
+        for (o, &k) in out.iter_mut().zip(&self.outputs) {
+            *o = regs[k as usize];
+        }
+    }
+
+    pub fn scratch(&self) -> Vec<f64> {
+        vec![0.0; self.ops.len()]
+    }
+}
+
+/// Maps the leaves of arena expressions to tape inputs while lowering.
+pub trait Leaves {
+    fn leaf(&self, node: Node) -> Op;
+}
+
+/// Lowers arena expressions to one tape; shared subexpressions become one register.
+pub struct TapeBuilder<'a> {
+    pool: &'a ExprPool,
+    leaves: &'a dyn Leaves,
+    tape: Tape,
+    reg: HashMap<ExprId, u32>,
+}
+
+impl<'a> TapeBuilder<'a> {
+    pub fn new(pool: &'a ExprPool, leaves: &'a dyn Leaves) -> Self {
+        TapeBuilder { pool, leaves, tape: Tape::default(), reg: HashMap::new() }
+    }
+
+    /// Adds `root` as the next output and returns its output index.
+    pub fn output(&mut self, root: ExprId) -> usize {
+        let mut order = Vec::new();
+        self.pool.postorder(&[root], |id| order.push(id));
+        for id in order {
+            if self.reg.contains_key(&id) {
+                continue;
+            }
+            let node = self.pool.node(id);
+            let g = |e: ExprId| self.reg.get(&e).copied().unwrap_or(0);
+            let op = match node {
+                Node::Const(bits) => Op::Const(f64::from_bits(bits)),
+                Node::Param(_) | Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_) => self.leaves.leaf(node),
+                Node::Neg(a) => Op::Neg(g(a)),
+                Node::Add(a, b) => Op::Add(g(a), g(b)),
+                Node::Sub(a, b) => Op::Sub(g(a), g(b)),
+                Node::Mul(a, b) => Op::Mul(g(a), g(b)),
+                Node::Div(a, b) => Op::Div(g(a), g(b)),
+                Node::Powi(a, n) => Op::Powi(g(a), n),
+                Node::Pow(a, b) => Op::Pow(g(a), g(b)),
+                Node::F1(f, a) => Op::F1(f, g(a)),
+                Node::F2(f, a, b) => Op::F2(f, g(a), g(b)),
+                Node::Cmp(op, a, b) => Op::Cmp(op, g(a), g(b)),
+                Node::And(a, b) => Op::And(g(a), g(b)),
+                Node::Or(a, b) => Op::Or(g(a), g(b)),
+                Node::Not(a) => Op::Not(g(a)),
+                Node::Select(c, a, b) => Op::Select(g(c), g(a), g(b)),
+            };
+            self.reg.insert(id, self.tape.ops.len() as u32);
+            self.tape.ops.push(op);
+        }
+        let r = self.reg.get(&root).copied().unwrap_or(0);
+        self.tape.outputs.push(r);
+        self.tape.outputs.len() - 1
+    }
+
+    pub fn finish(self) -> Tape {
+        self.tape
+    }
+}
+
+/// Keeps the tape and the reference evaluator in step: both use the same rules.
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expr::{ParamId, VarId};
+
+    struct Direct;
+    impl Leaves for Direct {
+        fn leaf(&self, node: Node) -> Op {
+            match node {
+                Node::Var(v) => Op::Y(v.0),
+                Node::Param(p) => Op::P(p.0),
+                _ => Op::Time,
+            }
+        }
+    }
+
+    #[test]
+    fn tape_matches_reference_evaluation() {
+        let mut pool = ExprPool::new();
+        let x = pool.var(VarId(0));
+        let k = pool.param(ParamId(0));
+        let s = pool.f1(Func1::Sin, x);
+        let m = pool.mul(k, s);
+        let e = pool.powi(m, 3);
+        let two = pool.constant(2.0);
+        let root = pool.sub(e, two);
+        let mut b = TapeBuilder::new(&pool, &Direct);
+        b.output(root);
+        let tape = b.finish();
+        let inp = Inputs { t: 0.0, y: &[0.7], yp: &[], p: &[1.3], relations: &[] };
+        let mut regs = tape.scratch();
+        let mut out = [0.0];
+        tape.eval(&inp, &mut regs, &mut out);
+        let expected = (1.3 * 0.7f64.sin()).powi(3) - 2.0;
+        assert_eq!(out[0], expected);
+        assert_eq!(apply(Node::Add(root, root), |_| 1.0), 2.0);
+    }
+}

@@ -1,0 +1,265 @@
+//! The typed syntax tree of one `.eham` file. Every node carries the [`Span`] of the
+//! text it came from, so later stages can point at the user's source.
+//!
+//! The tree is plain data; names are not resolved here.
+
+use crate::source::Span;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ident {
+    pub name: String,
+    pub span: Span,
+}
+
+/// A dotted reference such as `r.p.v` or `c.v.start`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Path {
+    pub parts: Vec<Ident>,
+    pub span: Span,
+}
+
+impl Path {
+    /// The dotted text, `a.b.c`.
+    pub fn dotted(&self) -> String {
+        self.parts.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(".")
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct File {
+    pub items: Vec<Item>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Item {
+    Domain(DomainDecl),
+    Component(ComponentDecl),
+}
+
+/// `domain Electrical  across v: Voltage  through i: Current  end`
+#[derive(Clone, Debug, PartialEq)]
+pub struct DomainDecl {
+    pub name: Ident,
+    pub doc: Option<String>,
+    pub across: Vec<DomainVar>,
+    pub through: Vec<DomainVar>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct DomainVar {
+    pub name: Ident,
+    pub ty: TypeRef,
+    pub span: Span,
+}
+
+/// The quantity of a declaration: a named quantity (`Voltage`, `Real`) or a unit in
+/// brackets (`[N*s/m]`) whose dimension is used.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TypeRef {
+    Quantity(Ident),
+    Unit(UnitExpr),
+}
+
+/// The text of a unit (`kg*mm^2`, `N/mm`, `1/s`) as written; resolved by [`crate::units`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnitExpr {
+    pub text: String,
+    pub span: Span,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ComponentKind {
+    /// A reusable part, instantiated in other components and models.
+    Component,
+    /// A runnable system; may carry an `experiment` section. Also instantiable.
+    Model,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ComponentDecl {
+    pub kind: ComponentKind,
+    pub name: Ident,
+    pub doc: Option<String>,
+    pub extends: Vec<Extends>,
+    pub elements: Vec<Element>,
+    pub equations: Vec<Equation>,
+    pub initial_equations: Vec<Equation>,
+    pub connections: Vec<Connect>,
+    pub experiment: Option<Experiment>,
+    pub span: Span,
+}
+
+/// `extends TwoPin(v.start = 0 V)`
+#[derive(Clone, Debug, PartialEq)]
+pub struct Extends {
+    pub base: Ident,
+    pub modifiers: Vec<Modifier>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Element {
+    Parameter(ParamDecl),
+    Variable(VarDecl),
+    Node(NodeDecl),
+    Port(PortDecl),
+    Instance(InstanceDecl),
+}
+
+/// `parameter R: Resistance = 1 Ohm "resistance"`; `structural parameter n: Integer = 3`.
+/// A parameter whose default refers to other parameters is a derived parameter.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamDecl {
+    pub name: Ident,
+    pub ty: Option<TypeRef>,
+    pub default: Option<Expr>,
+    pub structural: bool,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+/// `variable v: Voltage(start = 0 V) "voltage drop"`; `discrete variable u: Real`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VarDecl {
+    pub name: Ident,
+    pub ty: Option<TypeRef>,
+    /// Attribute modifiers in parentheses after the type: `start`, `fixed`, `nominal`.
+    pub attributes: Vec<Modifier>,
+    pub discrete: bool,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+/// `node p, n: Electrical` is lowered to one `NodeDecl` per name.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NodeDecl {
+    pub name: Ident,
+    pub domain: Ident,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Direction {
+    Input,
+    Output,
+}
+
+/// `input u: Voltage`, `output y: Real(start = 0)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PortDecl {
+    pub direction: Direction,
+    pub name: Ident,
+    pub ty: Option<TypeRef>,
+    pub attributes: Vec<Modifier>,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+/// `r = Resistor(R = 1 kOhm) "load resistor"`
+#[derive(Clone, Debug, PartialEq)]
+pub struct InstanceDecl {
+    pub name: Ident,
+    pub component: Ident,
+    pub modifiers: Vec<Modifier>,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+/// `R = 1 kOhm`, `v.start = 0 V`, `r.R = 2 Ohm`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Modifier {
+    pub target: Path,
+    pub value: Expr,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Equation {
+    pub kind: EquationKind,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum EquationKind {
+    /// `lhs = rhs`
+    Simple { lhs: Expr, rhs: Expr },
+    /// `when cond then ... elsewhen cond then ... end`
+    When { branches: Vec<WhenBranch> },
+    /// `reinit(x, value)`, only inside `when`.
+    Reinit { target: Path, value: Expr },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct WhenBranch {
+    pub condition: Expr,
+    pub equations: Vec<Equation>,
+    pub span: Span,
+}
+
+/// `connect(a.p, b.n, c.p)`: two or more nodes or signal ports.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Connect {
+    pub ends: Vec<Path>,
+    pub span: Span,
+}
+
+/// `experiment  stop = 20 ms, tolerance = 1e-8, interval = 10 us`
+#[derive(Clone, Debug, PartialEq)]
+pub struct Experiment {
+    pub settings: Vec<Setting>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setting {
+    pub name: Ident,
+    pub value: Expr,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Expr {
+    pub kind: ExprKind,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum ExprKind {
+    /// A literal, with an optional unit: `1.5`, `10 mH`, `241.381 N/mm`.
+    Number { value: f64, unit: Option<UnitExpr> },
+    /// `true` / `false`
+    Bool(bool),
+    /// A name or dotted reference; `time` is a plain path resolved by the compiler.
+    Path(Path),
+    Unary { op: UnaryOp, operand: Box<Expr> },
+    Binary { op: BinaryOp, lhs: Box<Expr>, rhs: Box<Expr> },
+    /// `sin(x)`, `der(x)`, `pre(u)`, `sample(0, 1 ms)`, `noEvent(c)`.
+    Call { function: Ident, args: Vec<Expr> },
+    /// `if c1 then a elseif c2 then b else c`
+    If { branches: Vec<(Expr, Expr)>, otherwise: Box<Expr> },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UnaryOp {
+    Neg,
+    Not,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BinaryOp {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Pow,
+    Lt,
+    Le,
+    Gt,
+    Ge,
+    Eq,
+    Ne,
+    And,
+    Or,
+}

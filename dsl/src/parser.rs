@@ -1,0 +1,931 @@
+//! The `.eham` parser: the pest grammar (`eham.pest`) lowered at once to the typed
+//! AST of [`crate::ast`] with byte spans, and pest errors turned into diagnostics.
+//!
+//! Codes: `E0101` syntax errors (also the few structural checks done while lowering),
+//! `E0102` unknown units in literals and bracketed types.
+
+use pest::error::{Error as PestError, ErrorVariant, InputLocation};
+use pest::iterators::Pair;
+use pest::Parser as _;
+
+use crate::ast::*;
+use crate::diagnostic::{Diagnostic, Diagnostics};
+use crate::source::{FileId, Span};
+use crate::units;
+
+/// Private so that the generated `Rule` enum stays inside this crate.
+mod grammar {
+    #[derive(pest_derive::Parser)]
+    #[grammar = "eham.pest"]
+    pub(super) struct EhamParser;
+}
+
+use grammar::{EhamParser, Rule};
+
+const SYNTAX: &str = "E0101";
+const UNKNOWN_UNIT: &str = "E0102";
+
+/// The deepest expression tree accepted; deeper input is surely generated garbage,
+/// and capping it keeps every later recursive pass (and `Drop`) off the stack limit.
+const MAX_DEPTH: usize = 256;
+
+/// Parses one file. Syntax errors stop at the first; errors found while lowering
+/// (unknown units, misplaced `reinit`, ...) are all reported.
+pub fn parse_file(file: FileId, text: &str) -> Result<File, Diagnostics> {
+    let mut pairs = EhamParser::parse(Rule::file, text)
+        .map_err(|e| Diagnostics::from(syntax_error(file, text, &e)))?;
+    let mut lower = Lower { file, diags: Diagnostics::new(), depth: 0, too_deep: false };
+    let items = pairs.next().map(|f| lower.items(f)).unwrap_or_default();
+    lower.diags.into_result(File { items })
+}
+
+// ------------------------------------------------------------------ pair helpers
+
+type P<'i> = Pair<'i, Rule>;
+
+/// Said by `expect` where the grammar guarantees a child; never reached on any input.
+const GRAMMAR: &str = "the grammar guarantees this child";
+
+/// Tokens that only delimit; lowering never looks at them.
+fn is_delimiter(rule: Rule) -> bool {
+    matches!(
+        rule,
+        Rule::eol
+            | Rule::lparen
+            | Rule::rparen
+            | Rule::lbracket
+            | Rule::rbracket
+            | Rule::comma
+            | Rule::colon
+            | Rule::assign
+    )
+}
+
+/// The children of a pair that carry meaning.
+fn kids(pair: P<'_>) -> impl Iterator<Item = P<'_>> {
+    pair.into_inner().filter(|p| !is_delimiter(p.as_rule()))
+}
+
+fn has_kid(pair: &P<'_>, rule: Rule) -> bool {
+    pair.clone().into_inner().any(|p| p.as_rule() == rule)
+}
+
+/// The text of a doc string without quotes, escapes resolved.
+fn doc_text(pair: &P<'_>) -> String {
+    let raw = pair.as_str();
+    let inner = raw.strip_prefix('"').and_then(|s| s.strip_suffix('"')).unwrap_or(raw);
+    let mut out = String::with_capacity(inner.len());
+    let mut chars = inner.chars();
+    while let Some(c) = chars.next() {
+        if c != '\\' {
+            out.push(c);
+            continue;
+        }
+        match chars.next() {
+            Some('n') => out.push('\n'),
+            Some('t') => out.push('\t'),
+            Some(other) => out.push(other),
+            None => out.push('\\'),
+        }
+    }
+    out
+}
+
+// ------------------------------------------------------------------ lowering
+
+/// Lowers pairs of one file, collecting the diagnostics that the grammar cannot give.
+struct Lower {
+    file: FileId,
+    diags: Diagnostics,
+    /// Current expression nesting, see [`MAX_DEPTH`].
+    depth: usize,
+    /// Whether "nested too deeply" was already said (once per file is enough).
+    too_deep: bool,
+}
+
+/// What the declaration rules have in common, gathered in one pass over the children.
+#[derive(Default)]
+struct Parts {
+    keywords: Vec<Rule>,
+    names: Vec<Ident>,
+    /// Identifiers outside the name list: extends base, node domain, instance name
+    /// and component, in order.
+    idents: Vec<Ident>,
+    ty: Option<TypeRef>,
+    default: Option<Expr>,
+    modifiers: Vec<Modifier>,
+    doc: Option<String>,
+}
+
+/// Which sections a component has seen so far, by their head's span.
+#[derive(Default)]
+struct Seen {
+    equations: Option<Span>,
+    initial: Option<Span>,
+    connections: Option<Span>,
+    experiment: Option<Span>,
+}
+
+impl Lower {
+    /// The span of a pair without the blanks, comments and line ends that pest's
+    /// implicit whitespace leaves at its end: it ends where its last token ends.
+    fn span(&self, pair: &P<'_>) -> Span {
+        let start = pair.as_span().start();
+        let mut end = pair.as_span().end();
+        let mut last = pair.clone();
+        while let Some(child) = last.into_inner().filter(|c| c.as_rule() != Rule::eol).last() {
+            end = child.as_span().end();
+            last = child;
+        }
+        Span::new(self.file, start, end)
+    }
+
+    fn error(&mut self, message: impl Into<String>, span: Span, label: impl Into<String>) {
+        self.diags.push(Diagnostic::error(SYNTAX, message).at(span, label));
+    }
+
+    fn ident(&self, pair: P<'_>) -> Ident {
+        Ident { name: pair.as_str().to_string(), span: self.span(&pair) }
+    }
+
+    fn path(&self, pair: P<'_>) -> Path {
+        let span = self.span(&pair);
+        Path { parts: pair.into_inner().map(|p| self.ident(p)).collect(), span }
+    }
+
+    fn items(&mut self, file: P<'_>) -> Vec<Item> {
+        let mut items = Vec::new();
+        for item in file.into_inner().filter(|p| p.as_rule() == Rule::item) {
+            let decl = item.into_inner().next().expect(GRAMMAR);
+            items.push(match decl.as_rule() {
+                Rule::domain_decl => Item::Domain(self.domain(decl)),
+                _ => Item::Component(self.component(decl)),
+            });
+        }
+        items
+    }
+
+    // -------------------------------------------------------------- domains
+
+    fn domain(&mut self, pair: P<'_>) -> DomainDecl {
+        let span = self.span(&pair);
+        let mut kids = kids(pair);
+        kids.next(); // `domain`
+        let name = self.ident(kids.next().expect(GRAMMAR));
+        let mut d = DomainDecl { name, doc: None, across: Vec::new(), through: Vec::new(), span };
+        for kid in kids {
+            match kid.as_rule() {
+                Rule::doc => d.doc = Some(doc_text(&kid)),
+                Rule::domain_var => {
+                    let across = has_kid(&kid, Rule::kw_across);
+                    let var = self.domain_var(kid);
+                    if across { d.across.push(var) } else { d.through.push(var) }
+                }
+                Rule::end_clause => self.check_end(kid, &d.name, "domain"),
+                _ => {}
+            }
+        }
+        d
+    }
+
+    /// `across v: Voltage "doc"`; the doc string is accepted but [`DomainVar`] has no
+    /// place for it.
+    fn domain_var(&mut self, pair: P<'_>) -> DomainVar {
+        let span = self.span(&pair);
+        let mut kids = kids(pair).skip(1);
+        let name = self.ident(kids.next().expect(GRAMMAR));
+        let ty = self.type_ref(kids.next().expect(GRAMMAR));
+        DomainVar { name, ty, span }
+    }
+
+    /// `end` or `end Name`: the name must be the declaration's own.
+    fn check_end(&mut self, end_clause: P<'_>, name: &Ident, head: &str) {
+        let Some(end_name) = end_clause.into_inner().find(|p| p.as_rule() == Rule::ident) else {
+            return;
+        };
+        let end_name = self.ident(end_name);
+        if end_name.name != name.name {
+            let d = Diagnostic::error(
+                SYNTAX,
+                format!("`end {}` does not match `{head} {}`", end_name.name, name.name),
+            )
+            .at(end_name.span, format!("expected `end {}`", name.name))
+            .with_label(name.span, format!("`{head}` declared here"));
+            self.diags.push(d);
+        }
+    }
+
+    // -------------------------------------------------------------- components
+
+    fn component(&mut self, pair: P<'_>) -> ComponentDecl {
+        let span = self.span(&pair);
+        let mut kids = kids(pair);
+        let kind = match kids.next().map(|k| k.as_rule()) {
+            Some(Rule::kw_model) => ComponentKind::Model,
+            _ => ComponentKind::Component,
+        };
+        let name = self.ident(kids.next().expect(GRAMMAR));
+        let mut c = ComponentDecl {
+            kind,
+            name,
+            doc: None,
+            extends: Vec::new(),
+            elements: Vec::new(),
+            equations: Vec::new(),
+            initial_equations: Vec::new(),
+            connections: Vec::new(),
+            experiment: None,
+            span,
+        };
+        let mut seen = Seen::default();
+        for kid in kids {
+            match kid.as_rule() {
+                Rule::doc => c.doc = Some(doc_text(&kid)),
+                Rule::declaration => self.declaration(kid, &mut c),
+                Rule::section => self.section(kid, &mut c, &mut seen),
+                Rule::end_clause => {
+                    let head = match kind {
+                        ComponentKind::Model => "model",
+                        ComponentKind::Component => "component",
+                    };
+                    self.check_end(kid, &c.name, head);
+                }
+                _ => {}
+            }
+        }
+        c
+    }
+
+    fn declaration(&mut self, pair: P<'_>, c: &mut ComponentDecl) {
+        let decl = pair.into_inner().next().expect(GRAMMAR);
+        let rule = decl.as_rule();
+        let span = self.span(&decl);
+        let parts = self.parts(decl);
+        match rule {
+            Rule::extends_decl => c.extends.push(extends(parts, span)),
+            Rule::param_decl => c.elements.extend(self.params(parts, span)),
+            Rule::var_decl => c.elements.extend(variables(parts, span)),
+            Rule::node_decl => c.elements.extend(nodes(parts, span)),
+            Rule::port_decl => c.elements.extend(ports(parts, span)),
+            _ => c.elements.push(instance(parts, span)),
+        }
+    }
+
+    fn parts(&mut self, decl: P<'_>) -> Parts {
+        let mut parts = Parts::default();
+        for kid in kids(decl) {
+            match kid.as_rule() {
+                Rule::name_list => {
+                    parts.names = kids(kid).map(|p| self.ident(p)).collect();
+                }
+                Rule::ident => parts.idents.push(self.ident(kid)),
+                Rule::type_ref => parts.ty = Some(self.type_ref(kid)),
+                Rule::expr => parts.default = Some(self.expr(kid)),
+                Rule::modifiers => parts.modifiers = self.modifiers(kid),
+                Rule::doc => parts.doc = Some(doc_text(&kid)),
+                kw => parts.keywords.push(kw),
+            }
+        }
+        parts
+    }
+
+    /// One [`ParamDecl`] per name; a default value needs a single name, since
+    /// `parameter a, b: Real = 1` reads as if only `b` got it.
+    fn params(&mut self, parts: Parts, span: Span) -> Vec<Element> {
+        if let (true, Some(default)) = (parts.names.len() > 1, &parts.default) {
+            let d = Diagnostic::error(SYNTAX, "a parameter list cannot have a default value")
+                .at(default.span, "default for several names")
+                .with_help("declare each parameter with a default on its own line");
+            self.diags.push(d);
+        }
+        let structural = parts.keywords.contains(&Rule::kw_structural);
+        parts
+            .names
+            .into_iter()
+            .map(|name| {
+                Element::Parameter(ParamDecl {
+                    name,
+                    ty: parts.ty.clone(),
+                    default: parts.default.clone(),
+                    structural,
+                    doc: parts.doc.clone(),
+                    span,
+                })
+            })
+            .collect()
+    }
+
+    fn type_ref(&mut self, pair: P<'_>) -> TypeRef {
+        let inner = pair.into_inner().next().expect(GRAMMAR);
+        match inner.as_rule() {
+            Rule::unit_type => {
+                let unit = kids(inner).next().expect(GRAMMAR);
+                TypeRef::Unit(self.unit(unit))
+            }
+            _ => TypeRef::Quantity(self.ident(inner)),
+        }
+    }
+
+    /// A unit as written, checked against [`units::parse_unit`] (`E0102`).
+    fn unit(&mut self, pair: P<'_>) -> UnitExpr {
+        let unit = UnitExpr { text: pair.as_str().to_string(), span: self.span(&pair) };
+        if let Err(e) = units::parse_unit(&unit.text) {
+            let start = unit.span.start as usize + e.offset;
+            let at = Span::new(self.file, start, start + e.len);
+            let mut d = Diagnostic::error(UNKNOWN_UNIT, e.message).at(at, "not a unit");
+            if (at.start, at.end) != (unit.span.start, unit.span.end) {
+                d = d.with_label(unit.span, "in this unit");
+            }
+            self.diags.push(d.with_help(units::UNIT_ATOM_HELP));
+        }
+        unit
+    }
+
+    fn modifiers(&mut self, pair: P<'_>) -> Vec<Modifier> {
+        let mut out = Vec::new();
+        for m in kids(pair) {
+            let span = self.span(&m);
+            let mut kids = kids(m);
+            let target = self.path(kids.next().expect(GRAMMAR));
+            let value = self.expr(kids.next().expect(GRAMMAR));
+            out.push(Modifier { target, value, span });
+        }
+        out
+    }
+
+    // -------------------------------------------------------------- sections
+
+    fn section(&mut self, pair: P<'_>, c: &mut ComponentDecl, seen: &mut Seen) {
+        let section = pair.into_inner().next().expect(GRAMMAR);
+        let rule = section.as_rule();
+        let head = self.section_head(&section);
+        let (slot, name) = match rule {
+            Rule::equations_section => (&mut seen.equations, "equations"),
+            Rule::initial_section => (&mut seen.initial, "initial equations"),
+            Rule::connections_section => (&mut seen.connections, "connections"),
+            _ => (&mut seen.experiment, "experiment"),
+        };
+        if let Some(first) = *slot {
+            let d = Diagnostic::error(SYNTAX, format!("duplicate `{name}` section"))
+                .at(head, "second section")
+                .with_label(first, "first one here")
+                .with_help("put all of a component's items of one kind in one section");
+            self.diags.push(d);
+        }
+        *slot = Some(head);
+        match rule {
+            Rule::equations_section => {
+                let eqs = self.equations(section, false);
+                c.equations.extend(eqs);
+            }
+            Rule::initial_section => {
+                let eqs = self.equations(section, false);
+                c.initial_equations.extend(eqs);
+            }
+            Rule::connections_section => {
+                for stmt in kids(section).filter(|p| p.as_rule() == Rule::connect_stmt) {
+                    let connect = self.connect(stmt);
+                    c.connections.push(connect);
+                }
+            }
+            _ => {
+                let experiment = self.experiment(section);
+                c.experiment = Some(experiment);
+            }
+        }
+    }
+
+    /// The keywords that open a section: `initial equations`, `connections`, ...
+    fn section_head(&self, section: &P<'_>) -> Span {
+        let mut keywords = section.clone().into_inner().take_while(|p| {
+            matches!(
+                p.as_rule(),
+                Rule::kw_equations | Rule::kw_initial | Rule::kw_connections | Rule::kw_experiment
+            )
+        });
+        let first = keywords.next().map(|k| self.span(&k));
+        let last = keywords.last().map(|k| self.span(&k));
+        match (first, last) {
+            (Some(f), Some(l)) => f.to(l),
+            (Some(f), None) => f,
+            _ => self.span(section),
+        }
+    }
+
+    fn connect(&mut self, pair: P<'_>) -> Connect {
+        let span = self.span(&pair);
+        let ends: Vec<Path> =
+            kids(pair).filter(|p| p.as_rule() == Rule::path).map(|p| self.path(p)).collect();
+        if ends.len() < 2 {
+            self.error("a connection needs at least two ends", span, "only one end");
+        }
+        Connect { ends, span }
+    }
+
+    fn experiment(&mut self, pair: P<'_>) -> Experiment {
+        let span = self.span(&pair);
+        let mut settings = Vec::new();
+        for setting in kids(pair).filter(|p| p.as_rule() == Rule::setting) {
+            let span = self.span(&setting);
+            let mut kids = kids(setting);
+            let name = self.ident(kids.next().expect(GRAMMAR));
+            let value = self.expr(kids.next().expect(GRAMMAR));
+            settings.push(Setting { name, value, span });
+        }
+        Experiment { settings, span }
+    }
+
+    // -------------------------------------------------------------- equations
+
+    fn equations(&mut self, block: P<'_>, in_when: bool) -> Vec<Equation> {
+        let mut out = Vec::new();
+        for eq in block.into_inner().filter(|p| p.as_rule() == Rule::equation) {
+            out.push(self.equation(eq, in_when));
+        }
+        out
+    }
+
+    fn equation(&mut self, pair: P<'_>, in_when: bool) -> Equation {
+        let eq = pair.into_inner().next().expect(GRAMMAR);
+        let span = self.span(&eq);
+        let kind = match eq.as_rule() {
+            Rule::simple_eq => {
+                let mut kids = kids(eq);
+                let lhs = self.expr(kids.next().expect(GRAMMAR));
+                let rhs = self.expr(kids.next().expect(GRAMMAR));
+                EquationKind::Simple { lhs, rhs }
+            }
+            Rule::reinit_eq => self.reinit(eq, span, in_when),
+            _ => self.when(eq, span, in_when),
+        };
+        Equation { kind, span }
+    }
+
+    fn reinit(&mut self, eq: P<'_>, span: Span, in_when: bool) -> EquationKind {
+        if !in_when {
+            let d = Diagnostic::error(SYNTAX, "`reinit` is only allowed inside `when`")
+                .at(span, "not inside a `when` equation")
+                .with_help("write it as `when CONDITION then reinit(x, value) end`");
+            self.diags.push(d);
+        }
+        let mut kids = kids(eq).skip(1);
+        let target = self.path(kids.next().expect(GRAMMAR));
+        let value = self.expr(kids.next().expect(GRAMMAR));
+        EquationKind::Reinit { target, value }
+    }
+
+    /// A nested `when` is reported and its body skipped, so nesting depth in the
+    /// input never becomes recursion depth here.
+    fn when(&mut self, eq: P<'_>, span: Span, in_when: bool) -> EquationKind {
+        if in_when {
+            self.error("`when` equations cannot be nested", span, "inside another `when`");
+            return EquationKind::When { branches: Vec::new() };
+        }
+        let mut branches = Vec::new();
+        for branch in eq.into_inner() {
+            if !matches!(branch.as_rule(), Rule::when_branch | Rule::elsewhen_branch) {
+                continue;
+            }
+            let span = self.span(&branch);
+            let condition = self.expr(kids(branch.clone()).nth(1).expect(GRAMMAR));
+            let equations = self.equations(branch, true);
+            branches.push(WhenBranch { condition, equations, span });
+        }
+        EquationKind::When { branches }
+    }
+
+    // -------------------------------------------------------------- expressions
+
+    fn expr(&mut self, pair: P<'_>) -> Expr {
+        let pair = skip_wrappers(pair);
+        let span = self.span(&pair);
+        let kind = self.nested(1, span, |s| s.expr_kind(pair));
+        Expr { kind, span }
+    }
+
+    /// Runs `f` `levels` deeper in the expression tree, or reports the input as
+    /// nested too deeply and gives a placeholder (the result is an error anyway).
+    fn nested(&mut self, levels: usize, span: Span, f: impl FnOnce(&mut Self) -> ExprKind) -> ExprKind {
+        if self.depth + levels > MAX_DEPTH {
+            if !self.too_deep {
+                self.too_deep = true;
+                let message = format!("expression nested too deeply (more than {MAX_DEPTH} levels)");
+                self.error(message, span, "too deep");
+            }
+            return ExprKind::Bool(false);
+        }
+        self.depth += levels;
+        let kind = f(self);
+        self.depth -= levels;
+        kind
+    }
+
+    fn expr_kind(&mut self, pair: P<'_>) -> ExprKind {
+        match pair.as_rule() {
+            Rule::if_expr => self.if_expr(pair),
+            Rule::not_expr => {
+                let operand = self.expr(pair.into_inner().nth(1).expect(GRAMMAR));
+                ExprKind::Unary { op: UnaryOp::Not, operand: Box::new(operand) }
+            }
+            Rule::unary => {
+                let operand = self.expr(pair.into_inner().nth(1).expect(GRAMMAR));
+                ExprKind::Unary { op: UnaryOp::Neg, operand: Box::new(operand) }
+            }
+            Rule::power => {
+                let mut kids = pair.into_inner();
+                let base = self.expr(kids.next().expect(GRAMMAR));
+                let exponent = self.expr(kids.nth(1).expect(GRAMMAR));
+                ExprKind::Binary { op: BinaryOp::Pow, lhs: Box::new(base), rhs: Box::new(exponent) }
+            }
+            Rule::or_expr | Rule::and_expr | Rule::cmp_expr | Rule::sum | Rule::product => {
+                self.chain(pair)
+            }
+            Rule::number => self.number(pair),
+            Rule::kw_true => ExprKind::Bool(true),
+            Rule::kw_false => ExprKind::Bool(false),
+            Rule::call => {
+                let mut kids = kids(pair);
+                let function = self.ident(kids.next().expect(GRAMMAR));
+                let args = kids.map(|a| self.expr(a)).collect();
+                ExprKind::Call { function, args }
+            }
+            Rule::paren => {
+                // The parenthesised expression keeps the span with its parentheses.
+                let inner = kids(pair).next().expect(GRAMMAR);
+                self.expr(inner).kind
+            }
+            _ => ExprKind::Path(self.path(pair)),
+        }
+    }
+
+    /// `a op b op c`, folded to the left; the fold makes the tree one level deeper per
+    /// operator.
+    fn chain(&mut self, pair: P<'_>) -> ExprKind {
+        let span = self.span(&pair);
+        let mut kids = pair.into_inner();
+        let first = kids.next().expect(GRAMMAR);
+        let rest: Vec<(P<'_>, P<'_>)> = std::iter::from_fn(|| Some((kids.next()?, kids.next()?))).collect();
+        self.nested(rest.len().saturating_sub(1), span, |s| {
+            let mut acc = s.expr(first);
+            for (op, operand) in rest {
+                let rhs = s.expr(operand);
+                let span = acc.span.to(rhs.span);
+                let kind = ExprKind::Binary { op: binary_op(&op), lhs: Box::new(acc), rhs: Box::new(rhs) };
+                acc = Expr { kind, span };
+            }
+            acc.kind
+        })
+    }
+
+    fn if_expr(&mut self, pair: P<'_>) -> ExprKind {
+        let mut exprs: Vec<Expr> = Vec::new();
+        for kid in pair.into_inner().filter(|p| p.as_rule() == Rule::expr) {
+            exprs.push(self.expr(kid));
+        }
+        let otherwise = exprs.pop().expect(GRAMMAR);
+        let mut parts = exprs.into_iter();
+        let branches = std::iter::from_fn(|| Some((parts.next()?, parts.next()?))).collect();
+        ExprKind::If { branches, otherwise: Box::new(otherwise) }
+    }
+
+    fn number(&mut self, pair: P<'_>) -> ExprKind {
+        let mut value = 0.0;
+        let mut unit = None;
+        for kid in pair.into_inner() {
+            match kid.as_rule() {
+                Rule::num_lit => value = self.number_value(&kid),
+                _ => unit = Some(self.unit(kid)),
+            }
+        }
+        ExprKind::Number { value, unit }
+    }
+
+    fn number_value(&mut self, lit: &P<'_>) -> f64 {
+        match lit.as_str().parse::<f64>() {
+            Ok(v) if v.is_finite() => v,
+            _ => {
+                let span = self.span(lit);
+                self.error("number too large", span, "beyond the range of a 64-bit float");
+                0.0
+            }
+        }
+    }
+}
+
+/// Descends through precedence levels that hold a single operand (`expr` → `or_expr`
+/// → ... → `power` for a plain `x`), to the rule that builds a node.
+fn skip_wrappers(mut pair: P<'_>) -> P<'_> {
+    loop {
+        let passes_through = matches!(
+            pair.as_rule(),
+            Rule::expr
+                | Rule::or_expr
+                | Rule::and_expr
+                | Rule::not_expr
+                | Rule::cmp_expr
+                | Rule::sum
+                | Rule::product
+                | Rule::unary
+                | Rule::power
+        );
+        let mut inner = pair.clone().into_inner();
+        match (passes_through, inner.next(), inner.next()) {
+            (true, Some(only), None) => pair = only,
+            _ => return pair,
+        }
+    }
+}
+
+fn binary_op(op: &P<'_>) -> BinaryOp {
+    match op.as_str() {
+        "+" => BinaryOp::Add,
+        "-" => BinaryOp::Sub,
+        "*" => BinaryOp::Mul,
+        "/" => BinaryOp::Div,
+        "^" => BinaryOp::Pow,
+        "<" => BinaryOp::Lt,
+        "<=" => BinaryOp::Le,
+        ">" => BinaryOp::Gt,
+        ">=" => BinaryOp::Ge,
+        "==" => BinaryOp::Eq,
+        "<>" => BinaryOp::Ne,
+        "and" => BinaryOp::And,
+        _ => BinaryOp::Or,
+    }
+}
+
+// ------------------------------------------------------------------ declarations
+
+fn extends(parts: Parts, span: Span) -> Extends {
+    let base = parts.idents.into_iter().next().expect(GRAMMAR);
+    Extends { base, modifiers: parts.modifiers, span }
+}
+
+fn variables(parts: Parts, span: Span) -> Vec<Element> {
+    let discrete = parts.keywords.contains(&Rule::kw_discrete);
+    let Parts { names, ty, modifiers, doc, .. } = parts;
+    names
+        .into_iter()
+        .map(|name| {
+            Element::Variable(VarDecl {
+                name,
+                ty: ty.clone(),
+                attributes: modifiers.clone(),
+                discrete,
+                doc: doc.clone(),
+                span,
+            })
+        })
+        .collect()
+}
+
+fn nodes(parts: Parts, span: Span) -> Vec<Element> {
+    let domain = parts.idents.into_iter().next().expect(GRAMMAR);
+    let doc = parts.doc;
+    parts
+        .names
+        .into_iter()
+        .map(|name| Element::Node(NodeDecl { name, domain: domain.clone(), doc: doc.clone(), span }))
+        .collect()
+}
+
+fn ports(parts: Parts, span: Span) -> Vec<Element> {
+    let direction = if parts.keywords.contains(&Rule::kw_input) {
+        Direction::Input
+    } else {
+        Direction::Output
+    };
+    let Parts { names, ty, modifiers, doc, .. } = parts;
+    names
+        .into_iter()
+        .map(|name| {
+            Element::Port(PortDecl {
+                direction,
+                name,
+                ty: ty.clone(),
+                attributes: modifiers.clone(),
+                doc: doc.clone(),
+                span,
+            })
+        })
+        .collect()
+}
+
+fn instance(parts: Parts, span: Span) -> Element {
+    let mut idents = parts.idents.into_iter();
+    let name = idents.next().expect(GRAMMAR);
+    let component = idents.next().expect(GRAMMAR);
+    Element::Instance(InstanceDecl { name, component, modifiers: parts.modifiers, doc: parts.doc, span })
+}
+
+// ------------------------------------------------------------------ syntax errors
+
+/// Keywords, for "`end` is a keyword" help.
+const KEYWORDS: &[&str] = &[
+    "domain", "component", "model", "end", "extends", "parameter", "structural", "variable",
+    "discrete", "node", "input", "output", "equations", "initial", "connections", "experiment",
+    "connect", "when", "elsewhen", "then", "if", "elseif", "else", "and", "or", "not", "true",
+    "false", "across", "through",
+];
+
+/// What a rule is called in "expected ..." messages; `None` for rules never worth
+/// naming.
+fn expected_name(rule: Rule) -> Option<&'static str> {
+    use Rule::*;
+    Some(match rule {
+        EOI => "end of file",
+        eol => "end of line",
+        item => "`domain`, `component` or `model`",
+        ident | path | name_list => "a name",
+        doc => "a doc string",
+        declaration => "a declaration",
+        section => "a section",
+        equation | simple_eq => "an equation",
+        domain_var => "`across` or `through`",
+        end_clause | kw_end => "`end`",
+        type_ref | unit_type => "a type",
+        modifiers | lparen => "`(`",
+        modifier => "a modifier",
+        setting => "a setting",
+        connect_stmt | kw_connect => "`connect`",
+        when_eq | when_branch | kw_when => "`when`",
+        elsewhen_branch | kw_elsewhen => "`elsewhen`",
+        reinit_eq | kw_reinit => "`reinit`",
+        expr | if_expr | or_expr | and_expr | not_expr | cmp_expr | sum | product | unary
+        | power | paren | call | neg_op => "an expression",
+        number | num_lit => "a number",
+        unit | unit_one => "a unit",
+        cmp_op | add_op | mul_op | pow_op | kw_and | kw_or => "an operator",
+        rparen => "`)`",
+        lbracket => "`[`",
+        rbracket => "`]`",
+        comma => "`,`",
+        colon => "`:`",
+        assign => "`=`",
+        equations_section | kw_equations => "`equations`",
+        initial_section | kw_initial => "`initial equations`",
+        connections_section | kw_connections => "`connections`",
+        experiment_section | kw_experiment => "`experiment`",
+        kw_domain => "`domain`",
+        kw_component => "`component`",
+        kw_model => "`model`",
+        kw_extends => "`extends`",
+        kw_parameter => "`parameter`",
+        kw_structural => "`structural`",
+        kw_variable => "`variable`",
+        kw_discrete => "`discrete`",
+        kw_node => "`node`",
+        kw_input => "`input`",
+        kw_output => "`output`",
+        kw_then => "`then`",
+        kw_if => "`if`",
+        kw_elseif => "`elseif`",
+        kw_else => "`else`",
+        kw_not => "`not`",
+        kw_true => "`true`",
+        kw_false => "`false`",
+        kw_across => "`across`",
+        kw_through => "`through`",
+        _ => return None,
+    })
+}
+
+/// Names in a readable order: what may come here first, line and file ends last.
+fn expected_list(positives: &[Rule]) -> Vec<&'static str> {
+    let mut names: Vec<&'static str> = Vec::new();
+    for name in positives.iter().filter_map(|r| expected_name(*r)) {
+        if !names.contains(&name) {
+            names.push(name);
+        }
+    }
+    let rank = |n: &&str| match *n {
+        "`end`" => 1,
+        "end of line" => 2,
+        "end of file" => 3,
+        _ => 0,
+    };
+    names.sort_by_key(rank);
+    names
+}
+
+/// `a`, `a or b`, `a, b or c`.
+fn join_or(names: &[&str]) -> String {
+    match names {
+        [] => String::new(),
+        [one] => one.to_string(),
+        [init @ .., last] => format!("{} or {last}", init.join(", ")),
+    }
+}
+
+/// The token at a syntax error: how to name it and how many bytes it covers.
+struct Found {
+    describe: String,
+    len: usize,
+    text: String,
+}
+
+fn found_at(text: &str, pos: usize) -> Found {
+    let rest = text.get(pos..).unwrap_or("");
+    let found = |describe: &str, len: usize| Found {
+        describe: describe.to_string(),
+        len,
+        text: rest.get(..len).unwrap_or("").to_string(),
+    };
+    let Some(c) = rest.chars().next() else {
+        return found("end of file", 0);
+    };
+    if rest.starts_with("\r\n") {
+        return found("end of line", 2);
+    }
+    if c == '\n' || c == '\r' {
+        return found("end of line", 1);
+    }
+    if rest.starts_with("/*") {
+        return found("an unterminated comment", 2);
+    }
+    if c == '"' {
+        let line = rest.lines().next().unwrap_or(rest);
+        return match line[1..].find('"') {
+            Some(close) => found("a string", close + 2),
+            None => found("an unterminated string", line.len()),
+        };
+    }
+    if c.is_whitespace() {
+        return found("whitespace", c.len_utf8());
+    }
+    let len = if c.is_ascii_alphanumeric() || c == '_' {
+        let numeric = c.is_ascii_digit() || c == '.';
+        rest.find(|ch: char| !(ch.is_ascii_alphanumeric() || ch == '_' || (numeric && ch == '.')))
+            .unwrap_or(rest.len())
+    } else if ["<=", ">=", "<>", "=="].iter().any(|op| rest.starts_with(op)) {
+        2
+    } else {
+        c.len_utf8()
+    };
+    let token = &rest[..len];
+    Found { describe: format!("`{token}`"), len, text: token.to_string() }
+}
+
+/// Whether the token at `pos` is the first thing on its line.
+fn starts_line(text: &str, pos: usize) -> bool {
+    let before = text.get(..pos).unwrap_or("");
+    let line_start = before.rfind('\n').map_or(0, |nl| nl + 1);
+    before[line_start..].trim().is_empty()
+}
+
+/// A hint for the common mistakes behind a syntax error.
+fn syntax_help(text: &str, pos: usize, found: &Found, expected: &[&str]) -> Option<String> {
+    let token = found.text.as_str();
+    if KEYWORDS.contains(&token) && expected.contains(&"a name") {
+        return Some(format!("`{token}` is a keyword and cannot be used as a name"));
+    }
+    if token == "connect" && expected.contains(&"an equation") {
+        return Some("connections go in the `connections` section".to_string());
+    }
+    let binary = ["+", "*", "/", "^", "<", ">", "<=", ">=", "==", "<>", "and", "or"];
+    if binary.contains(&token) && starts_line(text, pos) {
+        return Some(
+            "a line cannot start with a binary operator; to continue an expression on \
+             the next line, end this line with the operator"
+                .to_string(),
+        );
+    }
+    if expected.contains(&"a section") {
+        return Some(
+            "sections are `equations`, `initial equations`, `connections` and `experiment`"
+                .to_string(),
+        );
+    }
+    None
+}
+
+fn syntax_error(file: FileId, text: &str, err: &PestError<Rule>) -> Diagnostic {
+    let pos = match err.location {
+        InputLocation::Pos(p) => p,
+        InputLocation::Span((start, _)) => start,
+    }
+    .min(text.len());
+    let found = found_at(text, pos);
+    let span = Span::new(file, pos, pos + found.len);
+    match &err.variant {
+        ErrorVariant::ParsingError { positives, .. } => {
+            let expected = expected_list(positives);
+            let message = if expected.is_empty() {
+                format!("unexpected {}", found.describe)
+            } else {
+                format!("expected {}, found {}", join_or(&expected), found.describe)
+            };
+            let help = syntax_help(text, pos, &found, &expected);
+            let d = Diagnostic::error(SYNTAX, message).at(span, format!("unexpected {}", found.describe));
+            match help {
+                Some(h) => d.with_help(h),
+                None => d,
+            }
+        }
+        ErrorVariant::CustomError { message } => {
+            Diagnostic::error(SYNTAX, "the input is nested too deeply to parse")
+                .at(span, "while parsing this")
+                .with_note(format!("the parser stopped: {message}"))
+        }
+    }
+}
