@@ -1,0 +1,161 @@
+//! ehac as a library: compile a model once, set parameters, simulate many times.
+//! The command line (`src/main.rs`) and the optimizer are both built on this API.
+//!
+//! ```no_run
+//! let mut model = ehac::Model::compile_file("rc.eham".as_ref(), &ehac::CompileOptions::default())?;
+//! model.set("r.R", 2e3)?;
+//! let result = model.simulate(&ehac::SimOptions::default())?;
+//! println!("{:?}", result.final_value("c.v"));
+//! # Ok::<(), ehac::Error>(())
+//! ```
+
+pub mod csv;
+mod init;
+mod loader;
+mod params;
+pub mod render;
+mod sim;
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use ehac_compiler::CompiledModel;
+use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
+
+pub use ehac_compiler::dump;
+pub use ehac_solver::{LinearSolverKind, SolverStats};
+pub use loader::LIBRARY_PATH_VAR;
+pub use sim::{SimOptions, SimResult};
+
+static COMPILATIONS: AtomicUsize = AtomicUsize::new(0);
+
+/// How many models this process has compiled; lets tests prove that re-running a
+/// model with new parameters does not compile again.
+pub fn compilations() -> usize {
+    COMPILATIONS.load(Ordering::Relaxed)
+}
+
+/// Diagnostics together with the sources they point into, ready to render.
+#[derive(Debug, Clone)]
+pub struct Error {
+    pub diagnostics: Diagnostics,
+    pub sources: SourceMap,
+}
+
+impl Error {
+    fn new(diagnostics: impl Into<Diagnostics>, sources: SourceMap) -> Self {
+        Error { diagnostics: diagnostics.into(), sources }
+    }
+
+    /// The diagnostics as text with file:line:col and carets (no colors).
+    pub fn render(&self) -> String {
+        render::to_string(&self.diagnostics, &self.sources)
+    }
+
+    /// The error codes, in order, for tests.
+    pub fn codes(&self) -> Vec<&'static str> {
+        self.diagnostics.iter().map(|d| d.code).collect()
+    }
+}
+
+impl std::fmt::Display for Error {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.render())
+    }
+}
+
+impl std::error::Error for Error {}
+
+#[derive(Debug, Clone, Default)]
+pub struct CompileOptions {
+    /// User library directories, searched in addition to the standard library.
+    pub libraries: Vec<PathBuf>,
+    /// The model to compile; default: the last `model` declared in the file.
+    pub model: Option<String>,
+}
+
+/// A compiled model and the parameter values of the next simulation.
+#[derive(Clone)]
+pub struct Model {
+    compiled: Arc<CompiledModel>,
+    sources: Arc<SourceMap>,
+    overrides: Vec<Option<f64>>,
+}
+
+impl Model {
+    pub fn compile_file(path: &Path, options: &CompileOptions) -> Result<Model, Error> {
+        let (sources, library, name) = loader::load_file(path, options)?;
+        Self::compile_loaded(sources, &library, &name)
+    }
+
+    /// Compiles model source given as text; `name` is the file name shown in messages.
+    pub fn compile_str(name: &str, text: &str, options: &CompileOptions) -> Result<Model, Error> {
+        let (sources, library, model) = loader::load_text(name, text, options)?;
+        Self::compile_loaded(sources, &library, &model)
+    }
+
+    fn compile_loaded(sources: SourceMap, library: &ehac_compiler::Library, name: &str) -> Result<Model, Error> {
+        COMPILATIONS.fetch_add(1, Ordering::Relaxed);
+        let compiled = ehac_compiler::compile(library, name).map_err(|d| Error::new(d, sources.clone()))?;
+        let overrides = vec![None; compiled.params.len()];
+        Ok(Model { compiled: Arc::new(compiled), sources: Arc::new(sources), overrides })
+    }
+
+    pub fn compiled(&self) -> &CompiledModel {
+        &self.compiled
+    }
+
+    pub fn sources(&self) -> &SourceMap {
+        &self.sources
+    }
+
+    /// Sets a parameter (SI units) for the following simulations. Derived parameters
+    /// may be set too; their expression is then replaced by the value. Structural
+    /// parameters cannot change without compiling again.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), Error> {
+        let index = params::lookup(&self.compiled, name).map_err(|d| self.error(d))?;
+        self.overrides[index] = Some(value);
+        Ok(())
+    }
+
+    /// Sets a parameter from text with an optional unit (`2 kOhm`, `0.5`), checking
+    /// the unit against the parameter's.
+    pub fn set_text(&mut self, name: &str, value: &str) -> Result<(), Error> {
+        let index = params::lookup(&self.compiled, name).map_err(|d| self.error(d))?;
+        let si = params::parse_value(&self.compiled.params[index], value).map_err(|d| self.error(d))?;
+        self.overrides[index] = Some(si);
+        Ok(())
+    }
+
+    /// Forgets every `set`: back to the defaults of the source.
+    pub fn reset(&mut self) {
+        self.overrides.iter_mut().for_each(|o| *o = None);
+    }
+
+    /// Current value of every parameter, derived ones evaluated.
+    pub fn parameter_values(&self) -> Vec<f64> {
+        params::values(&self.compiled, &self.overrides)
+    }
+
+    pub fn parameter(&self, name: &str) -> Option<f64> {
+        let i = self.compiled.param_index(name)?;
+        Some(self.parameter_values()[i.0 as usize])
+    }
+
+    pub fn simulate(&self, options: &SimOptions) -> Result<SimResult, Error> {
+        let p = self.parameter_values();
+        sim::simulate(&self.compiled, &p, options).map_err(|d| self.error(d))
+    }
+
+    fn error(&self, d: Diagnostic) -> Error {
+        Error::new(d, (*self.sources).clone())
+    }
+}
+
+/// Parses and flattens without structural analysis, for `ehac flatten`.
+pub fn flatten_file(path: &Path, options: &CompileOptions) -> Result<String, Error> {
+    let (sources, library, name) = loader::load_file(path, options)?;
+    let flat = ehac_compiler::flatten::flatten(&library, &name).map_err(|d| Error::new(d, sources.clone()))?;
+    Ok(dump::flat(&flat))
+}

@@ -1,1 +1,173 @@
-fn main() {}
+//! The `ehac` command line: `run`, `check` and `flatten` a model.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Parser, Subcommand};
+
+use ehac::{CompileOptions, Error, Model, SimOptions};
+
+#[derive(Parser)]
+#[command(name = "ehac", version, about = "Compile and simulate acausal multi-domain models written in .eham")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Args)]
+struct Source {
+    /// The model file
+    file: PathBuf,
+    /// Additional library directory (repeatable); EHAC_LIBRARY_PATH is searched too
+    #[arg(long = "lib", value_name = "DIR")]
+    libraries: Vec<PathBuf>,
+    /// The model to compile; default: the last `model` in the file
+    #[arg(long)]
+    model: Option<String>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Compile and simulate a model, writing results as CSV
+    Run {
+        #[command(flatten)]
+        source: Source,
+        /// Stop time in seconds, or with a unit (`20ms`)
+        #[arg(long)]
+        stop: Option<String>,
+        /// Output interval in seconds, or with a unit
+        #[arg(long)]
+        interval: Option<String>,
+        /// Relative tolerance
+        #[arg(long)]
+        tolerance: Option<f64>,
+        /// Set a parameter: NAME=VALUE, the value with an optional unit (`r.R=2kOhm`)
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// Output CSV file
+        #[arg(long, short, default_value = "results.csv")]
+        out: PathBuf,
+        /// Variables to write: comma-separated patterns with `*` (default: all)
+        #[arg(long)]
+        vars: Option<String>,
+    },
+    /// Compile a model and print its equations, states, algebraic variables and parameters
+    Check {
+        #[command(flatten)]
+        source: Source,
+    },
+    /// Print the flat DAE of a model
+    Flatten {
+        #[command(flatten)]
+        source: Source,
+    },
+}
+
+/// A failure to report: diagnostics with sources, or a plain message.
+enum Failure {
+    Diagnostics(Error),
+    Message(String),
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        Failure::Diagnostics(e)
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Diagnostics(e)) => {
+            ehac::render::to_stderr(&e.diagnostics, &e.sources);
+            ExitCode::FAILURE
+        }
+        Err(Failure::Message(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn options(source: &Source) -> CompileOptions {
+    CompileOptions { libraries: source.libraries.clone(), model: source.model.clone() }
+}
+
+fn run(command: Command) -> Result<(), Failure> {
+    match command {
+        Command::Run { source, stop, interval, tolerance, params, out, vars } => {
+            let started = Instant::now();
+            let mut model = Model::compile_file(&source.file, &options(&source))?;
+            let compiled_in = started.elapsed();
+            for p in &params {
+                let Some((name, value)) = p.split_once('=') else {
+                    return Err(Failure::Message(format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm")));
+                };
+                model.set_text(name.trim(), value)?;
+            }
+            let sim = SimOptions {
+                stop: stop.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
+                interval: interval.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
+                tolerance,
+                outputs: vars.map(|v| v.split(',').map(|s| s.trim().to_string()).collect()).unwrap_or_default(),
+                ..SimOptions::default()
+            };
+            let result = model.simulate(&sim)?;
+            let simulated_in = started.elapsed() - compiled_in;
+            ehac::csv::write(&result, &out).map_err(|e| Failure::Message(format!("cannot write `{}`: {e}", out.display())))?;
+            summary(&model, &result, &out, compiled_in.as_secs_f64(), simulated_in.as_secs_f64());
+            Ok(())
+        }
+        Command::Check { source } => {
+            let model = Model::compile_file(&source.file, &options(&source))?;
+            print!("{}", ehac::dump::summary(model.compiled()));
+            Ok(())
+        }
+        Command::Flatten { source } => {
+            print!("{}", ehac::flatten_file(&source.file, &options(&source))?);
+            Ok(())
+        }
+    }
+}
+
+/// `0.02`, `20ms`, `20 ms`: a time in seconds.
+fn seconds(text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    let split = t.find(|c: char| c.is_alphabetic()).unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let value: f64 = number.trim().parse().map_err(|_| format!("`{text}` is not a time"))?;
+    if unit.trim().is_empty() {
+        return Ok(value);
+    }
+    let u = ehac_dsl::units::parse_unit(unit.trim()).map_err(|e| format!("`{text}`: {}", e.message))?;
+    if u.dim.to_string() != "s" {
+        return Err(format!("`{text}` is not a time"));
+    }
+    Ok(value * u.scale)
+}
+
+fn summary(model: &Model, result: &ehac::SimResult, out: &Path, compile_s: f64, simulate_s: f64) {
+    let c = model.compiled();
+    let s = &result.stats;
+    let t_end = result.time.last().copied().unwrap_or_default();
+    println!("{}: {} unknowns ({} states), compiled in {:.1} ms", c.name, c.size(), c.report.states.len(), compile_s * 1e3);
+    println!(
+        "simulated to t = {t_end} s in {:.1} ms: {} steps, {} residual and {} Jacobian evaluations, {} events",
+        simulate_s * 1e3,
+        s.steps,
+        s.residual_evals,
+        s.jacobian_evals,
+        result.events
+    );
+    let shown = result.names.len().min(8);
+    for (j, name) in result.names.iter().enumerate().take(shown) {
+        let v = result.rows.last().map_or(f64::NAN, |r| r[j]);
+        println!("  {name} = {v:.6e} {}", result.units[j]);
+    }
+    if result.names.len() > shown {
+        println!("  ... and {} more", result.names.len() - shown);
+    }
+    println!("wrote {} rows x {} columns to {}", result.time.len(), result.names.len() + 1, out.display());
+}

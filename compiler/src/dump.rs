@@ -29,7 +29,7 @@ fn write_expr(pool: &ExprPool, e: ExprId, var: &dyn Fn(u32) -> String, param: &d
     if paren {
         out.push('(');
     }
-    let mut sub = |x: ExprId, level: u8, out: &mut String| write_expr(pool, x, var, param, out, level);
+    let sub = |x: ExprId, level: u8, out: &mut String| write_expr(pool, x, var, param, out, level);
     match node {
         Node::Const(bits) => {
             let _ = write!(out, "{}", f64::from_bits(bits));

@@ -978,7 +978,7 @@ impl<'a> Flattener<'a> {
                 }
                 match end {
                     End::Node(n, _) => {
-                        let (a, b) = (&self.nodes[n.0 as usize].domain, &self.nodes[(first.1 / 2)].domain);
+                        let (a, b) = (&self.nodes[n.0 as usize].domain, &self.nodes[first.1 / 2].domain);
                         if a != b {
                             self.diags.push(
                                 Diagnostic::error("E0209", format!("cannot connect a {a} node with a {b} node"))

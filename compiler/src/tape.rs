@@ -4,7 +4,7 @@
 
 use std::collections::HashMap;
 
-use crate::expr::{apply, CmpOp, ExprId, ExprPool, Func1, Func2, Node};
+use crate::expr::{CmpOp, ExprId, ExprPool, Func1, Func2, Node};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Op {
@@ -159,11 +159,10 @@ impl<'a> TapeBuilder<'a> {
     }
 }
 
-/// Keeps the tape and the reference evaluator in step: both use the same rules.
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expr::{ParamId, VarId};
+    use crate::expr::{apply, ParamId, VarId};
 
     struct Direct;
     impl Leaves for Direct {

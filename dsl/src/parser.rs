@@ -34,7 +34,12 @@ const MAX_DEPTH: usize = 256;
 pub fn parse_file(file: FileId, text: &str) -> Result<File, Diagnostics> {
     let mut pairs = EhamParser::parse(Rule::file, text)
         .map_err(|e| Diagnostics::from(syntax_error(file, text, &e)))?;
-    let mut lower = Lower { file, diags: Diagnostics::new(), depth: 0, too_deep: false };
+    let mut lower = Lower {
+        file,
+        diags: Diagnostics::new(),
+        depth: 0,
+        too_deep: false,
+    };
     let items = pairs.next().map(|f| lower.items(f)).unwrap_or_default();
     lower.diags.into_result(File { items })
 }
@@ -73,7 +78,10 @@ fn has_kid(pair: &P<'_>, rule: Rule) -> bool {
 /// The text of a doc string without quotes, escapes resolved.
 fn doc_text(pair: &P<'_>) -> String {
     let raw = pair.as_str();
-    let inner = raw.strip_prefix('"').and_then(|s| s.strip_suffix('"')).unwrap_or(raw);
+    let inner = raw
+        .strip_prefix('"')
+        .and_then(|s| s.strip_suffix('"'))
+        .unwrap_or(raw);
     let mut out = String::with_capacity(inner.len());
     let mut chars = inner.chars();
     while let Some(c) = chars.next() {
@@ -133,7 +141,11 @@ impl Lower {
         let start = pair.as_span().start();
         let mut end = pair.as_span().end();
         let mut last = pair.clone();
-        while let Some(child) = last.into_inner().filter(|c| c.as_rule() != Rule::eol).last() {
+        while let Some(child) = last
+            .into_inner()
+            .filter(|c| c.as_rule() != Rule::eol)
+            .last()
+        {
             end = child.as_span().end();
             last = child;
         }
@@ -141,16 +153,23 @@ impl Lower {
     }
 
     fn error(&mut self, message: impl Into<String>, span: Span, label: impl Into<String>) {
-        self.diags.push(Diagnostic::error(SYNTAX, message).at(span, label));
+        self.diags
+            .push(Diagnostic::error(SYNTAX, message).at(span, label));
     }
 
     fn ident(&self, pair: P<'_>) -> Ident {
-        Ident { name: pair.as_str().to_string(), span: self.span(&pair) }
+        Ident {
+            name: pair.as_str().to_string(),
+            span: self.span(&pair),
+        }
     }
 
     fn path(&self, pair: P<'_>) -> Path {
         let span = self.span(&pair);
-        Path { parts: pair.into_inner().map(|p| self.ident(p)).collect(), span }
+        Path {
+            parts: pair.into_inner().map(|p| self.ident(p)).collect(),
+            span,
+        }
     }
 
     fn items(&mut self, file: P<'_>) -> Vec<Item> {
@@ -172,14 +191,24 @@ impl Lower {
         let mut kids = kids(pair);
         kids.next(); // `domain`
         let name = self.ident(kids.next().expect(GRAMMAR));
-        let mut d = DomainDecl { name, doc: None, across: Vec::new(), through: Vec::new(), span };
+        let mut d = DomainDecl {
+            name,
+            doc: None,
+            across: Vec::new(),
+            through: Vec::new(),
+            span,
+        };
         for kid in kids {
             match kid.as_rule() {
                 Rule::doc => d.doc = Some(doc_text(&kid)),
                 Rule::domain_var => {
                     let across = has_kid(&kid, Rule::kw_across);
                     let var = self.domain_var(kid);
-                    if across { d.across.push(var) } else { d.through.push(var) }
+                    if across {
+                        d.across.push(var)
+                    } else {
+                        d.through.push(var)
+                    }
                 }
                 Rule::end_clause => self.check_end(kid, &d.name, "domain"),
                 _ => {}
@@ -207,7 +236,10 @@ impl Lower {
         if end_name.name != name.name {
             let d = Diagnostic::error(
                 SYNTAX,
-                format!("`end {}` does not match `{head} {}`", end_name.name, name.name),
+                format!(
+                    "`end {}` does not match `{head} {}`",
+                    end_name.name, name.name
+                ),
             )
             .at(end_name.span, format!("expected `end {}`", name.name))
             .with_label(name.span, format!("`{head}` declared here"));
@@ -328,7 +360,10 @@ impl Lower {
 
     /// A unit as written, checked against [`units::parse_unit`] (`E0102`).
     fn unit(&mut self, pair: P<'_>) -> UnitExpr {
-        let unit = UnitExpr { text: pair.as_str().to_string(), span: self.span(&pair) };
+        let unit = UnitExpr {
+            text: pair.as_str().to_string(),
+            span: self.span(&pair),
+        };
         if let Err(e) = units::parse_unit(&unit.text) {
             let start = unit.span.start as usize + e.offset;
             let at = Span::new(self.file, start, start + e.len);
@@ -348,7 +383,11 @@ impl Lower {
             let mut kids = kids(m);
             let target = self.path(kids.next().expect(GRAMMAR));
             let value = self.expr(kids.next().expect(GRAMMAR));
-            out.push(Modifier { target, value, span });
+            out.push(Modifier {
+                target,
+                value,
+                span,
+            });
         }
         out
     }
@@ -414,8 +453,10 @@ impl Lower {
 
     fn connect(&mut self, pair: P<'_>) -> Connect {
         let span = self.span(&pair);
-        let ends: Vec<Path> =
-            kids(pair).filter(|p| p.as_rule() == Rule::path).map(|p| self.path(p)).collect();
+        let ends: Vec<Path> = kids(pair)
+            .filter(|p| p.as_rule() == Rule::path)
+            .map(|p| self.path(p))
+            .collect();
         if ends.len() < 2 {
             self.error("a connection needs at least two ends", span, "only one end");
         }
@@ -478,8 +519,14 @@ impl Lower {
     /// input never becomes recursion depth here.
     fn when(&mut self, eq: P<'_>, span: Span, in_when: bool) -> EquationKind {
         if in_when {
-            self.error("`when` equations cannot be nested", span, "inside another `when`");
-            return EquationKind::When { branches: Vec::new() };
+            self.error(
+                "`when` equations cannot be nested",
+                span,
+                "inside another `when`",
+            );
+            return EquationKind::When {
+                branches: Vec::new(),
+            };
         }
         let mut branches = Vec::new();
         for branch in eq.into_inner() {
@@ -489,7 +536,11 @@ impl Lower {
             let span = self.span(&branch);
             let condition = self.expr(kids(branch.clone()).nth(1).expect(GRAMMAR));
             let equations = self.equations(branch, true);
-            branches.push(WhenBranch { condition, equations, span });
+            branches.push(WhenBranch {
+                condition,
+                equations,
+                span,
+            });
         }
         EquationKind::When { branches }
     }
@@ -505,11 +556,17 @@ impl Lower {
 
     /// Runs `f` `levels` deeper in the expression tree, or reports the input as
     /// nested too deeply and gives a placeholder (the result is an error anyway).
-    fn nested(&mut self, levels: usize, span: Span, f: impl FnOnce(&mut Self) -> ExprKind) -> ExprKind {
+    fn nested(
+        &mut self,
+        levels: usize,
+        span: Span,
+        f: impl FnOnce(&mut Self) -> ExprKind,
+    ) -> ExprKind {
         if self.depth + levels > MAX_DEPTH {
             if !self.too_deep {
                 self.too_deep = true;
-                let message = format!("expression nested too deeply (more than {MAX_DEPTH} levels)");
+                let message =
+                    format!("expression nested too deeply (more than {MAX_DEPTH} levels)");
                 self.error(message, span, "too deep");
             }
             return ExprKind::Bool(false);
@@ -524,18 +581,28 @@ impl Lower {
         match pair.as_rule() {
             Rule::if_expr => self.if_expr(pair),
             Rule::not_expr => {
-                let operand = self.expr(pair.into_inner().nth(1).expect(GRAMMAR));
-                ExprKind::Unary { op: UnaryOp::Not, operand: Box::new(operand) }
+                let operand = self.expr(kids(pair).nth(1).expect(GRAMMAR));
+                ExprKind::Unary {
+                    op: UnaryOp::Not,
+                    operand: Box::new(operand),
+                }
             }
             Rule::unary => {
-                let operand = self.expr(pair.into_inner().nth(1).expect(GRAMMAR));
-                ExprKind::Unary { op: UnaryOp::Neg, operand: Box::new(operand) }
+                let operand = self.expr(kids(pair).nth(1).expect(GRAMMAR));
+                ExprKind::Unary {
+                    op: UnaryOp::Neg,
+                    operand: Box::new(operand),
+                }
             }
             Rule::power => {
-                let mut kids = pair.into_inner();
+                let mut kids = kids(pair);
                 let base = self.expr(kids.next().expect(GRAMMAR));
                 let exponent = self.expr(kids.nth(1).expect(GRAMMAR));
-                ExprKind::Binary { op: BinaryOp::Pow, lhs: Box::new(base), rhs: Box::new(exponent) }
+                ExprKind::Binary {
+                    op: BinaryOp::Pow,
+                    lhs: Box::new(base),
+                    rhs: Box::new(exponent),
+                }
             }
             Rule::or_expr | Rule::and_expr | Rule::cmp_expr | Rule::sum | Rule::product => {
                 self.chain(pair)
@@ -562,15 +629,20 @@ impl Lower {
     /// operator.
     fn chain(&mut self, pair: P<'_>) -> ExprKind {
         let span = self.span(&pair);
-        let mut kids = pair.into_inner();
+        let mut kids = kids(pair);
         let first = kids.next().expect(GRAMMAR);
-        let rest: Vec<(P<'_>, P<'_>)> = std::iter::from_fn(|| Some((kids.next()?, kids.next()?))).collect();
+        let rest: Vec<(P<'_>, P<'_>)> =
+            std::iter::from_fn(|| Some((kids.next()?, kids.next()?))).collect();
         self.nested(rest.len().saturating_sub(1), span, |s| {
             let mut acc = s.expr(first);
             for (op, operand) in rest {
                 let rhs = s.expr(operand);
                 let span = acc.span.to(rhs.span);
-                let kind = ExprKind::Binary { op: binary_op(&op), lhs: Box::new(acc), rhs: Box::new(rhs) };
+                let kind = ExprKind::Binary {
+                    op: binary_op(&op),
+                    lhs: Box::new(acc),
+                    rhs: Box::new(rhs),
+                };
                 acc = Expr { kind, span };
             }
             acc.kind
@@ -585,7 +657,10 @@ impl Lower {
         let otherwise = exprs.pop().expect(GRAMMAR);
         let mut parts = exprs.into_iter();
         let branches = std::iter::from_fn(|| Some((parts.next()?, parts.next()?))).collect();
-        ExprKind::If { branches, otherwise: Box::new(otherwise) }
+        ExprKind::If {
+            branches,
+            otherwise: Box::new(otherwise),
+        }
     }
 
     fn number(&mut self, pair: P<'_>) -> ExprKind {
@@ -605,7 +680,11 @@ impl Lower {
             Ok(v) if v.is_finite() => v,
             _ => {
                 let span = self.span(lit);
-                self.error("number too large", span, "beyond the range of a 64-bit float");
+                self.error(
+                    "number too large",
+                    span,
+                    "beyond the range of a 64-bit float",
+                );
                 0.0
             }
         }
@@ -628,7 +707,7 @@ fn skip_wrappers(mut pair: P<'_>) -> P<'_> {
                 | Rule::unary
                 | Rule::power
         );
-        let mut inner = pair.clone().into_inner();
+        let mut inner = kids(pair.clone());
         match (passes_through, inner.next(), inner.next()) {
             (true, Some(only), None) => pair = only,
             _ => return pair,
@@ -658,12 +737,22 @@ fn binary_op(op: &P<'_>) -> BinaryOp {
 
 fn extends(parts: Parts, span: Span) -> Extends {
     let base = parts.idents.into_iter().next().expect(GRAMMAR);
-    Extends { base, modifiers: parts.modifiers, span }
+    Extends {
+        base,
+        modifiers: parts.modifiers,
+        span,
+    }
 }
 
 fn variables(parts: Parts, span: Span) -> Vec<Element> {
     let discrete = parts.keywords.contains(&Rule::kw_discrete);
-    let Parts { names, ty, modifiers, doc, .. } = parts;
+    let Parts {
+        names,
+        ty,
+        modifiers,
+        doc,
+        ..
+    } = parts;
     names
         .into_iter()
         .map(|name| {
@@ -685,7 +774,14 @@ fn nodes(parts: Parts, span: Span) -> Vec<Element> {
     parts
         .names
         .into_iter()
-        .map(|name| Element::Node(NodeDecl { name, domain: domain.clone(), doc: doc.clone(), span }))
+        .map(|name| {
+            Element::Node(NodeDecl {
+                name,
+                domain: domain.clone(),
+                doc: doc.clone(),
+                span,
+            })
+        })
         .collect()
 }
 
@@ -695,7 +791,13 @@ fn ports(parts: Parts, span: Span) -> Vec<Element> {
     } else {
         Direction::Output
     };
-    let Parts { names, ty, modifiers, doc, .. } = parts;
+    let Parts {
+        names,
+        ty,
+        modifiers,
+        doc,
+        ..
+    } = parts;
     names
         .into_iter()
         .map(|name| {
@@ -715,93 +817,142 @@ fn instance(parts: Parts, span: Span) -> Element {
     let mut idents = parts.idents.into_iter();
     let name = idents.next().expect(GRAMMAR);
     let component = idents.next().expect(GRAMMAR);
-    Element::Instance(InstanceDecl { name, component, modifiers: parts.modifiers, doc: parts.doc, span })
+    Element::Instance(InstanceDecl {
+        name,
+        component,
+        modifiers: parts.modifiers,
+        doc: parts.doc,
+        span,
+    })
 }
 
 // ------------------------------------------------------------------ syntax errors
 
 /// Keywords, for "`end` is a keyword" help.
 const KEYWORDS: &[&str] = &[
-    "domain", "component", "model", "end", "extends", "parameter", "structural", "variable",
-    "discrete", "node", "input", "output", "equations", "initial", "connections", "experiment",
-    "connect", "when", "elsewhen", "then", "if", "elseif", "else", "and", "or", "not", "true",
-    "false", "across", "through",
+    "domain",
+    "component",
+    "model",
+    "end",
+    "extends",
+    "parameter",
+    "structural",
+    "variable",
+    "discrete",
+    "node",
+    "input",
+    "output",
+    "equations",
+    "initial",
+    "connections",
+    "experiment",
+    "connect",
+    "when",
+    "elsewhen",
+    "then",
+    "if",
+    "elseif",
+    "else",
+    "and",
+    "or",
+    "not",
+    "true",
+    "false",
+    "across",
+    "through",
 ];
 
-/// What a rule is called in "expected ..." messages; `None` for rules never worth
+/// What a rule is called in "expected ..." messages; empty for rules never worth
 /// naming.
-fn expected_name(rule: Rule) -> Option<&'static str> {
+fn expected_names(rule: Rule) -> &'static [&'static str] {
     use Rule::*;
-    Some(match rule {
-        EOI => "end of file",
-        eol => "end of line",
-        item => "`domain`, `component` or `model`",
-        ident | path | name_list => "a name",
-        doc => "a doc string",
-        declaration => "a declaration",
-        section => "a section",
-        equation | simple_eq => "an equation",
-        domain_var => "`across` or `through`",
-        end_clause | kw_end => "`end`",
-        type_ref | unit_type => "a type",
-        modifiers | lparen => "`(`",
-        modifier => "a modifier",
-        setting => "a setting",
-        connect_stmt | kw_connect => "`connect`",
-        when_eq | when_branch | kw_when => "`when`",
-        elsewhen_branch | kw_elsewhen => "`elsewhen`",
-        reinit_eq | kw_reinit => "`reinit`",
+    match rule {
+        EOI => &["end of file"],
+        eol => &["end of line"],
+        item => &["`domain`", "`component`", "`model`"],
+        ident | path | name_list => &["a name"],
+        doc => &["a doc string"],
+        declaration => &["a declaration"],
+        section => &["a section"],
+        equation | simple_eq => &["an equation"],
+        domain_var => &["`across`", "`through`"],
+        end_clause | kw_end => &["`end`"],
+        type_ref | unit_type => &["a type"],
+        modifiers | lparen => &["`(`"],
+        modifier => &["a modifier"],
+        setting => &["a setting"],
+        connect_stmt | kw_connect => &["`connect`"],
+        when_eq | when_branch | kw_when => &["`when`"],
+        elsewhen_branch | kw_elsewhen => &["`elsewhen`"],
+        reinit_eq | kw_reinit => &["`reinit`"],
         expr | if_expr | or_expr | and_expr | not_expr | cmp_expr | sum | product | unary
-        | power | paren | call | neg_op => "an expression",
-        number | num_lit => "a number",
-        unit | unit_one => "a unit",
-        cmp_op | add_op | mul_op | pow_op | kw_and | kw_or => "an operator",
-        rparen => "`)`",
-        lbracket => "`[`",
-        rbracket => "`]`",
-        comma => "`,`",
-        colon => "`:`",
-        assign => "`=`",
-        equations_section | kw_equations => "`equations`",
-        initial_section | kw_initial => "`initial equations`",
-        connections_section | kw_connections => "`connections`",
-        experiment_section | kw_experiment => "`experiment`",
-        kw_domain => "`domain`",
-        kw_component => "`component`",
-        kw_model => "`model`",
-        kw_extends => "`extends`",
-        kw_parameter => "`parameter`",
-        kw_structural => "`structural`",
-        kw_variable => "`variable`",
-        kw_discrete => "`discrete`",
-        kw_node => "`node`",
-        kw_input => "`input`",
-        kw_output => "`output`",
-        kw_then => "`then`",
-        kw_if => "`if`",
-        kw_elseif => "`elseif`",
-        kw_else => "`else`",
-        kw_not => "`not`",
-        kw_true => "`true`",
-        kw_false => "`false`",
-        kw_across => "`across`",
-        kw_through => "`through`",
-        _ => return None,
-    })
+        | power | paren | call | neg_op => &["an expression"],
+        number | num_lit => &["a number"],
+        unit | unit_one => &["a unit"],
+        cmp_op | add_op | mul_op | pow_op | kw_and | kw_or => &["an operator"],
+        rparen => &["`)`"],
+        lbracket => &["`[`"],
+        rbracket => &["`]`"],
+        comma => &["`,`"],
+        colon => &["`:`"],
+        assign => &["`=`"],
+        equations_section | kw_equations => &["`equations`"],
+        initial_section | kw_initial => &["`initial equations`"],
+        connections_section | kw_connections => &["`connections`"],
+        experiment_section | kw_experiment => &["`experiment`"],
+        kw_domain => &["`domain`"],
+        kw_component => &["`component`"],
+        kw_model => &["`model`"],
+        kw_extends => &["`extends`"],
+        kw_parameter => &["`parameter`"],
+        kw_structural => &["`structural`"],
+        kw_variable => &["`variable`"],
+        kw_discrete => &["`discrete`"],
+        kw_node => &["`node`"],
+        kw_input => &["`input`"],
+        kw_output => &["`output`"],
+        kw_then => &["`then`"],
+        kw_if => &["`if`"],
+        kw_elseif => &["`elseif`"],
+        kw_else => &["`else`"],
+        kw_not => &["`not`"],
+        kw_true => &["`true`"],
+        kw_false => &["`false`"],
+        kw_across => &["`across`"],
+        kw_through => &["`through`"],
+        _ => &[],
+    }
 }
 
-/// Names in a readable order: what may come here first, line and file ends last.
-fn expected_list(positives: &[Rule]) -> Vec<&'static str> {
+/// Tokens that could only continue a complete line; at the end of the file the
+/// missing `end` is what matters, so they are not offered there.
+const CONTINUATIONS: &[&str] = &[
+    "an operator",
+    "a unit",
+    "`(`",
+    "a doc string",
+    "end of line",
+    "end of file",
+];
+
+/// Names in a readable order: what may start here first, then doc strings, `end`
+/// and line ends. "end of file" is only offered where no line end could come.
+fn expected_list(positives: &[Rule], at_eof: bool) -> Vec<&'static str> {
     let mut names: Vec<&'static str> = Vec::new();
-    for name in positives.iter().filter_map(|r| expected_name(*r)) {
-        if !names.contains(&name) {
+    for name in positives.iter().flat_map(|r| expected_names(*r)) {
+        if !names.contains(name) && !(at_eof && CONTINUATIONS.contains(name)) {
             names.push(name);
         }
     }
+    if names.contains(&"end of line") {
+        names.retain(|n| *n != "end of file");
+    }
     let rank = |n: &&str| match *n {
-        "`end`" => 1,
-        "end of line" => 2,
-        "end of file" => 3,
+        "a section" => 1,
+        "a doc string" => 2,
+        "`end`" => 3,
+        "end of line" => 4,
+        "end of file" => 5,
         _ => 0,
     };
     names.sort_by_key(rank);
@@ -857,13 +1008,33 @@ fn found_at(text: &str, pos: usize) -> Found {
         let numeric = c.is_ascii_digit() || c == '.';
         rest.find(|ch: char| !(ch.is_ascii_alphanumeric() || ch == '_' || (numeric && ch == '.')))
             .unwrap_or(rest.len())
-    } else if ["<=", ">=", "<>", "=="].iter().any(|op| rest.starts_with(op)) {
+    } else if ["<=", ">=", "<>", "=="]
+        .iter()
+        .any(|op| rest.starts_with(op))
+    {
         2
     } else {
         c.len_utf8()
     };
     let token = &rest[..len];
-    Found { describe: format!("`{token}`"), len, text: token.to_string() }
+    Found {
+        describe: format!("`{token}`"),
+        len,
+        text: token.to_string(),
+    }
+}
+
+/// The word a line starts with, for hints about misspelled section keywords.
+fn first_word_of_line(text: &str, pos: usize) -> &str {
+    let before = text.get(..pos).unwrap_or("");
+    let line = text
+        .get(before.rfind('\n').map_or(0, |nl| nl + 1)..)
+        .unwrap_or("")
+        .trim_start();
+    let end = line
+        .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .unwrap_or(line.len());
+    &line[..end]
 }
 
 /// Whether the token at `pos` is the first thing on its line.
@@ -877,12 +1048,16 @@ fn starts_line(text: &str, pos: usize) -> bool {
 fn syntax_help(text: &str, pos: usize, found: &Found, expected: &[&str]) -> Option<String> {
     let token = found.text.as_str();
     if KEYWORDS.contains(&token) && expected.contains(&"a name") {
-        return Some(format!("`{token}` is a keyword and cannot be used as a name"));
+        return Some(format!(
+            "`{token}` is a keyword and cannot be used as a name"
+        ));
     }
     if token == "connect" && expected.contains(&"an equation") {
         return Some("connections go in the `connections` section".to_string());
     }
-    let binary = ["+", "*", "/", "^", "<", ">", "<=", ">=", "==", "<>", "and", "or"];
+    let binary = [
+        "+", "*", "/", "^", "<", ">", "<=", ">=", "==", "<>", "and", "or",
+    ];
     if binary.contains(&token) && starts_line(text, pos) {
         return Some(
             "a line cannot start with a binary operator; to continue an expression on \
@@ -890,11 +1065,19 @@ fn syntax_help(text: &str, pos: usize, found: &Found, expected: &[&str]) -> Opti
                 .to_string(),
         );
     }
-    if expected.contains(&"a section") {
-        return Some(
-            "sections are `equations`, `initial equations`, `connections` and `experiment`"
-                .to_string(),
-        );
+    let section = match first_word_of_line(text, pos) {
+        "equation" => Some("equations"),
+        "connection" => Some("connections"),
+        _ => None,
+    };
+    if let Some(section) = section {
+        return Some(format!(
+            "did you mean `{section}`? sections are `equations`, `initial equations`, \
+             `connections` and `experiment`"
+        ));
+    }
+    if pos == text.len() && expected.contains(&"`end`") {
+        return Some("a closing `end` is missing".to_string());
     }
     None
 }
@@ -909,14 +1092,15 @@ fn syntax_error(file: FileId, text: &str, err: &PestError<Rule>) -> Diagnostic {
     let span = Span::new(file, pos, pos + found.len);
     match &err.variant {
         ErrorVariant::ParsingError { positives, .. } => {
-            let expected = expected_list(positives);
+            let expected = expected_list(positives, pos == text.len());
             let message = if expected.is_empty() {
                 format!("unexpected {}", found.describe)
             } else {
                 format!("expected {}, found {}", join_or(&expected), found.describe)
             };
             let help = syntax_help(text, pos, &found, &expected);
-            let d = Diagnostic::error(SYNTAX, message).at(span, format!("unexpected {}", found.describe));
+            let d = Diagnostic::error(SYNTAX, message)
+                .at(span, format!("unexpected {}", found.describe));
             match help {
                 Some(h) => d.with_help(h),
                 None => d,

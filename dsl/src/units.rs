@@ -77,8 +77,15 @@ const NAMED_DIMS: &[(Dim, &str)] = &[
 
 /// Base unit symbols in the order they are printed (mass first: `kg*m^2/s^2`),
 /// with their index in [`Dim`].
-const PRINT_ORDER: [(usize, &str); 7] =
-    [(1, "kg"), (0, "m"), (2, "s"), (3, "A"), (4, "K"), (5, "mol"), (6, "cd")];
+const PRINT_ORDER: [(usize, &str); 7] = [
+    (1, "kg"),
+    (0, "m"),
+    (2, "s"),
+    (3, "A"),
+    (4, "K"),
+    (5, "mol"),
+    (6, "cd"),
+];
 
 impl fmt::Display for Dim {
     /// `V`, `kg*m^2`, `m/s^2`, `1/s`, `kg/(m*s^2)`; dimensionless is `1`.
@@ -97,11 +104,15 @@ impl fmt::Display for Dim {
                 .collect()
         };
         let (num, den) = (factors(1), factors(-1));
-        let num = if num.is_empty() { "1".to_string() } else { num.join("*") };
-        match den.len() {
-            0 => f.write_str(&num),
-            1 => write!(f, "{num}/{}", den[0]),
-            _ => write!(f, "{num}/({})", den.join("*")),
+        let num = if num.is_empty() {
+            "1".to_string()
+        } else {
+            num.join("*")
+        };
+        match den.as_slice() {
+            [] => f.write_str(&num),
+            [one] => write!(f, "{num}/{one}"),
+            many => write!(f, "{num}/({})", many.join("*")),
         }
     }
 }
@@ -131,7 +142,11 @@ struct Scaled {
 }
 
 impl Scaled {
-    const ONE: Scaled = Scaled { factor: 1.0, exp10: 0, dim: Dim::NONE };
+    const ONE: Scaled = Scaled {
+        factor: 1.0,
+        exp10: 0,
+        dim: Dim::NONE,
+    };
 
     const fn unit(factor: f64, exp10: i32, dim: Dim) -> Scaled {
         Scaled { factor, exp10, dim }
@@ -162,7 +177,10 @@ impl Scaled {
     }
 
     fn to_unit(self) -> Unit {
-        Unit { scale: self.factor * pow10(self.exp10), dim: self.dim }
+        Unit {
+            scale: self.factor * pow10(self.exp10),
+            dim: self.dim,
+        }
     }
 }
 
@@ -243,7 +261,8 @@ const UNPREFIXABLE: &[(&str, Scaled)] = &[
 ];
 
 /// The help text for an unknown unit: what a unit atom may be.
-pub const UNIT_ATOM_HELP: &str = "a unit atom is an optional SI prefix (Y Z E P T G M k h da d c m u µ n p f a) \
+pub const UNIT_ATOM_HELP: &str =
+    "a unit atom is an optional SI prefix (Y Z E P T G M k h da d c m u µ n p f a) \
      followed by one of m g s A K mol cd N Pa bar J W V Ohm Ω S F H Wb T Hz rad sr C L l, \
      or one of min h rpm deg percent, e.g. `kOhm`, `mm`, `kg*m^2`, `N/mm`, `1/s`";
 
@@ -253,13 +272,15 @@ fn lookup(table: &[(&str, Scaled)], name: &str) -> Option<Scaled> {
 
 /// One atom (`kOhm`, `min`, `mm`): exact match first, then prefix + prefixable unit.
 fn atom(name: &str) -> Option<Scaled> {
-    lookup(PREFIXABLE, name).or_else(|| lookup(UNPREFIXABLE, name)).or_else(|| {
-        PREFIXES.iter().find_map(|(prefix, exp)| {
-            let rest = name.strip_prefix(prefix)?;
-            let base = lookup(PREFIXABLE, rest)?;
-            Some(base.mul(Scaled::unit(1.0, *exp, Dim::NONE)))
+    lookup(PREFIXABLE, name)
+        .or_else(|| lookup(UNPREFIXABLE, name))
+        .or_else(|| {
+            PREFIXES.iter().find_map(|(prefix, exp)| {
+                let rest = name.strip_prefix(prefix)?;
+                let base = lookup(PREFIXABLE, rest)?;
+                Some(base.mul(Scaled::unit(1.0, *exp, Dim::NONE)))
+            })
         })
-    })
 }
 
 fn is_unit_letter(c: char) -> bool {
@@ -281,7 +302,11 @@ impl UnitReader<'_> {
     }
 
     fn error(&self, message: impl Into<String>, len: usize) -> UnitError {
-        UnitError { message: message.into(), offset: self.pos, len }
+        UnitError {
+            message: message.into(),
+            offset: self.pos,
+            len,
+        }
     }
 
     /// The length of the next character, for an error span at it (0 at the end).
@@ -299,8 +324,12 @@ impl UnitReader<'_> {
 
     /// An atom with its optional exponent: `mm^2`, `s^-1`.
     fn factor(&mut self) -> Result<Scaled, UnitError> {
-        let len: usize =
-            self.rest().chars().take_while(|c| is_unit_letter(*c)).map(char::len_utf8).sum();
+        let len: usize = self
+            .rest()
+            .chars()
+            .take_while(|c| is_unit_letter(*c))
+            .map(char::len_utf8)
+            .sum();
         if len == 0 {
             return Err(self.found_error("expected a unit name"));
         }
@@ -322,11 +351,13 @@ impl UnitReader<'_> {
         }
         self.pos += digits;
         let value = self.text[start..self.pos].parse::<i32>().ok();
-        value.filter(|n| n.abs() <= MAX_EXPONENT).ok_or_else(|| UnitError {
-            message: format!("exponent too large (at most {MAX_EXPONENT})"),
-            offset: start,
-            len: self.pos - start,
-        })
+        value
+            .filter(|n| n.abs() <= MAX_EXPONENT)
+            .ok_or_else(|| UnitError {
+                message: format!("exponent too large (at most {MAX_EXPONENT})"),
+                offset: start,
+                len: self.pos - start,
+            })
     }
 
     /// "expected ..., found `x`" at the current position.

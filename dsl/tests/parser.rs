@@ -1,0 +1,952 @@
+//! The parser against docs/language.md: structure and spans of every construct,
+//! expression precedence, unit literals, line handling, comments and syntax errors.
+
+use ehac_dsl::ast::*;
+use ehac_dsl::{parse_file, Diagnostic, FileId, Span};
+
+const FILE: FileId = FileId(7);
+
+fn parse(src: &str) -> File {
+    match parse_file(FILE, src) {
+        Ok(f) => f,
+        Err(d) => panic!("should parse:\n{src}\n{:#?}", d.0),
+    }
+}
+
+/// The diagnostics of a file that must not parse.
+fn errors(src: &str) -> Vec<Diagnostic> {
+    match parse_file(FILE, src) {
+        Ok(f) => panic!("should not parse:\n{src}\n{f:#?}"),
+        Err(d) => d.0,
+    }
+}
+
+fn error(src: &str) -> Diagnostic {
+    let mut all = errors(src);
+    assert_eq!(all.len(), 1, "{all:#?}");
+    all.remove(0)
+}
+
+/// The (start, end) of the primary span, checked to be in [`FILE`].
+fn at(d: &Diagnostic) -> (u32, u32) {
+    let span = d.primary.as_ref().expect("a primary label").span;
+    assert_eq!(span.file, FILE);
+    (span.start, span.end)
+}
+
+fn text(src: &str, span: Span) -> &str {
+    assert_eq!(span.file, FILE);
+    &src[span.start as usize..span.end as usize]
+}
+
+fn component(file: &File, i: usize) -> &ComponentDecl {
+    match &file.items[i] {
+        Item::Component(c) => c,
+        other => panic!("item {i} is not a component: {other:?}"),
+    }
+}
+
+fn domain(file: &File, i: usize) -> &DomainDecl {
+    match &file.items[i] {
+        Item::Domain(d) => d,
+        other => panic!("item {i} is not a domain: {other:?}"),
+    }
+}
+
+/// A component wrapping `body` (declarations and sections).
+fn wrap(body: &str) -> String {
+    format!("component C\n{body}\nend\n")
+}
+
+/// The equations of a component wrapping `equations`.
+fn equations(eqs: &str) -> Vec<Equation> {
+    let file = parse(&wrap(&format!("equations\n{eqs}")));
+    component(&file, 0).equations.clone()
+}
+
+/// The right-hand side of `x = EXPR`.
+fn rhs(expr: &str) -> Expr {
+    match equations(&format!("x = {expr}")).remove(0).kind {
+        EquationKind::Simple { rhs, .. } => rhs,
+        other => panic!("{other:?}"),
+    }
+}
+
+/// Prefix notation for expressions: `(+ a (* b c))`.
+fn sexpr(e: &Expr) -> String {
+    match &e.kind {
+        ExprKind::Number { value, unit: None } => format!("{value}"),
+        ExprKind::Number {
+            value,
+            unit: Some(u),
+        } => format!("{value}[{}]", u.text),
+        ExprKind::Bool(b) => b.to_string(),
+        ExprKind::Path(p) => p.dotted(),
+        ExprKind::Unary { op, operand } => {
+            let op = match op {
+                UnaryOp::Neg => "neg",
+                UnaryOp::Not => "not",
+            };
+            format!("({op} {})", sexpr(operand))
+        }
+        ExprKind::Binary { op, lhs, rhs } => {
+            let op = match op {
+                BinaryOp::Add => "+",
+                BinaryOp::Sub => "-",
+                BinaryOp::Mul => "*",
+                BinaryOp::Div => "/",
+                BinaryOp::Pow => "^",
+                BinaryOp::Lt => "<",
+                BinaryOp::Le => "<=",
+                BinaryOp::Gt => ">",
+                BinaryOp::Ge => ">=",
+                BinaryOp::Eq => "==",
+                BinaryOp::Ne => "<>",
+                BinaryOp::And => "and",
+                BinaryOp::Or => "or",
+            };
+            format!("({op} {} {})", sexpr(lhs), sexpr(rhs))
+        }
+        ExprKind::Call { function, args } => {
+            let args: Vec<String> = args.iter().map(sexpr).collect();
+            format!("{}({})", function.name, args.join(", "))
+        }
+        ExprKind::If {
+            branches,
+            otherwise,
+        } => {
+            let mut s = String::from("(if");
+            for (c, v) in branches {
+                s += &format!(" {} {}", sexpr(c), sexpr(v));
+            }
+            s + &format!(" else {})", sexpr(otherwise))
+        }
+    }
+}
+
+fn eq_sexpr(eq: &Equation) -> String {
+    match &eq.kind {
+        EquationKind::Simple { lhs, rhs } => format!("{} = {}", sexpr(lhs), sexpr(rhs)),
+        EquationKind::Reinit { target, value } => {
+            format!("reinit {} {}", target.dotted(), sexpr(value))
+        }
+        EquationKind::When { branches } => {
+            let parts: Vec<String> = branches
+                .iter()
+                .map(|b| {
+                    let eqs: Vec<String> = b.equations.iter().map(eq_sexpr).collect();
+                    format!("{} => [{}]", sexpr(&b.condition), eqs.join("; "))
+                })
+                .collect();
+            format!("when {}", parts.join(" | "))
+        }
+    }
+}
+
+// ------------------------------------------------------------------ whole files
+
+#[test]
+fn every_example_in_the_language_reference_parses() {
+    let doc = include_str!("../../docs/language.md");
+    let mut blocks = 0;
+    for block in doc.split("```").skip(1).step_by(2) {
+        let code = block.strip_prefix('\n').unwrap_or(block);
+        if code.contains("end") {
+            parse(code);
+            blocks += 1;
+        }
+    }
+    assert!(blocks >= 2);
+}
+
+#[test]
+fn reference_example_has_the_expected_structure() {
+    let src = include_str!("data/reference.eham");
+    let file = parse(src);
+    assert_eq!(file.items.len(), 2);
+
+    let d = domain(&file, 0);
+    assert_eq!(text(src, d.name.span), "Electrical");
+    assert!(d
+        .doc
+        .as_deref()
+        .is_some_and(|s| s.starts_with("electrical pins")));
+    assert_eq!(d.across.len(), 1);
+    assert_eq!(text(src, d.across[0].span), "across v: Voltage");
+    assert_eq!(text(src, d.through[0].name.span), "i");
+    assert!(matches!(&d.through[0].ty, TypeRef::Quantity(q) if q.name == "Current"));
+    assert!(text(src, d.span).starts_with("domain Electrical"));
+    assert!(text(src, d.span).ends_with("Current\nend"));
+
+    let c = component(&file, 1);
+    assert_eq!(c.kind, ComponentKind::Component);
+    assert_eq!(c.name.name, "Resistor");
+    assert_eq!(
+        c.doc.as_deref(),
+        Some("ideal linear resistor; i flows from p to n through the resistor")
+    );
+    assert_eq!(c.extends.len(), 1);
+    assert_eq!(text(src, c.extends[0].span), "extends TwoPin");
+    assert!(text(src, c.span).starts_with("component Resistor"));
+    assert!(text(src, c.span).ends_with("interval = 10 us\nend"));
+
+    let names: Vec<&str> = c
+        .elements
+        .iter()
+        .map(|e| match e {
+            Element::Parameter(p) => p.name.name.as_str(),
+            Element::Variable(v) => v.name.name.as_str(),
+            Element::Node(n) => n.name.name.as_str(),
+            Element::Port(p) => p.name.name.as_str(),
+            Element::Instance(i) => i.name.name.as_str(),
+        })
+        .collect();
+    assert_eq!(
+        names,
+        ["R", "G", "n", "v", "u", "p", "n", "u_in", "y", "sub"]
+    );
+
+    let Element::Parameter(r) = &c.elements[0] else {
+        panic!()
+    };
+    assert_eq!(
+        text(src, r.span),
+        "parameter R: Resistance = 1 Ohm \"resistance at reference temperature\""
+    );
+    assert_eq!(
+        r.doc.as_deref(),
+        Some("resistance at reference temperature")
+    );
+    assert!(!r.structural);
+    let default = r.default.as_ref().expect("a default");
+    assert_eq!(text(src, default.span), "1 Ohm");
+    assert_eq!(sexpr(default), "1[Ohm]");
+
+    let Element::Parameter(g) = &c.elements[1] else {
+        panic!()
+    };
+    assert_eq!(
+        text(src, g.span),
+        "parameter G: Conductance = 1 / R",
+        "no trailing comment"
+    );
+    assert_eq!(sexpr(g.default.as_ref().expect("a default")), "(/ 1 R)");
+
+    let Element::Parameter(n) = &c.elements[2] else {
+        panic!()
+    };
+    assert!(n.structural);
+    assert_eq!(text(src, n.span), "structural parameter n: Integer = 3");
+
+    let Element::Variable(v) = &c.elements[3] else {
+        panic!()
+    };
+    assert!(!v.discrete);
+    assert_eq!(v.attributes.len(), 1);
+    assert_eq!(v.attributes[0].target.dotted(), "start");
+    assert_eq!(text(src, v.attributes[0].span), "start = 0 V");
+    let Element::Variable(u) = &c.elements[4] else {
+        panic!()
+    };
+    assert!(u.discrete);
+
+    let (Element::Node(p), Element::Node(n)) = (&c.elements[5], &c.elements[6]) else {
+        panic!()
+    };
+    assert_eq!(p.domain.name, "Electrical");
+    assert_eq!(text(src, p.span), "node p, n: Electrical");
+    assert_eq!(
+        p.span, n.span,
+        "a list lowers to decls sharing the line's span"
+    );
+    assert_eq!(text(src, n.name.span), "n");
+
+    let Element::Port(u_in) = &c.elements[7] else {
+        panic!()
+    };
+    assert_eq!(u_in.direction, Direction::Input);
+    let Element::Port(y) = &c.elements[8] else {
+        panic!()
+    };
+    assert_eq!(y.direction, Direction::Output);
+
+    let Element::Instance(sub) = &c.elements[9] else {
+        panic!()
+    };
+    assert_eq!(sub.component.name, "Capacitor");
+    assert_eq!(sub.doc.as_deref(), Some("an instance with modifiers"));
+    let mods: Vec<String> = sub
+        .modifiers
+        .iter()
+        .map(|m| format!("{}={}", m.target.dotted(), sexpr(&m.value)))
+        .collect();
+    assert_eq!(mods, ["C=1[uF]", "v.start=0[V]"]);
+    assert_eq!(text(src, sub.modifiers[1].target.span), "v.start");
+
+    let eqs: Vec<String> = c.equations.iter().map(eq_sexpr).collect();
+    assert_eq!(eqs, ["v = (- p.v n.v)", "der(x) = (/ (neg x) tau)"]);
+    assert_eq!(text(src, c.equations[1].span), "der(x) = -x / tau");
+    let inits: Vec<String> = c.initial_equations.iter().map(eq_sexpr).collect();
+    assert_eq!(inits, ["der(x) = 0"]);
+
+    assert_eq!(c.connections.len(), 2);
+    assert_eq!(text(src, c.connections[0].span), "connect(sub.p, p)");
+    let ends: Vec<String> = c.connections[1].ends.iter().map(Path::dotted).collect();
+    assert_eq!(ends, ["a.n", "b.n", "c.p"]);
+
+    let exp = c.experiment.as_ref().expect("an experiment");
+    let settings: Vec<String> = exp
+        .settings
+        .iter()
+        .map(|s| format!("{}={}", s.name.name, sexpr(&s.value)))
+        .collect();
+    assert_eq!(
+        settings,
+        [
+            "start=0[s]",
+            "stop=20[ms]",
+            "tolerance=0.00000001",
+            "interval=10[us]"
+        ]
+    );
+    assert_eq!(
+        text(src, exp.span),
+        "experiment\n  start = 0 s, stop = 20 ms, tolerance = 1e-8, interval = 10 us"
+    );
+    assert_eq!(text(src, exp.settings[1].span), "stop = 20 ms");
+}
+
+#[test]
+fn multi_line_model_parses() {
+    let src = include_str!("data/bouncing.eham");
+    let file = parse(src);
+    assert_eq!(file.items.len(), 3);
+    let ball = component(&file, 2);
+    assert_eq!(ball.kind, ComponentKind::Model);
+    assert_eq!(ball.doc.as_deref(), Some("a bouncing ball"));
+
+    let Element::Variable(v) = &ball.elements[9] else {
+        panic!("{:?}", ball.elements[9])
+    };
+    assert_eq!(v.name.name, "v");
+    let attrs: Vec<String> = v
+        .attributes
+        .iter()
+        .map(|m| format!("{}={}", m.target.dotted(), sexpr(&m.value)))
+        .collect();
+    assert_eq!(attrs, ["start=0[m/s]", "nominal=1[m/s]"]);
+    assert!(text(src, v.span).starts_with("variable v: Velocity(\n"));
+    assert!(text(src, v.span).ends_with("nominal = 1 m/s\n  )"));
+
+    let Element::Instance(pump) = &ball.elements[12] else {
+        panic!()
+    };
+    assert_eq!(pump.modifiers.len(), 2);
+
+    let eqs: Vec<String> = ball.equations.iter().map(eq_sexpr).collect();
+    assert_eq!(
+        eqs,
+        [
+            "der(h) = v",
+            "der(v) = (if (> h 0[m]) (neg g) (< v 0) 0 else (neg g))",
+            "a = der(v)",
+            "when (and (< h 0) (< v 0)) => [reinit v (* (neg e) pre(v)); bounces = (+ pre(bounces) 1)] \
+             | (> h 10[m]) => [reinit h 10[m]]",
+            "k = (+ d (* 2 k))",
+        ]
+    );
+    let EquationKind::When { branches } = &ball.equations[3].kind else {
+        panic!()
+    };
+    assert!(text(src, ball.equations[3].span).starts_with("when h < 0"));
+    assert!(text(src, ball.equations[3].span).ends_with("reinit(h, 10 m)\n  end when"));
+    assert!(text(src, branches[1].span).starts_with("elsewhen h > 10 m then"));
+    assert!(text(src, branches[1].span).ends_with("reinit(h, 10 m)"));
+
+    let exp = ball.experiment.as_ref().expect("an experiment");
+    let names: Vec<&str> = exp.settings.iter().map(|s| s.name.name.as_str()).collect();
+    assert_eq!(names, ["stop", "tolerance", "interval"]);
+}
+
+#[test]
+fn empty_and_comment_only_files_parse() {
+    assert!(parse("").items.is_empty());
+    assert!(parse("\n\n  // nothing\n/* at\n all */\n").items.is_empty());
+}
+
+// ------------------------------------------------------------------ declarations
+
+#[test]
+fn each_declaration_kind() {
+    let src = wrap(concat!(
+        "  extends Base(v.start = 1 V, R = 2 Ohm) \"base doc\"\n",
+        "  extends Plain\n",
+        "  parameter a\n",
+        "  parameter b: [N*s/m]\n",
+        "  parameter c = 2\n",
+        "  parameter d, e: Real\n",
+        "  variable f\n",
+        "  variable g(start = 1)\n",
+        "  variable h, i: Current(start = 0 A) \"two\"\n",
+        "  discrete variable j: Integer\n",
+        "  node k: Electrical \"pin\"\n",
+        "  input l\n",
+        "  output m: Real(start = 0)\n",
+        "  n = Part\n",
+        "  o = Part()\n",
+        "  q = Part(r1.R = 3 Ohm)",
+    ));
+    let file = parse(&src);
+    let c = component(&file, 0);
+    assert_eq!(c.extends.len(), 2);
+    assert_eq!(c.extends[0].base.name, "Base");
+    assert_eq!(c.extends[0].modifiers.len(), 2);
+    assert!(c.extends[1].modifiers.is_empty());
+    assert_eq!(c.elements.len(), 16);
+
+    let Element::Parameter(a) = &c.elements[0] else {
+        panic!()
+    };
+    assert!(a.ty.is_none() && a.default.is_none() && a.doc.is_none());
+    let Element::Parameter(b) = &c.elements[1] else {
+        panic!()
+    };
+    let Some(TypeRef::Unit(u)) = &b.ty else {
+        panic!("{b:?}")
+    };
+    assert_eq!(u.text, "N*s/m");
+    assert_eq!(text(&src, u.span), "N*s/m");
+    let Element::Parameter(c_) = &c.elements[2] else {
+        panic!()
+    };
+    assert!(c_.ty.is_none() && c_.default.is_some());
+    let (Element::Parameter(d), Element::Parameter(e)) = (&c.elements[3], &c.elements[4]) else {
+        panic!()
+    };
+    assert_eq!((d.name.name.as_str(), e.name.name.as_str()), ("d", "e"));
+    assert_eq!(d.ty, e.ty);
+
+    let Element::Variable(g) = &c.elements[6] else {
+        panic!()
+    };
+    assert!(g.ty.is_none());
+    assert_eq!(g.attributes.len(), 1);
+    let (Element::Variable(h), Element::Variable(i)) = (&c.elements[7], &c.elements[8]) else {
+        panic!()
+    };
+    assert_eq!(h.attributes, i.attributes);
+    assert_eq!(i.doc.as_deref(), Some("two"));
+    let Element::Variable(j) = &c.elements[9] else {
+        panic!()
+    };
+    assert!(j.discrete);
+    let Element::Node(k) = &c.elements[10] else {
+        panic!()
+    };
+    assert_eq!(
+        (k.domain.name.as_str(), k.doc.as_deref()),
+        ("Electrical", Some("pin"))
+    );
+    let Element::Port(l) = &c.elements[11] else {
+        panic!()
+    };
+    assert!(l.ty.is_none() && l.direction == Direction::Input);
+    let Element::Port(m) = &c.elements[12] else {
+        panic!()
+    };
+    assert_eq!(m.attributes.len(), 1);
+    let Element::Instance(n) = &c.elements[13] else {
+        panic!()
+    };
+    assert!(n.modifiers.is_empty());
+    let Element::Instance(q) = &c.elements[15] else {
+        panic!()
+    };
+    assert_eq!(q.modifiers[0].target.dotted(), "r1.R");
+    assert_eq!(q.modifiers[0].target.parts.len(), 2);
+}
+
+#[test]
+fn bracketed_dimensionless_type() {
+    let file = parse(&wrap("  parameter k: [1] = 1"));
+    let Element::Parameter(k) = &component(&file, 0).elements[0] else {
+        panic!()
+    };
+    assert!(matches!(&k.ty, Some(TypeRef::Unit(u)) if u.text == "1"));
+}
+
+#[test]
+fn doc_strings_unescape() {
+    let file = parse(&wrap(r#"  parameter a = 1 "say \"hi\" \\ back\tslash""#));
+    let Element::Parameter(a) = &component(&file, 0).elements[0] else {
+        panic!()
+    };
+    assert_eq!(a.doc.as_deref(), Some("say \"hi\" \\ back\tslash"));
+}
+
+#[test]
+fn end_may_repeat_the_name() {
+    parse("component A\nend A\n");
+    parse("model M\nend M");
+    parse("domain D\nend D\n");
+    let d = error("component A\nend B\n");
+    assert_eq!(d.code, "E0101");
+    assert_eq!(d.message, "`end B` does not match `component A`");
+    assert_eq!(at(&d), (16, 17));
+    assert_eq!(d.secondary[0].span.start, 10);
+}
+
+#[test]
+fn sections_in_any_order_each_once() {
+    let file = parse(&wrap("connections\n  connect(a, b)\nexperiment\n  stop = 1\nequations\n  x = 1\ninitial equations\n  x = 0"));
+    let c = component(&file, 0);
+    assert_eq!(
+        (
+            c.connections.len(),
+            c.equations.len(),
+            c.initial_equations.len()
+        ),
+        (1, 1, 1)
+    );
+    assert!(c.experiment.is_some());
+    parse(&wrap("equations\nconnections\nexperiment"));
+
+    let src = wrap("equations\n  x = 1\nequations\n  y = 2");
+    let d = error(&src);
+    assert_eq!(d.message, "duplicate `equations` section");
+    assert_eq!(
+        text(&src, d.primary.as_ref().expect("primary").span),
+        "equations"
+    );
+    assert_eq!(d.primary.as_ref().expect("primary").span.start, 30);
+}
+
+#[test]
+fn experiment_settings_on_one_or_several_lines() {
+    for body in [
+        "experiment\n  start = 0 s, stop = 1 s",
+        "experiment\n  start = 0 s\n  stop = 1 s",
+        "experiment\n  start = 0 s,\n  stop = 1 s,",
+        "experiment start = 0 s, stop = 1 s",
+    ] {
+        let file = parse(&wrap(body));
+        let exp = component(&file, 0)
+            .experiment
+            .clone()
+            .expect("an experiment");
+        assert_eq!(exp.settings.len(), 2, "{body}");
+    }
+}
+
+#[test]
+fn parameter_list_with_default_is_an_error() {
+    let src = wrap("  parameter a, b: Real = 1");
+    let d = error(&src);
+    assert_eq!(d.code, "E0101");
+    assert_eq!(text(&src, d.primary.as_ref().expect("primary").span), "1");
+}
+
+// ------------------------------------------------------------------ expressions
+
+#[test]
+fn precedence() {
+    let cases = [
+        ("a + b * c ^ 2", "(+ a (* b (^ c 2)))"),
+        ("a - b - c", "(- (- a b) c)"),
+        ("a / b * c", "(* (/ a b) c)"),
+        ("a ^ b ^ c", "(^ a (^ b c))"),
+        ("-x^2", "(neg (^ x 2))"),
+        ("-a * b", "(* (neg a) b)"),
+        ("a * -b", "(* a (neg b))"),
+        ("x^-1", "(^ x (neg 1))"),
+        ("- -x", "(neg (neg x))"),
+        ("not a and b", "(and (not a) b)"),
+        ("not a < b", "(not (< a b))"),
+        ("a or b and c", "(or a (and b c))"),
+        ("a < b + 1", "(< a (+ b 1))"),
+        ("a <= b", "(<= a b)"),
+        ("a >= b", "(>= a b)"),
+        ("a == b", "(== a b)"),
+        ("a <> b", "(<> a b)"),
+        ("a > b", "(> a b)"),
+        ("(a + b) * c", "(* (+ a b) c)"),
+        ("if c then a else b", "(if c a else b)"),
+        ("if c then a elseif d then b else e", "(if c a d b else e)"),
+        (
+            "if a > b or c then 1 else 2 + 3",
+            "(if (or (> a b) c) 1 else (+ 2 3))",
+        ),
+        ("f(if c then 1 else 2, g())", "f((if c 1 else 2), g())"),
+        ("true and false", "(and true false)"),
+        ("r.p.v + time", "(+ r.p.v time)"),
+        ("sample(0, 1 ms)", "sample(0, 1[ms])"),
+        (
+            ".5 + 1. + 2.5E+3 + 1e-8",
+            "(+ (+ (+ 0.5 1) 2500) 0.00000001)",
+        ),
+    ];
+    for (src, expected) in cases {
+        assert_eq!(sexpr(&rhs(src)), expected, "{src}");
+    }
+}
+
+#[test]
+fn expression_spans_cover_their_text() {
+    let src = wrap("equations\n  y = -(a + b) * f(c, 2 V) // trailing");
+    let file = parse(&src);
+    let EquationKind::Simple { lhs, rhs } = &component(&file, 0).equations[0].kind else {
+        panic!()
+    };
+    assert_eq!(text(&src, lhs.span), "y");
+    assert_eq!(text(&src, rhs.span), "-(a + b) * f(c, 2 V)");
+    let ExprKind::Binary {
+        lhs: neg,
+        rhs: call,
+        ..
+    } = &rhs.kind
+    else {
+        panic!()
+    };
+    assert_eq!(text(&src, neg.span), "-(a + b)");
+    let ExprKind::Unary { operand, .. } = &neg.kind else {
+        panic!()
+    };
+    assert_eq!(text(&src, operand.span), "(a + b)");
+    let ExprKind::Call { function, args } = &call.kind else {
+        panic!()
+    };
+    assert_eq!(text(&src, function.span), "f");
+    assert_eq!(text(&src, args[1].span), "2 V");
+    let ExprKind::Number { unit: Some(u), .. } = &args[1].kind else {
+        panic!()
+    };
+    assert_eq!(text(&src, u.span), "V");
+}
+
+#[test]
+fn unit_literals() {
+    let cases = [
+        ("1566 kg*mm^2", "1566[kg*mm^2]"),
+        ("241.381 N/mm", "241.381[N/mm]"),
+        ("1000 1/s", "1000[1/s]"),
+        ("100 1/s^2", "100[1/s^2]"),
+        ("0.137 V/rpm", "0.137[V/rpm]"),
+        ("2 bar", "2[bar]"),
+        ("10mH", "10[mH]"),
+        ("1 kΩ", "1[kΩ]"),
+        ("2 m * x", "(* 2[m] x)"),
+        ("2 * m", "(* 2 m)"),
+        ("1/s", "(/ 1 s)"),
+        ("1 / s", "(/ 1 s)"),
+        ("2 m ^ 2", "(^ 2[m] 2)"),
+        ("if x > 0 then 1 else 2", "(if (> x 0) 1 else 2)"),
+        (
+            "if x > 0 V then 1 V else 2 V",
+            "(if (> x 0[V]) 1[V] else 2[V])",
+        ),
+        ("1 and b", "(and 1 b)"),
+        ("1e3 m", "1000[m]"),
+    ];
+    for (src, expected) in cases {
+        assert_eq!(sexpr(&rhs(src)), expected, "{src}");
+    }
+}
+
+#[test]
+fn unknown_units_are_e0102_on_the_unit() {
+    let src = wrap("  parameter m = 2 kgg\n  parameter c = 1 N/kgg\n  parameter t: [kgg]");
+    let all = errors(&src);
+    assert_eq!(all.len(), 3, "all unit errors are reported: {all:#?}");
+    for d in &all {
+        assert_eq!(d.code, "E0102");
+        assert_eq!(d.message, "unknown unit `kgg`");
+        assert_eq!(text(&src, d.primary.as_ref().expect("primary").span), "kgg");
+        assert!(d.help.as_deref().is_some_and(|h| h.contains("SI prefix")));
+    }
+    let d = error(&wrap("  parameter x = 2 y"));
+    assert_eq!(
+        d.message, "unknown unit `y`",
+        "a name right after a number reads as a unit"
+    );
+}
+
+// ------------------------------------------------------------------ equations and lines
+
+#[test]
+fn one_equation_per_line() {
+    let eqs: Vec<String> = equations("  x = y\n  -z = w\n\n  a = b\n  c = d")
+        .iter()
+        .map(eq_sexpr)
+        .collect();
+    assert_eq!(eqs, ["x = y", "(neg z) = w", "a = b", "c = d"]);
+}
+
+#[test]
+fn lines_continue_after_operators_and_inside_parentheses() {
+    let eqs: Vec<String> = equations(concat!(
+        "  x = a +\n      b\n",
+        "  y = f(\n    a,\n    b\n  )\n",
+        "  z = (a\n  )\n",
+        "  w = if c\n  then 1\n  elseif d then\n 2\n  else 3\n",
+        "  v = a and\n  not\n b",
+    ))
+    .iter()
+    .map(eq_sexpr)
+    .collect();
+    assert_eq!(
+        eqs,
+        [
+            "x = (+ a b)",
+            "y = f(a, b)",
+            "z = a",
+            "w = (if c 1 d 2 else 3)",
+            "v = (and a (not b))"
+        ]
+    );
+}
+
+#[test]
+fn when_equations() {
+    let eqs = equations("  when x > 1 then\n    reinit(v, 0)\n    y = 1\n  elsewhen x < 0 then\n    y = 2\n  end\n  when c then\n  end when");
+    let shown: Vec<String> = eqs.iter().map(eq_sexpr).collect();
+    assert_eq!(
+        shown,
+        [
+            "when (> x 1) => [reinit v 0; y = 1] | (< x 0) => [y = 2]",
+            "when c => []"
+        ]
+    );
+}
+
+#[test]
+fn reinit_outside_when_is_an_error() {
+    let src = wrap("equations\n  reinit(x, 1)");
+    let d = error(&src);
+    assert_eq!(d.code, "E0101");
+    assert_eq!(d.message, "`reinit` is only allowed inside `when`");
+    assert_eq!(
+        text(&src, d.primary.as_ref().expect("primary").span),
+        "reinit(x, 1)"
+    );
+    // `reinit` is no keyword: as a plain name it is fine.
+    assert_eq!(eq_sexpr(&equations("  reinit = 1")[0]), "reinit = 1");
+}
+
+#[test]
+fn nested_when_is_an_error() {
+    let d = error(&wrap(
+        "equations\n  when a then\n    when b then\n    end\n  end",
+    ));
+    assert_eq!(d.message, "`when` equations cannot be nested");
+}
+
+#[test]
+fn connect_needs_two_ends() {
+    let src = wrap("connections\n  connect(a.p)");
+    let d = error(&src);
+    assert_eq!(d.message, "a connection needs at least two ends");
+    assert_eq!(
+        text(&src, d.primary.as_ref().expect("primary").span),
+        "connect(a.p)"
+    );
+}
+
+#[test]
+fn comments_are_whitespace() {
+    let src = "// head\ncomponent /* inline */ C // after\n  /* block\n comment */ parameter a = 1 /* x */ + 2 // t\nequations // e\n  x = y /* multi\n line */ + z\nend // done";
+    let file = parse(src);
+    let c = component(&file, 0);
+    let Element::Parameter(a) = &c.elements[0] else {
+        panic!()
+    };
+    assert_eq!(sexpr(a.default.as_ref().expect("default")), "(+ 1 2)");
+    assert_eq!(text(src, a.span), "parameter a = 1 /* x */ + 2");
+    assert_eq!(eq_sexpr(&c.equations[0]), "x = (+ y z)");
+}
+
+#[test]
+fn crlf_line_ends() {
+    let file =
+        parse("component C\r\n  parameter a = 1\r\nequations\r\n  x = a\r\n  y = 2\r\nend\r\n");
+    assert_eq!(component(&file, 0).equations.len(), 2);
+}
+
+#[test]
+fn keywords_are_not_names() {
+    for kw in [
+        "end",
+        "when",
+        "then",
+        "connect",
+        "true",
+        "across",
+        "if",
+        "not",
+        "equations",
+    ] {
+        let d = error(&wrap(&format!("  parameter {kw} = 1")));
+        assert_eq!(d.message, format!("expected a name, found `{kw}`"), "{kw}");
+        assert_eq!(at(&d), (24, 24 + kw.len() as u32));
+        assert_eq!(
+            d.help.as_deref(),
+            Some(format!("`{kw}` is a keyword and cannot be used as a name").as_str())
+        );
+    }
+    // Names that merely start with a keyword are fine.
+    parse(&wrap(
+        "  parameter endx = 1\n  parameter iff = 2\n  parameter notes = 3",
+    ));
+}
+
+// ------------------------------------------------------------------ syntax errors
+
+#[test]
+fn missing_end() {
+    let src = "component A\nequations\n  x = 1\n";
+    let d = error(src);
+    assert_eq!(d.code, "E0101");
+    assert_eq!(
+        d.message,
+        "expected an equation, a section or `end`, found end of file"
+    );
+    assert_eq!(at(&d), (src.len() as u32, src.len() as u32));
+    assert_eq!(d.help.as_deref(), Some("a closing `end` is missing"));
+}
+
+#[test]
+fn missing_expression() {
+    let src = "component A\nequations\n  x = \nend\n";
+    let d = error(src);
+    assert_eq!(d.message, "expected an expression, found end of line");
+    assert_eq!(at(&d), (28, 29));
+}
+
+#[test]
+fn junk_after_an_expression() {
+    let d = error("component A\nequations\n  x = y z\nend\n");
+    assert_eq!(
+        d.message,
+        "expected an operator, `(` or end of line, found `z`"
+    );
+    assert_eq!(at(&d), (30, 31));
+}
+
+#[test]
+fn line_starting_with_an_operator() {
+    let src = "component A\nequations\n  x = a\n    + b\nend\n";
+    let d = error(src);
+    assert_eq!(
+        d.message,
+        "expected an equation, a section or `end`, found `+`"
+    );
+    assert_eq!(at(&d), (34, 35));
+    assert!(d
+        .help
+        .as_deref()
+        .is_some_and(|h| h.contains("cannot start with a binary operator")));
+}
+
+#[test]
+fn declaration_errors() {
+    let d = error("component A\n  parameter R Resistance\nend\n");
+    assert_eq!(
+        d.message,
+        "expected `,`, `:`, `=`, a doc string or end of line, found `Resistance`"
+    );
+    assert_eq!(at(&d), (26, 36));
+    let d = error("component A\n  node p\nend\n");
+    assert_eq!(d.message, "expected `,` or `:`, found end of line");
+    let d = error("component A\n  r = \nend\n");
+    assert_eq!(d.message, "expected a name, found end of line");
+    let d = error("component A\n  foo bar\nend\n");
+    assert_eq!(d.message, "expected `=`, found `bar`");
+    let d = error("domain D\n  across v\nend\n");
+    assert_eq!(d.message, "expected `:`, found end of line");
+    let d = error("domain D\n  foo\nend\n");
+    assert_eq!(
+        d.message,
+        "expected `across`, `through` or `end`, found `foo`"
+    );
+}
+
+#[test]
+fn top_level_errors() {
+    let d = error("component A\nend\ngarbage\n");
+    assert_eq!(
+        d.message,
+        "expected `domain`, `component`, `model` or end of file, found `garbage`"
+    );
+    assert_eq!(at(&d), (16, 23));
+    let d = error("  x = 1");
+    assert_eq!(
+        d.message,
+        "expected `domain`, `component`, `model` or end of file, found `x`"
+    );
+    let d = error("component\n");
+    assert_eq!(d.message, "expected a name, found end of line");
+}
+
+#[test]
+fn unterminated_tokens() {
+    let d = error("component A \"no end\nend\n");
+    assert_eq!(
+        d.message,
+        "expected a doc string or end of line, found an unterminated string"
+    );
+    assert_eq!(at(&d), (12, 19));
+    let d = error("component A\n/* never closed\nend\n");
+    assert!(
+        d.message.ends_with("found an unterminated comment"),
+        "{}",
+        d.message
+    );
+    assert_eq!(at(&d), (12, 14));
+}
+
+#[test]
+fn connect_in_equations_gets_a_hint() {
+    let d = error("component A\nequations\n  connect(a, b)\nend\n");
+    assert_eq!(
+        d.message,
+        "expected an equation, a section or `end`, found `connect`"
+    );
+    assert_eq!(
+        d.help.as_deref(),
+        Some("connections go in the `connections` section")
+    );
+}
+
+#[test]
+fn misspelled_section_gets_a_hint() {
+    let d = error("component A\nequation\n  x = 1\nend\n");
+    assert!(
+        d.help
+            .as_deref()
+            .is_some_and(|h| h.contains("did you mean `equations`")),
+        "{d:?}"
+    );
+}
+
+#[test]
+fn comparisons_do_not_chain() {
+    let d = error("component A\nequations\n  x = a < b < c\nend\n");
+    assert!(d.message.ends_with("found `<`"), "{}", d.message);
+}
+
+#[test]
+fn messages_are_lowercase_without_final_punctuation() {
+    let bad = [
+        "component",
+        "component A\n  x",
+        "model M\nequations\n  x = (1",
+        "domain D\n across v: [m/] \nend",
+    ];
+    for src in bad {
+        for d in errors(src) {
+            let first = d.message.chars().next().expect("a message");
+            assert!(!first.is_uppercase(), "{}", d.message);
+            assert!(!d.message.ends_with('.'), "{}", d.message);
+            assert!(d.primary.is_some());
+        }
+    }
+}
