@@ -269,30 +269,32 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
     let mut events = 0;
     let steps = ((t_end - t0) / interval).round().max(1.0) as usize;
     let mut k = 1;
-    let mut pending_time_event = next_time_event(ida.system(), t0);
+    // The next time event is always armed as IDA's stop time, so the integrator
+    // never steps past it.
+    let arm = |ida: &mut Ida<System>, after: f64| -> Result<(), Diagnostic> {
+        match next_time_event(ida.system(), after) {
+            Some(te) if te <= t_end => ida.set_stop_time(te).map_err(|e| solver_error(model, e)),
+            _ => {
+                ida.clear_stop_time();
+                Ok(())
+            }
+        }
+    };
+    arm(&mut ida, t0)?;
     while k <= steps {
         let t_out = if k == steps { t_end } else { t0 + interval * k as f64 };
-        let target = match pending_time_event {
-            Some(te) if te <= t_out => {
-                ida.set_stop_time(te).map_err(|e| solver_error(model, e))?;
-                te
-            }
-            _ => t_out,
-        };
-        let outcome = ida.step_to(target).map_err(|e| solver_error(model, e))?;
-        match outcome {
-            StepOutcome::Reached { t } if target == t_out => {
+        match ida.step_to(t_out).map_err(|e| solver_error(model, e))? {
+            StepOutcome::Reached { t } => {
                 let (y, yp) = snapshot(&ida);
                 rec.record(ida.system(), t, &y, &yp);
                 k += 1;
             }
-            StepOutcome::Reached { t } | StepOutcome::StopTime { t } => {
+            StepOutcome::StopTime { t } => {
                 events += handle_event(&mut ida, &mut rec, t, None, interval)?;
+                arm(&mut ida, t)?;
                 if t >= t_out {
                     k += 1;
                 }
-                pending_time_event = next_time_event(ida.system(), t);
-                ida.clear_stop_time();
             }
             StepOutcome::Root { t, roots } => {
                 events += handle_event(&mut ida, &mut rec, t, Some(&roots), interval)?;

@@ -66,6 +66,9 @@ enum Member {
     Var(VarId, Role),
     Node(NodeId),
     Instance(InstId),
+    /// An element whose declaration failed (already reported): references to it
+    /// stay silent instead of repeating the error.
+    Broken,
 }
 
 struct Instance<'a> {
@@ -421,6 +424,7 @@ impl<'a> Flattener<'a> {
                 child_mods.extend(inst.modifiers.iter().map(|m| PendingMod { modifier: m, depth: 0, scope: id }));
                 let Some(decl) = self.library.component(&inst.component.name) else {
                     self.diags.push(self.unknown_component(&inst.component.name, inst.component.span));
+                    self.declare(id, name, inst.name.span, Member::Broken);
                     return;
                 };
                 let child = self.instantiate(decl, format!("{prefix}{name}."), Some(id), inst.name.span, child_mods);
@@ -906,6 +910,7 @@ impl<'a> Flattener<'a> {
                     return Some((self.pool.var(v), Ty::Num(Some(dim))));
                 }
                 Some(Member::Instance(child)) if !last => cur = child,
+                Some(Member::Broken) => return None,
                 Some(_) => {
                     let what = match member {
                         Some(Member::Node(_)) => "a node; name one of its variables, like `p.v`",
@@ -930,6 +935,9 @@ impl<'a> Flattener<'a> {
             },
             _ => (None, Side::Outside),
         };
+        if parts.len() <= 2 && matches!(lookup(self, scope, &parts[0].name), Some(Member::Broken)) {
+            return None;
+        }
         match member {
             Some(Member::Node(n)) => Some(End::Node(n, side)),
             Some(Member::Var(v, role)) if role != Role::Local => Some(End::Signal(v, side, role)),

@@ -1,0 +1,4 @@
+//! Rebuilds the embedded library whenever a file under `lib/` changes.
+fn main() {
+    println!("cargo:rerun-if-changed=lib");
+}
