@@ -14,13 +14,13 @@ use crate::sim::{solver_error, System};
 /// Start values (0 where none is given) and zero derivatives; relations evaluated there.
 pub fn initial_guess(sys: &mut System, t0: f64) -> Result<(Vec<f64>, Vec<f64>), Diagnostic> {
     let model = sys.model;
-    let y: Vec<f64> = model.start.iter().map(|(s, _)| s.map_or(0.0, |e| params::eval(model, e, &sys.p))).collect();
+    let y: Vec<f64> = model.start.iter().map(|(s, _)| s.map_or(0.0, |e| params::eval(model, e, &sys.state.p))).collect();
     let yp = vec![0.0; y.len()];
     if let Some(k) = y.iter().position(|v| !v.is_finite()) {
         return Err(Diagnostic::error("E0706", format!("the start value of `{}` is not a finite number", model.column_names[k]))
             .with_help("check the parameters it is computed from"));
     }
-    sys.relations = sys.evaluate_relations(t0, &y, &yp);
+    sys.state.relations = sys.evaluate_relations(t0, &y, &yp);
     Ok((y, yp))
 }
 
@@ -37,10 +37,10 @@ pub fn consistent(ida: &mut Ida<System>, t0: f64, first_step: f64) -> Result<(),
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
         let now = sys.evaluate_relations(t0, &y, &yp);
-        if now == sys.relations {
+        if now == sys.state.relations {
             return Ok(());
         }
-        sys.relations = now;
+        sys.state.relations = now;
     }
     Err(Diagnostic::error("E0705", "relations keep switching during initialization"))
 }
@@ -105,7 +105,7 @@ fn newton(ida: &mut Ida<System>, t0: f64) -> Result<(), Diagnostic> {
         yp_slot[c] = n + i;
     }
     let fixed = fixed_states(ida.system())?;
-    let p = ida.system().p.clone();
+    let p = ida.system().state.p.clone();
     let targets: Vec<f64> = fixed.iter().map(|&c| model.start[c].0.map_or(0.0, |e| params::eval(model, e, &p))).collect();
     let unknowns = n + states.len();
     let (mut y, mut yp) = (ida.y().to_vec(), ida.yp().to_vec());

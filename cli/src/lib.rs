@@ -9,6 +9,7 @@
 //! # Ok::<(), ehac::Error>(())
 //! ```
 
+pub mod compare;
 pub mod csv;
 mod init;
 mod loader;

@@ -3,6 +3,7 @@
 //! and the sampled results.
 
 use ehac_compiler::expr::CmpOp;
+use ehac_compiler::lower::BranchTrigger;
 use ehac_compiler::tape::Inputs;
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
@@ -68,17 +69,30 @@ impl SimResult {
     }
 }
 
+/// Values the tapes read besides `t`, `y` and `y'`.
+pub(crate) struct State {
+    pub p: Vec<f64>,
+    pub relations: Vec<bool>,
+    pub d: Vec<f64>,
+    pub pre: Vec<f64>,
+}
+
+impl State {
+    pub fn inputs<'a>(&'a self, t: f64, y: &'a [f64], yp: &'a [f64]) -> Inputs<'a> {
+        Inputs { t, y, yp, p: &self.p, relations: &self.relations, d: &self.d, pre: &self.pre }
+    }
+}
+
 /// The compiled model seen by IDA, with scratch space so evaluations allocate nothing.
 pub(crate) struct System<'m> {
     pub model: &'m CompiledModel,
-    pub p: Vec<f64>,
-    pub relations: Vec<bool>,
+    pub state: State,
     residual_regs: Vec<f64>,
     jacobian_regs: Vec<f64>,
     root_regs: Vec<f64>,
     /// Registers of `dF/dy` and `dF/dy'` per nonzero (`u32::MAX`: absent).
     jac_regs: Vec<(u32, u32)>,
-    /// Root tape output per root function, and the relation it belongs to.
+    /// The relation behind each root function.
     root_relations: Vec<usize>,
     sparsity: Sparsity,
 }
@@ -88,10 +102,10 @@ impl<'m> System<'m> {
         let out = |o: Option<u32>| o.map_or(u32::MAX, |k| model.jacobian.outputs[k as usize]);
         let jac_regs = model.jac_entries.iter().map(|e| (out(e.dy), out(e.dyp))).collect();
         let root_relations = model.relations.iter().enumerate().filter(|(_, r)| r.root.is_some()).map(|(i, _)| i).collect();
+        let d: Vec<f64> = model.discrete.iter().map(|(_, start)| start.map_or(0.0, |e| params::eval(model, e, &p))).collect();
         System {
             model,
-            p,
-            relations: vec![false; model.relations.len()],
+            state: State { relations: vec![false; model.relations.len()], pre: d.clone(), d, p },
             residual_regs: model.residual.scratch(),
             jacobian_regs: model.jacobian.scratch(),
             root_regs: model.roots.scratch(),
@@ -102,13 +116,12 @@ impl<'m> System<'m> {
     }
 
     pub fn inputs<'a>(&'a self, t: f64, y: &'a [f64], yp: &'a [f64]) -> Inputs<'a> {
-        Inputs { t, y, yp, p: &self.p, relations: &self.relations }
+        self.state.inputs(t, y, yp)
     }
 
     /// `dF/dy` (with `cj = 0`) and `dF/dy'` values per nonzero, for initialization.
     pub fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
-        let inp = Inputs { t, y, yp, p: &self.p, relations: &self.relations };
-        self.model.jacobian.run(&inp, &mut self.jacobian_regs);
+        self.model.jacobian.run(&self.state.inputs(t, y, yp), &mut self.jacobian_regs);
         for (k, &(a, b)) in self.jac_regs.iter().enumerate() {
             dy[k] = if a == u32::MAX { 0.0 } else { self.jacobian_regs[a as usize] };
             dyp[k] = if b == u32::MAX { 0.0 } else { self.jacobian_regs[b as usize] };
@@ -118,8 +131,7 @@ impl<'m> System<'m> {
     /// The value each relation has at this point, from its zero-crossing function
     /// (state events) or the clock (time events).
     pub fn evaluate_relations(&mut self, t: f64, y: &[f64], yp: &[f64]) -> Vec<bool> {
-        let inp = Inputs { t, y, yp, p: &self.p, relations: &self.relations };
-        self.model.roots.run(&inp, &mut self.root_regs);
+        self.model.roots.run(&self.state.inputs(t, y, yp), &mut self.root_regs);
         self.model
             .relations
             .iter()
@@ -127,7 +139,7 @@ impl<'m> System<'m> {
                 let g = match (rel.root, rel.time_event) {
                     (Some(k), _) => self.root_regs[self.model.roots.outputs[k] as usize],
                     (None, Some((at, rising))) => {
-                        let t_event = params::eval(self.model, at, &self.p);
+                        let t_event = params::eval(self.model, at, &self.state.p);
                         if rising {
                             t - t_event
                         } else {
@@ -156,8 +168,7 @@ impl DaeSystem for System<'_> {
     }
 
     fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
-        let inp = Inputs { t, y, yp, p: &self.p, relations: &self.relations };
-        self.model.residual.eval(&inp, &mut self.residual_regs, out);
+        self.model.residual.eval(&self.state.inputs(t, y, yp), &mut self.residual_regs, out);
     }
 
     fn jacobian_sparsity(&self) -> &Sparsity {
@@ -165,8 +176,7 @@ impl DaeSystem for System<'_> {
     }
 
     fn jacobian(&mut self, t: f64, y: &[f64], yp: &[f64], cj: f64, values: &mut [f64]) {
-        let inp = Inputs { t, y, yp, p: &self.p, relations: &self.relations };
-        self.model.jacobian.run(&inp, &mut self.jacobian_regs);
+        self.model.jacobian.run(&self.state.inputs(t, y, yp), &mut self.jacobian_regs);
         let regs = &self.jacobian_regs;
         for (v, &(a, b)) in values.iter_mut().zip(&self.jac_regs) {
             let dy = if a == u32::MAX { 0.0 } else { regs[a as usize] };
@@ -180,8 +190,7 @@ impl DaeSystem for System<'_> {
     }
 
     fn roots(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
-        let inp = Inputs { t, y, yp, p: &self.p, relations: &self.relations };
-        self.model.roots.run(&inp, &mut self.root_regs);
+        self.model.roots.run(&self.state.inputs(t, y, yp), &mut self.root_regs);
         for (o, &r) in out.iter_mut().zip(&self.root_relations) {
             let k = self.model.relations[r].root.unwrap_or_default();
             *o = self.root_regs[self.model.roots.outputs[k] as usize];
@@ -220,16 +229,102 @@ struct Recorder<'m> {
 }
 
 impl Recorder<'_> {
-    fn record(&mut self, sys: &System, t: f64, y: &[f64], yp: &[f64]) {
-        let inp = sys.inputs(t, y, yp);
+    fn record(&mut self, ida: &Ida<System>, t: f64) {
+        let inp = ida.system().inputs(t, ida.y(), ida.yp());
         self.model.output_tape.eval(&inp, &mut self.regs, &mut self.all);
         self.time.push(t);
         self.rows.push(self.selected.iter().map(|&j| self.all[j]).collect());
     }
 }
 
-/// More events than this at one instant means the model chatters.
+/// More rounds than this at one instant means the model's events never settle.
 const MAX_EVENT_ITERATIONS: usize = 20;
+/// This many state events in a row, each closer than `CHATTER_SPAN` of the run to
+/// the previous one, is chattering.
+const CHATTER_EVENTS: usize = 200;
+const CHATTER_SPAN: f64 = 1e-9;
+
+/// Discrete-time bookkeeping of a run: clocks, `when` conditions, chattering.
+struct Events {
+    /// Index of each clock's next tick.
+    next_tick: Vec<u64>,
+    clock_start: Vec<f64>,
+    clock_period: Vec<f64>,
+    /// Value of each `when` condition after the last event.
+    conditions: Vec<bool>,
+    condition_regs: Vec<f64>,
+    condition_out: Vec<f64>,
+    branch_regs: Vec<Vec<f64>>,
+    branch_out: Vec<Vec<f64>>,
+    close_events: usize,
+    last_state_event: f64,
+    count: usize,
+}
+
+impl Events {
+    fn new(model: &CompiledModel, p: &[f64], t0: f64) -> Result<Self, Diagnostic> {
+        let clock_start: Vec<f64> = model.clocks.iter().map(|c| params::eval(model, c.start, p)).collect();
+        let clock_period: Vec<f64> = model.clocks.iter().map(|c| params::eval(model, c.period, p)).collect();
+        if let Some(bad) = clock_period.iter().position(|&period| !(period > 0.0)) {
+            let span = model.whens.iter().flatten().find(|b| b.trigger == BranchTrigger::Clock(bad)).map(|b| b.span);
+            let mut d = Diagnostic::error("E0711", format!("a `sample` period must be positive, this one is {} s", clock_period[bad]));
+            if let Some(span) = span {
+                d = d.at(span, "in this `when`");
+            }
+            return Err(d);
+        }
+        // The first tick at or after the start of the run.
+        let next_tick = clock_start
+            .iter()
+            .zip(&clock_period)
+            .map(|(&s, &period)| if t0 <= s { 0 } else { ((t0 - s) / period).ceil() as u64 })
+            .collect();
+        Ok(Events {
+            next_tick,
+            clock_start,
+            clock_period,
+            conditions: vec![false; model.conditions.outputs.len()],
+            condition_regs: model.conditions.scratch(),
+            condition_out: vec![0.0; model.conditions.outputs.len()],
+            branch_regs: model.whens.iter().flatten().map(|b| b.tape.scratch()).collect(),
+            branch_out: model.whens.iter().flatten().map(|b| vec![0.0; b.tape.outputs.len()]).collect(),
+            close_events: 0,
+            last_state_event: f64::NEG_INFINITY,
+            count: 0,
+        })
+    }
+
+    fn tick_time(&self, c: usize, k: u64) -> f64 {
+        self.clock_start[c] + k as f64 * self.clock_period[c]
+    }
+
+    /// The next scheduled event after `t`: a relation with `time` or a clock tick.
+    fn next_time_event(&self, sys: &System, t: f64) -> Option<f64> {
+        let relations = sys.model.relations.iter().filter_map(|r| r.time_event.map(|(at, _)| params::eval(sys.model, at, &sys.state.p)));
+        let ticks = (0..self.next_tick.len()).map(|c| self.tick_time(c, self.next_tick[c]));
+        relations.chain(ticks).filter(|&te| te > t).fold(None, |acc: Option<f64>, te| Some(acc.map_or(te, |a| a.min(te))))
+    }
+
+    /// Clocks that tick at `t` (advancing them past it).
+    fn ticking(&mut self, t: f64) -> Vec<bool> {
+        (0..self.next_tick.len())
+            .map(|c| {
+                let due = self.tick_time(c, self.next_tick[c]);
+                let hit = (due - t).abs() <= 1e-12 * t.abs().max(self.clock_period[c]);
+                if hit {
+                    self.next_tick[c] += 1;
+                }
+                hit
+            })
+            .collect()
+    }
+
+    fn evaluate_conditions(&mut self, ida: &Ida<System>, t: f64) -> Vec<bool> {
+        let sys = ida.system();
+        sys.model.conditions.eval(&sys.inputs(t, ida.y(), ida.yp()), &mut self.condition_regs, &mut self.condition_out);
+        self.condition_out.iter().map(|&c| c != 0.0).collect()
+    }
+}
 
 pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Result<SimResult, Diagnostic> {
     let exp = &model.experiment;
@@ -248,11 +343,13 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
         return Err(Diagnostic::error("E0702", format!("no variable matches `{}`", options.outputs.join(",")))
             .with_help("patterns use `*` as a wildcard, e.g. `c.*` or `*.v`"));
     }
+    let mut events = Events::new(model, p, t0)?;
     let mut sys = System::new(model, p.to_vec());
     let (y0, yp0) = init::initial_guess(&mut sys, t0)?;
     let ida_options = IdaOptions { rtol, atol: rtol * 1e-2, linear_solver: options.linear_solver, ..IdaOptions::default() };
     let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
     init::consistent(&mut ida, t0, interval.min(t_end - t0))?;
+    events.conditions = events.evaluate_conditions(&ida, t0);
 
     let mut rec = Recorder {
         model,
@@ -262,17 +359,18 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
         time: Vec::new(),
         rows: Vec::new(),
     };
-    let snapshot = |ida: &Ida<System>| (ida.y().to_vec(), ida.yp().to_vec());
-    let (y, yp) = snapshot(&ida);
-    rec.record(ida.system(), t0, &y, &yp);
-
-    let mut events = 0;
+    // Clocks that tick at the start act before the first output, like an initial event.
+    if events.next_tick.iter().enumerate().any(|(c, &k)| events.tick_time(c, k) == t0) {
+        handle_event(&mut ida, &mut rec, &mut events, t0, None, interval, false)?;
+    } else {
+        rec.record(&ida, t0);
+    }
     let steps = ((t_end - t0) / interval).round().max(1.0) as usize;
     let mut k = 1;
     // The next time event is always armed as IDA's stop time, so the integrator
     // never steps past it.
-    let arm = |ida: &mut Ida<System>, after: f64| -> Result<(), Diagnostic> {
-        match next_time_event(ida.system(), after) {
+    let arm = |ida: &mut Ida<System>, events: &Events, after: f64| -> Result<(), Diagnostic> {
+        match events.next_time_event(ida.system(), after) {
             Some(te) if te <= t_end => ida.set_stop_time(te).map_err(|e| solver_error(model, e)),
             _ => {
                 ida.clear_stop_time();
@@ -280,24 +378,31 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
             }
         }
     };
-    arm(&mut ida, t0)?;
+    arm(&mut ida, &events, t0)?;
     while k <= steps {
         let t_out = if k == steps { t_end } else { t0 + interval * k as f64 };
         match ida.step_to(t_out).map_err(|e| solver_error(model, e))? {
             StepOutcome::Reached { t } => {
-                let (y, yp) = snapshot(&ida);
-                rec.record(ida.system(), t, &y, &yp);
+                rec.record(&ida, t);
                 k += 1;
             }
             StepOutcome::StopTime { t } => {
-                events += handle_event(&mut ida, &mut rec, t, None, interval)?;
-                arm(&mut ida, t)?;
+                handle_event(&mut ida, &mut rec, &mut events, t, None, interval, true)?;
+                arm(&mut ida, &events, t)?;
+                if t >= t_out {
+                    k += 1;
+                }
+            }
+            StepOutcome::Root { t, roots } if !switches(ida.system(), &roots) => {
+                // The crossing confirms a value the relation already took at the last
+                // event (a zero it was sitting on): nothing happens here.
                 if t >= t_out {
                     k += 1;
                 }
             }
             StepOutcome::Root { t, roots } => {
-                events += handle_event(&mut ida, &mut rec, t, Some(&roots), interval)?;
+                chattering(model, &mut events, t, t_end - t0, &roots, ida.system())?;
+                handle_event(&mut ida, &mut rec, &mut events, t, Some(&roots), interval, true)?;
                 if t >= t_out {
                     k += 1;
                 }
@@ -307,30 +412,53 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
     let names = selected.iter().map(|&j| model.outputs[j].name.clone()).collect();
     let units = selected.iter().map(|&j| model.outputs[j].dim.to_string()).collect();
     let stats = ida.stats();
-    Ok(SimResult { names, units, time: rec.time, rows: rec.rows, stats, events })
+    Ok(SimResult { names, units, time: rec.time, rows: rec.rows, stats, events: events.count })
 }
 
-fn next_time_event(sys: &System, t: f64) -> Option<f64> {
-    sys.model
-        .relations
+/// Whether a root changes any relation's value.
+fn switches(sys: &System, roots: &[i32]) -> bool {
+    sys.root_relations
         .iter()
-        .filter_map(|r| r.time_event.map(|(at, _)| params::eval(sys.model, at, &sys.p)))
-        .filter(|&te| te > t)
-        .fold(None, |acc: Option<f64>, te| Some(acc.map_or(te, |a| a.min(te))))
+        .zip(roots)
+        .any(|(&r, &dir)| dir != 0 && compare(sys.model.relations[r].op, f64::from(dir)) != sys.state.relations[r])
 }
 
-/// Records the state before the event, switches relations, finds consistent values
-/// after it, records them, and repeats (event iteration) while relations that did
-/// not fire change their value because of the jump.
+/// Reports a relation that fires again and again at nearly the same instant.
+fn chattering(model: &CompiledModel, events: &mut Events, t: f64, span: f64, roots: &[i32], sys: &System) -> Result<(), Diagnostic> {
+    if t - events.last_state_event < CHATTER_SPAN * span {
+        events.close_events += 1;
+    } else {
+        events.close_events = 0;
+    }
+    events.last_state_event = t;
+    if events.close_events < CHATTER_EVENTS {
+        return Ok(());
+    }
+    let fired = sys.root_relations.iter().zip(roots).find(|(_, &d)| d != 0).map(|(&r, _)| r);
+    let mut d = Diagnostic::error("E0710", format!("chattering: {CHATTER_EVENTS} events within {:.1e} s near t = {t:.9} s", CHATTER_SPAN * span * CHATTER_EVENTS as f64));
+    if let Some(span) = fired.and_then(|r| model.relation_spans.get(r).copied().flatten()) {
+        d = d.at(span, "this condition keeps switching");
+    }
+    Err(d.with_help("the model switches back and forth without time passing: add hysteresis, a stick phase, or wrap a smooth expression in `noEvent`"))
+}
+
+/// Handles one event at `t`: records the state before (`record_before`), switches
+/// relations, fires `when` branches (clock ticks, conditions that became true),
+/// re-initializes, and repeats while relations or conditions keep changing; then
+/// records the state after.
 fn handle_event(
     ida: &mut Ida<System>,
     rec: &mut Recorder,
+    events: &mut Events,
     t: f64,
     roots: Option<&[i32]>,
     interval: f64,
-) -> Result<usize, Diagnostic> {
-    let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-    rec.record(ida.system(), t, &y, &yp);
+    record_before: bool,
+) -> Result<(), Diagnostic> {
+    if record_before {
+        rec.record(ida, t);
+    }
+    events.count += 1;
     let model = ida.system().model;
     let mut fired = vec![false; model.relations.len()];
     {
@@ -341,39 +469,95 @@ fn handle_event(
             for (&r, &dir) in sys.root_relations.iter().zip(roots) {
                 if dir != 0 {
                     fired[r] = true;
-                    sys.relations[r] = compare(model.relations[r].op, f64::from(dir));
+                    sys.state.relations[r] = compare(model.relations[r].op, f64::from(dir));
                 }
             }
         }
         for (r, rel) in model.relations.iter().enumerate() {
             if let Some((at, rising)) = rel.time_event {
-                let te = params::eval(model, at, &sys.p);
+                let te = params::eval(model, at, &sys.state.p);
                 let after = if rising { 1.0 } else { -1.0 };
                 let g = if t == te { after } else if rising { t - te } else { te - t };
-                sys.relations[r] = compare(rel.op, g);
+                sys.state.relations[r] = compare(rel.op, g);
             }
         }
     }
+    let ticking = events.ticking(t);
+    ida.system_mut().state.pre = ida.system().state.d.clone();
+    let mut first = true;
     for _ in 0..MAX_EVENT_ITERATIONS {
+        let now = events.evaluate_conditions(ida, t);
+        fire_branches(ida, events, &now, if first { &ticking } else { &[] })?;
+        events.conditions = now;
+        first = false;
         init::after_event(ida, t, interval)?;
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
-        let now = sys.evaluate_relations(t, &y, &yp);
+        let relations_now = sys.evaluate_relations(t, &y, &yp);
+        // A relation that just fired sits at its zero, where IDA will not see it
+        // leave: judge it by where the solution is heading instead.
+        let h = 1e-6 * interval;
+        let y_ahead: Vec<f64> = y.iter().zip(&yp).map(|(a, b)| a + h * b).collect();
+        let relations_ahead = sys.evaluate_relations(t + h, &y_ahead, &yp);
         let mut changed = false;
         for (r, rel) in model.relations.iter().enumerate() {
-            if rel.root.is_some() && !fired[r] && now[r] != sys.relations[r] {
-                sys.relations[r] = now[r];
+            let value = if fired[r] { relations_ahead[r] } else { relations_now[r] };
+            if rel.root.is_some() && value != sys.state.relations[r] {
+                sys.state.relations[r] = value;
                 changed = true;
             }
         }
-        if !changed {
-            let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-            rec.record(ida.system(), t, &y, &yp);
-            return Ok(1);
+        let rising = events.evaluate_conditions(ida, t).iter().zip(&events.conditions).any(|(&n, &o)| n && !o);
+        if !changed && !rising {
+            let sys = ida.system_mut();
+            sys.state.pre = sys.state.d.clone();
+            rec.record(ida, t);
+            return Ok(());
         }
     }
     Err(Diagnostic::error("E0705", format!("event iteration does not settle at t = {t} s"))
-        .with_note("relations keep switching each other at the same instant"))
+        .with_note("relations or `when` conditions keep switching each other at the same instant"))
+}
+
+/// Runs the `when` branches that fire: for each `when`, the first branch whose clock
+/// ticks or whose condition has just become true; `reinit`s go into the solver's
+/// state. Returns whether any acted.
+fn fire_branches(ida: &mut Ida<System>, events: &mut Events, now: &[bool], ticking: &[bool]) -> Result<bool, Diagnostic> {
+    let model = ida.system().model;
+    let t = ida.t();
+    let mut acted = false;
+    let mut index = 0;
+    let mut y = ida.y().to_vec();
+    let yp = ida.yp().to_vec();
+    for when in &model.whens {
+        let mut done = false;
+        for branch in when {
+            let k = index;
+            index += 1;
+            let fires = match branch.trigger {
+                BranchTrigger::Clock(c) => ticking.get(c).copied().unwrap_or(false),
+                BranchTrigger::Condition(o) => now[o] && !events.conditions[o],
+            };
+            if done || !fires {
+                continue;
+            }
+            done = true;
+            acted = true;
+            let sys = ida.system_mut();
+            branch.tape.eval(&sys.state.inputs(t, &y, &yp), &mut events.branch_regs[k], &mut events.branch_out[k]);
+            let out = &events.branch_out[k];
+            for (i, &slot) in branch.assigns.iter().enumerate() {
+                sys.state.d[slot as usize] = out[i];
+            }
+            for (i, &(col, sign)) in branch.reinits.iter().enumerate() {
+                y[col as usize] = sign * out[branch.assigns.len() + i];
+            }
+        }
+    }
+    if acted {
+        ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
+    }
+    Ok(acted)
 }
 
 /// A solver failure as a diagnostic naming the time and the variable to blame.

@@ -36,6 +36,7 @@ enum Shape {
 pub fn eliminate(mut flat: FlatModel) -> Simplified {
     let n = flat.vars.len();
     let differentiated = differentiated_vars(&flat);
+    let discrete: Vec<bool> = flat.vars.iter().map(|v| v.discrete).collect();
     // Signed union-find: value(v) = sign[v] * value(parent[v]).
     let mut parent: Vec<usize> = (0..n).collect();
     let mut sign = vec![1.0; n];
@@ -43,7 +44,7 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
     let mut keep = Vec::new();
     let mut removed = 0;
     for eq in std::mem::take(&mut flat.equations) {
-        let shape = shape(&mut flat.pool, eq.residual);
+        let shape = shape(&mut flat.pool, eq.residual, &discrete);
         let merged = match shape {
             Some(Shape::Pair { a, b, sign: s }) => {
                 let (ra, sa) = find(&mut parent, &mut sign, a.0 as usize);
@@ -116,6 +117,15 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
                 }
                 Alias::Value(_) => Some(zero),
             },
+            // The left limit of an alias is the alias of the left limit.
+            Node::Pre(v) => match alias[v.0 as usize] {
+                Alias::Keep => None,
+                Alias::Of { sign, rep } => {
+                    let r = pool.pre(rep);
+                    Some(if sign < 0.0 { pool.neg(r) } else { r })
+                }
+                Alias::Value(e) => Some(e),
+            },
             _ => None,
         }
     };
@@ -127,6 +137,16 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
     flat.equations = rewrite_all(&mut flat.pool, keep);
     let initial = std::mem::take(&mut flat.initial_equations);
     flat.initial_equations = rewrite_all(&mut flat.pool, initial);
+    for when in &mut flat.whens {
+        for branch in &mut when.branches {
+            if let crate::flat::Trigger::Condition(c) = branch.trigger {
+                branch.trigger = crate::flat::Trigger::Condition(flat.pool.substitute(c, &mut rewrite, &mut memo));
+            }
+            for (_, value, _) in branch.assignments.iter_mut().chain(branch.reinits.iter_mut()) {
+                *value = flat.pool.substitute(*value, &mut rewrite, &mut memo);
+            }
+        }
+    }
     Simplified { flat, alias, removed }
 }
 
@@ -180,23 +200,23 @@ fn differentiated_vars(flat: &FlatModel) -> Vec<bool> {
     out
 }
 
-/// Recognises `±a ± b`, `±a + rest` with `rest` free of unknowns (relations and time
-/// excluded), and plain `a`.
-fn shape(pool: &mut ExprPool, residual: ExprId) -> Option<Shape> {
+/// Recognises `±a ± b`, `±a + rest` with `rest` free of continuous unknowns (time and
+/// relations excluded; parameters and discrete variables allowed), and plain `a`.
+fn shape(pool: &mut ExprPool, residual: ExprId, discrete: &[bool]) -> Option<Shape> {
     let signed_var = |pool: &ExprPool, e: ExprId| match pool.node(e) {
-        Node::Var(v) => Some((v, 1.0)),
+        Node::Var(v) if !discrete[v.0 as usize] => Some((v, 1.0)),
         Node::Neg(inner) => match pool.node(inner) {
-            Node::Var(v) => Some((v, -1.0)),
+            Node::Var(v) if !discrete[v.0 as usize] => Some((v, -1.0)),
             _ => None,
         },
         _ => None,
     };
     let is_known = |pool: &ExprPool, e: ExprId| {
         let mut ok = true;
-        pool.postorder(&[e], |id| {
-            if matches!(pool.node(id), Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_)) {
-                ok = false;
-            }
+        pool.postorder(&[e], |id| match pool.node(id) {
+            Node::Var(v) if discrete[v.0 as usize] => {}
+            Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_) => ok = false,
+            _ => {}
         });
         ok
     };

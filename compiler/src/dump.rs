@@ -39,6 +39,9 @@ fn write_expr(pool: &ExprPool, e: ExprId, var: &dyn Fn(u32) -> String, param: &d
         Node::Der(v) => {
             let _ = write!(out, "der({})", var(v.0));
         }
+        Node::Pre(v) => {
+            let _ = write!(out, "pre({})", var(v.0));
+        }
         Node::Time => out.push_str("time"),
         Node::Neg(a) => {
             out.push('-');

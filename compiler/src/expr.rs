@@ -45,6 +45,9 @@ pub enum Func2 {
     Atan2,
     Min,
     Max,
+    /// `gaussian(seed, n)`: the `n`-th standard normal number of stream `seed`, a
+    /// pure function so noise is reproducible and needs no generator state.
+    Gaussian,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -90,6 +93,9 @@ pub enum Node {
     Var(VarId),
     /// `der(v)`; the structural stage replaces these by derivative variables.
     Der(VarId),
+    /// `pre(v)`: the value of a discrete variable before the current event (for a
+    /// continuous variable, its left limit, which is its value).
+    Pre(VarId),
     Time,
     Neg(ExprId),
     Add(ExprId, ExprId),
@@ -135,6 +141,8 @@ pub struct ExprPool {
     index: HashMap<Node, ExprId>,
     relations: Vec<Relation>,
     relation_index: HashMap<(CmpOp, ExprId, ExprId), RelationId>,
+    /// The relation as first written, before substitutions rebuilt it.
+    relation_origin: Vec<RelationId>,
 }
 
 impl ExprPool {
@@ -199,6 +207,10 @@ impl ExprPool {
 
     pub fn der(&mut self, v: VarId) -> ExprId {
         self.intern(Node::Der(v))
+    }
+
+    pub fn pre(&mut self, v: VarId) -> ExprId {
+        self.intern(Node::Pre(v))
     }
 
     pub fn time(&mut self) -> ExprId {
@@ -315,8 +327,14 @@ impl ExprPool {
         let id = *self.relation_index.entry((op, lhs, rhs)).or_insert(next);
         if id == next {
             self.relations.push(Relation { op, lhs, rhs });
+            self.relation_origin.push(id);
         }
         self.intern(Node::Relation(id))
+    }
+
+    /// The relation `r` was rebuilt from, back to the one the source wrote.
+    pub fn relation_origin(&self, r: RelationId) -> RelationId {
+        self.relation_origin[r.0 as usize]
     }
 
     pub fn and(&mut self, a: ExprId, b: ExprId) -> ExprId {
@@ -350,6 +368,7 @@ impl ExprPool {
             | Node::Param(_)
             | Node::Var(_)
             | Node::Der(_)
+            | Node::Pre(_)
             | Node::Time
             | Node::Relation(_) => {}
             Node::Neg(a) | Node::Powi(a, _) | Node::F1(_, a) | Node::Not(a) => out.push(a),
@@ -396,7 +415,7 @@ impl ExprPool {
     }
 
     /// Variables (and `der` variables, flagged `true`) an expression reads, each once,
-    /// in first-seen order. Relations count with their operands.
+    /// sorted. Relations count with their operands.
     pub fn variables(&self, root: ExprId) -> Vec<(VarId, bool)> {
         let mut out = Vec::new();
         let mut roots = vec![root];
@@ -436,7 +455,7 @@ impl ExprPool {
             let node = self.node(id);
             let get = |memo: &HashMap<ExprId, ExprId>, e: ExprId| memo.get(&e).copied().unwrap_or(e);
             let new = match node {
-                Node::Var(_) | Node::Der(_) => map(self, node).unwrap_or(id),
+                Node::Var(_) | Node::Der(_) | Node::Pre(_) => map(self, node).unwrap_or(id),
                 Node::Relation(rel) => {
                     let r = self.relation(rel);
                     let lhs = self.substitute(r.lhs, map, memo);
@@ -444,7 +463,14 @@ impl ExprPool {
                     if lhs == r.lhs && rhs == r.rhs {
                         id
                     } else {
-                        self.relation_node(r.op, lhs, rhs)
+                        let fresh = self.relations.len();
+                        let new = self.relation_node(r.op, lhs, rhs);
+                        if let Node::Relation(nr) = self.node(new) {
+                            if nr.0 as usize == fresh {
+                                self.relation_origin[fresh] = self.relation_origin[rel.0 as usize];
+                            }
+                        }
+                        new
                     }
                 }
                 _ => self.rebuild(node, |e| get(memo, e)),
@@ -457,9 +483,13 @@ impl ExprPool {
     /// Re-creates `node` with its operands mapped, through the simplifying constructors.
     fn rebuild(&mut self, node: Node, f: impl Fn(ExprId) -> ExprId) -> ExprId {
         match node {
-            Node::Const(_) | Node::Param(_) | Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_) => {
-                self.intern(node)
-            }
+            Node::Const(_)
+            | Node::Param(_)
+            | Node::Var(_)
+            | Node::Der(_)
+            | Node::Pre(_)
+            | Node::Time
+            | Node::Relation(_) => self.intern(node),
             Node::Neg(a) => self.neg(f(a)),
             Node::Add(a, b) => self.add(f(a), f(b)),
             Node::Sub(a, b) => self.sub(f(a), f(b)),
@@ -500,6 +530,7 @@ impl ExprPool {
                 }
                 Node::Const(_)
                 | Node::Param(_)
+                | Node::Pre(_)
                 | Node::Time
                 | Node::Relation(_)
                 | Node::Cmp(..)
@@ -532,6 +563,7 @@ impl ExprPool {
                 Node::Der(_) => self.constant(f64::NAN),
                 Node::Const(_)
                 | Node::Param(_)
+                | Node::Pre(_)
                 | Node::Relation(_)
                 | Node::Cmp(..)
                 | Node::And(..)
@@ -606,6 +638,7 @@ impl ExprPool {
                         let c = self.cmp(op, a, b);
                         self.select(c, da, db)
                     }
+                    Func2::Gaussian => self.constant(0.0),
                 }
             }
             Node::Select(c, a, b) => {
@@ -679,6 +712,7 @@ impl ExprPool {
                 Node::Param(p) => ctx.param(p),
                 Node::Var(x) => ctx.var(x),
                 Node::Der(x) => ctx.der(x),
+                Node::Pre(x) => ctx.var(x),
                 Node::Time => ctx.time(),
                 Node::Relation(r) => f64::from(u8::from(ctx.relation(r))),
                 node => apply(node, get),
@@ -715,9 +749,13 @@ pub fn apply(node: Node, get: impl Fn(ExprId) -> f64) -> f64 {
                 get(b)
             }
         }
-        Node::Const(_) | Node::Param(_) | Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_) => {
-            f64::NAN
-        }
+        Node::Const(_)
+        | Node::Param(_)
+        | Node::Var(_)
+        | Node::Der(_)
+        | Node::Pre(_)
+        | Node::Time
+        | Node::Relation(_) => f64::NAN,
     }
 }
 
@@ -754,7 +792,23 @@ pub fn eval_f2(f: Func2, x: f64, y: f64) -> f64 {
         Func2::Atan2 => x.atan2(y),
         Func2::Min => x.min(y),
         Func2::Max => x.max(y),
+        Func2::Gaussian => gaussian(x, y),
     }
+}
+
+/// A standard normal number from a stream seed and an index: SplitMix64 hashing of
+/// both gives two uniform numbers, Box–Muller turns them into a normal one.
+pub fn gaussian(seed: f64, index: f64) -> f64 {
+    let mix = |mut z: u64| {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    let key = mix((seed as i64 as u64) ^ mix(index as i64 as u64));
+    let unit = |bits: u64| ((bits >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+    let (u1, u2) = (unit(key), unit(mix(key)));
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
 }
 
 /// Operands of one node without allocating.

@@ -16,6 +16,8 @@ pub struct FlatVar {
     pub start: Option<ExprId>,
     /// `fixed` attribute: `Some(true)` forces the start value at initialization.
     pub fixed: Option<bool>,
+    /// Assigned in `when` clauses (or declared `discrete`): constant between events.
+    pub discrete: bool,
     pub span: Span,
 }
 
@@ -54,6 +56,33 @@ impl Default for Experiment {
     }
 }
 
+/// When a `when` branch fires.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Trigger {
+    /// `sample(start, period)`: at `start + k period`, scheduled exactly.
+    Sample { start: ExprId, period: ExprId },
+    /// A boolean expression: fires when it becomes true.
+    Condition(ExprId),
+}
+
+/// One branch of a `when` / `elsewhen` chain.
+#[derive(Clone, Debug)]
+pub struct WhenBranch {
+    pub trigger: Trigger,
+    /// `v = expr`: the new value of discrete variable `v`.
+    pub assignments: Vec<(VarId, ExprId, Span)>,
+    /// `reinit(x, expr)`: a new value for state `x`.
+    pub reinits: Vec<(VarId, ExprId, Span)>,
+    pub span: Span,
+}
+
+/// A `when` statement: of its branches, only the first that fires acts.
+#[derive(Clone, Debug)]
+pub struct FlatWhen {
+    pub branches: Vec<WhenBranch>,
+    pub span: Span,
+}
+
 #[derive(Clone, Debug)]
 pub struct FlatModel {
     pub name: String,
@@ -62,6 +91,9 @@ pub struct FlatModel {
     pub params: Vec<FlatParam>,
     pub equations: Vec<FlatEquation>,
     pub initial_equations: Vec<FlatEquation>,
+    pub whens: Vec<FlatWhen>,
+    /// Where each event-generating relation was written, for chattering reports.
+    pub relation_spans: Vec<(crate::expr::RelationId, Span)>,
     pub experiment: Experiment,
 }
 

@@ -15,8 +15,8 @@ use ehac_dsl::ast::{
 use ehac_dsl::units::{self, Dim};
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
-use crate::expr::{CmpOp, ExprId, ExprPool, Func1, Func2, ParamId, VarId};
-use crate::flat::{Experiment, FlatEquation, FlatModel, FlatParam, FlatVar};
+use crate::expr::{CmpOp, ExprId, ExprPool, Func1, Func2, Node, ParamId, RelationId, VarId};
+use crate::flat::{Experiment, FlatEquation, FlatModel, FlatParam, FlatVar, FlatWhen, Trigger, WhenBranch};
 use crate::library::Library;
 
 /// Flattens the component or model `name` of `library`.
@@ -35,7 +35,7 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
     f.connect_all();
     let experiment = f.experiment(decl, top);
     f.check_balance(top);
-    let Flattener { pool, vars, params, equations, initial_equations, diags, .. } = f;
+    let Flattener { pool, vars, params, equations, initial_equations, whens, relation_spans, diags, .. } = f;
     diags.into_result(FlatModel {
         name: name.to_string(),
         pool,
@@ -43,6 +43,8 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
         params,
         equations,
         initial_equations,
+        whens,
+        relation_spans,
         experiment,
     })
 }
@@ -150,6 +152,10 @@ struct Flattener<'a> {
     params: Vec<FlatParam>,
     equations: Vec<FlatEquation>,
     initial_equations: Vec<FlatEquation>,
+    whens: Vec<FlatWhen>,
+    /// Variables assigned in `when` clauses: each counts as one equation.
+    when_assigned: Vec<bool>,
+    relation_spans: Vec<(RelationId, Span)>,
     instances: Vec<Instance<'a>>,
     nodes: Vec<NodeInst>,
     jobs: Vec<Job<'a>>,
@@ -176,6 +182,9 @@ impl<'a> Flattener<'a> {
             params: Vec::new(),
             equations: Vec::new(),
             initial_equations: Vec::new(),
+            whens: Vec::new(),
+            when_assigned: Vec::new(),
+            relation_spans: Vec::new(),
             instances: Vec::new(),
             nodes: Vec::new(),
             jobs: Vec::new(),
@@ -372,6 +381,7 @@ impl<'a> Flattener<'a> {
             }
             Element::Variable(v) => {
                 let var = self.new_var(id, &v.name.name, v.ty.as_ref(), v.name.span);
+                self.vars[var.0 as usize].discrete = v.discrete;
                 self.declare(id, &v.name.name, v.name.span, Member::Var(var, Role::Local));
                 self.attributes(id, var, &v.attributes, mods, used, &v.name.name);
             }
@@ -504,7 +514,7 @@ impl<'a> Flattener<'a> {
     fn push_var(&mut self, id: InstId, name: &str, dim: Dim, span: Span) -> VarId {
         let var = VarId(self.vars.len() as u32);
         let prefix = &self.inst(id).prefix;
-        self.vars.push(FlatVar { name: format!("{prefix}{name}"), dim, start: None, fixed: None, span });
+        self.vars.push(FlatVar { name: format!("{prefix}{name}"), dim, start: None, fixed: None, discrete: false, span });
         var
     }
 
@@ -597,13 +607,107 @@ impl<'a> Flattener<'a> {
                     self.inst_mut(scope).equations += 1;
                 }
             }
-            EquationKind::When { .. } | EquationKind::Reinit { .. } => {
+            EquationKind::When { branches } if !initial => self.when(eq, branches, scope),
+            EquationKind::When { .. } => self.diags.push(
+                Diagnostic::error("E0214", "`when` cannot appear in initial equations").at(eq.span, "move it to `equations`"),
+            ),
+            EquationKind::Reinit { .. } => self.diags.push(
+                Diagnostic::error("E0214", "`reinit` is only allowed inside `when`").at(eq.span, "outside a `when`"),
+            ),
+        }
+    }
+
+    /// Lowers a `when` statement: each branch's trigger, assignments to discrete
+    /// variables and `reinit`s. Each assigned variable counts as one equation.
+    fn when(&mut self, eq: &'a Equation, branches: &'a [ehac_dsl::ast::WhenBranch], scope: InstId) {
+        let ctx = Ctx { params_only: false, no_event: false };
+        let mut assigned: Vec<VarId> = Vec::new();
+        let mut flat = FlatWhen { branches: Vec::new(), span: eq.span };
+        for branch in branches {
+            let Some(trigger) = self.trigger(scope, &branch.condition) else { continue };
+            let mut out = WhenBranch { trigger, assignments: Vec::new(), reinits: Vec::new(), span: branch.span };
+            for inner in &branch.equations {
+                match &inner.kind {
+                    EquationKind::Simple { lhs, rhs } => {
+                        let ExprKind::Path(path) = &lhs.kind else {
+                            self.diags.push(
+                                Diagnostic::error("E0219", "the left side of an equation in `when` must be a variable")
+                                    .at(lhs.span, "not a variable")
+                                    .with_help("write `v = expression`; v becomes a discrete variable"),
+                            );
+                            continue;
+                        };
+                        let (Some((target, tt)), Some((value, vt))) =
+                            (self.lower_path(scope, path, ctx), self.lower(scope, rhs, ctx))
+                        else {
+                            continue;
+                        };
+                        let Node::Var(v) = self.pool.node(target) else {
+                            self.diags.push(Diagnostic::error("E0219", "only variables can be assigned in `when`").at(lhs.span, "not a variable"));
+                            continue;
+                        };
+                        if self.unify(tt, vt, lhs.span, rhs.span, "the two sides of this assignment").is_none() {
+                            continue;
+                        }
+                        self.vars[v.0 as usize].discrete = true;
+                        if !assigned.contains(&v) {
+                            assigned.push(v);
+                        }
+                        out.assignments.push((v, value, inner.span));
+                    }
+                    EquationKind::Reinit { target, value } => {
+                        let (Some((t, tt)), Some((val, vt))) = (self.lower_path(scope, target, ctx), self.lower(scope, value, ctx)) else {
+                            continue;
+                        };
+                        let Node::Var(v) = self.pool.node(t) else {
+                            self.diags.push(Diagnostic::error("E0219", "`reinit` needs a variable").at(target.span, "not a variable"));
+                            continue;
+                        };
+                        if self.unify(tt, vt, target.span, value.span, "the variable and its new value").is_some() {
+                            out.reinits.push((v, val, inner.span));
+                        }
+                    }
+                    EquationKind::When { .. } => self.diags.push(
+                        Diagnostic::error("E0214", "`when` statements cannot be nested").at(inner.span, "nested here"),
+                    ),
+                }
+            }
+            flat.branches.push(out);
+        }
+        self.when_assigned.resize(self.vars.len(), false);
+        for v in assigned {
+            if std::mem::replace(&mut self.when_assigned[v.0 as usize], true) {
                 self.diags.push(
-                    Diagnostic::error("E0214", "`when` equations are not supported yet")
-                        .at(eq.span, "discrete behaviour is not available in this version"),
+                    Diagnostic::error("E0220", format!("`{}` is assigned in more than one `when` statement", self.vars[v.0 as usize].name))
+                        .at(eq.span, "assigned again here")
+                        .with_help("use `elsewhen` branches of one `when` statement"),
                 );
             }
+            self.inst_mut(scope).equations += 1;
         }
+        self.whens.push(flat);
+    }
+
+    fn trigger(&mut self, scope: InstId, condition: &'a Expr) -> Option<Trigger> {
+        if let ExprKind::Call { function, args } = &condition.kind {
+            if function.name == "sample" {
+                if args.len() != 2 {
+                    return self.fail(condition.span, "E0215", "`sample` takes 2 arguments: start and period", "here");
+                }
+                let params = Ctx { params_only: true, no_event: true };
+                let (start, st) = self.lower(scope, &args[0], params)?;
+                let (period, pt) = self.lower(scope, &args[1], params)?;
+                let seconds = Ty::Num(Some(units::parse_unit("s").map(|u| u.dim).unwrap_or(Dim::NONE)));
+                self.unify(st, seconds, args[0].span, args[0].span, "the start of `sample`")?;
+                self.unify(pt, seconds, args[1].span, args[1].span, "the period of `sample`")?;
+                return Some(Trigger::Sample { start, period });
+            }
+        }
+        let (c, ty) = self.lower(scope, condition, Ctx { params_only: false, no_event: false })?;
+        if ty != Ty::Bool {
+            return self.fail(condition.span, "E0303", "a `when` condition must be a condition or `sample(start, period)`", "a number here");
+        }
+        Some(Trigger::Condition(c))
     }
 
     fn lower(&mut self, scope: InstId, e: &Expr, ctx: Ctx) -> Option<(ExprId, Ty)> {
@@ -729,7 +833,15 @@ impl<'a> Flattener<'a> {
                     BinaryOp::Eq => CmpOp::Eq,
                     _ => CmpOp::Ne,
                 };
-                let e = if ctx.no_event { self.pool.cmp(cmp, a, b) } else { self.pool.relation_node(cmp, a, b) };
+                let e = if ctx.no_event {
+                    self.pool.cmp(cmp, a, b)
+                } else {
+                    let e = self.pool.relation_node(cmp, a, b);
+                    if let Node::Relation(r) = self.pool.node(e) {
+                        self.relation_spans.push((r, span));
+                    }
+                    e
+                };
                 Some((e, Ty::Bool))
             }
         }
@@ -786,6 +898,20 @@ impl<'a> Flattener<'a> {
             };
             return Some((self.pool.der(var), Ty::Num(Some(dim))));
         }
+        if name == "pre" {
+            arity(1, self)?;
+            let ExprKind::Path(path) = &args[0].kind else {
+                return self.fail(args[0].span, "E0216", "`pre` takes a variable", "not a variable");
+            };
+            let (v, ty) = self.lower_path(scope, path, ctx)?;
+            let Node::Var(var) = self.pool.node(v) else {
+                return self.fail(args[0].span, "E0216", "`pre` takes a variable", "a parameter or constant");
+            };
+            return Some((self.pool.pre(var), ty));
+        }
+        if name == "sample" {
+            return self.fail(span, "E0221", "`sample(start, period)` can only be the condition of a `when`", "here");
+        }
         if name == "noEvent" || name == "smooth" {
             let n = if name == "smooth" { 2 } else { 1 };
             arity(n, self)?;
@@ -836,6 +962,7 @@ impl<'a> Flattener<'a> {
             "atan2" => Some(Func2::Atan2),
             "min" => Some(Func2::Min),
             "max" => Some(Func2::Max),
+            "gaussian" => Some(Func2::Gaussian),
             _ => None,
         };
         if let Some(f) = f2 {
@@ -843,7 +970,7 @@ impl<'a> Flattener<'a> {
             let (a, at) = self.lower(scope, &args[0], ctx)?;
             let (b, bt) = self.lower(scope, &args[1], ctx)?;
             let ty = self.unify(at, bt, args[0].span, args[1].span, &format!("the arguments of `{name}`"))?;
-            let ty = if f == Func2::Atan2 { Ty::Num(Some(Dim::NONE)) } else { ty };
+            let ty = if matches!(f, Func2::Atan2 | Func2::Gaussian) { Ty::Num(Some(Dim::NONE)) } else { ty };
             return Some((self.pool.f2(f, a, b), ty));
         }
         self.fail(name_span, "E0217", &format!("unknown function `{name}`"), "not a built-in function")
@@ -1172,7 +1299,7 @@ impl<'a> Flattener<'a> {
             return;
         }
         let unknowns = self.vars.len();
-        let equations = self.equations.len();
+        let equations = self.equations.len() + self.when_assigned.iter().filter(|&&a| a).count();
         if unknowns == equations {
             return;
         }

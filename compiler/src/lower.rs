@@ -94,7 +94,42 @@ pub struct CompiledModel {
     pub initial_jac_tape: Tape,
     pub initial_jac: Vec<JacEntry>,
     pub initial_spans: Vec<Span>,
+    /// Discrete variables: name and start value expression.
+    pub discrete: Vec<(String, Option<ExprId>)>,
+    pub clocks: Vec<Clock>,
+    /// Trigger conditions of `when` branches, one tape output each.
+    pub conditions: Tape,
+    pub whens: Vec<Vec<Branch>>,
+    /// Where each relation was written (by relation index).
+    pub relation_spans: Vec<Option<Span>>,
     pub report: StructureReport,
+}
+
+/// A `sample(start, period)` clock: ticks at `start + k period`.
+#[derive(Clone, Copy, Debug)]
+pub struct Clock {
+    pub start: ExprId,
+    pub period: ExprId,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BranchTrigger {
+    Clock(usize),
+    /// Output index in [`CompiledModel::conditions`].
+    Condition(usize),
+}
+
+/// One `when`/`elsewhen` branch: when it fires, its tape computes the new values of
+/// its discrete variables (outputs first) and its `reinit` values (outputs after).
+#[derive(Clone, Debug)]
+pub struct Branch {
+    pub trigger: BranchTrigger,
+    pub tape: Tape,
+    /// Discrete slot assigned by each of the first outputs.
+    pub assigns: Vec<u32>,
+    /// Column and sign of each `reinit` target, for the remaining outputs.
+    pub reinits: Vec<(u32, f64)>,
+    pub span: Span,
 }
 
 impl CompiledModel {
@@ -120,10 +155,11 @@ impl Slots<'_> {
     fn place(&self, v: VarId, is_der: bool) -> Option<(u32, bool)> {
         let slot = self.slot.get(v.0 as usize).copied().flatten();
         if !is_der {
-            return slot.map(|s| match s {
-                Slot::Y(k) => (k, false),
-                Slot::Yp(k) => (k, true),
-            });
+            return match slot {
+                Some(Slot::Y(k)) => Some((k, false)),
+                Some(Slot::Yp(k)) => Some((k, true)),
+                Some(Slot::D(_)) | None => None,
+            };
         }
         match slot {
             // `der(x)` of a state is IDA's y'; of anything else, its derivative variable.
@@ -140,8 +176,20 @@ impl Leaves for Slots<'_> {
             Some((k, true)) => Op::Yp(k),
             None => Op::Const(f64::NAN),
         };
+        let discrete = |v: VarId| match self.slot.get(v.0 as usize).copied().flatten() {
+            Some(Slot::D(k)) => Some(k),
+            _ => None,
+        };
         match node {
-            Node::Var(v) => placed(v, false),
+            Node::Var(v) | Node::Pre(v) if discrete(v).is_some() => {
+                let k = discrete(v).unwrap_or_default();
+                if matches!(node, Node::Pre(_)) {
+                    Op::Pre(k)
+                } else {
+                    Op::D(k)
+                }
+            }
+            Node::Var(v) | Node::Pre(v) => placed(v, false),
             Node::Der(v) => placed(v, true),
             Node::Param(p) => Op::P(p.0),
             Node::Time => Op::Time,
@@ -211,7 +259,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     let initial_spans: Vec<Span> = s.simplified.flat.initial_equations.iter().map(|e| e.span).collect();
 
     // Everything that creates arena nodes happens before the tapes borrow the arena.
-    let (parts, initial_parts, relation_roots, output_roots) = {
+    let (parts, initial_parts, relation_roots, output_roots, branches) = {
         let slots =
             Slots { slot: &s.slot, differential: &s.differential, derivative: derivative.clone(), relation: &relation_ids };
         let pool = &mut s.simplified.flat.pool;
@@ -238,7 +286,8 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
                 Alias::Value(e) => e,
             })
             .collect();
-        (parts, initial_parts, relation_roots, output_roots)
+        let branches = when_branches(pool, &s.simplified.flat.whens, &s.simplified.alias)?;
+        (parts, initial_parts, relation_roots, output_roots, branches)
     };
 
     let pool = s.pool();
@@ -281,6 +330,55 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     let initial = b.finish();
     let (initial_jac_tape, initial_jac) = jacobian_tape(pool, &leaves, &initial_parts);
 
+    let mut clocks: Vec<Clock> = Vec::new();
+    let mut b = TapeBuilder::new(pool, &leaves);
+    let mut whens = Vec::new();
+    for when in branches {
+        let mut out = Vec::new();
+        for pb in when {
+            let trigger = match pb.trigger {
+                crate::flat::Trigger::Sample { start, period } => {
+                    clocks.push(Clock { start, period });
+                    BranchTrigger::Clock(clocks.len() - 1)
+                }
+                crate::flat::Trigger::Condition(c) => BranchTrigger::Condition(b.output(c)),
+            };
+            let mut tb = TapeBuilder::new(pool, &leaves);
+            let mut assigns = Vec::new();
+            for &(v, value) in &pb.assignments {
+                tb.output(value);
+                match s.slot[v.0 as usize] {
+                    Some(Slot::D(k)) => assigns.push(k),
+                    _ => return Err(Diagnostic::error("E0605", "a `when` assigns a variable that is not discrete").at(pb.span, "here").into()),
+                }
+            }
+            let mut reinits = Vec::new();
+            for &(v, sign, value, span) in &pb.reinits {
+                tb.output(value);
+                match s.slot[v.0 as usize] {
+                    Some(Slot::Y(k)) if s.differential[k as usize] => reinits.push((k, sign)),
+                    _ => {
+                        return Err(Diagnostic::error("E0605", format!("`reinit` needs a state, and `{}` is not one", s.simplified.flat.vars[v.0 as usize].name))
+                            .at(span, "this variable is not integrated (it has no `der`)")
+                            .into())
+                    }
+                }
+            }
+            out.push(Branch { trigger, tape: tb.finish(), assigns, reinits, span: pb.span });
+        }
+        whens.push(out);
+    }
+    let conditions = b.finish();
+    let discrete = s
+        .vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.discrete)
+        .map(|(i, v)| (v.name.clone(), s.simplified.flat.vars.get(i).and_then(|f| f.start)))
+        .collect();
+    let span_of: HashMap<RelationId, Span> = s.simplified.flat.relation_spans.iter().copied().collect();
+    let relation_spans = relation_list.iter().map(|&r| span_of.get(&pool.relation_origin(r)).copied()).collect();
+
     let start = s
         .columns
         .iter()
@@ -321,6 +419,11 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         initial_jac_tape,
         initial_jac,
         initial_spans,
+        discrete,
+        clocks,
+        conditions,
+        whens,
+        relation_spans,
         report,
     })
 }
@@ -353,6 +456,14 @@ fn reachable_relations(s: &Structured) -> Vec<RelationId> {
     let mut list = Vec::new();
     let mut pending: Vec<ExprId> = s.rows.iter().map(|&r| s.equations[r].residual).collect();
     pending.extend(s.simplified.flat.initial_equations.iter().map(|e| e.residual));
+    for when in &s.simplified.flat.whens {
+        for b in &when.branches {
+            if let crate::flat::Trigger::Condition(c) = b.trigger {
+                pending.push(c);
+            }
+            pending.extend(b.assignments.iter().chain(&b.reinits).map(|a| a.1));
+        }
+    }
     while let Some(root) = pending.pop() {
         pool.postorder(&[root], |id| {
             if let Node::Relation(r) = pool.node(id) {
@@ -385,6 +496,60 @@ fn time_event(pool: &ExprPool, lhs: ExprId, rhs: ExprId) -> Option<(ExprId, bool
         (_, Node::Time) if params_only(lhs) => Some((lhs, false)),
         _ => None,
     }
+}
+
+/// A `when` branch ready for lowering: assignments in dependency order with the
+/// new values of earlier assignments substituted in, so one tape run computes the
+/// whole branch from the values before the event; reinit targets resolved through
+/// aliases.
+struct PendingBranch {
+    trigger: crate::flat::Trigger,
+    assignments: Vec<(VarId, ExprId)>,
+    reinits: Vec<(VarId, f64, ExprId, Span)>,
+    span: Span,
+}
+
+fn when_branches(pool: &mut ExprPool, whens: &[crate::flat::FlatWhen], alias: &[Alias]) -> Result<Vec<Vec<PendingBranch>>, Diagnostics> {
+    let mut out = Vec::new();
+    for when in whens {
+        let mut branches = Vec::new();
+        for b in &when.branches {
+            let mut pending: Vec<(VarId, ExprId, Span)> = b.assignments.clone();
+            let mut done: HashMap<VarId, ExprId> = HashMap::new();
+            let mut ordered = Vec::new();
+            while !pending.is_empty() {
+                let assigned: Vec<VarId> = pending.iter().map(|a| a.0).collect();
+                let ready = pending.iter().position(|&(_, value, _)| {
+                    pool.variables(value).iter().all(|(v, _)| !assigned.contains(v) || done.contains_key(v))
+                });
+                let Some(i) = ready else {
+                    return Err(Diagnostic::error("E0606", "the assignments of this `when` branch depend on each other in a cycle")
+                        .at(pending[0].2, "part of the cycle")
+                        .with_help("use `pre(x)` for the value before the event")
+                        .into());
+                };
+                let (v, value, _) = pending.remove(i);
+                let mut map = |_: &mut ExprPool, node: Node| match node {
+                    Node::Var(u) => done.get(&u).copied(),
+                    _ => None,
+                };
+                let value = pool.substitute(value, &mut map, &mut HashMap::new());
+                done.insert(v, value);
+                ordered.push((v, value));
+            }
+            let reinits = b
+                .reinits
+                .iter()
+                .map(|&(v, value, span)| match alias[v.0 as usize] {
+                    Alias::Of { sign, rep } => (rep, sign, value, span),
+                    _ => (v, 1.0, value, span),
+                })
+                .collect();
+            branches.push(PendingBranch { trigger: b.trigger, assignments: ordered, reinits, span: b.span });
+        }
+        out.push(branches);
+    }
+    Ok(out)
 }
 
 /// Orders parameters so that each derived one follows the parameters it reads;

@@ -27,8 +27,10 @@ pub struct SVar {
     pub derivative: Option<VarId>,
     /// A derivative chosen as dummy: algebraic, its link to `integral` cut.
     pub dummy: bool,
-    /// Still an unknown after alias elimination.
+    /// A continuous unknown after alias elimination (not discrete, not an alias).
     pub kept: bool,
+    /// Changes only at events; read like a parameter by the continuous equations.
+    pub discrete: bool,
     /// The declaration (of the integral, for derivative variables).
     pub span: Span,
 }
@@ -51,6 +53,8 @@ pub struct SEquation {
 pub enum Slot {
     Y(u32),
     Yp(u32),
+    /// A discrete variable's value slot.
+    D(u32),
 }
 
 #[derive(Clone, Debug)]
@@ -106,7 +110,8 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
             integral: None,
             derivative: None,
             dummy: false,
-            kept: *a == Alias::Keep,
+            kept: *a == Alias::Keep && !v.discrete,
+            discrete: v.discrete,
             span: v.span,
         })
         .collect();
@@ -114,6 +119,7 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
     let mut memo = HashMap::new();
     for eq in &flat.equations {
         let mut to_var = |pool: &mut ExprPool, node: Node| match node {
+            Node::Der(v) if vars[v.0 as usize].discrete => Some(pool.constant(0.0)),
             Node::Der(v) => Some(pool.var(derivative_var(&mut vars, v))),
             _ => None,
         };
@@ -128,10 +134,13 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
         });
     }
     let pool = &mut flat.pool;
-    let mut adj: Vec<Vec<usize>> = equations.iter().map(|e| incidence(pool, e.residual)).collect();
+    let mut adj: Vec<Vec<usize>> = equations.iter().map(|e| incidence(pool, &vars, e.residual)).collect();
     check_regular(&vars, &equations, &adj)?;
     pantelides(pool, &mut vars, &mut equations, &mut adj)?;
-    select_dummies(&mut vars, &equations, &adj);
+    // A variable the user gave a start value should stay a state: otherwise that
+    // start value is silently ignored and the model starts somewhere else.
+    let initialized: Vec<u8> = flat.vars.iter().map(|v| if v.fixed == Some(true) { 2 } else { u8::from(v.start.is_some()) }).collect();
+    select_dummies(&mut vars, &equations, &adj, &initialized);
     let (columns, differential, slot, rows, blocks) = order(pool, &vars, &mut equations)?;
     Ok(Structured { simplified, vars, equations, columns, differential, rows, slot, blocks })
 }
@@ -143,13 +152,14 @@ fn derivative_var(vars: &mut Vec<SVar>, v: VarId) -> VarId {
     let d = VarId(vars.len() as u32);
     let name = format!("der({})", vars[v.0 as usize].name);
     let span = vars[v.0 as usize].span;
-    vars.push(SVar { name, integral: Some(v), derivative: None, dummy: false, kept: true, span });
+    vars.push(SVar { name, integral: Some(v), derivative: None, dummy: false, kept: true, discrete: false, span });
     vars[v.0 as usize].derivative = Some(d);
     d
 }
 
-fn incidence(pool: &ExprPool, residual: ExprId) -> Vec<usize> {
-    pool.variables(residual).into_iter().map(|(v, _)| v.0 as usize).collect()
+/// The continuous unknowns an equation reads.
+fn incidence(pool: &ExprPool, vars: &[SVar], residual: ExprId) -> Vec<usize> {
+    pool.variables(residual).into_iter().map(|(v, _)| v.0 as usize).filter(|&v| vars[v].kept).collect()
 }
 
 fn base(vars: &[SVar], mut v: usize) -> usize {
@@ -274,7 +284,7 @@ fn pantelides(
                     let d = differentiate(pool, vars, equations, r);
                     eq_derivative.push(None);
                     eq_derivative[r] = Some(d);
-                    adj.push(incidence(pool, equations[d].residual));
+                    adj.push(incidence(pool, vars, equations[d].residual));
                 }
             }
             m.grow(equations.len(), vars.len());
@@ -298,6 +308,9 @@ fn pantelides(
 fn differentiate(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquation>, r: usize) -> usize {
     let residual = equations[r].residual;
     let mut dv = |pool: &mut ExprPool, v: VarId| {
+        if vars[v.0 as usize].discrete {
+            return pool.constant(0.0);
+        }
         let d = derivative_var(vars, v);
         pool.var(d)
     };
@@ -318,10 +331,12 @@ fn differentiate(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<
 /// Mattsson–Söderlind dummy derivatives, structurally: for the highest
 /// differentiated equations pick as many of their highest derivatives as there are
 /// equations (a matching), make those dummies, and repeat one order lower among
-/// the integrals of the chosen ones. Later-created (higher-order, later-declared)
-/// variables are preferred as dummies, so declared states such as positions stay
-/// states.
-fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]) {
+/// the integrals of the chosen ones. Derivatives of variables without a start value
+/// are preferred as dummies over those with one (`initialized[v]`: 0 none, 1 a
+/// start value, 2 `fixed = true`), so initialized variables stay states and keep
+/// their start values; then later-created (higher-order, later-declared)
+/// variables, so declared states such as positions stay states.
+fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>], initialized: &[u8]) {
     let has_derivative: Vec<bool> = {
         let mut h = vec![false; equations.len()];
         for eq in equations {
@@ -342,7 +357,8 @@ fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]
             .iter()
             .map(|&e| {
                 let mut cols: Vec<usize> = adj[e].iter().copied().filter(|&c| allowed[c]).collect();
-                cols.sort_unstable_by(|a, b| b.cmp(a));
+                let rank = |c: usize| vars[c].integral.and_then(|i| initialized.get(i.0 as usize).copied()).unwrap_or(0);
+                cols.sort_unstable_by_key(|&c| (rank(c), std::cmp::Reverse(c)));
                 cols
             })
             .collect();
@@ -447,6 +463,13 @@ fn order(pool: &mut ExprPool, vars: &[SVar], equations: &mut Vec<SEquation>) -> 
             slot[v] = Some(Slot::Y(new_col[c] as u32));
         } else if let Some(c) = column_of(v) {
             slot[v] = Some(Slot::Yp(new_col[c] as u32));
+        }
+    }
+    let mut discrete = 0;
+    for (v, var) in vars.iter().enumerate() {
+        if var.discrete {
+            slot[v] = Some(Slot::D(discrete));
+            discrete += 1;
         }
     }
     let differential = columns.iter().map(|&v| is_state(&vars[v.0 as usize])).collect();

@@ -15,6 +15,9 @@ pub enum Op {
     Const(f64),
     /// The held value of relation `n` (0 or 1).
     Rel(u32),
+    /// Discrete variable `n`, and its value before the current event.
+    D(u32),
+    Pre(u32),
     Neg(u32),
     Add(u32, u32),
     Sub(u32, u32),
@@ -39,6 +42,8 @@ pub struct Inputs<'a> {
     pub yp: &'a [f64],
     pub p: &'a [f64],
     pub relations: &'a [bool],
+    pub d: &'a [f64],
+    pub pre: &'a [f64],
 }
 
 #[derive(Clone, Debug, Default)]
@@ -61,6 +66,8 @@ impl Tape {
                 Op::Time => inp.t,
                 Op::Const(c) => c,
                 Op::Rel(k) => f64::from(u8::from(inp.relations[k as usize])),
+                Op::D(k) => inp.d[k as usize],
+                Op::Pre(k) => inp.pre[k as usize],
                 Op::Neg(a) => -r(a),
                 Op::Add(a, b) => r(a) + r(b),
                 Op::Sub(a, b) => r(a) - r(b),
@@ -130,7 +137,9 @@ impl<'a> TapeBuilder<'a> {
             let g = |e: ExprId| self.reg.get(&e).copied().unwrap_or(0);
             let op = match node {
                 Node::Const(bits) => Op::Const(f64::from_bits(bits)),
-                Node::Param(_) | Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_) => self.leaves.leaf(node),
+                Node::Param(_) | Node::Var(_) | Node::Der(_) | Node::Pre(_) | Node::Time | Node::Relation(_) => {
+                    self.leaves.leaf(node)
+                }
                 Node::Neg(a) => Op::Neg(g(a)),
                 Node::Add(a, b) => Op::Add(g(a), g(b)),
                 Node::Sub(a, b) => Op::Sub(g(a), g(b)),
@@ -188,7 +197,7 @@ mod tests {
         let mut b = TapeBuilder::new(&pool, &Direct);
         b.output(root);
         let tape = b.finish();
-        let inp = Inputs { t: 0.0, y: &[0.7], yp: &[], p: &[1.3], relations: &[] };
+        let inp = Inputs { t: 0.0, y: &[0.7], yp: &[], p: &[1.3], relations: &[], d: &[], pre: &[] };
         let mut regs = tape.scratch();
         let mut out = [0.0];
         tape.eval(&inp, &mut regs, &mut out);

@@ -1,6 +1,8 @@
 //! Shared helpers for the end-to-end tests: compile inline model text, simulate,
 //! and compare trajectories with analytical solutions.
 
+pub mod validation;
+
 use ehac::{CompileOptions, Model, SimOptions, SimResult};
 
 /// Compiles model text (named `test.eham` in messages); panics with the rendered
