@@ -387,13 +387,13 @@ impl fmt::Display for Report {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if !self.events.is_empty() {
             let times: Vec<String> = self.events.iter().map(|t| format!("{t}")).collect();
-            writeln!(f, "events in the reference at t = {} s; rows within ±{:e} s of them are skipped", times.join(", "), self.window)?;
+            writeln!(f, "events in the reference at t = {} s; rows within ±{} s of them are skipped", times.join(", "), number(self.window))?;
         }
         let width = self.signals.iter().map(|s| s.name.len()).max().unwrap_or(0).max(6);
         writeln!(
             f,
-            "{:width$}  {:6}  {:>10}  {:>10}  {:>10}  {:>12}  {:>22}  {:>22}  {:>6}  band",
-            "signal", "result", "dev/scale", "limit", "|dev|", "at t [s]", "simulated", "reference", "rows"
+            "{:width$}  {:6}  {:>9}  {:>9}  {:>9}  {:>10}  {:>22}  {:>22}  {:>6}  {:>7}  band",
+            "signal", "result", "dev/scale", "limit", "|dev|", "at t [s]", "simulated", "reference", "rows", "skipped"
         )?;
         for s in &self.signals {
             let verdict = if s.passed() { "ok" } else { "FAIL" };
@@ -402,17 +402,17 @@ impl fmt::Display for Report {
                 (None, None) => writeln!(f, "{:width$}  {verdict:6}  no rows compared ({} skipped)", s.name, s.skipped)?,
                 (None, Some(w)) => writeln!(
                     f,
-                    "{:width$}  {verdict:6}  {:>10.3e}  {:>10.3e}  {:>10.3e}  {:>12}  {:>22}  {:>22}  {:>6}  {}{}",
+                    "{:width$}  {verdict:6}  {:>9.3e}  {:>9.3e}  {:>9.3e}  {:>10}  {:>22}  {:>22}  {:>6}  {:>7}  {}",
                     s.name,
                     s.relative(),
                     s.tolerance / s.scale,
                     w.deviation,
-                    w.time,
-                    w.simulated,
-                    w.reference,
+                    number(w.time),
+                    number(w.simulated),
+                    number(w.reference),
                     s.compared,
+                    s.skipped,
                     s.band,
-                    if s.skipped > 0 { format!(" ({} rows skipped)", s.skipped) } else { String::new() }
                 )?,
             }
         }
@@ -422,6 +422,16 @@ impl fmt::Display for Report {
         } else {
             write!(f, "{failures} of {} signals outside their bands", self.signals.len())
         }
+    }
+}
+
+/// All digits (the values are what a reader checks by hand), in exponent form
+/// only where plain digits would be long.
+fn number(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e6).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
     }
 }
 

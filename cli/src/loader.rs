@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use ehac_compiler::Library;
-use ehac_dsl::ast::{ComponentKind, File, Item};
+use ehac_dsl::ast::{ComponentKind, Element, File, Item, TableData};
 use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
 
 use crate::{CompileOptions, Error};
@@ -47,8 +47,10 @@ pub fn load_text(name: &str, text: &str, options: &CompileOptions) -> Result<(So
         }
     }
     let id = sources.add(name, text.to_string());
+    let dir = Path::new(name).parent().map(Path::to_path_buf).unwrap_or_default();
     let model = match ehac_dsl::parse_file(id, text) {
-        Ok(file) => {
+        Ok(mut file) => {
+            load_tables(&mut file, &dir, &mut diags);
             let model = pick_model(&file, options.model.as_deref());
             if let Err(d) = library.add_file(file) {
                 diags.extend(d);
@@ -73,15 +75,54 @@ pub fn load_text(name: &str, text: &str, options: &CompileOptions) -> Result<(So
 }
 
 fn add(sources: &mut SourceMap, library: &mut Library, diags: &mut Diagnostics, name: PathBuf, text: String) {
+    let dir = name.parent().map(Path::to_path_buf).unwrap_or_default();
     let id = sources.add(name, text);
     match ehac_dsl::parse_file(id, &sources.get(id).text) {
-        Ok(file) => {
+        Ok(mut file) => {
+            load_tables(&mut file, &dir, diags);
             if let Err(d) = library.add_file(file) {
                 diags.extend(d);
             }
         }
         Err(d) => diags.extend(d),
     }
+}
+
+/// Replaces `file("...")` table data by the rows of that CSV file, found relative to
+/// the directory of the declaring file.
+fn load_tables(file: &mut File, dir: &Path, diags: &mut Diagnostics) {
+    for item in &mut file.items {
+        let Item::Component(c) = item else { continue };
+        for element in &mut c.elements {
+            let Element::Table(t) = element else { continue };
+            let TableData::File { path, span } = &t.data else { continue };
+            let full = dir.join(path);
+            match std::fs::read_to_string(&full) {
+                Ok(text) => t.data = TableData::Rows { rows: csv_rows(&text), span: *span },
+                Err(e) => diags.push(
+                    Diagnostic::error("E0003", format!("cannot read table file `{}`: {e}", full.display()))
+                        .at(*span, "table data from here"),
+                ),
+            }
+        }
+    }
+}
+
+/// Numbers of a CSV table: cells separated by commas, semicolons or blanks; lines
+/// that are empty, start with `#` or hold no number at all (headers) are skipped.
+/// A cell that is not a number becomes NaN (the corner cell of a 2-D table).
+fn csv_rows(text: &str) -> Vec<Vec<f64>> {
+    text.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(|l| {
+            l.split(|c: char| c == ',' || c == ';' || c.is_whitespace())
+                .filter(|c| !c.is_empty())
+                .map(|c| c.trim_matches('"').parse::<f64>().unwrap_or(f64::NAN))
+                .collect::<Vec<f64>>()
+        })
+        .filter(|row: &Vec<f64>| row.iter().any(|v| v.is_finite()))
+        .collect()
 }
 
 /// `.eham` files under `dir`, recursively, in a stable order.

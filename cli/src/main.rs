@@ -1,4 +1,5 @@
-//! The `ehac` command line: `run`, `check` and `flatten` a model.
+//! The `ehac` command line: `run`, `check` and `flatten` a model, `compare` results
+//! with a reference.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -62,12 +63,39 @@ enum Command {
         #[command(flatten)]
         source: Source,
     },
+    /// Compare a result with a reference, signal by signal: |y - y_ref| <= rel x max|y_ref|
+    /// at the reference's time stamps, rows near its events (repeated time stamps) skipped.
+    /// Exit status 1 when a signal is outside its band, 2 when a file cannot be read.
+    Compare {
+        /// The result CSV (ehac's `name [unit]` header or quoted names)
+        result: PathBuf,
+        /// The reference CSV, first column time (e.g. a Modelica reference result)
+        reference: PathBuf,
+        /// Signals to compare, comma-separated (default: every signal of the reference)
+        #[arg(long)]
+        signals: Option<String>,
+        /// Half-height of the band relative to the signal's peak (or range)
+        #[arg(long, default_value_t = 2e-3)]
+        rel: f64,
+        /// What the band is relative to: the peak magnitude, or the range (max - min) for signals with a large constant offset
+        #[arg(long, value_enum, default_value_t = BandKind::Peak)]
+        band: BandKind,
+    },
 }
 
-/// A failure to report: diagnostics with sources, or a plain message.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum BandKind {
+    Peak,
+    Range,
+}
+
+/// A failure to report: diagnostics with sources, a plain message, or a comparison
+/// whose report is already printed.
 enum Failure {
     Diagnostics(Error),
     Message(String),
+    /// A comparison found signals outside their bands; the report is printed.
+    Mismatch,
 }
 
 impl From<Error> for Failure {
@@ -88,6 +116,7 @@ fn main() -> ExitCode {
             eprintln!("error: {m}");
             ExitCode::from(2)
         }
+        Err(Failure::Mismatch) => ExitCode::FAILURE,
     }
 }
 
@@ -129,6 +158,32 @@ fn run(command: Command) -> Result<(), Failure> {
             print!("{}", ehac::flatten_file(&source.file, &options(&source))?);
             Ok(())
         }
+        Command::Compare { result, reference, signals, rel, band } => compare(&result, &reference, signals.as_deref(), rel, band),
+    }
+}
+
+fn compare(result: &Path, reference: &Path, signals: Option<&str>, rel: f64, band: BandKind) -> Result<(), Failure> {
+    use ehac::compare::{Band, Options, Signal, Table};
+    if !(rel > 0.0 && rel.is_finite()) {
+        return Err(Failure::Message(format!("--rel {rel}: expected a positive number such as 2e-3")));
+    }
+    let simulated = Table::read(result).map_err(Failure::Message)?;
+    let reference = Table::read(reference).map_err(Failure::Message)?;
+    let band = match band {
+        BandKind::Peak => Band::Peak,
+        BandKind::Range => Band::Range,
+    };
+    let names: Vec<String> = match signals {
+        Some(list) => list.split(',').map(str::trim).filter(|s| !s.is_empty()).map(String::from).collect(),
+        None => reference.names.clone(),
+    };
+    let signals: Vec<Signal> = names.iter().map(|n| Signal::new(n, band)).collect();
+    let report = ehac::compare::compare(&simulated, &reference, &signals, &Options { rel, ..Options::default() });
+    println!("{report}");
+    if report.passed() {
+        Ok(())
+    } else {
+        Err(Failure::Mismatch)
     }
 }
 

@@ -103,6 +103,19 @@ fn write_expr(pool: &ExprPool, e: ExprId, var: &dyn Fn(u32) -> String, param: &d
             out.push_str("not ");
             sub(a, 5, out);
         }
+        Node::Table { table, a, b, deriv } => {
+            let _ = write!(out, "table{table}");
+            if deriv > 0 {
+                let _ = write!(out, "'{deriv}");
+            }
+            out.push('(');
+            sub(a, 0, out);
+            if b != a {
+                out.push_str(", ");
+                sub(b, 0, out);
+            }
+            out.push(')');
+        }
         Node::Select(c, a, b) => {
             out.push_str("if ");
             sub(c, 0, out);

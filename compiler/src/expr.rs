@@ -116,6 +116,9 @@ pub enum Node {
     Not(ExprId),
     /// `if c then a else b`
     Select(ExprId, ExprId, ExprId),
+    /// Lookup table `t` at `(a, b)` (`b` repeats `a` for 1-D tables): its value
+    /// (`deriv` 0) or a partial derivative (1: along `a`, 2: along `b`).
+    Table { table: u32, a: ExprId, b: ExprId, deriv: u8 },
 }
 
 /// The relation behind a [`Node::Relation`]: its zero-crossing function is `lhs - rhs`.
@@ -143,6 +146,7 @@ pub struct ExprPool {
     relation_index: HashMap<(CmpOp, ExprId, ExprId), RelationId>,
     /// The relation as first written, before substitutions rebuilt it.
     relation_origin: Vec<RelationId>,
+    tables: Vec<crate::table::Table>,
 }
 
 impl ExprPool {
@@ -160,6 +164,25 @@ impl ExprPool {
 
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
+    }
+
+    pub fn add_table(&mut self, table: crate::table::Table) -> u32 {
+        self.tables.push(table);
+        self.tables.len() as u32 - 1
+    }
+
+    pub fn tables(&self) -> &[crate::table::Table] {
+        &self.tables
+    }
+
+    pub fn table(&mut self, table: u32, a: ExprId, b: ExprId, deriv: u8) -> ExprId {
+        match (self.as_const(a), self.as_const(b)) {
+            (Some(x), Some(y)) => {
+                let v = self.tables[table as usize].eval(x, y, deriv);
+                self.constant(v)
+            }
+            _ => self.intern(Node::Table { table, a, b, deriv }),
+        }
     }
 
     pub fn relations(&self) -> &[Relation] {
@@ -389,6 +412,12 @@ impl ExprPool {
                 out.push(a);
                 out.push(b);
             }
+            Node::Table { a, b, .. } => {
+                out.push(a);
+                if b != a {
+                    out.push(b);
+                }
+            }
         }
         out
     }
@@ -504,6 +533,7 @@ impl ExprPool {
             Node::Or(a, b) => self.or(f(a), f(b)),
             Node::Not(a) => self.not(f(a)),
             Node::Select(c, a, b) => self.select(f(c), f(a), f(b)),
+            Node::Table { table, a, b, deriv } => self.table(table, f(a), f(b), deriv),
         }
     }
 
@@ -645,6 +675,19 @@ impl ExprPool {
                 let (da, db) = (d(a), d(b));
                 self.select(c, da, db)
             }
+            // Derivatives of a table's derivative are taken as zero: they only enter
+            // Jacobians of differentiated equations, where Newton tolerates it.
+            Node::Table { deriv, .. } if deriv != 0 => self.constant(0.0),
+            Node::Table { table, a, b, .. } => {
+                let ta = self.table(table, a, b, 1);
+                let mut out = self.mul(ta, d(a));
+                if b != a {
+                    let tb = self.table(table, a, b, 2);
+                    let part = self.mul(tb, d(b));
+                    out = self.add(out, part);
+                }
+                out
+            }
             _ => self.constant(0.0),
         }
     }
@@ -715,6 +758,7 @@ impl ExprPool {
                 Node::Pre(x) => ctx.var(x),
                 Node::Time => ctx.time(),
                 Node::Relation(r) => f64::from(u8::from(ctx.relation(r))),
+                Node::Table { table, a, b, deriv } => self.tables[table as usize].eval(get(a), get(b), deriv),
                 node => apply(node, get),
             };
             values.insert(id, v);
@@ -755,7 +799,8 @@ pub fn apply(node: Node, get: impl Fn(ExprId) -> f64) -> f64 {
         | Node::Der(_)
         | Node::Pre(_)
         | Node::Time
-        | Node::Relation(_) => f64::NAN,
+        | Node::Relation(_)
+        | Node::Table { .. } => f64::NAN,
     }
 }
 

@@ -71,6 +71,15 @@ enum Member {
     /// An element whose declaration failed (already reported): references to it
     /// stay silent instead of repeating the error.
     Broken,
+    /// A lookup table, called like a function.
+    Table(usize),
+}
+
+/// A table as a function: its pool table and the dimensions of inputs and output.
+struct TableFn {
+    table: u32,
+    inputs: Vec<Dim>,
+    output: Dim,
 }
 
 struct Instance<'a> {
@@ -158,6 +167,9 @@ struct Flattener<'a> {
     relation_spans: Vec<(RelationId, Span)>,
     instances: Vec<Instance<'a>>,
     nodes: Vec<NodeInst>,
+    table_fns: Vec<TableFn>,
+    /// Tables already built, by declaration, shared by every instance.
+    table_by_span: HashMap<Span, usize>,
     jobs: Vec<Job<'a>>,
     connects: Vec<(&'a Connect, InstId)>,
     diags: Diagnostics,
@@ -187,6 +199,8 @@ impl<'a> Flattener<'a> {
             relation_spans: Vec::new(),
             instances: Vec::new(),
             nodes: Vec::new(),
+            table_fns: Vec::new(),
+            table_by_span: HashMap::new(),
             jobs: Vec::new(),
             connects: Vec::new(),
             diags: Diagnostics::new(),
@@ -418,6 +432,16 @@ impl<'a> Flattener<'a> {
                 self.nodes.push(NodeInst { owner: id, across, through, domain: domain.name.name.clone(), span: n.name.span });
                 self.declare(id, &n.name.name, n.name.span, Member::Node(node));
             }
+            Element::Table(t) => {
+                for m in Self::take_mods(mods, used, &t.name.name) {
+                    self.attribute_error(&m, "a table cannot be modified");
+                }
+                if let Some(f) = self.table_fn(t) {
+                    self.declare(id, &t.name.name, t.name.span, Member::Table(f));
+                } else {
+                    self.declare(id, &t.name.name, t.name.span, Member::Broken);
+                }
+            }
             Element::Instance(inst) => {
                 let name = &inst.name.name;
                 let mut child_mods: Vec<PendingMod<'a>> = Self::take_mods(mods, used, name)
@@ -441,6 +465,64 @@ impl<'a> Flattener<'a> {
                 self.declare(id, name, inst.name.span, Member::Instance(child));
             }
         }
+    }
+
+    /// Builds (once per declaration) the table behind a `table` declaration, data
+    /// converted from the declared units to SI.
+    fn table_fn(&mut self, t: &ehac_dsl::ast::TableDecl) -> Option<usize> {
+        use crate::table::{Method, Table};
+        use ehac_dsl::ast::TableData;
+        if let Some(&f) = self.table_by_span.get(&t.span) {
+            return Some(f);
+        }
+        let method = match t.method.name.as_str() {
+            "linear" => Method::Linear,
+            "akima" => Method::Akima,
+            other => {
+                return self.fail(t.method.span, "E0222", &format!("unknown interpolation `{other}`"), "expected `linear` or `akima`");
+            }
+        };
+        let mut scale_dim = |ty: &TypeRef| -> (f64, Dim) {
+            match ty {
+                TypeRef::Unit(u) => units::parse_unit(&u.text).map(|u| (u.scale, u.dim)).unwrap_or((1.0, Dim::NONE)),
+                TypeRef::Quantity(_) => (1.0, self.type_dim(Some(ty))),
+            }
+        };
+        let inputs: Vec<(f64, Dim)> = t.inputs.iter().map(&mut scale_dim).collect();
+        let (out_scale, out_dim) = scale_dim(&t.output);
+        let (rows, span) = match &t.data {
+            TableData::Rows { rows, span } => (rows, *span),
+            TableData::File { path, span } => {
+                return self.fail(*span, "E0222", &format!("table file `{path}` was not loaded"), "the loader reads table files");
+            }
+        };
+        let built = if inputs.len() == 1 {
+            let x = rows.iter().map(|r| r.first().copied().unwrap_or(f64::NAN) * inputs[0].0).collect();
+            let y = rows.iter().map(|r| if r.len() == 2 { r[1] * out_scale } else { f64::NAN }).collect();
+            if rows.iter().any(|r| r.len() != 2) {
+                Err("a 1-D table needs rows of two values: input, output".to_string())
+            } else {
+                Table::new_1d(method, x, y)
+            }
+        } else {
+            let u2: Vec<f64> = rows.first().map(|r| r.iter().skip(1).map(|v| v * inputs[1].0).collect()).unwrap_or_default();
+            let body = rows.get(1..).unwrap_or_default();
+            let u1 = body.iter().map(|r| r.first().copied().unwrap_or(f64::NAN) * inputs[0].0).collect();
+            if body.iter().any(|r| r.len() != u2.len() + 1) {
+                Err(format!("every row of this 2-D table needs {} values: the first input, then one per column", u2.len() + 1))
+            } else {
+                let values = body.iter().flat_map(|r| r[1..].iter().map(|v| v * out_scale)).collect();
+                Table::new_2d(method, u1, u2, values)
+            }
+        };
+        let table = match built {
+            Ok(table) => table,
+            Err(message) => return self.fail(span, "E0222", &format!("bad table data: {message}"), "in these data"),
+        };
+        let id = self.pool.add_table(table);
+        self.table_fns.push(TableFn { table: id, inputs: inputs.iter().map(|i| i.1).collect(), output: out_dim });
+        self.table_by_span.insert(t.span, self.table_fns.len() - 1);
+        Some(self.table_fns.len() - 1)
     }
 
     fn attribute_error(&mut self, m: &PendingMod<'a>, why: &str) {
@@ -880,6 +962,23 @@ impl<'a> Flattener<'a> {
                 this.fail(span, "E0215", &format!("`{name}` takes {n} argument{}, found {}", if n == 1 { "" } else { "s" }, args.len()), "here")
             }
         };
+        if let Some(Member::Broken) = self.inst(scope).members.get(name) {
+            return None;
+        }
+        if let Some(Member::Table(f)) = self.inst(scope).members.get(name).copied() {
+            let n = self.table_fns[f].inputs.len();
+            arity(n, self)?;
+            let mut lowered = Vec::new();
+            for (i, arg) in args.iter().enumerate() {
+                let (e, ty) = self.lower(scope, arg, ctx)?;
+                let want = Ty::Num(Some(self.table_fns[f].inputs[i]));
+                self.unify(ty, want, arg.span, arg.span, "a table input and its declared unit")?;
+                lowered.push(e);
+            }
+            let (a, b) = (lowered[0], *lowered.last().unwrap_or(&lowered[0]));
+            let table = self.table_fns[f].table;
+            return Some((self.pool.table(table, a, b, 0), Ty::Num(Some(self.table_fns[f].output))));
+        }
         if name == "der" {
             arity(1, self)?;
             if ctx.params_only {

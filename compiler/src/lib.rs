@@ -15,6 +15,7 @@ pub mod graph;
 pub mod library;
 pub mod lower;
 pub mod structure;
+pub mod table;
 pub mod tape;
 
 use ehac_dsl::Diagnostics;

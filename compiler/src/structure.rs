@@ -141,7 +141,7 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
     // start value is silently ignored and the model starts somewhere else.
     let initialized: Vec<u8> = flat.vars.iter().map(|v| if v.fixed == Some(true) { 2 } else { u8::from(v.start.is_some()) }).collect();
     select_dummies(&mut vars, &equations, &adj, &initialized);
-    let (columns, differential, slot, rows, blocks) = order(pool, &vars, &mut equations)?;
+    let (columns, differential, slot, rows, blocks) = order(pool, &mut vars, &mut equations)?;
     Ok(Structured { simplified, vars, equations, columns, differential, rows, slot, blocks })
 }
 
@@ -353,16 +353,30 @@ fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]
             None => vars.iter().map(|v| v.kept && v.integral.is_some() && v.derivative.is_none()).collect(),
             Some(c) => c.clone(),
         };
+        let rank = |c: usize| vars[c].integral.and_then(|i| initialized.get(i.0 as usize).copied()).unwrap_or(0);
         let local: Vec<Vec<usize>> = group
             .iter()
             .map(|&e| {
                 let mut cols: Vec<usize> = adj[e].iter().copied().filter(|&c| allowed[c]).collect();
-                let rank = |c: usize| vars[c].integral.and_then(|i| initialized.get(i.0 as usize).copied()).unwrap_or(0);
                 cols.sort_unstable_by_key(|&c| (rank(c), std::cmp::Reverse(c)));
                 cols
             })
             .collect();
-        let (m, _) = graph::match_all(&local, vars.len(), &|c| allowed[c]);
+        // The column order alone does not keep initialized variables states: a row
+        // may take an uninitialized column that another row needed, leaving that
+        // row only an initialized one. Matching rank by rank does: augmenting paths
+        // never unmatch a column, so a higher rank is used only where no lower one
+        // can be.
+        let mut m = Matching::new(local.len(), vars.len());
+        let mut aug = Augmenter::new(vars.len());
+        let mut visited = Visited::default();
+        for level in 0..=2 {
+            for row in 0..local.len() {
+                if m.col_of_row[row].is_none() {
+                    aug.augment(row, &local, &|c| allowed[c] && rank(c) <= level, &mut m, &mut visited);
+                }
+            }
+        }
         let mut next = vec![false; vars.len()];
         for col in m.col_of_row.iter().flatten() {
             vars[*col].dummy = true;
@@ -381,7 +395,17 @@ type Ordering = (Vec<VarId>, Vec<bool>, Vec<Option<Slot>>, Vec<usize>, Vec<usize
 
 /// Assigns IDA components, adds link equations for states whose derivative is
 /// itself a state, and orders rows and columns block-lower-triangular.
-fn order(pool: &mut ExprPool, vars: &[SVar], equations: &mut Vec<SEquation>) -> Result<Ordering, Diagnostics> {
+fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquation>) -> Result<Ordering, Diagnostics> {
+    if !vars.iter().any(|v| v.kept) {
+        // Everything is known from parameters and discrete variables; IDA still
+        // needs one unknown, so a placeholder `0 = z` carries the run.
+        let span = vars.first().map(|v| v.span).or(equations.first().map(|e| e.span)).unwrap_or(Span::new(ehac_dsl::FileId(0), 0, 0));
+        let z = VarId(vars.len() as u32);
+        vars.push(SVar { name: "(no unknowns)".into(), integral: None, derivative: None, dummy: false, kept: true, discrete: false, span });
+        let residual = pool.var(z);
+        equations.push(SEquation { residual, span, origin: String::new(), order: 0, derived_from: None, link: true });
+    }
+    let vars: &[SVar] = vars;
     let intact = |v: &SVar| v.integral.is_some() && !v.dummy;
     let is_state = |v: &SVar| v.derivative.is_some_and(|d| !vars[d.0 as usize].dummy);
     let mut column_var: Vec<VarId> = Vec::new();

@@ -32,6 +32,8 @@ pub enum Op {
     Or(u32, u32),
     Not(u32),
     Select(u32, u32, u32),
+    /// Table `t` of [`Tape::tables`] at two registers, value or partial derivative.
+    Table(u32, u32, u32, u8),
 }
 
 /// What a tape reads.
@@ -51,6 +53,8 @@ pub struct Tape {
     pub ops: Vec<Op>,
     /// Registers holding the results, in the order they were asked for.
     pub outputs: Vec<u32>,
+    /// The lookup tables the tape reads, copied in so a tape runs on its own.
+    pub tables: Vec<crate::table::Table>,
 }
 
 impl Tape {
@@ -88,6 +92,7 @@ impl Tape {
                         r(b)
                     }
                 }
+                Op::Table(t, a, b, deriv) => self.tables[t as usize].eval(r(a), r(b), deriv),
             };
             regs[i] = value;
         }
@@ -118,11 +123,13 @@ pub struct TapeBuilder<'a> {
     leaves: &'a dyn Leaves,
     tape: Tape,
     reg: HashMap<ExprId, u32>,
+    /// Pool table index to tape table index.
+    table_index: HashMap<u32, u32>,
 }
 
 impl<'a> TapeBuilder<'a> {
     pub fn new(pool: &'a ExprPool, leaves: &'a dyn Leaves) -> Self {
-        TapeBuilder { pool, leaves, tape: Tape::default(), reg: HashMap::new() }
+        TapeBuilder { pool, leaves, tape: Tape::default(), reg: HashMap::new(), table_index: HashMap::new() }
     }
 
     /// Adds `root` as the next output and returns its output index.
@@ -154,6 +161,14 @@ impl<'a> TapeBuilder<'a> {
                 Node::Or(a, b) => Op::Or(g(a), g(b)),
                 Node::Not(a) => Op::Not(g(a)),
                 Node::Select(c, a, b) => Op::Select(g(c), g(a), g(b)),
+                Node::Table { table, a, b, deriv } => {
+                    let next = self.tape.tables.len() as u32;
+                    let local = *self.table_index.entry(table).or_insert(next);
+                    if local == next {
+                        self.tape.tables.push(self.pool.tables()[table as usize].clone());
+                    }
+                    Op::Table(local, g(a), g(b), deriv)
+                }
             };
             self.reg.insert(id, self.tape.ops.len() as u32);
             self.tape.ops.push(op);

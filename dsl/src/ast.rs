@@ -105,6 +105,29 @@ pub enum Element {
     Node(NodeDecl),
     Port(PortDecl),
     Instance(InstanceDecl),
+    Table(TableDecl),
+}
+
+/// `table torque([rpm], [bar]) -> [N*m] = akima file("pump.csv")`: a lookup table
+/// used like a function, `torque(n, dp)`. Data are in the declared units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TableDecl {
+    pub name: Ident,
+    pub inputs: Vec<TypeRef>,
+    pub output: TypeRef,
+    /// `linear` or `akima`.
+    pub method: Ident,
+    pub data: TableData,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum TableData {
+    /// Rows of numbers: for 1-D `x, y`; for 2-D a first row `_, u2...` then `u1, values...`.
+    Rows { rows: Vec<Vec<f64>>, span: Span },
+    /// A CSV file of the same layout, relative to the file that declares the table.
+    File { path: String, span: Span },
 }
 
 /// `parameter R: Resistance = 1 Ohm "resistance"`; `structural parameter n: Integer = 3`.

@@ -292,6 +292,10 @@ impl Lower {
         let decl = pair.into_inner().next().expect(GRAMMAR);
         let rule = decl.as_rule();
         let span = self.span(&decl);
+        if rule == Rule::table_decl {
+            c.elements.push(Element::Table(self.table(decl, span)));
+            return;
+        }
         let parts = self.parts(decl);
         match rule {
             Rule::extends_decl => c.extends.push(extends(parts, span)),
@@ -345,6 +349,51 @@ impl Lower {
                 })
             })
             .collect()
+    }
+
+    fn table(&mut self, decl: P<'_>, span: Span) -> TableDecl {
+        let mut idents = Vec::new();
+        let mut types = Vec::new();
+        let mut data = None;
+        let mut doc = None;
+        for kid in kids(decl) {
+            match kid.as_rule() {
+                Rule::ident => idents.push(self.ident(kid)),
+                Rule::type_ref => types.push(self.type_ref(kid)),
+                Rule::table_rows => {
+                    let rows_span = self.span(&kid);
+                    let rows = kids(kid)
+                        .filter(|row| row.as_rule() == Rule::table_row)
+                        .map(|row| {
+                            kids(row)
+                                .filter(|n| n.as_rule() == Rule::table_num)
+                                .map(|n| n.as_str().parse::<f64>().unwrap_or(f64::NAN))
+                                .collect()
+                        })
+                        .collect();
+                    data = Some(TableData::Rows { rows, span: rows_span });
+                }
+                Rule::table_file => {
+                    let file_span = self.span(&kid);
+                    let mut inner = kids(kid).filter(|p| matches!(p.as_rule(), Rule::ident | Rule::doc));
+                    let function = inner.next().map(|f| self.ident(f));
+                    let path = inner.next().map(|p| doc_text(&p)).unwrap_or_default();
+                    if let Some(f) = function.filter(|f| f.name != "file") {
+                        let d = Diagnostic::error(SYNTAX, format!("expected `file(\"...\")` or `[...]`, found `{}`", f.name))
+                            .at(f.span, "table data come from `file(\"name.csv\")` or inline rows");
+                        self.diags.push(d);
+                    }
+                    data = Some(TableData::File { path, span: file_span });
+                }
+                Rule::doc => doc = Some(doc_text(&kid)),
+                _ => {}
+            }
+        }
+        let mut idents = idents.into_iter();
+        let name = idents.next().expect(GRAMMAR);
+        let method = idents.next().expect(GRAMMAR);
+        let output = types.pop().expect(GRAMMAR);
+        TableDecl { name, inputs: types, output, method, data: data.expect(GRAMMAR), doc, span }
     }
 
     fn type_ref(&mut self, pair: P<'_>) -> TypeRef {

@@ -1,0 +1,222 @@
+//! Lookup tables: 1-D and 2-D, linear or Akima interpolation.
+//!
+//! Extrapolation rule: outside the data range a table continues linearly with the
+//! slope it has at the boundary (the end segment's slope for linear tables, the
+//! Akima node slope for Akima tables), so values and first derivatives stay
+//! continuous and nothing blows up far from the data.
+//!
+//! 2-D tables interpolate along the first input on every grid line of the second,
+//! then along the second input through those values, with the same method.
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    Linear,
+    Akima,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Table {
+    pub method: Method,
+    pub u1: Vec<f64>,
+    /// Grid of the second input; empty for a 1-D table.
+    pub u2: Vec<f64>,
+    /// 1-D: one value per `u1`; 2-D: row-major, `values[i * u2.len() + j]`.
+    pub values: Vec<f64>,
+    /// Node slopes along `u1`: per grid line `j` of `u2`, `slopes[j * u1.len() + i]`.
+    slopes: Vec<f64>,
+}
+
+impl Table {
+    pub fn new_1d(method: Method, x: Vec<f64>, y: Vec<f64>) -> Result<Table, String> {
+        check_grid(&x, "the first column")?;
+        if y.len() != x.len() {
+            return Err("every row needs two values: x and y".into());
+        }
+        let slopes = node_slopes(method, &x, &y);
+        Ok(Table { method, u1: x, u2: Vec::new(), values: y, slopes })
+    }
+
+    pub fn new_2d(method: Method, u1: Vec<f64>, u2: Vec<f64>, values: Vec<f64>) -> Result<Table, String> {
+        check_grid(&u1, "the first column")?;
+        check_grid(&u2, "the first row")?;
+        if values.len() != u1.len() * u2.len() {
+            return Err(format!("a {}x{} grid needs {} values", u1.len(), u2.len(), u1.len() * u2.len()));
+        }
+        let mut slopes = Vec::with_capacity(values.len());
+        for j in 0..u2.len() {
+            let column: Vec<f64> = (0..u1.len()).map(|i| values[i * u2.len() + j]).collect();
+            slopes.extend(node_slopes(method, &u1, &column));
+        }
+        Ok(Table { method, u1, u2, values, slopes })
+    }
+
+    pub fn is_2d(&self) -> bool {
+        !self.u2.is_empty()
+    }
+
+    /// The table's value (`deriv = 0`) or its partial derivative with respect to the
+    /// first (`1`) or second (`2`) input.
+    pub fn eval(&self, a: f64, b: f64, deriv: u8) -> f64 {
+        let n1 = self.u1.len();
+        if !self.is_2d() {
+            let (v, d) = interpolate(self.method, &self.u1, &self.values, &self.slopes, a);
+            return if deriv == 0 { v } else { d };
+        }
+        let n2 = self.u2.len();
+        let mut along = Vec::with_capacity(n2);
+        let mut along_d = Vec::with_capacity(n2);
+        for j in 0..n2 {
+            let column: Vec<f64> = (0..n1).map(|i| self.values[i * n2 + j]).collect();
+            let (v, d) = interpolate(self.method, &self.u1, &column, &self.slopes[j * n1..(j + 1) * n1], a);
+            along.push(v);
+            along_d.push(d);
+        }
+        let line = if deriv == 1 { &along_d } else { &along };
+        let slopes = node_slopes(self.method, &self.u2, line);
+        let (v, d) = interpolate(self.method, &self.u2, line, &slopes, b);
+        if deriv == 2 {
+            d
+        } else {
+            v
+        }
+    }
+}
+
+fn check_grid(x: &[f64], what: &str) -> Result<(), String> {
+    if x.len() < 2 {
+        return Err(format!("{what} needs at least two grid points"));
+    }
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(format!("{what} has a value that is not a number"));
+    }
+    if x.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(format!("{what} must be strictly increasing"));
+    }
+    Ok(())
+}
+
+/// Slopes at the nodes: Akima's weighted average of neighbouring segment slopes
+/// (ends extended by the usual parabolic rule), or the segment slopes for linear
+/// tables (only the end ones are used, for extrapolation).
+fn node_slopes(method: Method, x: &[f64], y: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    let m: Vec<f64> = (0..n - 1).map(|i| (y[i + 1] - y[i]) / (x[i + 1] - x[i])).collect();
+    if method == Method::Linear || n == 2 {
+        let mut s = m.clone();
+        s.push(m[n - 2]);
+        return s;
+    }
+    // Segment slopes with two ghost segments at each end: ext[k + 2] = m[k].
+    let mut ext = vec![0.0; n + 3];
+    ext[2..n + 1].copy_from_slice(&m);
+    ext[1] = 2.0 * ext[2] - ext[3];
+    ext[0] = 2.0 * ext[1] - ext[2];
+    ext[n + 1] = 2.0 * ext[n] - ext[n - 1];
+    ext[n + 2] = 2.0 * ext[n + 1] - ext[n];
+    (0..n)
+        .map(|i| {
+            let (m0, m1, m2, m3) = (ext[i], ext[i + 1], ext[i + 2], ext[i + 3]);
+            let (w1, w2) = ((m3 - m2).abs(), (m1 - m0).abs());
+            if w1 + w2 == 0.0 {
+                0.5 * (m1 + m2)
+            } else {
+                (w1 * m1 + w2 * m2) / (w1 + w2)
+            }
+        })
+        .collect()
+}
+
+/// Value and derivative at `xq`: piecewise linear or cubic Hermite with the node
+/// slopes inside, linear extrapolation with the boundary slope outside.
+fn interpolate(method: Method, x: &[f64], y: &[f64], slopes: &[f64], xq: f64) -> (f64, f64) {
+    let n = x.len();
+    if xq <= x[0] {
+        return (y[0] + slopes[0] * (xq - x[0]), slopes[0]);
+    }
+    if xq >= x[n - 1] {
+        return (y[n - 1] + slopes[n - 1] * (xq - x[n - 1]), slopes[n - 1]);
+    }
+    let i = x.partition_point(|&v| v <= xq).saturating_sub(1).min(n - 2);
+    let h = x[i + 1] - x[i];
+    if method == Method::Linear {
+        let m = (y[i + 1] - y[i]) / h;
+        return (y[i] + m * (xq - x[i]), m);
+    }
+    let t = (xq - x[i]) / h;
+    let (s0, s1) = (slopes[i], slopes[i + 1]);
+    let h00 = (1.0 + 2.0 * t) * (1.0 - t) * (1.0 - t);
+    let h10 = t * (1.0 - t) * (1.0 - t);
+    let h01 = t * t * (3.0 - 2.0 * t);
+    let h11 = t * t * (t - 1.0);
+    let value = h00 * y[i] + h10 * h * s0 + h01 * y[i + 1] + h11 * h * s1;
+    let d00 = 6.0 * t * (t - 1.0) / h;
+    let d10 = (1.0 - t) * (1.0 - 3.0 * t);
+    let d11 = t * (3.0 * t - 2.0);
+    let deriv = d00 * (y[i] - y[i + 1]) + d10 * s0 + d11 * s1;
+    (value, deriv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn akima_reproduces_lines_and_known_values() {
+        // On collinear data Akima is exact, inside and (by the rule) outside.
+        let t = Table::new_1d(Method::Akima, vec![0.0, 1.0, 2.0, 3.0], vec![1.0, 3.0, 5.0, 7.0]).unwrap();
+        for x in [-1.0, 0.5, 1.7, 2.2, 4.0] {
+            assert!((t.eval(x, 0.0, 0) - (1.0 + 2.0 * x)).abs() < 1e-12);
+            assert!((t.eval(x, 0.0, 1) - 2.0).abs() < 1e-12);
+        }
+        // Akima's 1970 example: a step-like data set, where the spline stays flat on
+        // the flat parts (no overshoot), unlike a natural cubic spline.
+        let x = vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0];
+        let y = vec![0.0, 0.0, 0.0, 1.0, 1.0, 1.0];
+        let t = Table::new_1d(Method::Akima, x, y).unwrap();
+        assert_eq!(t.eval(0.5, 0.0, 0), 0.0);
+        assert_eq!(t.eval(1.5, 0.0, 0), 0.0);
+        assert_eq!(t.eval(4.5, 0.0, 0), 1.0);
+        // Symmetric about (2.5, 0.5) with slope 0 at the nodes 2 and 3 ...
+        assert!((t.eval(2.5, 0.0, 0) - 0.5).abs() < 1e-12);
+        // ... so between them it is the Hermite cubic 3t^2 - 2t^3.
+        let tq: f64 = 0.25;
+        assert!((t.eval(2.25, 0.0, 0) - (3.0 * tq * tq - 2.0 * tq.powi(3))).abs() < 1e-12);
+    }
+
+    #[test]
+    fn akima_node_slopes_match_the_formula() {
+        // x = 0..4, y = x^2: segment slopes 1, 3, 5, 7; at node 2 the weights are
+        // |7-5| and |3-1|, so the slope is (2*3 + 2*5)/4 = 4 = the true derivative.
+        let t = Table::new_1d(Method::Akima, vec![0.0, 1.0, 2.0, 3.0, 4.0], vec![0.0, 1.0, 4.0, 9.0, 16.0]).unwrap();
+        assert!((t.eval(2.0, 0.0, 1) - 4.0).abs() < 1e-12);
+        assert!((t.eval(2.0, 0.0, 0) - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn linear_tables_interpolate_and_extrapolate() {
+        let t = Table::new_1d(Method::Linear, vec![0.0, 1.0, 3.0], vec![0.0, 2.0, 3.0]).unwrap();
+        assert_eq!(t.eval(0.5, 0.0, 0), 1.0);
+        assert_eq!(t.eval(2.0, 0.0, 0), 2.5);
+        assert_eq!(t.eval(5.0, 0.0, 0), 4.0);
+        assert_eq!(t.eval(-1.0, 0.0, 0), -2.0);
+    }
+
+    #[test]
+    fn two_d_tables_are_exact_on_bilinear_data() {
+        // f(a, b) = 1 + 2a + 3b + a b is reproduced by bilinear interpolation.
+        let u1 = vec![0.0, 1.0, 2.0];
+        let u2 = vec![0.0, 10.0];
+        let f = |a: f64, b: f64| 1.0 + 2.0 * a + 3.0 * b + a * b;
+        let values = u1.iter().flat_map(|&a| u2.iter().map(move |&b| f(a, b))).collect();
+        let t = Table::new_2d(Method::Linear, u1, u2, values).unwrap();
+        assert!((t.eval(1.5, 4.0, 0) - f(1.5, 4.0)).abs() < 1e-12);
+        assert!((t.eval(1.5, 4.0, 1) - (2.0 + 4.0)).abs() < 1e-12);
+        assert!((t.eval(1.5, 4.0, 2) - (3.0 + 1.5)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_grids_are_rejected() {
+        assert!(Table::new_1d(Method::Linear, vec![0.0, 0.0], vec![1.0, 2.0]).is_err());
+        assert!(Table::new_1d(Method::Linear, vec![0.0], vec![1.0]).is_err());
+    }
+}
