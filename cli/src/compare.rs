@@ -157,13 +157,30 @@ pub enum Band {
 /// A signal to compare and its band.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Signal {
+    /// The reference's column.
     pub name: String,
+    /// The simulation's column: the same name unless the models name it differently.
+    pub result: String,
     pub band: Band,
 }
 
 impl Signal {
     pub fn new(name: &str, band: Band) -> Signal {
-        Signal { name: name.to_string(), band }
+        Signal { name: name.to_string(), result: name.to_string(), band }
+    }
+
+    /// Compares the simulation's column `result` with the reference's `name`.
+    pub fn from_result(self, result: &str) -> Signal {
+        Signal { result: result.to_string(), ..self }
+    }
+
+    /// `result` alone, or `result as name` when they differ.
+    fn label(&self) -> String {
+        if self.result == self.name {
+            self.name.clone()
+        } else {
+            format!("{} as {}", self.result, self.name)
+        }
     }
 }
 
@@ -265,13 +282,13 @@ pub fn compare(simulated: &Table, reference: &Table, signals: &[Signal], options
     };
     let mut reports = Vec::new();
     for signal in signals {
-        let label = band_label(signal.band, options.rel);
+        let (name, label) = (signal.label(), band_label(signal.band, options.rel));
         let Some(r) = reference.column_index(&signal.name) else {
-            reports.push(SignalReport::problem(&signal.name, label, "not in the reference".into()));
+            reports.push(SignalReport::problem(&name, label, format!("`{}` is not in the reference", signal.name)));
             continue;
         };
-        let Some(s) = simulated.column_index(&signal.name) else {
-            reports.push(SignalReport::problem(&signal.name, label, "not in the simulation result".into()));
+        let Some(s) = simulated.column_index(&signal.result) else {
+            reports.push(SignalReport::problem(&name, label, format!("`{}` is not in the simulation result", signal.result)));
             continue;
         };
         let y_ref = &reference.columns[r];
@@ -280,7 +297,7 @@ pub fn compare(simulated: &Table, reference: &Table, signals: &[Signal], options
         // band is then `rel` in the signal's unit.
         let (scale, label) = if scale > 0.0 { (scale, format!("{label} {scale:.4e}")) } else { (1.0, format!("{label} 0, so absolute")) };
         let mut report = SignalReport {
-            name: signal.name.clone(),
+            name,
             band: label,
             scale,
             tolerance: options.rel * scale,
@@ -358,7 +375,7 @@ pub fn compare_points(simulated: &Table, points: &[Point], abs: f64, rel: f64) -
     for p in points {
         let label = format!("{abs:e} + {rel:e} x |ref|");
         let Some(s) = simulated.column_index(&p.name) else {
-            reports.push(SignalReport::problem(&p.name, label, "not in the simulation result".into()));
+            reports.push(SignalReport::problem(&p.name, label, format!("`{}` is not in the simulation result", p.name)));
             continue;
         };
         if p.time < t0 - slack || p.time > t1 + slack {

@@ -71,7 +71,8 @@ enum Command {
         result: PathBuf,
         /// The reference CSV, first column time (e.g. a Modelica reference result)
         reference: PathBuf,
-        /// Signals to compare, comma-separated (default: every signal of the reference)
+        /// Signals to compare, comma-separated: NAME, or RESULT_NAME=REFERENCE_NAME where the
+        /// two files name it differently (default: every signal of the reference)
         #[arg(long)]
         signals: Option<String>,
         /// Half-height of the band relative to the signal's peak (or range)
@@ -173,11 +174,18 @@ fn compare(result: &Path, reference: &Path, signals: Option<&str>, rel: f64, ban
         BandKind::Peak => Band::Peak,
         BandKind::Range => Band::Range,
     };
-    let names: Vec<String> = match signals {
-        Some(list) => list.split(',').map(str::trim).filter(|s| !s.is_empty()).map(String::from).collect(),
-        None => reference.names.clone(),
+    let signals: Vec<Signal> = match signals {
+        Some(list) => list
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(|s| match s.split_once('=') {
+                Some((result, name)) => Signal::new(name.trim(), band).from_result(result.trim()),
+                None => Signal::new(s, band),
+            })
+            .collect(),
+        None => reference.names.iter().map(|n| Signal::new(n, band)).collect(),
     };
-    let signals: Vec<Signal> = names.iter().map(|n| Signal::new(n, band)).collect();
     let report = ehac::compare::compare(&simulated, &reference, &signals, &Options { rel, ..Options::default() });
     println!("{report}");
     if report.passed() {

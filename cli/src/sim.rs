@@ -485,6 +485,7 @@ fn handle_event(
     let ticking = events.ticking(t);
     ida.system_mut().state.pre = ida.system().state.d.clone();
     let mut first = true;
+    let mut last_changed: Vec<usize> = Vec::new();
     for _ in 0..MAX_EVENT_ITERATIONS {
         let now = events.evaluate_conditions(ida, t);
         fire_branches(ida, events, &now, if first { &ticking } else { &[] })?;
@@ -500,14 +501,17 @@ fn handle_event(
         let y_ahead: Vec<f64> = y.iter().zip(&yp).map(|(a, b)| a + h * b).collect();
         let relations_ahead = sys.evaluate_relations(t + h, &y_ahead, &yp);
         let mut changed = false;
+        let mut changed_relations = Vec::new();
         for (r, rel) in model.relations.iter().enumerate() {
             let value = if fired[r] { relations_ahead[r] } else { relations_now[r] };
             if rel.root.is_some() && value != sys.state.relations[r] {
                 sys.state.relations[r] = value;
                 changed = true;
+                changed_relations.push(r);
             }
         }
         let rising = events.evaluate_conditions(ida, t).iter().zip(&events.conditions).any(|(&n, &o)| n && !o);
+        last_changed = changed_relations;
         if !changed && !rising {
             let sys = ida.system_mut();
             sys.state.pre = sys.state.d.clone();
@@ -515,8 +519,12 @@ fn handle_event(
             return Ok(());
         }
     }
-    Err(Diagnostic::error("E0705", format!("event iteration does not settle at t = {t} s"))
-        .with_note("relations or `when` conditions keep switching each other at the same instant"))
+    let mut d = Diagnostic::error("E0705", format!("chattering: events do not settle at t = {t} s"))
+        .with_note("relations or `when` conditions keep switching each other at the same instant");
+    for (k, span) in last_changed.iter().filter_map(|&r| model.relation_spans.get(r).copied().flatten()).enumerate() {
+        d = if k == 0 { d.at(span, "this condition keeps switching") } else { d.with_label(span, "and this one") };
+    }
+    Err(d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase"))
 }
 
 /// Runs the `when` branches that fire: for each `when`, the first branch whose clock

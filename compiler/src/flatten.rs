@@ -168,6 +168,7 @@ struct Flattener<'a> {
     instances: Vec<Instance<'a>>,
     nodes: Vec<NodeInst>,
     table_fns: Vec<TableFn>,
+    unconnected_inputs: Vec<VarId>,
     /// Tables already built, by declaration, shared by every instance.
     table_by_span: HashMap<Span, usize>,
     jobs: Vec<Job<'a>>,
@@ -200,6 +201,7 @@ impl<'a> Flattener<'a> {
             instances: Vec::new(),
             nodes: Vec::new(),
             table_fns: Vec::new(),
+            unconnected_inputs: Vec::new(),
             table_by_span: HashMap::new(),
             jobs: Vec::new(),
             connects: Vec::new(),
@@ -702,7 +704,9 @@ impl<'a> Flattener<'a> {
     /// Lowers a `when` statement: each branch's trigger, assignments to discrete
     /// variables and `reinit`s. Each assigned variable counts as one equation.
     fn when(&mut self, eq: &'a Equation, branches: &'a [ehac_dsl::ast::WhenBranch], scope: InstId) {
-        let ctx = Ctx { params_only: false, no_event: false };
+        // Values computed at an event are evaluated once, so their comparisons need
+        // no events of their own.
+        let ctx = Ctx { params_only: false, no_event: true };
         let mut assigned: Vec<VarId> = Vec::new();
         let mut flat = FlatWhen { branches: Vec::new(), span: eq.span };
         for branch in branches {
@@ -1338,22 +1342,16 @@ impl<'a> Flattener<'a> {
                 self.inst_mut(scope).equations += 1;
             }
         }
-        // Inputs of parts must be driven from outside.
-        for inst in 1..self.instances.len() {
-            let id = InstId(inst as u32);
-            for name in self.inst(id).order.clone() {
-                if let Some(Member::Var(v, Role::Input)) = self.inst(id).members.get(&name).copied() {
-                    if spans[2 * v.0 as usize].is_none() {
-                        let span = self.inst(id).span;
-                        self.diags.push(
-                            Diagnostic::error("E0211", format!("input `{}` is not connected", self.vars[v.0 as usize].name))
-                                .at(span, "this component's input has no source")
-                                .with_label(self.vars[v.0 as usize].span, "input declared here"),
-                        );
-                    }
-                }
-            }
-        }
+        // Inputs of parts left unconnected must be set by an equation of the parent;
+        // if none does, the balance check names them.
+        let unconnected: Vec<VarId> = self.instances[1..]
+            .iter()
+            .flat_map(|inst| inst.order.iter().filter_map(|name| match inst.members.get(name) {
+                Some(Member::Var(v, Role::Input)) if spans[2 * v.0 as usize].is_none() => Some(*v),
+                _ => None,
+            }))
+            .collect();
+        self.unconnected_inputs = unconnected;
     }
 
     fn experiment(&mut self, decl: &'a ComponentDecl, top: InstId) -> Experiment {
@@ -1436,6 +1434,10 @@ impl<'a> Flattener<'a> {
         }
         if first {
             d = d.at(self.inst(top).span, "in this model");
+        }
+        if !self.unconnected_inputs.is_empty() {
+            let names: Vec<&str> = self.unconnected_inputs.iter().take(8).map(|v| self.vars[v.0 as usize].name.as_str()).collect();
+            d = d.with_note(format!("inputs not connected to any output: {}", names.join(", ")));
         }
         d = d.with_note("each component needs one equation per variable it declares, counting node across variables but not node through variables (those are set by connections)");
         self.diags.push(d);

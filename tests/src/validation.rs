@@ -39,7 +39,7 @@ pub fn around(name: &str, offset: f64) -> Signal {
 /// outside its band.
 pub fn check_trajectories(case: &str, signals: &[Signal]) -> Report {
     let reference = Table::read(&root().join("data").join(case).join("reference.csv")).unwrap_or_else(|e| panic!("{e}"));
-    let names: Vec<&str> = signals.iter().map(|s| s.name.as_str()).collect();
+    let names: Vec<&str> = signals.iter().map(|s| s.result.as_str()).collect();
     let simulated = simulate_case(case, &names);
     let report = compare::compare(&simulated, &reference, signals, &Options::default());
     finish(case, report)

@@ -49,7 +49,8 @@ fn cauer_low_pass() {
 
 #[test]
 fn dcpm_start() {
-    check_trajectories("dcpm_start", &[peak("dcpm.la.i"), peak("loadInertia.phi"), peak("loadInertia.w")]);
+    // The standard DCMotor calls the armature inductor `l`, MSL's machine `la`.
+    check_trajectories("dcpm_start", &[peak("dcpm.la.i").from_result("dcpm.l.i"), peak("loadInertia.phi"), peak("loadInertia.w")]);
 }
 
 #[test]
