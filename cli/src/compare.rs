@@ -63,7 +63,10 @@ impl Table {
                 let v: f64 = f.parse().map_err(|_| format!("line {line_no}: `{f}` is not a number"))?;
                 values.push(v);
             }
-            if table.time.last().is_some_and(|&last| !(values[0] >= last)) {
+            if !values[0].is_finite() {
+                return Err(format!("line {line_no}: the time `{}` is not a finite number", fields[0]));
+            }
+            if table.time.last().is_some_and(|&last| values[0] < last) {
                 return Err(format!("line {line_no}: time {} goes backwards", values[0]));
             }
             table.time.push(values[0]);
@@ -230,12 +233,7 @@ pub struct SignalReport {
 impl SignalReport {
     /// The largest deviation relative to the band's scale.
     pub fn relative(&self) -> f64 {
-        let d = self.worst.map_or(0.0, |w| w.deviation);
-        if self.scale > 0.0 {
-            d / self.scale
-        } else {
-            d
-        }
+        self.worst.map_or(0.0, |w| w.deviation / self.scale)
     }
 
     pub fn passed(&self) -> bool {
@@ -243,7 +241,7 @@ impl SignalReport {
     }
 
     fn problem(name: &str, band: String, problem: String) -> SignalReport {
-        SignalReport { name: name.to_string(), band, scale: 0.0, tolerance: 0.0, compared: 0, skipped: 0, worst: None, problem: Some(problem) }
+        SignalReport { name: name.to_string(), band, scale: 1.0, tolerance: 0.0, compared: 0, skipped: 0, worst: None, problem: Some(problem) }
     }
 }
 
@@ -271,6 +269,10 @@ impl Report {
 /// missing from either table, or reference time stamps outside the simulated
 /// run, fail with a message instead of a deviation.
 pub fn compare(simulated: &Table, reference: &Table, signals: &[Signal], options: &Options) -> Report {
+    if simulated.time.is_empty() || reference.time.is_empty() {
+        let problem = |s: &Signal| SignalReport::problem(&s.label(), band_label(s.band, options.rel), "a table has no rows".into());
+        return Report { signals: signals.iter().map(problem).collect(), ..Report::default() };
+    }
     let (t_first, t_last) = (reference.time[0], reference.time[reference.time.len() - 1]);
     let window = options.window * (t_last - t_first);
     let events = reference.event_times();
@@ -369,11 +371,16 @@ pub struct Point {
 /// Compares single values with the mixed rule `|y_sim - y_ref| <= abs + rel |y_ref|`;
 /// the relative deviation reported is against `|y_ref|`.
 pub fn compare_points(simulated: &Table, points: &[Point], abs: f64, rel: f64) -> Report {
+    let label = format!("{abs:e} + {rel:e} x |ref|");
+    if simulated.time.is_empty() {
+        let problem = |p: &Point| SignalReport::problem(&p.name, label.clone(), "the simulation result has no rows".into());
+        return Report { signals: points.iter().map(problem).collect(), ..Report::default() };
+    }
     let (t0, t1) = (simulated.time[0], simulated.time[simulated.time.len() - 1]);
     let slack = 1e-9 * (t1 - t0).abs().max(t1.abs());
     let mut reports = Vec::new();
     for p in points {
-        let label = format!("{abs:e} + {rel:e} x |ref|");
+        let label = label.clone();
         let Some(s) = simulated.column_index(&p.name) else {
             reports.push(SignalReport::problem(&p.name, label, format!("`{}` is not in the simulation result", p.name)));
             continue;

@@ -8,6 +8,7 @@ use std::time::Instant;
 use clap::{Parser, Subcommand};
 
 use ehac::{CompileOptions, Error, Model, SimOptions};
+use ehac_dsl::Diagnostic;
 
 #[derive(Parser)]
 #[command(name = "ehac", version, about = "Compile and simulate acausal multi-domain models written in .eham")]
@@ -133,7 +134,8 @@ fn run(command: Command) -> Result<(), Failure> {
             let compiled_in = started.elapsed();
             for p in &params {
                 let Some((name, value)) = p.split_once('=') else {
-                    return Err(Failure::Message(format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm")));
+                    let d = Diagnostic::error("E0604", format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm"));
+                    return Err(Failure::Diagnostics(Error { diagnostics: d.into(), sources: model.sources().clone() }));
                 };
                 model.set_text(name.trim(), value)?;
             }
@@ -195,10 +197,16 @@ fn compare(result: &Path, reference: &Path, signals: Option<&str>, rel: f64, ban
     }
 }
 
-/// `0.02`, `20ms`, `20 ms`: a time in seconds.
+/// `0.02`, `1e-3`, `20ms`, `20 ms`: a time in seconds.
 fn seconds(text: &str) -> Result<f64, String> {
     let t = text.trim();
-    let split = t.find(|c: char| c.is_alphabetic()).unwrap_or(t.len());
+    // The unit starts at the first letter that is not the `e` of an exponent.
+    let exponent = |i: usize| {
+        let before = t[..i].ends_with(|c: char| c.is_ascii_digit() || c == '.');
+        let after = t[i + 1..].starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '+');
+        before && after
+    };
+    let split = t.char_indices().find(|&(i, c)| c.is_alphabetic() && !(matches!(c, 'e' | 'E') && exponent(i))).map_or(t.len(), |(i, _)| i);
     let (number, unit) = t.split_at(split);
     let value: f64 = number.trim().parse().map_err(|_| format!("`{text}` is not a time"))?;
     if unit.trim().is_empty() {

@@ -48,7 +48,8 @@ pub fn parse_value(info: &ParamInfo, text: &str) -> Result<f64, Diagnostic> {
     }
     let u = units::parse_unit(unit).map_err(|e| Diagnostic::error("E0604", format!("in `{text}`: {}", e.message)))?;
     if u.dim != info.dim {
-        return Err(Diagnostic::error("E0604", format!("unit mismatch: `{}` is in {}, `{text}` is in {}", info.name, info.dim, u.dim)));
+        return Err(Diagnostic::error("E0604", format!("unit mismatch: `{}` is in {}, `{text}` is in {}", info.name, info.dim, u.dim))
+            .at(info.span, format!("declared here, in {}", info.dim)));
     }
     Ok(value * u.scale)
 }

@@ -389,21 +389,21 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
             StepOutcome::StopTime { t } => {
                 handle_event(&mut ida, &mut rec, &mut events, t, None, interval, true)?;
                 arm(&mut ida, &events, t)?;
-                if t >= t_out {
+                if reached(t, t_out) {
                     k += 1;
                 }
             }
             StepOutcome::Root { t, roots } if !switches(ida.system(), &roots) => {
                 // The crossing confirms a value the relation already took at the last
                 // event (a zero it was sitting on): nothing happens here.
-                if t >= t_out {
+                if reached(t, t_out) {
                     k += 1;
                 }
             }
             StepOutcome::Root { t, roots } => {
                 chattering(model, &mut events, t, t_end - t0, &roots, ida.system())?;
                 handle_event(&mut ida, &mut rec, &mut events, t, Some(&roots), interval, true)?;
-                if t >= t_out {
+                if reached(t, t_out) {
                     k += 1;
                 }
             }
@@ -413,6 +413,13 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
     let units = selected.iter().map(|&j| model.outputs[j].dim.to_string()).collect();
     let stats = ida.stats();
     Ok(SimResult { names, units, time: rec.time, rows: rec.rows, stats, events: events.count })
+}
+
+/// Whether an event at `t` also completes the output step to `t_out`: output times
+/// are `t0 + k interval`, so one can differ from an event time such as
+/// `startTime + duration` by rounding only, and IDA refuses to step that little.
+fn reached(t: f64, t_out: f64) -> bool {
+    t_out - t <= 1e-12 * t.abs().max(t_out.abs())
 }
 
 /// Whether a root changes any relation's value.

@@ -248,8 +248,33 @@ fn jacobian_tape(pool: &ExprPool, leaves: &Slots, parts: &Parts) -> (Tape, Vec<J
 
 pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     let param_order = param_order(&s)?;
+    substitute_solved_everywhere(&mut s);
     let n = s.columns.len();
-    let relation_list = reachable_relations(&s);
+    // Every flat variable is an output, computed from what IDA keeps.
+    let output_roots: Vec<ExprId> = {
+        let pool = &mut s.simplified.flat.pool;
+        let mut memo = HashMap::new();
+        let alias = &s.simplified.alias;
+        let solved = &s.solved;
+        (0..alias.len())
+            .map(|v| {
+                let e = match alias[v] {
+                    Alias::Keep => pool.var(VarId(v as u32)),
+                    Alias::Of { sign, rep } => {
+                        let r = pool.var(rep);
+                        if sign < 0.0 {
+                            pool.neg(r)
+                        } else {
+                            r
+                        }
+                    }
+                    Alias::Value(e) => e,
+                };
+                crate::structure::substitute_solved(pool, solved, &mut memo, e)
+            })
+            .collect()
+    };
+    let relation_list = reachable_relations(&s, &output_roots);
     let relation_ids: HashMap<RelationId, u32> =
         relation_list.iter().enumerate().map(|(i, &r)| (r, i as u32)).collect();
     let derivative: Vec<Option<VarId>> = s.vars.iter().map(|v| v.derivative).collect();
@@ -259,7 +284,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     let initial_spans: Vec<Span> = s.simplified.flat.initial_equations.iter().map(|e| e.span).collect();
 
     // Everything that creates arena nodes happens before the tapes borrow the arena.
-    let (parts, initial_parts, relation_roots, output_roots, branches) = {
+    let (parts, initial_parts, relation_roots, branches) = {
         let slots =
             Slots { slot: &s.slot, differential: &s.differential, derivative: derivative.clone(), relation: &relation_ids };
         let pool = &mut s.simplified.flat.pool;
@@ -272,22 +297,8 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
                 (rel.op, time_event(pool, rel.lhs, rel.rhs), pool.sub(rel.lhs, rel.rhs))
             })
             .collect();
-        let output_roots: Vec<ExprId> = (0..s.simplified.flat.vars.len())
-            .map(|v| match s.simplified.alias[v] {
-                Alias::Keep => pool.var(VarId(v as u32)),
-                Alias::Of { sign, rep } => {
-                    let r = pool.var(rep);
-                    if sign < 0.0 {
-                        pool.neg(r)
-                    } else {
-                        r
-                    }
-                }
-                Alias::Value(e) => e,
-            })
-            .collect();
         let branches = when_branches(pool, &s.simplified.flat.whens, &s.simplified.alias)?;
-        (parts, initial_parts, relation_roots, output_roots, branches)
+        (parts, initial_parts, relation_roots, branches)
     };
 
     let pool = s.pool();
@@ -449,12 +460,34 @@ fn report(s: &Structured, column_names: &[String]) -> StructureReport {
     }
 }
 
-/// Relations the residuals read, directly or inside other relations, numbered densely.
-fn reachable_relations(s: &Structured) -> Vec<RelationId> {
+/// Rewrites initial equations and `when` branches in terms of the unknowns IDA keeps.
+fn substitute_solved_everywhere(s: &mut Structured) {
+    let flat = &mut s.simplified.flat;
+    let mut memo = HashMap::new();
+    let mut sub = |pool: &mut ExprPool, e: ExprId| crate::structure::substitute_solved(pool, &s.solved, &mut memo, e);
+    for eq in &mut flat.initial_equations {
+        eq.residual = sub(&mut flat.pool, eq.residual);
+    }
+    for when in &mut flat.whens {
+        for b in &mut when.branches {
+            if let crate::flat::Trigger::Condition(c) = b.trigger {
+                b.trigger = crate::flat::Trigger::Condition(sub(&mut flat.pool, c));
+            }
+            for a in b.assignments.iter_mut().chain(b.reinits.iter_mut()) {
+                a.1 = sub(&mut flat.pool, a.1);
+            }
+        }
+    }
+}
+
+/// Relations the residuals, outputs and `when` clauses read, directly or inside
+/// other relations, numbered densely.
+fn reachable_relations(s: &Structured, outputs: &[ExprId]) -> Vec<RelationId> {
     let pool = s.pool();
     let mut seen: HashMap<RelationId, ()> = HashMap::new();
     let mut list = Vec::new();
     let mut pending: Vec<ExprId> = s.rows.iter().map(|&r| s.equations[r].residual).collect();
+    pending.extend_from_slice(outputs);
     pending.extend(s.simplified.flat.initial_equations.iter().map(|e| e.residual));
     for when in &s.simplified.flat.whens {
         for b in &when.branches {

@@ -70,6 +70,8 @@ pub struct Structured {
     pub slot: Vec<Option<Slot>>,
     /// Sizes of the BLT blocks, in row order.
     pub blocks: Vec<usize>,
+    /// Algebraic unknowns solved explicitly and substituted everywhere.
+    pub solved: HashMap<VarId, ExprId>,
 }
 
 impl Structured {
@@ -141,8 +143,8 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
     // start value is silently ignored and the model starts somewhere else.
     let initialized: Vec<u8> = flat.vars.iter().map(|v| if v.fixed == Some(true) { 2 } else { u8::from(v.start.is_some()) }).collect();
     select_dummies(&mut vars, &equations, &adj, &initialized);
-    let (columns, differential, slot, rows, blocks) = order(pool, &mut vars, &mut equations)?;
-    Ok(Structured { simplified, vars, equations, columns, differential, rows, slot, blocks })
+    let (columns, differential, slot, rows, blocks, solved) = order(pool, &mut vars, &mut equations)?;
+    Ok(Structured { simplified, vars, equations, columns, differential, rows, slot, blocks, solved })
 }
 
 fn derivative_var(vars: &mut Vec<SVar>, v: VarId) -> VarId {
@@ -176,8 +178,10 @@ fn check_regular(vars: &[SVar], equations: &[SEquation], adj: &[Vec<usize>]) -> 
     let mut diags = Diagnostics::new();
     for (e, cols) in adj.iter().enumerate() {
         if cols.is_empty() {
+            // The span is often in a library component shared by many instances:
+            // the message says which instance.
             diags.push(
-                Diagnostic::error("E0501", "this equation has no unknowns left")
+                Diagnostic::error("E0501", format!("this equation{} has no unknowns left", of_instance(&equations[e].origin)))
                     .at(equations[e].span, "after eliminating aliases it only relates constants and parameters")
                     .with_note("it repeats what other equations already say (for example two grounds connected together), so the model is over-determined"),
             );
@@ -235,7 +239,8 @@ fn check_regular(vars: &[SVar], equations: &[SEquation], adj: &[Vec<usize>]) -> 
         format!("structurally singular model: {} equations over-determine {} unknowns", rows.len(), cols.len()),
     );
     for (k, &r) in rows.iter().take(12).enumerate() {
-        let label = if k == 0 { "this equation cannot be used to solve for any unknown" } else { "involved" };
+        let of = of_instance(&equations[r].origin);
+        let label = if k == 0 { format!("this equation{of} cannot be used to solve for any unknown") } else { format!("this equation{of} is involved") };
         d = if k == 0 { d.at(equations[r].span, label) } else { d.with_label(equations[r].span, label) };
     }
     d = d.with_note(format!("over-determined unknowns: {}", names.join(", ")));
@@ -244,6 +249,15 @@ fn check_regular(vars: &[SVar], equations: &[SEquation], adj: &[Vec<usize>]) -> 
         d = d.with_note(format!("no equation is left for: {}", shown.join(", ")));
     }
     Err(d.into())
+}
+
+/// ` of `r1`` for an equation of instance `r1`, nothing for the model's own.
+fn of_instance(origin: &str) -> String {
+    if origin.is_empty() {
+        String::new()
+    } else {
+        format!(" of `{origin}`")
+    }
 }
 
 /// Pantelides' algorithm: match every equation to a highest-order derivative; where
@@ -391,21 +405,11 @@ fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]
     }
 }
 
-type Ordering = (Vec<VarId>, Vec<bool>, Vec<Option<Slot>>, Vec<usize>, Vec<usize>);
+type Ordering = (Vec<VarId>, Vec<bool>, Vec<Option<Slot>>, Vec<usize>, Vec<usize>, HashMap<VarId, ExprId>);
 
 /// Assigns IDA components, adds link equations for states whose derivative is
 /// itself a state, and orders rows and columns block-lower-triangular.
 fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquation>) -> Result<Ordering, Diagnostics> {
-    if !vars.iter().any(|v| v.kept) {
-        // Everything is known from parameters and discrete variables; IDA still
-        // needs one unknown, so a placeholder `0 = z` carries the run.
-        let span = vars.first().map(|v| v.span).or(equations.first().map(|e| e.span)).unwrap_or(Span::new(ehac_dsl::FileId(0), 0, 0));
-        let z = VarId(vars.len() as u32);
-        vars.push(SVar { name: "(no unknowns)".into(), integral: None, derivative: None, dummy: false, kept: true, discrete: false, span });
-        let residual = pool.var(z);
-        equations.push(SEquation { residual, span, origin: String::new(), order: 0, derived_from: None, link: true });
-    }
-    let vars: &[SVar] = vars;
     let intact = |v: &SVar| v.integral.is_some() && !v.dummy;
     let is_state = |v: &SVar| v.derivative.is_some_and(|d| !vars[d.0 as usize].dummy);
     let mut column_var: Vec<VarId> = Vec::new();
@@ -435,11 +439,23 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
         }
     };
     // The index-1 system keeps every equation: the originals and their derivatives.
+    // A state's value is known to the algebraic solve; only its derivative is an
+    // unknown there, so only derivative references count for matching and BLT.
+    let unknown_ref = |v: usize, is_der: bool| -> Option<usize> {
+        let by_value = col_of_var[v].is_some() && !is_der;
+        if by_value && is_state(&vars[v]) {
+            return None;
+        }
+        if is_der {
+            return col_of_var[v];
+        }
+        column_of(v)
+    };
     let adj: Vec<Vec<usize>> = equations
         .iter()
         .map(|eq| {
             let mut cols: Vec<usize> =
-                pool.variables(eq.residual).into_iter().filter_map(|(v, _)| column_of(v.0 as usize)).collect();
+                pool.variables(eq.residual).into_iter().filter_map(|(v, d)| unknown_ref(v.0 as usize, d)).collect();
             cols.sort_unstable();
             cols.dedup();
             cols
@@ -468,26 +484,77 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
         .map(|(r, cols)| cols.iter().filter_map(|&c| m.row_of_col[c]).filter(|&r2| r2 != r).collect())
         .collect();
     let comps = graph::tarjan(&succ);
+    // Blocks of one equation solving an algebraic unknown linearly, with a constant
+    // coefficient, are solved explicitly and substituted away: IDA then only sees
+    // states and the unknowns of implicit blocks.
+    let mut solved_rows = vec![false; n];
+    let mut raw: Vec<(VarId, ExprId)> = Vec::new();
+    for comp in &comps {
+        let [r] = comp[..] else { continue };
+        let c = m.col_of_row[r].unwrap_or_default();
+        let v = column_var[c];
+        if equations[r].link || is_state(&vars[v.0 as usize]) {
+            continue;
+        }
+        let residual = equations[r].residual;
+        // The coefficient may be a parameter expression (`R i = v` solves `i = v / R`);
+        // a parameter set to zero there is a degenerate model and fails at run time.
+        let a = pool.diff(residual, Node::Var(v), &mut HashMap::new());
+        if pool.as_const(a).is_some_and(|k| k == 0.0 || !k.is_finite()) || !parameters_only(pool, a) {
+            continue;
+        }
+        let zero = pool.constant(0.0);
+        let mut at_zero = |_: &mut ExprPool, node: Node| (node == Node::Var(v)).then_some(zero);
+        let b = pool.substitute(residual, &mut at_zero, &mut HashMap::new());
+        let minus_b = pool.neg(b);
+        raw.push((v, pool.div(minus_b, a)));
+        solved_rows[r] = true;
+    }
+    // Resolve solutions in BLT order: each refers only to unknowns solved before it
+    // or never solved, so one memo serves every substitution.
+    let mut solved: HashMap<VarId, ExprId> = HashMap::new();
+    let mut memo = HashMap::new();
+    for (v, expr) in raw {
+        let resolved = substitute_solved(pool, &solved, &mut memo, expr);
+        solved.insert(v, resolved);
+    }
     let mut rows = Vec::with_capacity(n);
     let mut columns = Vec::with_capacity(n);
     let mut blocks = Vec::with_capacity(comps.len());
-    let mut new_col = vec![0usize; n];
+    let mut new_col = vec![usize::MAX; n];
     for comp in &comps {
+        if comp.len() == 1 && solved_rows[comp[0]] {
+            continue;
+        }
         blocks.push(comp.len());
         for &r in comp {
             let c = m.col_of_row[r].unwrap_or_default();
             new_col[c] = columns.len();
+            equations[r].residual = substitute_solved(pool, &solved, &mut memo, equations[r].residual);
             rows.push(r);
             columns.push(column_var[c]);
         }
     }
     let mut slot = vec![None; vars.len()];
     for v in 0..vars.len() {
-        if let Some(c) = col_of_var[v] {
+        if let Some(c) = col_of_var[v].filter(|&c| new_col[c] != usize::MAX) {
             slot[v] = Some(Slot::Y(new_col[c] as u32));
-        } else if let Some(c) = column_of(v) {
+        } else if let Some(c) = column_of(v).filter(|&c| new_col[c] != usize::MAX) {
             slot[v] = Some(Slot::Yp(new_col[c] as u32));
         }
+    }
+    if columns.is_empty() {
+        // Everything is known or explicit; IDA still needs one unknown, so a
+        // placeholder `0 = z` carries the run.
+        let span = equations.first().map(|e| e.span).unwrap_or(Span::new(ehac_dsl::FileId(0), 0, 0));
+        let z = VarId(vars.len() as u32);
+        vars.push(SVar { name: "(no unknowns)".into(), integral: None, derivative: None, dummy: false, kept: true, discrete: false, span });
+        let residual = pool.var(z);
+        equations.push(SEquation { residual, span, origin: String::new(), order: 0, derived_from: None, link: true });
+        rows.push(equations.len() - 1);
+        columns.push(z);
+        blocks.push(1);
+        slot.push(Some(Slot::Y(0)));
     }
     let mut discrete = 0;
     for (v, var) in vars.iter().enumerate() {
@@ -496,6 +563,29 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
             discrete += 1;
         }
     }
-    let differential = columns.iter().map(|&v| is_state(&vars[v.0 as usize])).collect();
-    Ok((columns, differential, slot, rows, blocks))
+    let differential = columns.iter().map(|&v| vars[v.0 as usize].derivative.is_some_and(|d| !vars[d.0 as usize].dummy)).collect();
+    Ok((columns, differential, slot, rows, blocks, solved))
+}
+
+/// `true` if `e` reads only constants and parameters.
+fn parameters_only(pool: &ExprPool, e: ExprId) -> bool {
+    let mut ok = true;
+    pool.postorder(&[e], |id| {
+        if matches!(pool.node(id), Node::Var(_) | Node::Der(_) | Node::Pre(_) | Node::Time | Node::Relation(_) | Node::Table { .. }) {
+            ok = false;
+        }
+    });
+    ok
+}
+
+/// Replaces explicitly solved unknowns by their solutions.
+pub fn substitute_solved(pool: &mut ExprPool, solved: &HashMap<VarId, ExprId>, memo: &mut HashMap<ExprId, ExprId>, e: ExprId) -> ExprId {
+    if solved.is_empty() {
+        return e;
+    }
+    let mut map = |_: &mut ExprPool, node: Node| match node {
+        Node::Var(v) | Node::Pre(v) => solved.get(&v).copied(),
+        _ => None,
+    };
+    pool.substitute(e, &mut map, memo)
 }

@@ -1,0 +1,298 @@
+//! The `ehac` binary end to end: bad input gives a located, coded message and a
+//! non-zero exit (never a panic); `run`, `check` and `flatten` succeed on the example.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A fresh directory under the system temp dir, removed when dropped.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(test: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("ehac-cli-{}-{test}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
+        Scratch(dir)
+    }
+
+    fn write(&self, name: &str, text: &str) -> &Self {
+        std::fs::write(self.0.join(name), text).unwrap_or_else(|e| panic!("cannot write {name}: {e}"));
+        self
+    }
+
+    fn entries(&self) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(&self.0)
+            .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+            .unwrap_or_default();
+        names.sort();
+        names
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+struct Output {
+    code: Option<i32>,
+    stdout: String,
+    stderr: String,
+}
+
+/// Runs `ehac` in `dir`, so messages name files relative to it (`bad.eham:5:12`).
+fn ehac(dir: &Path, args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_ehac"))
+        .args(args)
+        .current_dir(dir)
+        .env_remove("EHAC_LIBRARY_PATH")
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run ehac: {e}"));
+    Output {
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+fn example() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/rc.eham")
+}
+
+/// A failure, not a crash: non-zero exit code, the error code, no panic.
+fn assert_failed(out: &Output, code: &str) {
+    let all = format!("exit code {:?}\n--- stdout\n{}--- stderr\n{}", out.code, out.stdout, out.stderr);
+    assert!(matches!(out.code, Some(c) if c != 0), "expected a non-zero exit code:\n{all}");
+    assert!(out.stderr.contains(&format!("error[{code}]")), "expected error {code}:\n{all}");
+    assert!(!out.stderr.contains("panicked") && !out.stderr.contains("RUST_BACKTRACE"), "ehac panicked:\n{all}");
+}
+
+/// `assert_failed`, and the message points into the source: `file:line:col` and
+/// a caret line under that excerpt.
+fn assert_located(out: &Output, code: &str, location: &str) {
+    assert_failed(out, code);
+    let Some(at) = out.stderr.find(location) else {
+        panic!("expected the location `{location}` in:\n{}", out.stderr);
+    };
+    assert!(out.stderr[at..].lines().any(|l| l.contains('^')), "expected a caret line after `{location}`:\n{}", out.stderr);
+}
+
+fn check(test: &str, text: &str) -> Output {
+    let dir = Scratch::new(test);
+    dir.write("bad.eham", text);
+    ehac(&dir.0, &["check", "bad.eham"])
+}
+
+#[test]
+fn syntax_error() {
+    let out = check("syntax", "model Bad\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\nequations\n  r.v = 2 * * 3\nend\n");
+    assert_located(&out, "E0101", "bad.eham:5:13");
+    assert!(out.stderr.contains("`*`"), "{}", out.stderr);
+}
+
+#[test]
+fn unknown_component() {
+    let out = check("component", "model Bad\n  r = Resistr(R = 1 kOhm)\n  gnd = Ground()\nconnections\n  connect(r.p, gnd.p)\nend\n");
+    assert_located(&out, "E0202", "bad.eham:2:7");
+    assert!(out.stderr.contains("`Resistr`") && out.stderr.contains("Resistor"), "{}", out.stderr);
+}
+
+#[test]
+fn unknown_node() {
+    let out = check(
+        "node",
+        "model Bad\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\nconnections\n  connect(r.p, gnd.q)\n  connect(r.n, gnd.p)\nend\n",
+    );
+    assert_located(&out, "E0209", "bad.eham:5:16");
+    assert!(out.stderr.contains("`gnd.q`"), "{}", out.stderr);
+}
+
+#[test]
+fn unknown_variable() {
+    let out = check("variable", "model Bad\n  variable x: Voltage\nequations\n  x = y + 1 V\nend\n");
+    assert_located(&out, "E0201", "bad.eham:4:7");
+    assert!(out.stderr.contains("`y`"), "{}", out.stderr);
+}
+
+#[test]
+fn unit_mismatch_in_an_equation() {
+    let out = check("unit", "model Bad\n  variable x: Voltage\n  variable i: Current\nequations\n  x = 1 V\n  i = x + 1 A\nend\n");
+    assert_located(&out, "E0301", "bad.eham:6:7");
+    assert!(out.stderr.contains('V') && out.stderr.contains('A'), "{}", out.stderr);
+}
+
+#[test]
+fn over_determined_component() {
+    let out = check(
+        "over",
+        "component Extra\n  extends OnePort\n  parameter R: Resistance = 1 Ohm\nequations\n  v = R * i\n  i = 1 A\nend\n\
+         model Over\n  x = Extra()\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\nconnections\n  connect(x.p, r.p)\n  connect(x.n, r.n, gnd.p)\nend\n",
+    );
+    assert_located(&out, "E0401", "bad.eham:9:3");
+    assert!(out.stderr.contains("over-determined"), "{}", out.stderr);
+    assert!(out.stderr.contains("`x` (Extra)"), "the message names the instance:\n{}", out.stderr);
+}
+
+#[test]
+fn under_determined_component() {
+    let out = check(
+        "under",
+        "component Half\n  node p, n: Electrical\n  variable v: Voltage\n  variable i: Current\nequations\n  v = p.v - n.v\n  i = p.i\nend\n\
+         model Under\n  h = Half()\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\nconnections\n  connect(h.p, r.p)\n  connect(h.n, r.n, gnd.p)\nend\n",
+    );
+    assert_located(&out, "E0401", "bad.eham:10:3");
+    assert!(out.stderr.contains("under-determined"), "{}", out.stderr);
+    assert!(out.stderr.contains("`h` (Half)"), "the message names the instance:\n{}", out.stderr);
+}
+
+#[test]
+fn over_determined_by_two_grounds_names_the_instance() {
+    // Balanced per component, but the grounds fix both pins of the source: its
+    // equation `v = p.v - n.v` is left with nothing to solve for.
+    let out = check(
+        "grounds",
+        "model Over\n  source = ConstantVoltage(V = 1 V)\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\n  gnd2 = Ground()\n\
+         connections\n  connect(source.p, r.p, gnd2.p)\n  connect(r.n, source.n, gnd.p)\nend\n",
+    );
+    assert_located(&out, "E0501", "std/electrical/analog.eham:");
+    assert!(out.stderr.contains("`source`"), "the message names the instance:\n{}", out.stderr);
+}
+
+#[test]
+fn over_determined_by_parallel_sources_names_the_instances() {
+    let out = check(
+        "sources",
+        "model Over\n  source = ConstantVoltage(V = 1 V)\n  src2 = ConstantVoltage(V = 2 V)\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\n\
+         connections\n  connect(source.p, r.p, src2.p)\n  connect(r.n, source.n, gnd.p, src2.n)\nend\n",
+    );
+    assert_located(&out, "E0502", "std/electrical/analog.eham:");
+    assert!(out.stderr.contains("`source`") && out.stderr.contains("`src2`"), "the message names the instances:\n{}", out.stderr);
+}
+
+#[test]
+fn unreadable_file() {
+    let dir = Scratch::new("unreadable");
+    let out = ehac(&dir.0, &["run", "missing.eham"]);
+    assert_failed(&out, "E0001");
+    assert!(out.stderr.contains("missing.eham"), "{}", out.stderr);
+    // A directory is not a model file either.
+    std::fs::create_dir_all(dir.0.join("adir.eham")).unwrap_or_else(|e| panic!("{e}"));
+    let out = ehac(&dir.0, &["check", "adir.eham"]);
+    assert_failed(&out, "E0001");
+    assert!(dir.entries().iter().all(|e| e == "adir.eham"), "nothing written: {:?}", dir.entries());
+}
+
+#[test]
+fn param_flag_without_equals() {
+    let dir = Scratch::new("param-eq");
+    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--param", "r.R", "--out", "rc.csv"]);
+    assert_failed(&out, "E0604");
+    assert!(out.stderr.contains("r.R") && out.stderr.contains("NAME=VALUE"), "{}", out.stderr);
+    assert!(dir.entries().is_empty(), "nothing written: {:?}", dir.entries());
+}
+
+#[test]
+fn param_flag_unknown_parameter() {
+    let dir = Scratch::new("param-unknown");
+    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--param", "r.X=3", "--out", "rc.csv"]);
+    assert_failed(&out, "E0602");
+    assert!(out.stderr.contains("`r.X`"), "{}", out.stderr);
+    assert!(dir.entries().is_empty(), "nothing written: {:?}", dir.entries());
+}
+
+#[test]
+fn param_flag_wrong_unit() {
+    let dir = Scratch::new("param-unit");
+    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--param", "r.R=3V", "--out", "rc.csv"]);
+    // Points at the declaration of the parameter, which says what unit it takes.
+    assert_located(&out, "E0604", "analog.eham:");
+    assert!(out.stderr.contains("`r.R`") && out.stderr.contains("Ohm"), "{}", out.stderr);
+    assert!(dir.entries().is_empty(), "nothing written: {:?}", dir.entries());
+}
+
+#[test]
+fn unwritable_output_is_an_error_not_a_panic() {
+    let dir = Scratch::new("unwritable");
+    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "no/such/dir/rc.csv"]);
+    assert!(matches!(out.code, Some(c) if c != 0), "{}", out.stderr);
+    assert!(out.stderr.contains("no/such/dir/rc.csv"), "{}", out.stderr);
+    assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
+}
+
+#[test]
+fn run_writes_the_selected_columns() {
+    let dir = Scratch::new("run");
+    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "rc.csv", "--vars", "c.v"]);
+    assert_eq!(out.code, Some(0), "--- stdout\n{}--- stderr\n{}", out.stdout, out.stderr);
+    assert!(out.stdout.contains("RCStep") && out.stdout.contains("c.v"), "summary:\n{}", out.stdout);
+    // Only the result: the temporary file was renamed, not left beside it.
+    assert_eq!(dir.entries(), ["rc.csv"]);
+    let csv = std::fs::read_to_string(dir.0.join("rc.csv")).unwrap_or_default();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("time [s],c.v [V]"));
+    let rows: Vec<(f64, f64)> = lines
+        .map(|l| {
+            let (t, v) = l.split_once(',').unwrap_or_else(|| panic!("row `{l}` has not two columns"));
+            (t.parse().unwrap_or_else(|_| panic!("bad time in `{l}`")), v.parse().unwrap_or_else(|_| panic!("bad value in `{l}`")))
+        })
+        .collect();
+    // 10 ms at 10 us: 1001 sample times, plus the row before the step at 1 ms.
+    assert_eq!(rows.len(), 1002);
+    assert_eq!(rows[0], (0.0, 0.0));
+    assert!(rows.windows(2).all(|w| w[1].0 >= w[0].0), "times are ordered");
+    let (t_end, v_end) = rows[rows.len() - 1];
+    assert!((t_end - 10e-3).abs() < 1e-15, "last time {t_end}");
+    let exact = 5.0 * (1.0 - (-9.0_f64).exp());
+    assert!((v_end - exact).abs() < 1e-5, "c.v at 10 ms is {v_end}, expected {exact}");
+}
+
+#[test]
+fn run_with_param_changes_the_result() {
+    let dir = Scratch::new("run-param");
+    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "rc.csv", "--vars", "c.v", "--param", "r.R=9kOhm", "--stop", "10ms"]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let csv = std::fs::read_to_string(dir.0.join("rc.csv")).unwrap_or_default();
+    let last = csv.lines().last().unwrap_or_default();
+    let v: f64 = last.split(',').nth(1).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN);
+    // tau = 9 ms: one time constant after the step.
+    let exact = 5.0 * (1.0 - (-1.0_f64).exp());
+    assert!((v - exact).abs() < 1e-5, "c.v at 10 ms is {v}, expected {exact}");
+}
+
+#[test]
+fn times_in_scientific_notation() {
+    // `1e-3` is a number, not 1 with the unit `e-3`.
+    let dir = Scratch::new("scientific");
+    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "rc.csv", "--vars", "c.v", "--stop", "2e-3", "--interval", "1e-4"]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let csv = std::fs::read_to_string(dir.0.join("rc.csv")).unwrap_or_default();
+    // 21 sample times to 2 ms, plus the row before the step at 1 ms.
+    assert_eq!(csv.lines().count(), 1 + 22, "{csv}");
+    let last = csv.lines().last().unwrap_or_default();
+    assert!(last.starts_with("2e-3,"), "last row `{last}`");
+    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "rc.csv", "--stop", "2.5E+0ms"]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    assert!(out.stdout.contains("t = 0.0025 s"), "{}", out.stdout);
+}
+
+#[test]
+fn check_prints_the_structure() {
+    let dir = Scratch::new("check");
+    let out = ehac(&dir.0, &["check", &example().display().to_string()]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    for expected in ["model RCStep", "states:", "  c.v", "algebraic:", "parameters:", "r.R [Ohm]", "index reduction: none needed"] {
+        assert!(out.stdout.contains(expected), "`{expected}` missing from:\n{}", out.stdout);
+    }
+    assert!(out.stderr.is_empty(), "{}", out.stderr);
+}
+
+#[test]
+fn flatten_prints_the_flat_equations() {
+    let dir = Scratch::new("flatten");
+    let out = ehac(&dir.0, &["flatten", &example().display().to_string()]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    for expected in ["model RCStep", "parameter r.R [Ohm] = 1000", "variable c.v [V] (start = 0)", "equations", "der(c.v)", "end RCStep"] {
+        assert!(out.stdout.contains(expected), "`{expected}` missing from:\n{}", out.stdout);
+    }
+}
