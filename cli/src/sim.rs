@@ -346,7 +346,8 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
     let mut events = Events::new(model, p, t0)?;
     let mut sys = System::new(model, p.to_vec());
     let (y0, yp0) = init::initial_guess(&mut sys, t0)?;
-    let ida_options = IdaOptions { rtol, atol: rtol * 1e-2, linear_solver: options.linear_solver, ..IdaOptions::default() };
+    let ida_options =
+        IdaOptions { rtol, atol: rtol * 1e-2, linear_solver: options.linear_solver, suppress_algebraic: true, ..IdaOptions::default() };
     let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
     init::consistent(&mut ida, t0, interval.min(t_end - t0))?;
     events.conditions = events.evaluate_conditions(&ida, t0);

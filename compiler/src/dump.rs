@@ -172,6 +172,10 @@ pub fn summary(model: &CompiledModel) -> String {
         let _ = writeln!(out, "  index reduction: none needed (index 1)");
     } else {
         let _ = writeln!(out, "  index reduction: differentiated {} equations; dummy derivatives: {}", r.differentiated.len(), r.dummy_derivatives.join(", "));
+        for (_, origin, times) in &r.differentiated {
+            let what = if origin.is_empty() { "the model" } else { origin };
+            let _ = writeln!(out, "    an equation of `{what}` differentiated {times} time{}", if *times == 1 { "" } else { "s" });
+        }
     }
     let _ = writeln!(out, "states:");
     for s in &r.states {
@@ -180,6 +184,10 @@ pub fn summary(model: &CompiledModel) -> String {
     let _ = writeln!(out, "algebraic:");
     for a in &r.algebraic {
         let _ = writeln!(out, "  {a}");
+    }
+    let _ = writeln!(out, "equations (the DAE IDA solves, in BLT order):");
+    for e in &r.equations {
+        let _ = writeln!(out, "  0 = {e}");
     }
     let _ = writeln!(out, "parameters:");
     for p in &model.params {

@@ -63,6 +63,8 @@ pub struct StructureReport {
     pub dummy_derivatives: Vec<String>,
     pub blocks: usize,
     pub largest_block: usize,
+    /// The residuals IDA solves, `0 = ...`, in BLT order.
+    pub equations: Vec<String>,
 }
 
 /// A model compiled once and simulated any number of times with new parameters.
@@ -440,6 +442,9 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
 }
 
 fn report(s: &Structured, column_names: &[String]) -> StructureReport {
+    let var = |v: u32| s.vars.get(v as usize).map_or_else(|| format!("v{v}"), |x| x.name.clone());
+    let param = |p: u32| s.simplified.flat.params.get(p as usize).map_or_else(|| format!("p{p}"), |x| x.name.clone());
+    let equations = s.rows.iter().map(|&r| crate::dump::expr(s.pool(), s.equations[r].residual, &var, &param)).collect();
     let pick = |want: bool| {
         column_names.iter().zip(&s.differential).filter(|(_, &d)| d == want).map(|(n, _)| n.clone()).collect()
     };
@@ -457,6 +462,7 @@ fn report(s: &Structured, column_names: &[String]) -> StructureReport {
         dummy_derivatives: s.dummies().map(|v| v.name.clone()).collect(),
         blocks: s.blocks.len(),
         largest_block: s.blocks.iter().copied().max().unwrap_or(0),
+        equations,
     }
 }
 

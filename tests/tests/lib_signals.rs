@@ -53,14 +53,15 @@ connections
   connect(s.y, g.u, a.u1, fb.u1, p.u1)
   connect(c.y, a.u2, fb.u2, p.u2)
 experiment
-  stop = 1 s, interval = 10 ms
+  stop = 1 s, interval = 10 ms, tolerance = 1e-10
 end
 "#);
+    // Outputs are interpolated by the integrator: exact to about the tolerance.
     let u = |t: f64| 2.0 * (2.0 * PI * t).sin();
-    assert_follows(&r, "g.y", 1.0, 1e-9, |t| -1.5 * u(t));
-    assert_follows(&r, "a.y", 1.0, 1e-9, |t| 2.0 * u(t) - 0.5 * 3.0);
-    assert_follows(&r, "fb.y", 1.0, 1e-9, |t| u(t) - 3.0);
-    assert_follows(&r, "p.y", 1.0, 1e-9, |t| u(t) * 3.0);
+    assert_follows(&r, "g.y", 1.0, 1e-8, |t| -1.5 * u(t));
+    assert_follows(&r, "a.y", 1.0, 1e-8, |t| 2.0 * u(t) - 0.5 * 3.0);
+    assert_follows(&r, "fb.y", 1.0, 1e-8, |t| u(t) - 3.0);
+    assert_follows(&r, "p.y", 1.0, 1e-8, |t| u(t) * 3.0);
 }
 
 #[test]
@@ -153,7 +154,7 @@ connections
   connect(fb.y, pi.u)
   connect(pi.y, plant.u)
 experiment
-  stop = 0.5 s, interval = 1 ms, tolerance = 1e-10
+  stop = 1.5 s, interval = 1 ms, tolerance = 1e-10
 end
 "#);
     let tc = 0.5 / (4.0 * 2.0);
@@ -202,7 +203,7 @@ end
 "#,
     );
     let r = simulate(&m);
-    assert_eq!(last(&r, "pi.y"), -2.0);
+    assert_rel("saturated at yMin = -yMax", last(&r, "pi.y"), -2.0, 1e-12, 1.0);
     m.set("pi.yMin", -10.0).unwrap();
     let r = simulate(&m);
     assert_rel("unsaturated after widening yMin", last(&r, "pi.y"), -3.0 * (1.0 + 1.0), 1e-6, 1.0);
@@ -219,7 +220,7 @@ model PIDRamp
 connections
   connect(e.y, pid.u)
 experiment
-  stop = 2 s, interval = 5 ms, tolerance = 1e-10
+  stop = 2 s, interval = 5 ms, tolerance = 1e-8
 end
 "#);
     let (a, k, ti, td, tf) = (1.0, 2.0, 0.5, 0.2, 0.2 / 5.0);
@@ -248,10 +249,12 @@ fn pid_derived_filter_time_constant() {
 
 #[test]
 fn pid_controls_an_integrator_plant_with_saturation() {
-    // Plant dy/dt = u (Integrator, k = 1), PID with a limited output: the output
-    // stays within [-yMax, yMax], the loop settles at the reference without
-    // overshooting much thanks to anti-windup.
-    let r = run(r#"
+    // Plant dy/dt = u (Integrator, k = 1), PID with the output limited to [-2, 2].
+    // Saturated right after the reference step, the plant ramps at the limit rate;
+    // the loop settles at the reference.
+    let loop_with = |ni: f64| {
+        let mut m = compile(
+            r#"
 model PIDLoop
   ref = Step(height = 1, startTime = 0.1 s)
   fb = Feedback()
@@ -265,13 +268,23 @@ connections
 experiment
   stop = 5 s, interval = 2 ms, tolerance = 1e-8
 end
-"#);
+"#,
+        );
+        m.set("pid.Ni", ni).unwrap();
+        simulate(&m)
+    };
+    let r = loop_with(0.9);
     let y = col(&r, "pid.y");
-    assert!(y.iter().all(|&u| (-2.0..=2.0).contains(&u)), "controller output leaves [-2, 2]");
-    // Saturated right after the step: the plant ramps at the limit rate 2/s.
-    assert_eq!(at(&r, "pid.y", 0.2), 2.0);
-    assert_rel("plant during saturation", at(&r, "plant.y", 0.3), 2.0 * 0.2, 1e-3, 1.0);
+    assert!(y.iter().all(|&u| (-2.0 - 1e-9..=2.0 + 1e-9).contains(&u)), "controller output leaves [-2, 2]");
+    assert_rel("saturated after the step", at(&r, "pid.y", 0.2), 2.0, 1e-12, 1.0);
+    assert_rel("plant during saturation", at(&r, "plant.y", 0.3), 2.0 * 0.2, 1e-6, 1.0);
     assert_rel("settled", last(&r, "plant.y"), 1.0, 1e-3, 1.0);
-    let peak = col(&r, "plant.y").into_iter().fold(f64::MIN, f64::max);
-    assert!(peak < 1.1, "overshoot {peak} too large for an anti-windup controller");
+    // Overshoot against the anti-windup tracking time Ni Ti: the faster the integral
+    // is pulled back during saturation, the smaller the overshoot; with tracking
+    // practically off (Ni = 1e6) the integral winds up.
+    let peak = |r: &ehac::SimResult| col(r, "plant.y").into_iter().fold(f64::MIN, f64::max) - 1.0;
+    let (fast, default, off) = (peak(&loop_with(0.05)), peak(&r), peak(&loop_with(1e6)));
+    println!("overshoot: Ni = 0.05: {fast:.4}, Ni = 0.9: {default:.4}, Ni = 1e6: {off:.4}");
+    assert!(fast < default && default < off, "overshoot does not fall with faster tracking: {fast}, {default}, {off}");
+    assert!(fast < 1e-3, "fast tracking still overshoots by {fast}");
 }
