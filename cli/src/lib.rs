@@ -27,6 +27,7 @@ use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
 pub use ehac_compiler::dump;
 pub use ehac_solver::{LinearSolverKind, SolverStats};
 pub use loader::LIBRARY_PATH_VAR;
+pub use params::quantity;
 pub use sim::{SimOptions, SimResult};
 
 static COMPILATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -127,6 +128,45 @@ impl Model {
         let si = params::parse_value(&self.compiled.params[index], value).map_err(|d| self.error(d))?;
         self.overrides[index] = Some(si);
         Ok(())
+    }
+
+    /// Applies a parameter file: one `name = value` per line (value with an optional
+    /// unit), `#` or `//` comments. Errors point at the file's line and column.
+    /// Returns how many parameters were set.
+    pub fn set_file(&mut self, path: &Path) -> Result<usize, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            self.error(Diagnostic::error("E0001", format!("cannot read parameter file `{}`: {e}", path.display())))
+        })?;
+        let mut sources = (*self.sources).clone();
+        let file = sources.add(path, text.clone());
+        let mut count = 0;
+        let mut offset = 0;
+        for line in text.split_inclusive('\n') {
+            let start = offset;
+            offset += line.len();
+            let content = line.split("//").next().unwrap_or("").split('#').next().unwrap_or("");
+            if content.trim().is_empty() {
+                continue;
+            }
+            let lead = content.len() - content.trim_start().len();
+            let span = ehac_dsl::Span::new(file, start + lead, start + content.trim_end().len());
+            let fail = |d: Diagnostic| Error::new(d.at(span, "in this line"), sources.clone());
+            let Some((name, value)) = content.split_once('=') else {
+                return Err(fail(Diagnostic::error("E0604", "expected `name = value`")));
+            };
+            let index = params::lookup(&self.compiled, name.trim()).map_err(|mut d| {
+                d.primary = None;
+                fail(d)
+            })?;
+            let si = params::parse_value(&self.compiled.params[index], value).map_err(|mut d| {
+                d.primary = None;
+                fail(d)
+            })?;
+            self.overrides[index] = Some(si);
+            count += 1;
+        }
+        self.sources = Arc::new(sources);
+        Ok(count)
     }
 
     /// Forgets every `set`: back to the defaults of the source.

@@ -30,6 +30,9 @@ pub fn load_text(name: &str, text: &str, options: &CompileOptions) -> Result<(So
         add(&mut sources, &mut library, &mut diags, PathBuf::from(format!("std/{path}")), text.to_string());
     }
     let mut dirs = options.libraries.clone();
+    // A `lib` directory beside the model file is its project library.
+    let beside = Path::new(name).parent().map(|d| d.join("lib")).filter(|d| d.is_dir());
+    dirs.extend(beside.filter(|d| !options.libraries.contains(d)));
     if let Some(var) = std::env::var_os(LIBRARY_PATH_VAR) {
         dirs.extend(std::env::split_paths(&var).filter(|p| !p.as_os_str().is_empty()));
     }

@@ -47,6 +47,9 @@ enum Command {
         /// Set a parameter: NAME=VALUE, the value with an optional unit (`r.R=2kOhm`)
         #[arg(long = "param", value_name = "NAME=VALUE")]
         params: Vec<String>,
+        /// Apply a parameter file (`name = value` lines; repeatable, before --param)
+        #[arg(long = "params", value_name = "FILE")]
+        param_files: Vec<PathBuf>,
         /// Output CSV file
         #[arg(long, short, default_value = "results.csv")]
         out: PathBuf,
@@ -128,10 +131,13 @@ fn options(source: &Source) -> CompileOptions {
 
 fn run(command: Command) -> Result<(), Failure> {
     match command {
-        Command::Run { source, stop, interval, tolerance, params, out, vars } => {
+        Command::Run { source, stop, interval, tolerance, params, param_files, out, vars } => {
             let started = Instant::now();
             let mut model = Model::compile_file(&source.file, &options(&source))?;
             let compiled_in = started.elapsed();
+            for file in &param_files {
+                model.set_file(file)?;
+            }
             for p in &params {
                 let Some((name, value)) = p.split_once('=') else {
                     let d = Diagnostic::error("E0604", format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm"));
@@ -199,24 +205,10 @@ fn compare(result: &Path, reference: &Path, signals: Option<&str>, rel: f64, ban
 
 /// `0.02`, `1e-3`, `20ms`, `20 ms`: a time in seconds.
 fn seconds(text: &str) -> Result<f64, String> {
-    let t = text.trim();
-    // The unit starts at the first letter that is not the `e` of an exponent.
-    let exponent = |i: usize| {
-        let before = t[..i].ends_with(|c: char| c.is_ascii_digit() || c == '.');
-        let after = t[i + 1..].starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '+');
-        before && after
-    };
-    let split = t.char_indices().find(|&(i, c)| c.is_alphabetic() && !(matches!(c, 'e' | 'E') && exponent(i))).map_or(t.len(), |(i, _)| i);
-    let (number, unit) = t.split_at(split);
-    let value: f64 = number.trim().parse().map_err(|_| format!("`{text}` is not a time"))?;
-    if unit.trim().is_empty() {
-        return Ok(value);
+    match ehac::quantity(text)? {
+        (value, dim) if dim.is_none() || dim.to_string() == "s" => Ok(value),
+        _ => Err(format!("`{text}` is not a time")),
     }
-    let u = ehac_dsl::units::parse_unit(unit.trim()).map_err(|e| format!("`{text}`: {}", e.message))?;
-    if u.dim.to_string() != "s" {
-        return Err(format!("`{text}` is not a time"));
-    }
-    Ok(value * u.scale)
 }
 
 fn summary(model: &Model, result: &ehac::SimResult, out: &Path, compile_s: f64, simulate_s: f64) {

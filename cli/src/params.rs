@@ -31,18 +31,12 @@ pub fn lookup(model: &CompiledModel, name: &str) -> Result<usize, Diagnostic> {
     Ok(p.0 as usize)
 }
 
-/// `2 kOhm`, `2kOhm`, `0.5`: a number with an optional unit, converted to SI.
+/// `2 kOhm`, `2kOhm`, `0.5`, `100 1/s`: a number with an optional unit, converted to SI.
 pub fn parse_value(info: &ParamInfo, text: &str) -> Result<f64, Diagnostic> {
     let text = text.trim();
-    let split = text
-        .char_indices()
-        .find(|&(i, c)| c.is_alphabetic() && !(matches!(c, 'e' | 'E') && number_continues(text, i)) || c == '%')
-        .map_or(text.len(), |(i, _)| i);
-    let (number, unit) = text.split_at(split);
-    let value: f64 = number.trim().parse().map_err(|_| {
-        Diagnostic::error("E0604", format!("`{text}` is not a number with an optional unit")).with_help("write e.g. `2.5`, `10 mH` or `2bar`")
+    let (value, unit) = split_number(text).ok_or_else(|| {
+        Diagnostic::error("E0604", format!("`{text}` is not a number with an optional unit")).with_help("write e.g. `2.5`, `10 mH`, `2bar` or `100 1/s`")
     })?;
-    let unit = unit.trim();
     if unit.is_empty() {
         return Ok(value);
     }
@@ -54,11 +48,26 @@ pub fn parse_value(info: &ParamInfo, text: &str) -> Result<f64, Diagnostic> {
     Ok(value * u.scale)
 }
 
-/// `true` if the `e` at byte `i` is an exponent (`1e-3`), not the start of a unit.
-fn number_continues(text: &str, i: usize) -> bool {
-    let before = text[..i].chars().last().is_some_and(|c| c.is_ascii_digit() || c == '.');
-    let after = text[i + 1..].chars().next().is_some_and(|c| c.is_ascii_digit() || c == '-' || c == '+');
-    before && after
+/// A number with an optional unit, in SI, with its dimension (dimensionless when
+/// no unit is given).
+pub fn quantity(text: &str) -> Result<(f64, units::Dim), String> {
+    let text = text.trim();
+    let (value, unit) = split_number(text).ok_or_else(|| format!("`{text}` is not a number with an optional unit"))?;
+    if unit.is_empty() {
+        return Ok((value, units::Dim::NONE));
+    }
+    let u = units::parse_unit(unit).map_err(|e| format!("in `{text}`: {}", e.message))?;
+    Ok((value * u.scale, u.dim))
+}
+
+/// The longest leading number of `text` and the (trimmed) rest: `100 1/s` is
+/// `(100, "1/s")`, `2kOhm` is `(2, "kOhm")`, `1e-3` is `(0.001, "")`.
+pub fn split_number(text: &str) -> Option<(f64, &str)> {
+    let number_end = text.find(char::is_whitespace).unwrap_or(text.len());
+    (1..=number_end)
+        .rev()
+        .filter(|&i| text.is_char_boundary(i))
+        .find_map(|i| text[..i].parse::<f64>().ok().map(|v| (v, text[i..].trim())))
 }
 
 struct Params<'a>(&'a [f64]);

@@ -484,6 +484,7 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
         .map(|(r, cols)| cols.iter().filter_map(|&c| m.row_of_col[c]).filter(|&r2| r2 != r).collect())
         .collect();
     let comps = graph::tarjan(&succ);
+    substitute_explicit_derivatives(pool, vars, equations, &comps, &m, &column_var, &col_of_var);
     // Blocks of one equation solving an algebraic unknown linearly, with a constant
     // coefficient, are solved explicitly and substituted away: IDA then only sees
     // states and the unknowns of implicit blocks.
@@ -565,6 +566,57 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     }
     let differential = columns.iter().map(|&v| vars[v.0 as usize].derivative.is_some_and(|d| !vars[d.0 as usize].dummy)).collect();
     Ok((columns, differential, slot, rows, blocks, solved))
+}
+
+/// Where an equation gives a state's derivative explicitly from values (`v = der(s)`),
+/// every other equation reads that expression instead of the derivative. The
+/// system is the same, but IDA's Newton iteration then sees `tanh(v / v_th)` rather
+/// than `tanh(der(s) / v_th)`: a derivative is `cj` times a value change, so a steep
+/// function of it becomes ever steeper as the step shrinks, and Newton fails.
+fn substitute_explicit_derivatives(
+    pool: &mut ExprPool,
+    vars: &[SVar],
+    equations: &mut [SEquation],
+    comps: &[Vec<usize>],
+    m: &Matching,
+    column_var: &[VarId],
+    col_of_var: &[Option<usize>],
+) {
+    let pure_derivative = |v: usize| vars[v].integral.is_some() && !vars[v].dummy && col_of_var[v].is_none();
+    let mut defined: HashMap<VarId, ExprId> = HashMap::new();
+    let mut defining = vec![false; equations.len()];
+    for comp in comps {
+        let [r] = comp[..] else { continue };
+        let x = column_var[m.col_of_row[r].unwrap_or_default()];
+        let Some(dx) = vars[x.0 as usize].derivative.filter(|d| pure_derivative(d.0 as usize)) else { continue };
+        if equations[r].link {
+            continue;
+        }
+        let residual = equations[r].residual;
+        let a = pool.diff(residual, Node::Var(dx), &mut HashMap::new());
+        if pool.as_const(a).is_some_and(|k| k == 0.0 || !k.is_finite()) || !parameters_only(pool, a) {
+            continue;
+        }
+        let zero = pool.constant(0.0);
+        let mut at_zero = |_: &mut ExprPool, node: Node| (node == Node::Var(dx)).then_some(zero);
+        let b = pool.substitute(residual, &mut at_zero, &mut HashMap::new());
+        let reads_derivatives = pool.variables(b).iter().any(|&(v, is_der)| is_der || pure_derivative(v.0 as usize));
+        if reads_derivatives {
+            continue;
+        }
+        let minus_b = pool.neg(b);
+        defined.insert(dx, pool.div(minus_b, a));
+        defining[r] = true;
+    }
+    if defined.is_empty() {
+        return;
+    }
+    let mut memo = HashMap::new();
+    for (r, eq) in equations.iter_mut().enumerate() {
+        if !defining[r] {
+            eq.residual = substitute_solved(pool, &defined, &mut memo, eq.residual);
+        }
+    }
 }
 
 /// `true` if `e` reads only constants and parameters.

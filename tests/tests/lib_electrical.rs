@@ -348,3 +348,32 @@ fn current_controller_anti_windup_at_the_voltage_limit() {
     let (mid, end) = (xq[xq.len() / 2], xq[xq.len() - 1]);
     assert!((end - mid).abs() < 1e-3 * end.abs().max(1.0), "integral part keeps changing: {mid} -> {end}");
 }
+
+#[test]
+fn constant_current_and_sine_voltage_sources() {
+    // ConstantCurrent 3 mA into 1 kOhm (flowing out of n into the resistor): 3 V.
+    // SineVoltage 2 V at 50 Hz with 0.5 V offset, starting at 5 ms with phase pi/2.
+    let r = run(r#"
+model Sources
+  cs = ConstantCurrent(I = 3 mA)
+  r1 = Resistor(R = 1 kOhm)
+  sv = SineVoltage(V = 2 V, f = 50 Hz, phase = 90 deg, offset = 0.5 V, startTime = 5 ms)
+  r2 = Resistor(R = 100 Ohm)
+  gnd = Ground()
+connections
+  connect(cs.n, r1.p)
+  connect(sv.p, r2.p)
+  connect(cs.p, r1.n, sv.n, r2.n, gnd.p)
+experiment
+  stop = 40 ms, interval = 0.1 ms, tolerance = 1e-10
+end
+"#);
+    assert_rel("resistor voltage", last(&r, "r1.v"), 3.0, 1e-12, 1.0);
+    assert_rel("source voltage p - n", last(&r, "cs.v"), -3.0, 1e-12, 1.0);
+    assert_rel("before the start", at(&r, "sv.v", 4e-3), 0.5, 1e-12, 1.0);
+    for t in [6e-3, 13e-3, 27.5e-3, 40e-3] {
+        let v = 0.5 + 2.0 * (2.0 * PI * 50.0 * (t - 5e-3) + PI / 2.0).sin();
+        assert_rel(&format!("sine at {t}"), at(&r, "sv.v", t), v, 1e-8, 1.0);
+        assert_rel(&format!("r2 current at {t}"), at(&r, "r2.i", t), v / 100.0, 1e-8, 1.0);
+    }
+}

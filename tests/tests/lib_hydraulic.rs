@@ -18,8 +18,12 @@ fn darcy_weisbach(q: f64, l: f64, d: f64) -> f64 {
     let a = PI * d * d / 4.0;
     let v = q / a;
     let re = v.abs() * d / NU;
-    let lambda = if re < 2320.0 { 64.0 / re } else { 0.3164 / re.powf(0.25) };
-    lambda * l / d * RHO / 2.0 * v * v.abs()
+    if re < 2320.0 {
+        // 64/Re (L/d) rho/2 v|v| = 32 rho nu L v/d^2, also at v = 0
+        32.0 * RHO * NU * l * v / (d * d)
+    } else {
+        0.3164 / re.powf(0.25) * l / d * RHO / 2.0 * v * v.abs()
+    }
 }
 
 /// Orifice flow with the library's laminar regularization below p_tr.
@@ -44,11 +48,11 @@ end
 #[test]
 fn pipe_laminar_pressure_drop() {
     // 1 L/min in 18 mm: v = 0.0655 m/s, Re = 36.8, lambda = 64/Re = 1.737;
-    // dp = 32 rho nu L v / d^2 = 351.9 Pa over 2 m.
+    // dp = 32 rho nu L v / d^2 = 351.90 Pa over 2 m.
     let r = run(PIPE);
     let dp = last(&r, "gauge.p");
     assert_rel("laminar dp vs Darcy-Weisbach", dp, darcy_weisbach(LPM, 2.0, 0.018), 1e-9, 1.0);
-    assert_rel("laminar dp, hand value", dp, 351.88, 1e-4, 1.0);
+    assert_rel("laminar dp, hand value", dp, 351.90, 1e-4, 1.0);
     assert_rel("Reynolds number", last(&r, "pipe.Re"), 36.84, 1e-3, 1.0);
     assert_rel("velocity", last(&r, "pipe.v"), 0.065494, 1e-4, 1.0);
 }
@@ -56,13 +60,13 @@ fn pipe_laminar_pressure_drop() {
 #[test]
 fn pipe_turbulent_pressure_drop_and_reverse_flow() {
     // 100 L/min: v = 6.549 m/s, Re = 3684 > 2320, lambda = 0.3164/Re^0.25 = 0.04061;
-    // dp = lambda (L/d) rho/2 v^2 = 0.8226 bar over 2 m.
+    // dp = lambda (L/d) rho/2 v^2 = 0.82267 bar over 2 m.
     let mut m = compile(PIPE);
     m.set("src.q", 100.0 * LPM).unwrap();
     let r = simulate(&m);
     let dp = last(&r, "gauge.p");
     assert_rel("turbulent dp vs Darcy-Weisbach/Blasius", dp, darcy_weisbach(100.0 * LPM, 2.0, 0.018), 1e-9, 1.0);
-    assert_rel("turbulent dp, hand value", dp, 82263.0, 1e-4, 1.0);
+    assert_rel("turbulent dp, hand value", dp, 82267.0, 1e-4, 1.0);
     assert_rel("Reynolds number", last(&r, "pipe.Re"), 3684.0, 1e-3, 1.0);
     // Reverse flow: the same drop the other way.
     m.set("src.q", -100.0 * LPM).unwrap();
@@ -153,7 +157,7 @@ end
 #[test]
 fn elbow_local_loss() {
     // 20 L/min through an 18 mm bend with r/d = 2 (n = 12), fT = 0.026: K = 0.312,
-    // v = 1.310 m/s, dp = K rho/2 v^2 = 227.5 Pa; reverse flow reverses it.
+    // v = 1.310 m/s, dp = K rho/2 v^2 = 227.53 Pa; reverse flow reverses it.
     let mut m = compile(r#"
 model Bend
   src = ConstantFlow(q = 20 L/min)
@@ -170,7 +174,7 @@ end
     let v = 20.0 * LPM / (PI * 0.018 * 0.018 / 4.0);
     assert_rel("K = n fT", m.parameter("elbow.K").unwrap(), 0.312, 1e-12, 1.0);
     assert_rel("elbow dp", last(&r, "elbow.dp"), 0.312 * RHO / 2.0 * v * v, 1e-9, 1.0);
-    assert_rel("elbow dp, hand value", last(&r, "elbow.dp"), 227.54, 1e-4, 1.0);
+    assert_rel("elbow dp, hand value", last(&r, "elbow.dp"), 227.53, 1e-4, 1.0);
     // A tighter bend, r/d = 1: n = 20.
     m.set("elbow.n", 20.0).unwrap();
     m.set("src.q", -20.0 * LPM).unwrap();
@@ -220,11 +224,7 @@ end
     assert_follows(&r, "vol.p", 27e5, 1e-9, |t| 2e5 + 1.5e9 * LPM / 1e-3 * t);
 }
 
-#[test]
-fn check_valve_opens_forward_and_blocks_reverse() {
-    // dp sweeps -5 .. 5 bar across a check valve (cracking 0.5 bar, fully open
-    // 1.5 bar, 10 mm^2, Cd 0.7, leakage 1e-6 of the area).
-    let r = run(r#"
+const CHECK: &str = r#"
 model Check
   ramp = Ramp(height = 10e5, duration = 1 s, offset = -5e5)
   src = PressureSource()
@@ -237,7 +237,13 @@ connections
 experiment
   stop = 1 s, interval = 5 ms, tolerance = 1e-8
 end
-"#);
+"#;
+
+#[test]
+fn check_valve_opens_forward_and_blocks_reverse() {
+    // dp sweeps -5 .. 5 bar across a check valve (cracking 0.5 bar, fully open
+    // 1.5 bar, 10 mm^2, Cd 0.7, leakage 1e-6 of the area).
+    let r = run(CHECK);
     let (a_max, a_leak) = (10e-6, 1e-11);
     let q = |dp: f64| {
         let x = ((dp - 0.5e5) / 1e5).clamp(0.0, 1.0);
@@ -252,7 +258,35 @@ end
     assert_rel("fully open at 5 bar", open, 0.7 * a_max * (2.0 * 5e5 / RHO).sqrt(), 1e-4, 1.0);
     // Half open at dp = 1 bar.
     assert_rel("opening at 1 bar", at(&r, "valve.x", 0.6), 0.5, 1e-9, 1.0);
-    assert_eq!(r.events, 2, "the opening law makes no events; only the ramp's start and end are");
+    // The opening law makes no events: there are as many as with a plain orifice
+    // (those of the ramp).
+    let plain = run(&CHECK.replace("CheckValve(A_max = 10 mm^2)", "Orifice(A = 10 mm^2)"));
+    assert_eq!(r.events, plain.events, "the check valve adds events");
+}
+
+#[test]
+fn poppet_valve_opening_law() {
+    // The generic PoppetValve (cracking 2 bar, full open 6 bar, 4 mm^2): opening
+    // x = (dp - 2 bar)/(4 bar) between, leakage only below, A_max above.
+    let mut m = compile(r#"
+model Poppet
+  src = ConstantPressure(p = 3 bar)
+  valve = PoppetValve(p_crack = 2 bar, p_open = 6 bar, A_max = 4 mm^2, Cd = 0.65)
+  tank = ConstantPressure(p = 0 bar)
+connections
+  connect(src.port, valve.port_a)
+  connect(valve.port_b, tank.port)
+experiment
+  stop = 0.1 s
+end
+"#);
+    for (p, x) in [(1e5, 0.0), (3e5, 0.25), (5e5, 0.75), (8e5, 1.0)] {
+        m.set("src.p", p).unwrap();
+        let r = simulate(&m);
+        let area = 4e-12 + (4e-6 - 4e-12) * x;
+        assert_rel(&format!("opening at {p} Pa"), last(&r, "valve.x"), x, 1e-12, 1.0);
+        assert_rel(&format!("flow at {p} Pa"), last(&r, "valve.q"), orifice(0.65, area, p, 1e3), 1e-9, 1.0);
+    }
 }
 
 #[test]
@@ -297,7 +331,7 @@ end
 
 const PUMP: &str = r#"
 model PumpRig
-  w = Constant(k = 1500 * 2 * 3.141592653589793 / 60)
+  w = Constant(k = 1500 * 2 * pi / 60)
   motor = SpeedSource()
   torque = TorqueSensor()
   pump = FixedDisplacementPump(V_rev = 10 cm^3)

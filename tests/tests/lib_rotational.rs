@@ -231,3 +231,30 @@ end
     assert_follows(&r, "angle.phi", 2.0, 1e-9, |t| 2.0 * t);
     assert!(col(&r, "angle.flange.tau").iter().all(|&t| t == 0.0));
 }
+
+#[test]
+fn spring_and_damper_alone() {
+    // RotationalSpring: J phi'' = -c phi, phi = cos(sqrt(c/J) t).
+    // RotationalDamper: J w' = -d w, w = w0 exp(-d t/J).
+    let r = run(r#"
+model Parts
+  f1 = RotationalFixed()
+  spring = RotationalSpring(c = 4 N*m/rad)
+  j1 = Inertia(J = 1 kg*m^2, phi.start = 1 rad)
+  f2 = RotationalFixed()
+  damper = RotationalDamper(d = 0.5 N*m*s/rad)
+  j2 = Inertia(J = 2 kg*m^2, w.start = 3 rad/s)
+connections
+  connect(f1.flange, spring.flange_a)
+  connect(spring.flange_b, j1.flange_a)
+  connect(f2.flange, damper.flange_a)
+  connect(damper.flange_b, j2.flange_a)
+experiment
+  stop = 5 s, interval = 10 ms, tolerance = 1e-10
+end
+"#);
+    assert_follows(&r, "j1.phi", 1.0, 1e-6, |t| (2.0 * t).cos());
+    assert_follows(&r, "spring.tau", 4.0, 1e-6, |t| 4.0 * (2.0 * t).cos());
+    assert_follows(&r, "j2.w", 3.0, 1e-6, |t| 3.0 * (-0.25 * t).exp());
+    assert_follows(&r, "damper.tau", 1.5, 1e-6, |t| 1.5 * (-0.25 * t).exp());
+}

@@ -220,7 +220,7 @@ model PIDRamp
 connections
   connect(e.y, pid.u)
 experiment
-  stop = 2 s, interval = 5 ms, tolerance = 1e-8
+  stop = 2 s, interval = 5 ms, tolerance = 1e-10
 end
 "#);
     let (a, k, ti, td, tf) = (1.0, 2.0, 0.5, 0.2, 0.2 / 5.0);
@@ -287,4 +287,23 @@ end
     println!("overshoot: Ni = 0.05: {fast:.4}, Ni = 0.9: {default:.4}, Ni = 1e6: {off:.4}");
     assert!(fast < default && default < off, "overshoot does not fall with faster tracking: {fast}, {default}, {off}");
     assert!(fast < 1e-3, "fast tracking still overshoots by {fast}");
+}
+
+#[test]
+fn zero_order_hold_samples_and_holds() {
+    // A ramp u = t sampled every 0.1 s: y = 0.1 floor(t/0.1) between samples.
+    let r = run(r#"
+model Hold
+  ra = Ramp(height = 1, duration = 1 s)
+  zoh = ZeroOrderHold(Ts = 0.1 s)
+connections
+  connect(ra.y, zoh.u)
+experiment
+  stop = 1 s, interval = 10 ms, tolerance = 1e-10
+end
+"#);
+    for t in [0.05, 0.15, 0.43, 0.77, 0.99] {
+        let held = (t / 0.1f64).floor() * 0.1;
+        assert_rel(&format!("held value at {t}"), at(&r, "zoh.y", t), held, 1e-9, 1.0);
+    }
 }

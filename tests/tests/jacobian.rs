@@ -1,0 +1,108 @@
+//! The analytic sparse Jacobian of every test model agrees with finite differences
+//! of the residual, at points away from the start (so every term is exercised).
+
+use ehac_compiler::tape::Inputs;
+use ehac_tests::compile;
+
+/// Compares `dF/dy` and `dF/dy'` from the Jacobian tape with central differences
+/// of the residual tape at a pseudo-random point.
+fn check(text: &str) {
+    let model = compile(text);
+    let c = model.compiled();
+    let n = c.size();
+    let p = model.parameter_values();
+    let relations = vec![false; c.relations.len()];
+    let d = vec![0.0; c.discrete.len()];
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let y: Vec<f64> = (0..n).map(|_| next()).collect();
+    let yp: Vec<f64> = (0..n).map(|_| next()).collect();
+    let t = 0.0123;
+    let residual = |y: &[f64], yp: &[f64]| {
+        let inp = Inputs { t, y, yp, p: &p, relations: &relations, d: &d, pre: &d };
+        let mut regs = c.residual.scratch();
+        let mut out = vec![0.0; n];
+        c.residual.eval(&inp, &mut regs, &mut out);
+        out
+    };
+    let inp = Inputs { t, y: &y, yp: &yp, p: &p, relations: &relations, d: &d, pre: &d };
+    let mut regs = c.jacobian.scratch();
+    c.jacobian.run(&inp, &mut regs);
+    let value = |o: Option<u32>| o.map_or(0.0, |k| regs[c.jacobian.outputs[k as usize] as usize]);
+    let mut analytic_y = vec![vec![0.0; n]; n];
+    let mut analytic_yp = vec![vec![0.0; n]; n];
+    for e in &c.jac_entries {
+        analytic_y[e.row as usize][e.col as usize] = value(e.dy);
+        analytic_yp[e.row as usize][e.col as usize] = value(e.dyp);
+    }
+    let h = 1e-6;
+    for j in 0..n {
+        for (which, analytic) in [(0, &analytic_y), (1, &analytic_yp)] {
+            let (mut ya, mut yb, mut ypa, mut ypb) = (y.clone(), y.clone(), yp.clone(), yp.clone());
+            if which == 0 {
+                ya[j] += h;
+                yb[j] -= h;
+            } else {
+                ypa[j] += h;
+                ypb[j] -= h;
+            }
+            let (fa, fb) = (residual(&ya, &ypa), residual(&yb, &ypb));
+            for i in 0..n {
+                let fd = (fa[i] - fb[i]) / (2.0 * h);
+                let an = analytic[i][j];
+                let scale = 1.0 + fd.abs().max(an.abs());
+                assert!(
+                    (fd - an).abs() <= 1e-5 * scale,
+                    "d residual {i} / d {}{} = {an} analytic, {fd} by differences\nresidual {i}: 0 = {}",
+                    if which == 0 { "" } else { "der " },
+                    c.column_names[j],
+                    c.report.equations[i]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn rigid_masses_with_friction() {
+    check(
+        r#"
+model TwoMassFriction
+  m1 = Mass(m = 4.19 kg, s.start = 0.05 m, v.start = 0 m/s)
+  m2 = Mass(m = 11.83 kg)
+  fr = TranslationalFriction(f_c = 150 N, f_s = 150 N, d = 200 N*s/m, v_th = 0.3 m/s)
+  fixed = TranslationalFixed()
+  src = ForceSource()
+equations
+  src.f_ref = 1000 N * sin(2 * pi * 20 Hz * time)
+connections
+  connect(src.flange, m1.flange_a, fr.flange_b)
+  connect(fr.flange_a, fixed.flange)
+  connect(m1.flange_b, m2.flange_a)
+end
+"#,
+    );
+}
+
+#[test]
+fn nonlinear_functions_and_tables() {
+    check(
+        r#"
+model Functions
+  table t([1], [1]) -> [1] = akima [0, 0, 1, 2; 0, 1, 2, 3; 1, 2, 4, 1; 2, 0, 1, 5]
+  variable x: Real(start = 0.1)
+  variable y: Real
+  variable z: Real
+equations
+  der(x) * 1 s = -sin(x) * y + exp(-x^2) * atan2(y, 1 + z^2)
+  y = sqrt(1 + x^2) + t(x, z) - tanh(z) / (2 + cos(x))
+  z = abs(x - y) + max(x, y) + log(2 + x^2) * x^3
+end
+"#,
+    );
+}
