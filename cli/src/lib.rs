@@ -11,6 +11,7 @@
 
 pub mod compare;
 pub mod csv;
+pub mod plot;
 mod init;
 mod loader;
 mod params;

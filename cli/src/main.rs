@@ -56,6 +56,13 @@ enum Command {
         /// Variables to write: comma-separated patterns with `*` (default: all)
         #[arg(long)]
         vars: Option<String>,
+        /// Also write an SVG plot of the results
+        #[arg(long, value_name = "FILE.svg")]
+        plot: Option<PathBuf>,
+        /// What to plot: panels separated by `;`, signals in a panel by `,`
+        /// (default: every written variable in its own panel, up to 8)
+        #[arg(long, value_name = "a,b;c")]
+        plot_vars: Option<String>,
     },
     /// Compile a model and print its equations, states, algebraic variables and parameters
     Check {
@@ -131,7 +138,7 @@ fn options(source: &Source) -> CompileOptions {
 
 fn run(command: Command) -> Result<(), Failure> {
     match command {
-        Command::Run { source, stop, interval, tolerance, params, param_files, out, vars } => {
+        Command::Run { source, stop, interval, tolerance, params, param_files, out, vars, plot, plot_vars } => {
             let started = Instant::now();
             let mut model = Model::compile_file(&source.file, &options(&source))?;
             let compiled_in = started.elapsed();
@@ -155,6 +162,15 @@ fn run(command: Command) -> Result<(), Failure> {
             let result = model.simulate(&sim)?;
             let simulated_in = started.elapsed() - compiled_in;
             ehac::csv::write(&result, &out).map_err(|e| Failure::Message(format!("cannot write `{}`: {e}", out.display())))?;
+            if let Some(path) = &plot {
+                let groups: Vec<Vec<String>> = match &plot_vars {
+                    Some(spec) => spec.split(';').map(|g| g.split(',').map(|s| s.trim().to_string()).collect()).collect(),
+                    None => result.names.iter().take(8).map(|n| vec![n.clone()]).collect(),
+                };
+                let title = format!("{} ({})", model.compiled().name, source.file.display());
+                ehac::plot::write(&result, &groups, &title, path).map_err(Failure::Message)?;
+                println!("plotted to {}", path.display());
+            }
             summary(&model, &result, &out, compiled_in.as_secs_f64(), simulated_in.as_secs_f64());
             Ok(())
         }

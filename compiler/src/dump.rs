@@ -21,6 +21,8 @@ fn write_expr(pool: &ExprPool, e: ExprId, var: &dyn Fn(u32) -> String, param: &d
         Node::Powi(..) | Node::Pow(..) => 4,
         Node::Or(..) => 0,
         Node::And(..) => 0,
+        // `if` binds loosest of all: as an operand it needs parentheses.
+        Node::Select(..) => 0,
         _ => 5,
     };
     let node = pool.node(e);

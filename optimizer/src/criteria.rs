@@ -415,9 +415,9 @@ mod tests {
         close(rise_time(&t, &y, &STEP), 1.6, 1e-12);
         // Enters the 2 % band at y = 0.98, t = 1.96.
         close(settling_time(&t, &y, 1.0, &STEP, 0.02), 1.96, 1e-12);
-        // ITSE: e = 1 - t/2 on [0, 2]: ∫ t (1 - t/2)² dt = 2/3; trapezoid error O(h²).
+        // ITSE: e = 1 - t/2 on [0, 2]: ∫ t (1 - t/2)² dt = 2 - 8/3 + 1 = 1/3; trapezoid error O(h²).
         let e: Vec<f64> = y.iter().map(|y| 1.0 - y).collect();
-        close(itse(&t, &e, 0.0), 2.0 / 3.0, 1e-4);
+        close(itse(&t, &e, 0.0), 1.0 / 3.0, 1e-4);
         close(noise(&t, &y, 0.0), 1.0, 1e-12);
         close(noise(&t, &y, 1.0), 0.5, 1e-12);
     }

@@ -320,17 +320,24 @@ fn current_controller_reaches_its_references() {
 
 #[test]
 fn current_controller_limits_the_current_vector() {
-    // i_max = 10 A with id_ref = -5 A leaves sqrt(100 - 25) = 8.66 A for iq.
+    // i_max = 10 A against the reference (-5, 12) A of length 13 A: scaled by 10/13
+    // keeping its direction.
     let mut m = compile(CURRENT_LOOP);
     m.set("ctrl.i_max", 10.0).unwrap();
     let r = simulate(&m);
-    assert_rel("id", last(&r, "pmsm.id"), -5.0, 1e-6, 1.0);
-    assert_rel("iq limited", last(&r, "pmsm.iq"), 75f64.sqrt(), 1e-6, 1.0);
-    assert_rel("limited reference", last(&r, "ctrl.iq_lim"), 75f64.sqrt(), 1e-9, 1.0);
-    // An id reference beyond the limit is clipped itself, leaving nothing for iq.
+    assert_rel("id", last(&r, "pmsm.id"), -50.0 / 13.0, 1e-6, 1.0);
+    assert_rel("iq", last(&r, "pmsm.iq"), 120.0 / 13.0, 1e-6, 1.0);
+    assert_rel("limited reference", last(&r, "ctrl.iq_lim"), 120.0 / 13.0, 1e-9, 1.0);
+    // Changing references: a d-axis step to -12 A at 0.3 s, all at the limit 4 A.
+    let text = CURRENT_LOOP
+        .replace("id_ref = Constant(k = -5)", "id_ref = Step(height = -12, startTime = 0.3 s)")
+        .replace("stop = 0.3 s", "stop = 0.6 s");
+    let mut m = compile(&text);
     m.set("ctrl.i_max", 4.0).unwrap();
     let r = simulate(&m);
-    assert_rel("id clipped", last(&r, "ctrl.id_lim"), -4.0, 1e-12, 1.0);
+    assert_rel("iq alone, limited", at(&r, "pmsm.iq", 0.3), 4.0, 1e-6, 1.0);
+    assert_rel("id after the step", last(&r, "pmsm.id"), -12.0 * 4.0 / 12f64.hypot(12.0), 1e-6, 1.0);
+    assert_rel("iq after the step", last(&r, "pmsm.iq"), 12.0 * 4.0 / 12f64.hypot(12.0), 1e-6, 1.0);
 }
 
 #[test]

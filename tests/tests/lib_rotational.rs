@@ -258,3 +258,26 @@ end
     assert_follows(&r, "j2.w", 3.0, 1e-6, |t| 3.0 * (-0.25 * t).exp());
     assert_follows(&r, "damper.tau", 1.5, 1e-6, |t| 1.5 * (-0.25 * t).exp());
 }
+
+#[test]
+fn angle_source_positions_a_rotor() {
+    // phi_ref = 0.5 sin(2 pi t) on J = 0.2 kg m^2: the source delivers J phi''.
+    let r = run(r#"
+model Positioned
+  s = Sine(amplitude = 0.5, f = 1 Hz)
+  src = AngleSource()
+  torque = TorqueSensor()
+  rotor = Inertia(J = 0.2 kg*m^2)
+connections
+  connect(s.y, src.phi_ref)
+  connect(src.flange, torque.flange_a)
+  connect(torque.flange_b, rotor.flange_a)
+experiment
+  stop = 1 s, interval = 1 ms, tolerance = 1e-10
+end
+"#);
+    let w = 2.0 * std::f64::consts::PI;
+    assert_follows(&r, "rotor.phi", 0.5, 1e-8, |t| 0.5 * (w * t).sin());
+    assert_follows(&r, "rotor.w", 0.5 * w, 1e-7, |t| 0.5 * w * (w * t).cos());
+    assert_follows(&r, "torque.tau", 0.2 * 0.5 * w * w, 1e-6, |t| -0.2 * 0.5 * w * w * (w * t).sin());
+}

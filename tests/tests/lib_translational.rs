@@ -225,3 +225,26 @@ end
     assert!(-v_end > e_lin && -v_end < 1.0);
     assert!(last(&r, "mass.s") < 0.1, "the mass left the stop");
 }
+
+#[test]
+fn velocity_source_drags_a_damped_mass() {
+    // v_ref = 0.3 m/s drags a 1 kg mass through a damper of 10 N s/m: the mass
+    // follows with v = 0.3 (1 - exp(-t d/m)); the source moves as s = 0.3 t.
+    let r = run(r#"
+model Dragged
+  c = Constant(k = 0.3)
+  src = VelocitySource()
+  damper = TranslationalDamper(d = 10 N*s/m)
+  mass = Mass(m = 1 kg)
+connections
+  connect(c.y, src.v_ref)
+  connect(src.flange, damper.flange_a)
+  connect(damper.flange_b, mass.flange_a)
+experiment
+  stop = 1 s, interval = 1 ms, tolerance = 1e-10
+end
+"#);
+    assert_follows(&r, "src.s", 0.3, 1e-8, |t| 0.3 * t);
+    assert_follows(&r, "mass.v", 0.3, 1e-7, |t| 0.3 * (1.0 - (-10.0 * t).exp()));
+    assert_follows(&r, "damper.f", 3.0, 1e-6, |t| -10.0 * 0.3 * (-10.0 * t).exp());
+}

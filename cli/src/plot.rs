@@ -1,0 +1,88 @@
+//! Plots of simulation results as SVG: one panel per group of signals, stacked,
+//! sharing the time axis. Written atomically like the CSV.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use crate::SimResult;
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+/// Writes `groups` (each a list of output names drawn in one panel) to an SVG file.
+pub fn write(result: &SimResult, groups: &[Vec<String>], title: &str, path: &Path) -> Result<(), String> {
+    for name in groups.iter().flatten() {
+        if result.column_index(name).is_none() {
+            return Err(format!("cannot plot `{name}`: it is not among the written variables (see --vars)"));
+        }
+    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let file = path.file_name().and_then(|n| n.to_str()).unwrap_or("plot.svg");
+    let tmp = dir.join(format!(".{file}.{}.tmp", std::process::id()));
+    let drawn = draw(result, groups, title, &tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
+    if drawn.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    drawn
+}
+
+fn draw(result: &SimResult, groups: &[Vec<String>], title: &str, path: &Path) -> Result<(), String> {
+    let height = 60 + 260 * groups.len() as u32;
+    let root = SVGBackend::new(path, (900, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
+    let panels = root.split_evenly((groups.len().max(1), 1));
+    let (t0, t1) = (result.time.first().copied().unwrap_or(0.0), result.time.last().copied().unwrap_or(1.0));
+    for (panel, group) in panels.iter().zip(groups) {
+        let series: Vec<(String, Vec<(f64, f64)>)> = group
+            .iter()
+            .map(|name| {
+                let values = result.column(name).unwrap_or_default();
+                (name.clone(), result.time.iter().copied().zip(values).collect())
+            })
+            .collect();
+        let (lo, hi) = series
+            .iter()
+            .flat_map(|(_, pts)| pts.iter().map(|p| p.1))
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 1.0) };
+        let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.5 * lo.abs().max(1.0) };
+        let unit = group.first().and_then(|n| result.column_index(n)).map(|j| result.units[j].clone()).unwrap_or_default();
+        let mut chart = ChartBuilder::on(panel)
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(80)
+            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("time [s]")
+            .y_desc(format!("[{unit}]"))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (k, (name, pts)) in series.into_iter().enumerate() {
+            let color = COLORS[k % COLORS.len()];
+            chart
+                .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
