@@ -11,6 +11,7 @@
 
 pub mod compare;
 pub mod csv;
+mod doc;
 pub mod plot;
 mod init;
 mod loader;
@@ -193,6 +194,12 @@ impl Model {
     fn error(&self, d: Diagnostic) -> Error {
         Error::new(d, (*self.sources).clone())
     }
+}
+
+/// Markdown documentation of the library components whose name contains `filter`.
+pub fn library_doc(options: &CompileOptions, filter: &str) -> Result<String, Error> {
+    let (sources, library) = loader::load_library(options)?;
+    Ok(doc::render(&library, &sources, filter))
 }
 
 /// Parses and flattens without structural analysis, for `ehac flatten`.

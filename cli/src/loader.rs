@@ -23,32 +23,9 @@ pub fn load_file(path: &Path, options: &CompileOptions) -> Result<(SourceMap, Li
 }
 
 pub fn load_text(name: &str, text: &str, options: &CompileOptions) -> Result<(SourceMap, Library, String), Error> {
-    let mut sources = SourceMap::new();
-    let mut library = Library::new();
-    let mut diags = Diagnostics::new();
-    for (path, text) in ehac_stdlib::files() {
-        add(&mut sources, &mut library, &mut diags, PathBuf::from(format!("std/{path}")), text.to_string());
-    }
-    let mut dirs = options.libraries.clone();
     // A `lib` directory beside the model file is its project library.
     let beside = Path::new(name).parent().map(|d| d.join("lib")).filter(|d| d.is_dir());
-    dirs.extend(beside.filter(|d| !options.libraries.contains(d)));
-    if let Some(var) = std::env::var_os(LIBRARY_PATH_VAR) {
-        dirs.extend(std::env::split_paths(&var).filter(|p| !p.as_os_str().is_empty()));
-    }
-    for dir in &dirs {
-        match library_files(dir) {
-            Ok(files) => {
-                for file in files {
-                    match std::fs::read_to_string(&file) {
-                        Ok(text) => add(&mut sources, &mut library, &mut diags, file, text),
-                        Err(e) => diags.push(Diagnostic::error("E0001", format!("cannot read `{}`: {e}", file.display()))),
-                    }
-                }
-            }
-            Err(e) => diags.push(Diagnostic::error("E0001", format!("cannot read library directory `{}`: {e}", dir.display()))),
-        }
-    }
+    let (mut sources, mut library, mut diags) = load_libraries(options, beside);
     let id = sources.add(name, text.to_string());
     let dir = Path::new(name).parent().map(Path::to_path_buf).unwrap_or_default();
     let model = match ehac_dsl::parse_file(id, text) {
@@ -74,6 +51,46 @@ pub fn load_text(name: &str, text: &str, options: &CompileOptions) -> Result<(So
             Diagnostic::error("E0002", format!("`{name}` declares no model")).with_help("declare a `model`, or pick a component with `--model NAME`"),
             sources,
         )),
+    }
+}
+
+/// The standard library, `extra` (a project library), the `--lib` directories and
+/// those of `EHAC_LIBRARY_PATH`, parsed; errors are collected, not returned.
+fn load_libraries(options: &CompileOptions, extra: Option<PathBuf>) -> (SourceMap, Library, Diagnostics) {
+    let mut sources = SourceMap::new();
+    let mut library = Library::new();
+    let mut diags = Diagnostics::new();
+    for (path, text) in ehac_stdlib::files() {
+        add(&mut sources, &mut library, &mut diags, PathBuf::from(format!("std/{path}")), text.to_string());
+    }
+    let mut dirs = options.libraries.clone();
+    dirs.extend(extra.filter(|d| !options.libraries.contains(d)));
+    if let Some(var) = std::env::var_os(LIBRARY_PATH_VAR) {
+        dirs.extend(std::env::split_paths(&var).filter(|p| !p.as_os_str().is_empty()));
+    }
+    for dir in &dirs {
+        match library_files(dir) {
+            Ok(files) => {
+                for file in files {
+                    match std::fs::read_to_string(&file) {
+                        Ok(text) => add(&mut sources, &mut library, &mut diags, file, text),
+                        Err(e) => diags.push(Diagnostic::error("E0001", format!("cannot read `{}`: {e}", file.display()))),
+                    }
+                }
+            }
+            Err(e) => diags.push(Diagnostic::error("E0001", format!("cannot read library directory `{}`: {e}", dir.display()))),
+        }
+    }
+    (sources, library, diags)
+}
+
+/// Every library the options name, for `ehac doc`.
+pub fn load_library(options: &CompileOptions) -> Result<(SourceMap, Library), Error> {
+    let (sources, library, diags) = load_libraries(options, None);
+    if diags.is_empty() {
+        Ok((sources, library))
+    } else {
+        Err(Error::new(diags, sources))
     }
 }
 

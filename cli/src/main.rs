@@ -69,6 +69,15 @@ enum Command {
         #[command(flatten)]
         source: Source,
     },
+    /// List the library components with their nodes, ports and parameters (Markdown)
+    Doc {
+        /// Only components whose name contains this
+        #[arg(default_value = "")]
+        filter: String,
+        /// Additional library directory (repeatable)
+        #[arg(long = "lib", value_name = "DIR")]
+        libraries: Vec<PathBuf>,
+    },
     /// Print the flat DAE of a model
     Flatten {
         #[command(flatten)]
@@ -177,6 +186,11 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Check { source } => {
             let model = Model::compile_file(&source.file, &options(&source))?;
             print!("{}", ehac::dump::summary(model.compiled()));
+            Ok(())
+        }
+        Command::Doc { filter, libraries } => {
+            let options = CompileOptions { libraries, model: None };
+            print!("{}", ehac::library_doc(&options, &filter)?);
             Ok(())
         }
         Command::Flatten { source } => {

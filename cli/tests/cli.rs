@@ -296,3 +296,19 @@ fn flatten_prints_the_flat_equations() {
         assert!(out.stdout.contains(expected), "`{expected}` missing from:\n{}", out.stdout);
     }
 }
+
+#[test]
+fn doc_lists_components_with_nodes_and_parameters() {
+    let out = ehac(&std::env::temp_dir(), &["doc", "Resistor"]);
+    assert_eq!(out.code, Some(0));
+    let text = &out.stdout;
+    assert!(text.contains("### `Resistor` (component)"), "{text}");
+    assert!(text.contains("- node `p`: Electrical"), "inherited nodes are listed: {text}");
+    assert!(text.contains("- parameter `R`: Resistance = `1 Ohm`"), "{text}");
+    // Every library component is documented.
+    let all = ehac(&std::env::temp_dir(), &["doc"]);
+    let all = &all.stdout;
+    for name in ["Capacitor", "Inertia", "Mass", "Pipe", "DiscretePID", "PMSM"] {
+        assert!(all.contains(&format!("### `{name}`")), "`{name}` missing from ehac doc");
+    }
+}

@@ -124,8 +124,8 @@ fn dc_motor_no_load_start() {
     // the characteristic polynomial L J s^2 + R J s + k^2; with L = 0.1 mH its roots
     // are real (electrical time constant L/R = 0.2 ms, mechanical R J/k^2 = 4 ms).
     let mut m = compile(DC_MOTOR);
-    m.set("load.tau", 0.0).unwrap();
-    m.set("motor.L", 1e-4).unwrap();
+    set(&mut m, "load.tau", 0.0);
+    set(&mut m, "motor.L", 1e-4);
     let r = simulate(&m);
     let (res, l, k, j, v) = (0.5f64, 1e-4f64, 0.05f64, 2e-5f64, 12.0f64);
     let disc = (res * j).powi(2) - 4.0 * l * j * k * k;
@@ -263,7 +263,7 @@ fn inverter_limits_the_voltage_vector_to_the_dc_link() {
     // With 200 V DC the limit is 115.5 V: the command (-20, 150) V is scaled down
     // to that length keeping its direction.
     let mut m = compile(INVERTER);
-    m.set("dc.V", 200.0).unwrap();
+    set(&mut m, "dc.V", 200.0);
     let r = simulate(&m);
     let limit = 200.0 / 3f64.sqrt();
     let scale = limit / (20.0f64 * 20.0 + 150.0 * 150.0).sqrt();
@@ -272,7 +272,7 @@ fn inverter_limits_the_voltage_vector_to_the_dc_link() {
     let p_ac = 1.5 * (last(&r, "inv.vd") * last(&r, "pmsm.id") + last(&r, "inv.vq") * last(&r, "pmsm.iq"));
     assert_rel("DC current", last(&r, "dc_sensor.i"), p_ac / 200.0, 1e-9, 1.0);
     // A lower modulation limit lowers the voltage further.
-    m.set("inv.m_max", 0.5).unwrap();
+    set(&mut m, "inv.m_max", 0.5);
     let r = simulate(&m);
     let v = (last(&r, "inv.vd").powi(2) + last(&r, "inv.vq").powi(2)).sqrt();
     assert_rel("|v| at m_max = 0.5", v, 0.5 * limit, 1e-9, 1.0);
@@ -323,7 +323,7 @@ fn current_controller_limits_the_current_vector() {
     // i_max = 10 A against the reference (-5, 12) A of length 13 A: scaled by 10/13
     // keeping its direction.
     let mut m = compile(CURRENT_LOOP);
-    m.set("ctrl.i_max", 10.0).unwrap();
+    set(&mut m, "ctrl.i_max", 10.0);
     let r = simulate(&m);
     assert_rel("id", last(&r, "pmsm.id"), -50.0 / 13.0, 1e-6, 1.0);
     assert_rel("iq", last(&r, "pmsm.iq"), 120.0 / 13.0, 1e-6, 1.0);
@@ -333,7 +333,7 @@ fn current_controller_limits_the_current_vector() {
         .replace("id_ref = Constant(k = -5)", "id_ref = Step(height = -12, startTime = 0.3 s)")
         .replace("stop = 0.3 s", "stop = 0.6 s");
     let mut m = compile(&text);
-    m.set("ctrl.i_max", 4.0).unwrap();
+    set(&mut m, "ctrl.i_max", 4.0);
     let r = simulate(&m);
     assert_rel("iq alone, limited", at(&r, "pmsm.iq", 0.3), 4.0, 1e-6, 1.0);
     assert_rel("id after the step", last(&r, "pmsm.id"), -12.0 * 4.0 / 12f64.hypot(12.0), 1e-6, 1.0);
@@ -346,7 +346,7 @@ fn current_controller_anti_windup_at_the_voltage_limit() {
     // 56 V): the voltage saturates, iq stays short of its reference, and the
     // integral parts stay bounded instead of winding up.
     let mut m = compile(CURRENT_LOOP);
-    m.set("dc.V", 60.0).unwrap();
+    set(&mut m, "dc.V", 60.0);
     let r = simulate(&m);
     let v = (last(&r, "inv.vd").powi(2) + last(&r, "inv.vq").powi(2)).sqrt();
     assert_rel("voltage at the limit", v, 60.0 / 3f64.sqrt(), 1e-9, 1.0);

@@ -62,14 +62,14 @@ fn pipe_turbulent_pressure_drop_and_reverse_flow() {
     // 100 L/min: v = 6.549 m/s, Re = 3684 > 2320, lambda = 0.3164/Re^0.25 = 0.04061;
     // dp = lambda (L/d) rho/2 v^2 = 0.82267 bar over 2 m.
     let mut m = compile(PIPE);
-    m.set("src.q", 100.0 * LPM).unwrap();
+    set(&mut m, "src.q", 100.0 * LPM);
     let r = simulate(&m);
     let dp = last(&r, "gauge.p");
     assert_rel("turbulent dp vs Darcy-Weisbach/Blasius", dp, darcy_weisbach(100.0 * LPM, 2.0, 0.018), 1e-9, 1.0);
     assert_rel("turbulent dp, hand value", dp, 82267.0, 1e-4, 1.0);
     assert_rel("Reynolds number", last(&r, "pipe.Re"), 3684.0, 1e-3, 1.0);
     // Reverse flow: the same drop the other way.
-    m.set("src.q", -100.0 * LPM).unwrap();
+    set(&mut m, "src.q", -100.0 * LPM);
     let r = simulate(&m);
     assert_rel("reverse dp", last(&r, "gauge.p"), -darcy_weisbach(100.0 * LPM, 2.0, 0.018), 1e-9, 1.0);
     assert_rel("flow from a to b", last(&r, "pipe.q"), -100.0 * LPM, 1e-12, 1.0);
@@ -172,12 +172,12 @@ end
 "#);
     let r = simulate(&m);
     let v = 20.0 * LPM / (PI * 0.018 * 0.018 / 4.0);
-    assert_rel("K = n fT", m.parameter("elbow.K").unwrap(), 0.312, 1e-12, 1.0);
+    assert_rel("K = n fT", param(&m, "elbow.K"), 0.312, 1e-12, 1.0);
     assert_rel("elbow dp", last(&r, "elbow.dp"), 0.312 * RHO / 2.0 * v * v, 1e-9, 1.0);
     assert_rel("elbow dp, hand value", last(&r, "elbow.dp"), 227.53, 1e-4, 1.0);
     // A tighter bend, r/d = 1: n = 20.
-    m.set("elbow.n", 20.0).unwrap();
-    m.set("src.q", -20.0 * LPM).unwrap();
+    set(&mut m, "elbow.n", 20.0);
+    set(&mut m, "src.q", -20.0 * LPM);
     let r = simulate(&m);
     assert_rel("reverse, r/d = 1", last(&r, "elbow.dp"), -20.0 * 0.026 * RHO / 2.0 * v * v, 1e-9, 1.0);
 }
@@ -281,7 +281,7 @@ experiment
 end
 "#);
     for (p, x) in [(1e5, 0.0), (3e5, 0.25), (5e5, 0.75), (8e5, 1.0)] {
-        m.set("src.p", p).unwrap();
+        set(&mut m, "src.p", p);
         let r = simulate(&m);
         let area = 4e-12 + (4e-6 - 4e-12) * x;
         assert_rel(&format!("opening at {p} Pa"), last(&r, "valve.x"), x, 1e-12, 1.0);
@@ -354,7 +354,7 @@ end
 fn pump_flow_and_torque() {
     // 10 cm^3/rev at 1500 rpm: q = 15 L/min; torque D dp = 10e-6/(2 pi) * 1e7 = 15.92 N m.
     let m = compile(PUMP);
-    assert_rel("D per radian", m.parameter("pump.D").unwrap(), 10e-6 / (2.0 * PI), 1e-12, 1.0);
+    assert_rel("D per radian", param(&m, "pump.D"), 10e-6 / (2.0 * PI), 1e-12, 1.0);
     let r = simulate(&m);
     assert_rel("delivered flow", last(&r, "meter.q"), 15.0 * LPM, 1e-9, 1.0);
     assert_rel("q = D w", last(&r, "pump.q"), 10e-6 / (2.0 * PI) * 50.0 * PI, 1e-9, 1.0);
@@ -369,7 +369,7 @@ fn pump_runs_as_a_motor_backwards() {
     // Turned backwards against the pressure, the machine is a motor: the flow runs
     // from the high-pressure port back to the suction and the shaft gives power.
     let mut m = compile(PUMP);
-    m.set("w.k", -100.0).unwrap();
+    set(&mut m, "w.k", -100.0);
     let r = simulate(&m);
     assert!(last(&r, "meter.q") < 0.0, "flow from port_b into the machine");
     assert!(last(&r, "torque.tau") * last(&r, "pump.w") < 0.0, "the shaft receives power");

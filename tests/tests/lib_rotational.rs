@@ -159,14 +159,14 @@ fn friction_torque_law_and_sign() {
     // the torque it takes to turn the flange, opposite to the motion.
     let mut m = compile(FRICTION);
     for w in [-3.0f64, -0.2, 0.05, 0.5, 1.0, 4.0] {
-        m.set("w.k", w).unwrap();
+        set(&mut m, "w.k", w);
         let r = simulate(&m);
         let exact = (2.0 + (3.0 - 2.0) * (-(w / 0.5).powi(2)).exp()) * (w / 1e-3).tanh() + 0.1 * w;
         assert_rel(&format!("friction torque at {w} rad/s"), last(&r, "torque.tau"), exact, 1e-9, 1.0);
         assert_eq!(last(&r, "torque.tau").signum(), w.signum(), "friction must oppose the motion");
     }
     // Near standstill the breakaway torque tau_s is the peak: at w = 10 w_th it is within 0.1 % of it.
-    m.set("w.k", 1e-2).unwrap();
+    set(&mut m, "w.k", 1e-2);
     let r = simulate(&m);
     assert_rel("breakaway", last(&r, "torque.tau"), 3.0, 1e-3, 1.0);
 }
@@ -208,7 +208,7 @@ end
 "#);
     let r = simulate(&m);
     assert_rel("sliding acceleration", (at(&r, "rotor.w", 1.0) - at(&r, "rotor.w", 0.5)) / 0.5, 0.5 / 0.01, 1e-6, 1.0);
-    m.set("drive.tau", -2.5).unwrap();
+    set(&mut m, "drive.tau", -2.5);
     let r = simulate(&m);
     assert!(last(&r, "rotor.w") < -40.0, "friction does not act symmetrically");
 }

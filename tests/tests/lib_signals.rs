@@ -204,7 +204,7 @@ end
     );
     let r = simulate(&m);
     assert_rel("saturated at yMin = -yMax", last(&r, "pi.y"), -2.0, 1e-12, 1.0);
-    m.set("pi.yMin", -10.0).unwrap();
+    set(&mut m, "pi.yMin", -10.0);
     let r = simulate(&m);
     assert_rel("unsaturated after widening yMin", last(&r, "pi.y"), -3.0 * (1.0 + 1.0), 1e-6, 1.0);
 }
@@ -244,7 +244,7 @@ end
 fn pid_derived_filter_time_constant() {
     let m = compile(PID_DEFAULTS);
     // Td = 0.1 s and Nd = 10 by default: Tf = Td/Nd = 10 ms.
-    assert_rel("Tf", m.parameter("pid.Tf").unwrap(), 0.01, 1e-12, 1.0);
+    assert_rel("Tf", param(&m, "pid.Tf"), 0.01, 1e-12, 1.0);
 }
 
 #[test]
@@ -270,7 +270,7 @@ experiment
 end
 "#,
         );
-        m.set("pid.Ni", ni).unwrap();
+        set(&mut m, "pid.Ni", ni);
         simulate(&m)
     };
     let r = loop_with(0.9);

@@ -126,7 +126,7 @@ fn friction_force_law_and_sign() {
     // i.e. sgn(v)(F_C + f_v |v|) plus the Stribeck peak, opposing the motion.
     let mut m = compile(FRICTION);
     for v in [0.2f64, -0.2, 0.03, -0.01, 1.5] {
-        m.set("ramp.height", v).unwrap();
+        set(&mut m, "ramp.height", v);
         let r = simulate(&m);
         let exact = (5.0 + 3.0 * (-(v / 0.05).powi(2)).exp()) * (v / 1e-4).tanh() + 20.0 * v;
         assert_rel(&format!("friction force at {v} m/s"), at(&r, "fs.f", 0.4), exact, 1e-6, 1.0);
@@ -189,7 +189,7 @@ fn end_stop_free_travel_then_contact() {
 fn end_stop_lower_side_and_no_pulling() {
     // Pushed the other way the mass rests on the lower stop: s = -0.05 - 50/1e6.
     let mut m = compile(STOPS);
-    m.set("push.f", -50.0).unwrap();
+    set(&mut m, "push.f", -50.0);
     let r = simulate(&m);
     assert_rel("resting on the lower stop", last(&r, "mass.s"), -0.05 - 50.0 / 1e6, 1e-6, 1.0);
     assert_rel("contact force", last(&r, "stops.f"), -50.0, 1e-5, 1.0);

@@ -40,3 +40,17 @@ pub fn assert_follows(result: &SimResult, name: &str, scale: f64, tol: f64, exac
     let (err, t) = max_error(result, name, scale, exact);
     assert!(err <= tol, "`{name}` deviates by {err:e} (relative to {scale:e}) at t = {t}, more than {tol:e}");
 }
+
+/// Sets a parameter for the next simulations; panics if there is no such parameter.
+#[track_caller]
+pub fn set(model: &mut ehac::Model, name: &str, value: f64) {
+    if let Err(e) = model.set(name, value) {
+        panic!("cannot set `{name}`:\n{}", e.render());
+    }
+}
+
+/// The current value of a parameter; panics if there is no such parameter.
+#[track_caller]
+pub fn param(model: &ehac::Model, name: &str) -> f64 {
+    model.parameter(name).unwrap_or_else(|| panic!("no parameter `{name}`"))
+}

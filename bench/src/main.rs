@@ -1,0 +1,640 @@
+//! `ehac-bench`: ehac against hand-written `DaeSystem` baselines.
+//!
+//! ```text
+//! cargo run --release -p ehac-bench                 # full run (RC ladder N = 10 .. 100 000, EHA)
+//! cargo run --release -p ehac-bench -- --quick      # CI size (N = 10 .. 1 000, fewer repetitions)
+//! cargo run --release -p ehac-bench -- --sizes 10,1000 --no-eha
+//! cargo run --release -p ehac-bench -- --callgrind  # adds instruction counts per evaluation (valgrind)
+//! ```
+//! Every measurement of one size runs in child processes of this binary (the same
+//! executable with `--child ...`), so peak memory (`VmHWM`) is per size and per
+//! implementation. ehac and the hand-written code are timed in alternation inside
+//! one child, so load from other processes hits both alike; figures are medians.
+//! See docs/performance.md.
+
+mod eha;
+mod measure;
+mod rc;
+mod stages;
+mod tapesys;
+
+use std::process::Command;
+
+use ehac_solver::{DaeSystem, Ida, SolverStats};
+
+use measure::{keep, median, rate_pair, time, vm_kib, Report};
+use tapesys::TapeSystem;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("--child") {
+        let mut r = Report::default();
+        if let Err(e) = child(&args[1..], &mut r) {
+            r.set("error", e.replace('\n', " | "));
+        }
+        r.emit();
+        return;
+    }
+    if args.iter().any(|a| a == "--help" || a == "-h") {
+        println!("usage: ehac-bench [--quick] [--sizes 10,100,...] [--no-eha] [--no-rc] [--callgrind]");
+        return;
+    }
+    let quick = args.iter().any(|a| a == "--quick");
+    let sizes: Vec<usize> = match args.iter().position(|a| a == "--sizes") {
+        Some(i) => args.get(i + 1).map(|s| s.split(',').filter_map(|x| x.trim().replace('_', "").parse().ok()).collect()).unwrap_or_default(),
+        None if quick => vec![10, 100, 1000],
+        None => vec![10, 100, 1000, 10_000, 100_000],
+    };
+    let options = ParentOptions {
+        quick,
+        callgrind: args.iter().any(|a| a == "--callgrind"),
+        rc: !args.iter().any(|a| a == "--no-rc"),
+        eha: !args.iter().any(|a| a == "--no-eha"),
+    };
+    parent(&sizes, &options);
+}
+
+struct ParentOptions {
+    quick: bool,
+    callgrind: bool,
+    rc: bool,
+    eha: bool,
+}
+
+/// Repetitions (compile, simulation) for a ladder of `n` stages.
+fn reps_for(n: usize, quick: bool) -> usize {
+    match n {
+        _ if quick => 3,
+        0..=1000 => 7,
+        1001..=10_000 => 5,
+        _ => 3,
+    }
+}
+
+fn run_child(args: &[String]) -> Report {
+    let exe = std::env::current_exe().unwrap_or_else(|_| "ehac-bench".into());
+    eprintln!("  [child] {}", args.join(" "));
+    match Command::new(exe).arg("--child").args(args).output() {
+        Ok(out) => {
+            let mut r = Report::parse(&String::from_utf8_lossy(&out.stdout));
+            if !out.status.success() {
+                r.set("error", format!("child exited with {}: {}", out.status, String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")));
+            }
+            r
+        }
+        Err(e) => {
+            let mut r = Report::default();
+            r.set("error", e);
+            r
+        }
+    }
+}
+
+/// Instructions per call from two callgrind runs with different call counts.
+fn callgrind_per_call(args: &[&str], few: usize, many: usize) -> Option<f64> {
+    let exe = std::env::current_exe().ok()?;
+    let count = |iters: usize| -> Option<f64> {
+        let out = Command::new("valgrind")
+            .args(["--tool=callgrind", "--callgrind-out-file=/dev/null"])
+            .arg(&exe)
+            .arg("--child")
+            .args(args)
+            .arg(iters.to_string())
+            .output()
+            .ok()?;
+        let err = String::from_utf8_lossy(&out.stderr);
+        let line = err.lines().find(|l| l.contains("Collected :"))?;
+        line.rsplit(':').next()?.trim().replace(',', "").parse().ok()
+    };
+    let (a, b) = (count(few)?, count(many)?);
+    Some((b - a) / (many - few) as f64)
+}
+
+fn parent(sizes: &[usize], o: &ParentOptions) {
+    println!("ehac-bench: ehac against hand-written DaeSystem code, one run on this machine");
+    println!("  cores: {}, build: release; times are medians of repeated runs (other processes may load the machine)", std::thread::available_parallelism().map_or(0, |n| n.get()));
+    println!("  IDA settings for both: rtol = experiment tolerance, atol = rtol * 1e-2, suppress_algebraic, Auto linear solver (dense <= 40 unknowns, KLU above)");
+    if o.rc && !sizes.is_empty() {
+        let mut rows: Vec<(usize, Report)> = Vec::new();
+        for &n in sizes {
+            eprintln!("RC ladder N = {n}");
+            let reps = reps_for(n, o.quick).to_string();
+            let ns = n.to_string();
+            let mut r = run_child(&["rc-time".into(), ns.clone(), reps]);
+            let stages = run_child(&["rc-stages".into(), ns.clone()]);
+            for (k, v) in stages.0 {
+                r.set(&format!("stage.{k}"), v);
+            }
+            let me = run_child(&["rc-mem".into(), "ehac".into(), ns.clone()]);
+            let mh = run_child(&["rc-mem".into(), "hand".into(), ns.clone()]);
+            r.set("mem.ehac.hwm_kib", me.s("hwm_kib"));
+            r.set("mem.ehac.base_kib", me.s("base_kib"));
+            r.set("mem.hand.hwm_kib", mh.s("hwm_kib"));
+            r.set("mem.hand.base_kib", mh.s("base_kib"));
+            for e in [me.0.get("error"), mh.0.get("error")].into_iter().flatten() {
+                r.set("error.mem", e);
+            }
+            if o.callgrind && n <= 10_000 {
+                let iters = if n <= 1000 { (200, 2200) } else { (20, 220) };
+                for (which, kind) in [("ehac", "res"), ("hand", "res"), ("ehac", "jac"), ("hand", "jac")] {
+                    if let Some(ir) = callgrind_per_call(&["eval", "rc", which, &ns, kind], iters.0, iters.1) {
+                        r.set(&format!("ir.{which}.{kind}"), ir);
+                    }
+                }
+            }
+            rows.push((n, r));
+        }
+        print_rc(&rows, o.callgrind);
+    }
+    if o.eha {
+        eprintln!("EHA inertia step");
+        let reps = if o.quick { "3" } else { "7" };
+        let mut r = run_child(&["eha-time".into(), reps.into()]);
+        let stages = run_child(&["eha-stages".into()]);
+        for (k, v) in stages.0 {
+            r.set(&format!("stage.{k}"), v);
+        }
+        let me = run_child(&["eha-mem".into(), "ehac".into()]);
+        let mh = run_child(&["eha-mem".into(), "hand".into()]);
+        r.set("mem.ehac.hwm_kib", me.s("hwm_kib"));
+        r.set("mem.ehac.base_kib", me.s("base_kib"));
+        r.set("mem.hand.hwm_kib", mh.s("hwm_kib"));
+        r.set("mem.hand.base_kib", mh.s("base_kib"));
+        if o.callgrind {
+            for (which, kind) in [("ehac", "res"), ("hand", "res"), ("ehac", "jac"), ("hand", "jac")] {
+                if let Some(ir) = callgrind_per_call(&["eval", "eha", which, "0", kind], 1000, 21000) {
+                    r.set(&format!("ir.{which}.{kind}"), ir);
+                }
+            }
+        }
+        print_eha(&r, o.callgrind);
+    }
+}
+
+fn mib(kib: f64) -> String {
+    if kib.is_finite() {
+        format!("{:.1}", kib / 1024.0)
+    } else {
+        "?".into()
+    }
+}
+
+fn rate_text(x: f64) -> String {
+    if !x.is_finite() {
+        "?".into()
+    } else if x >= 1e6 {
+        format!("{:.2}M", x / 1e6)
+    } else if x >= 1e3 {
+        format!("{:.1}k", x / 1e3)
+    } else {
+        format!("{x:.1}")
+    }
+}
+
+fn ms(s: f64) -> String {
+    if !s.is_finite() {
+        "?".into()
+    } else if s < 0.01 {
+        format!("{:.3}", s * 1e3)
+    } else {
+        format!("{:.1}", s * 1e3)
+    }
+}
+
+/// Log-log slope of `y` over `n` between neighbours: 1 is linear growth.
+fn slope(n0: usize, y0: f64, n1: usize, y1: f64) -> String {
+    let s = (y1 / y0).log10() / (n1 as f64 / n0 as f64).log10();
+    if s.is_finite() {
+        format!("{s:.2}")
+    } else {
+        "-".into()
+    }
+}
+
+fn print_errors(label: &str, r: &Report) {
+    for (k, v) in &r.0 {
+        if k.starts_with("error") || k.ends_with(".error") {
+            println!("  ERROR ({label}) {k}: {v}");
+        }
+    }
+}
+
+fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
+    println!();
+    println!("== 1. RC ladder: ehac vs hand-written (ratio = ehac / hand; > 1: ehac slower) ==");
+    println!("   model: ConstantVoltage 1 V, N x (Resistor 1 kOhm, Capacitor 1 uF); stop {} ms, interval {} us, tolerance {:e}", rc::STOP * 1e3, rc::INTERVAL * 1e6, rc::TOLERANCE);
+    for (n, r) in rows {
+        print_errors(&format!("N = {n}"), r);
+    }
+    println!();
+    println!("-- system after compilation --");
+    println!("{:>7} {:>9} {:>8} {:>8} {:>7} {:>10} {:>10} {:>7}", "N", "flat eqs", "unknowns", "states", "nnz", "res ops", "jac ops", "solver");
+    for (n, r) in rows {
+        println!(
+            "{:>7} {:>9} {:>8} {:>8} {:>7} {:>10} {:>10} {:>7}",
+            n,
+            r.s("stage.flat_equations"),
+            r.s("unknowns"),
+            r.s("states"),
+            r.s("nnz"),
+            r.s("residual_ops"),
+            r.s("jacobian_ops"),
+            if r.f("unknowns") > 40.0 { "KLU" } else { "dense" }
+        );
+    }
+    println!();
+    println!("-- evaluation on a fixed state (t = STOP/10), calls per second --");
+    println!("{:>7} {:>11} {:>11} {:>6} {:>11} {:>11} {:>6} {:>10} {:>10}", "N", "res ehac", "res hand", "ratio", "jac ehac", "jac hand", "ratio", "ns/unk res", "ns/nnz jac");
+    for (n, r) in rows {
+        println!(
+            "{:>7} {:>11} {:>11} {:>6.2} {:>11} {:>11} {:>6.2} {:>10.2} {:>10.2}",
+            n,
+            rate_text(r.f("res.ehac")),
+            rate_text(r.f("res.hand")),
+            r.f("res.ratio"),
+            rate_text(r.f("jac.ehac")),
+            rate_text(r.f("jac.hand")),
+            r.f("jac.ratio"),
+            1e9 / r.f("res.ehac") / *n as f64,
+            1e9 / r.f("jac.ehac") / r.f("nnz"),
+        );
+    }
+    if callgrind {
+        println!();
+        println!("-- instructions per evaluation (valgrind --tool=callgrind, difference of two call counts) --");
+        println!("{:>7} {:>12} {:>12} {:>6} {:>12} {:>12} {:>6}", "N", "res ehac", "res hand", "ratio", "jac ehac", "jac hand", "ratio");
+        for (n, r) in rows.iter().filter(|(_, r)| r.0.contains_key("ir.ehac.res")) {
+            println!(
+                "{:>7} {:>12.0} {:>12.0} {:>6.2} {:>12.0} {:>12.0} {:>6.2}",
+                n,
+                r.f("ir.ehac.res"),
+                r.f("ir.hand.res"),
+                r.f("ir.ehac.res") / r.f("ir.hand.res"),
+                r.f("ir.ehac.jac"),
+                r.f("ir.hand.jac"),
+                r.f("ir.ehac.jac") / r.f("ir.hand.jac"),
+            );
+        }
+    }
+    println!();
+    println!("-- whole simulation (ehac: Model::simulate incl. initialization and output tape; hand: Ida directly) --");
+    println!("{:>7} {:>11} {:>11} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>10}", "N", "ehac [ms]", "hand [ms]", "ratio", "steps", "res", "jac", "steps h", "res h", "jac h", "max |dv|");
+    for (n, r) in rows {
+        println!(
+            "{:>7} {:>11} {:>11} {:>6.2} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>10.1e}",
+            n,
+            ms(r.f("sim.ehac")),
+            ms(r.f("sim.hand")),
+            r.f("sim.ratio"),
+            r.s("ehac.steps"),
+            r.s("ehac.residual_evals"),
+            r.s("ehac.jacobian_evals"),
+            r.s("hand.steps"),
+            r.s("hand.residual_evals"),
+            r.s("hand.jacobian_evals"),
+            r.f("final_deviation"),
+        );
+    }
+    println!();
+    println!("-- compile time and memory (peak RSS VmHWM of a child that compiles and simulates once; base: before compiling) --");
+    println!("{:>7} {:>13} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}", "N", "compile [ms]", "ms/stage", "ehac MiB", "ehac base", "hand MiB", "hand base", "KiB/stage");
+    for (n, r) in rows {
+        let net = r.f("mem.ehac.hwm_kib") - r.f("mem.ehac.base_kib");
+        println!(
+            "{:>7} {:>13} {:>10.4} {:>10} {:>10} {:>10} {:>10} {:>10.2}",
+            n,
+            ms(r.f("compile")),
+            r.f("compile") * 1e3 / *n as f64,
+            mib(r.f("mem.ehac.hwm_kib")),
+            mib(r.f("mem.ehac.base_kib")),
+            mib(r.f("mem.hand.hwm_kib")),
+            mib(r.f("mem.hand.base_kib")),
+            net / *n as f64,
+        );
+    }
+    println!();
+    println!("-- compiler stages [ms] (one compilation, library built by the bench: parse = stdlib + model text) --");
+    println!("{:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}", "N", "parse", "flatten", "alias", "structure", "lower", "sum", "Model::");
+    for (n, r) in rows {
+        println!(
+            "{:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+            n,
+            ms(r.f("stage.parse")),
+            ms(r.f("stage.flatten")),
+            ms(r.f("stage.alias")),
+            ms(r.f("stage.structure")),
+            ms(r.f("stage.lower")),
+            ms(r.f("stage.total")),
+            ms(r.f("compile")),
+        );
+    }
+    if rows.len() > 1 {
+        println!();
+        println!("-- growth: log-log slope between neighbouring N (1.00 = linear, > 1.15 flagged super-linear) --");
+        println!("{:>15} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8}", "N", "parse", "flatten", "alias", "structure", "lower", "compile", "sim", "memory");
+        let mut flagged = Vec::new();
+        for w in rows.windows(2) {
+            let ((n0, a), (n1, b)) = (&w[0], &w[1]);
+            let keys = ["stage.parse", "stage.flatten", "stage.alias", "stage.structure", "stage.lower", "compile", "sim.ehac"];
+            let mut cells: Vec<String> = keys.iter().map(|k| slope(*n0, a.f(k), *n1, b.f(k))).collect();
+            let net = |r: &Report| r.f("mem.ehac.hwm_kib") - r.f("mem.ehac.base_kib");
+            cells.push(slope(*n0, net(a), *n1, net(b)));
+            let names = ["parse", "flatten", "alias", "structure", "lower", "compile", "sim", "memory"];
+            if *n0 >= 1000 {
+                for (c, name) in cells.iter().zip(names) {
+                    if c.parse::<f64>().is_ok_and(|s| s > 1.15) {
+                        flagged.push(format!("{name} between N = {n0} and {n1} (slope {c})"));
+                    }
+                }
+            }
+            println!(
+                "{:>15} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8}",
+                format!("{n0}->{n1}"),
+                cells[0],
+                cells[1],
+                cells[2],
+                cells[3],
+                cells[4],
+                cells[5],
+                cells[6],
+                cells[7]
+            );
+        }
+        if flagged.is_empty() {
+            println!("   no super-linear growth from N = 1000 on");
+        } else {
+            for f in flagged {
+                println!("   SUPER-LINEAR: {f}");
+            }
+        }
+    }
+}
+
+fn print_eha(r: &Report, callgrind: bool) {
+    println!();
+    println!("== 2. EHA inertia-load step (examples/eha/inertia.eham, 0.5 s, tolerance 1e-6) ==");
+    print_errors("EHA", r);
+    let hand = r.0.contains_key("sim.hand");
+    println!(
+        "   ehac system: {} unknowns ({} states), {} Jacobian nonzeros, residual tape {} ops, Jacobian tape {} ops; hand-written: {}",
+        r.s("unknowns"),
+        r.s("states"),
+        r.s("nnz"),
+        r.s("residual_ops"),
+        r.s("jacobian_ops"),
+        if hand { format!("{} unknowns ({} states), {} nonzeros", r.s("hand.unknowns"), r.s("hand.states"), r.s("hand.nnz")) } else { "MISSING".into() }
+    );
+    println!(
+        "   compile: {} ms (Model::compile_file, median); stages: parse {} flatten {} alias {} structure {} lower {} ms",
+        ms(r.f("compile")),
+        ms(r.f("stage.parse")),
+        ms(r.f("stage.flatten")),
+        ms(r.f("stage.alias")),
+        ms(r.f("stage.structure")),
+        ms(r.f("stage.lower"))
+    );
+    println!("{:>22} {:>12} {:>12} {:>7}", "", "ehac", "hand", "ratio");
+    let line = |label: &str, a: String, b: String, ratio: f64| {
+        println!("{:>22} {:>12} {:>12} {:>7.2}", label, a, b, ratio);
+    };
+    line("residual evals/s", rate_text(r.f("res.ehac")), rate_text(r.f("res.hand")), r.f("res.ratio"));
+    line("Jacobian evals/s", rate_text(r.f("jac.ehac")), rate_text(r.f("jac.hand")), r.f("jac.ratio"));
+    if callgrind {
+        line("instr./residual", format!("{:.0}", r.f("ir.ehac.res")), format!("{:.0}", r.f("ir.hand.res")), r.f("ir.ehac.res") / r.f("ir.hand.res"));
+        line("instr./Jacobian", format!("{:.0}", r.f("ir.ehac.jac")), format!("{:.0}", r.f("ir.hand.jac")), r.f("ir.ehac.jac") / r.f("ir.hand.jac"));
+    }
+    line("simulation [ms]", ms(r.f("sim.ehac")), ms(r.f("sim.hand")), r.f("sim.ratio"));
+    for key in ["steps", "residual_evals", "jacobian_evals", "root_evals", "events"] {
+        line(key, r.s(&format!("ehac.{key}")).to_string(), r.s(&format!("hand.{key}")).to_string(), r.f(&format!("ehac.{key}")) / r.f(&format!("hand.{key}")));
+    }
+    line("peak memory [MiB]", mib(r.f("mem.ehac.hwm_kib")), mib(r.f("mem.hand.hwm_kib")), r.f("mem.ehac.hwm_kib") / r.f("mem.hand.hwm_kib"));
+    if hand {
+        println!("   agreement at t = 0.5 s: {}", r.s("agreement"));
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// Children
+
+fn arg<T: std::str::FromStr>(args: &[String], i: usize) -> Result<T, String> {
+    args.get(i).and_then(|s| s.parse().ok()).ok_or_else(|| format!("argument {i} missing or malformed: {args:?}"))
+}
+
+fn child(args: &[String], r: &mut Report) -> Result<(), String> {
+    match args.first().map(String::as_str) {
+        Some("rc-time") => rc_time(arg(args, 1)?, arg(args, 2)?, r),
+        Some("rc-stages") => {
+            let n: usize = arg(args, 1)?;
+            let (t, text) = time(|| rc::eham(n));
+            r.set("generate", t);
+            stages::run_text("rc.eham", &text, None, r)
+        }
+        Some("rc-mem") => rc_mem(args.get(1).map_or("", String::as_str), arg(args, 2)?, r),
+        Some("eha-time") => eha::time_child(arg(args, 1)?, r),
+        Some("eha-stages") => {
+            let path = eha::model_path();
+            let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            stages::run_text(&path.display().to_string(), &text, Some(&eha::library_dir()), r)
+        }
+        Some("eha-mem") => eha::mem_child(args.get(1).map_or("", String::as_str), r),
+        Some("eval") => eval_child(args, r),
+        other => Err(format!("unknown child job {other:?}")),
+    }
+}
+
+fn stats_into(r: &mut Report, prefix: &str, s: &SolverStats) {
+    r.set(&format!("{prefix}.steps"), s.steps);
+    r.set(&format!("{prefix}.residual_evals"), s.residual_evals);
+    r.set(&format!("{prefix}.jacobian_evals"), s.jacobian_evals);
+    r.set(&format!("{prefix}.root_evals"), s.root_evals);
+    r.set(&format!("{prefix}.error_test_failures"), s.error_test_failures);
+    r.set(&format!("{prefix}.nonlinear_conv_failures"), s.nonlinear_conv_failures);
+}
+
+/// Integrates `sys` from its start to `t_fix` (no event handling) and returns the
+/// integrator holding it, for evaluation loops at a realistic state.
+fn at_fixed_state<S: DaeSystem>(sys: S, y0: &[f64], yp0: &[f64], rtol: f64, t_first: f64, t_fix: f64) -> Result<Ida<S>, String> {
+    let mut ida = Ida::new(sys, 0.0, y0, yp0, &rc::ida_options(rtol)).map_err(|e| e.to_string())?;
+    ida.calc_ic(t_first).map_err(|e| e.to_string())?;
+    ida.step_to(t_fix).map_err(|e| e.to_string())?;
+    Ok(ida)
+}
+
+fn rc_outputs(n: usize) -> Vec<String> {
+    vec!["c1.v".into(), format!("c{n}.v")]
+}
+
+fn rc_compile(text: &str) -> Result<ehac::Model, String> {
+    ehac::Model::compile_str("rc.eham", text, &ehac::CompileOptions::default()).map_err(|e| e.render())
+}
+
+fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
+    let text = rc::eham(n);
+    let mut compile_times = Vec::new();
+    let mut model = None;
+    for _ in 0..reps {
+        drop(model.take());
+        let (t, m) = time(|| rc_compile(&text));
+        compile_times.push(t);
+        model = Some(m?);
+    }
+    let model = model.ok_or("no repetitions")?;
+    r.set("compile", median(compile_times));
+    let compiled = model.compiled();
+    r.set("unknowns", compiled.size());
+    r.set("states", compiled.differential.iter().filter(|&&d| d).count());
+    r.set("nnz", compiled.jac_entries.len());
+    r.set("residual_ops", compiled.residual.ops.len());
+    r.set("jacobian_ops", compiled.jacobian.ops.len());
+    r.set("output_ops", compiled.output_tape.ops.len());
+
+    // Both at the state of t = STOP / 10.
+    let t_fix = rc::STOP / 10.0;
+    let t_first = rc::INTERVAL.min(rc::STOP);
+    let ts = TapeSystem::new(compiled, model.parameter_values());
+    let (y0, yp0) = ts.start();
+    let mut ida_e = at_fixed_state(ts, &y0, &yp0, rc::TOLERANCE, t_first, t_fix)?;
+    let mut ida_h = at_fixed_state(rc::Ladder::new(n), &vec![0.0; n], &vec![0.0; n], rc::TOLERANCE, t_first, t_fix)?;
+    let (ye, ype) = (ida_e.y().to_vec(), ida_e.yp().to_vec());
+    let (yh, yph) = (ida_h.y().to_vec(), ida_h.yp().to_vec());
+    // The same physical state: ehac's column `ck.v` against the hand-written v_k.
+    let mut state_dev: f64 = 0.0;
+    for (k, name) in compiled.column_names.iter().enumerate() {
+        if let Some(j) = name.strip_prefix('c').and_then(|s| s.strip_suffix(".v")).and_then(|s| s.parse::<usize>().ok()) {
+            state_dev = state_dev.max((ye[k] - yh[j - 1]).abs());
+        }
+    }
+    r.set("state_deviation", state_dev);
+    let nnz_e = compiled.jac_entries.len();
+    let nnz_h = ida_h.system().jacobian_sparsity().nnz();
+    let (mut fe, mut fh) = (vec![0.0; n], vec![0.0; n]);
+    let (mut je, mut jh) = (vec![0.0; nnz_e], vec![0.0; nnz_h]);
+    let cj = 1.0 / 1e-5;
+    let batch = 0.05;
+    let rounds = 9;
+    {
+        let (se, sh) = (ida_e.system_mut(), ida_h.system_mut());
+        let (a, b, ratio) = rate_pair(
+            || {
+                se.residual(t_fix, &ye, &ype, &mut fe);
+                keep(&fe);
+            },
+            || {
+                sh.residual(t_fix, &yh, &yph, &mut fh);
+                keep(&fh);
+            },
+            batch,
+            rounds,
+        );
+        r.set("res.ehac", a);
+        r.set("res.hand", b);
+        r.set("res.ratio", ratio);
+        let (a, b, ratio) = rate_pair(
+            || {
+                se.jacobian(t_fix, &ye, &ype, cj, &mut je);
+                keep(&je);
+            },
+            || {
+                sh.jacobian(t_fix, &yh, &yph, cj, &mut jh);
+                keep(&jh);
+            },
+            batch,
+            rounds,
+        );
+        r.set("jac.ehac", a);
+        r.set("jac.hand", b);
+        r.set("jac.ratio", ratio);
+    }
+    drop(ida_e);
+    drop(ida_h);
+
+    // Whole simulations, alternating.
+    let options = ehac::SimOptions { outputs: rc_outputs(n), ..Default::default() };
+    let (mut te, mut th, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    let mut last = None;
+    for _ in 0..reps {
+        let (a, res_e) = time(|| model.simulate(&options));
+        let res_e = res_e.map_err(|e| e.render())?;
+        let (b, res_h) = time(|| rc::simulate_hand(n));
+        let res_h = res_h?;
+        te.push(a);
+        th.push(b);
+        ratios.push(a / b);
+        last = Some((res_e, res_h));
+    }
+    r.set("sim.ehac", median(te));
+    r.set("sim.hand", median(th));
+    r.set("sim.ratio", median(ratios));
+    let (res_e, res_h) = last.ok_or("no repetitions")?;
+    stats_into(r, "ehac", &res_e.stats);
+    r.set("ehac.events", res_e.events);
+    stats_into(r, "hand", &res_h.stats);
+    r.set("hand.events", 0);
+    let last_h = res_h.rows.last().copied().unwrap_or([f64::NAN; 2]);
+    let v1 = res_e.final_value("c1.v").unwrap_or(f64::NAN);
+    let vn = res_e.final_value(&format!("c{n}.v")).unwrap_or(f64::NAN);
+    r.set("final_deviation", (v1 - last_h[0]).abs().max((vn - last_h[1]).abs()));
+    r.set("final_v1", v1);
+    Ok(())
+}
+
+fn rc_mem(which: &str, n: usize, r: &mut Report) -> Result<(), String> {
+    r.set("base_kib", vm_kib("VmHWM"));
+    match which {
+        "ehac" => {
+            let text = rc::eham(n);
+            let model = rc_compile(&text)?;
+            drop(text);
+            r.set("after_compile_kib", vm_kib("VmHWM"));
+            let res = model.simulate(&ehac::SimOptions { outputs: rc_outputs(n), ..Default::default() }).map_err(|e| e.render())?;
+            keep(&res);
+        }
+        "hand" => {
+            let res = rc::simulate_hand(n)?;
+            keep(&res.rows);
+        }
+        other => return Err(format!("rc-mem: unknown `{other}`")),
+    }
+    r.set("hwm_kib", vm_kib("VmHWM"));
+    Ok(())
+}
+
+/// `eval rc|eha ehac|hand N res|jac ITERS`: exactly ITERS evaluations at the fixed
+/// state, for instruction counting under callgrind.
+fn eval_child(args: &[String], r: &mut Report) -> Result<(), String> {
+    let (problem, which, kind) = (args.get(1).map_or("", String::as_str), args.get(2).map_or("", String::as_str), args.get(4).map_or("", String::as_str));
+    let n: usize = arg(args, 3)?;
+    let iters: usize = arg(args, 5)?;
+    fn run<S: DaeSystem>(ida: &mut Ida<S>, kind: &str, iters: usize) {
+        let (t, y, yp) = (ida.t(), ida.y().to_vec(), ida.yp().to_vec());
+        let sys = ida.system_mut();
+        let mut f = vec![0.0; y.len()];
+        let mut j = vec![0.0; sys.jacobian_sparsity().nnz()];
+        for _ in 0..iters {
+            if kind == "jac" {
+                sys.jacobian(t, &y, &yp, 1e5, &mut j);
+                keep(&j);
+            } else {
+                sys.residual(t, &y, &yp, &mut f);
+                keep(&f);
+            }
+        }
+    }
+    match (problem, which) {
+        ("rc", "ehac") => {
+            let model = rc_compile(&rc::eham(n))?;
+            let ts = TapeSystem::new(model.compiled(), model.parameter_values());
+            let (y0, yp0) = ts.start();
+            let mut ida = at_fixed_state(ts, &y0, &yp0, rc::TOLERANCE, rc::INTERVAL, rc::STOP / 10.0)?;
+            run(&mut ida, kind, iters);
+        }
+        ("rc", "hand") => {
+            let mut ida = at_fixed_state(rc::Ladder::new(n), &vec![0.0; n], &vec![0.0; n], rc::TOLERANCE, rc::INTERVAL, rc::STOP / 10.0)?;
+            run(&mut ida, kind, iters);
+        }
+        ("eha", _) => eha::eval_child(which, kind, iters, r)?,
+        _ => return Err(format!("eval: unknown {problem} {which}")),
+    }
+    r.set("iters", iters);
+    Ok(())
+}

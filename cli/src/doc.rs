@@ -1,0 +1,77 @@
+//! `ehac doc`: the components of the loaded libraries with their nodes, signal
+//! ports and parameters (inherited ones included), as Markdown.
+
+use std::fmt::Write;
+
+use ehac_compiler::Library;
+use ehac_dsl::ast::{ComponentDecl, Element, TypeRef};
+use ehac_dsl::SourceMap;
+
+/// Markdown for every component whose name contains `filter` (all when empty).
+pub fn render(library: &Library, sources: &SourceMap, filter: &str) -> String {
+    let mut out = String::new();
+    let mut current_file = None;
+    for c in library.components().iter().filter(|c| c.name.name.contains(filter)) {
+        let file = sources.get(c.name.span.file).name.display().to_string();
+        if current_file.as_deref() != Some(file.as_str()) {
+            let _ = writeln!(out, "\n## {file}\n");
+            current_file = Some(file);
+        }
+        component(library, sources, c, &mut out);
+    }
+    out
+}
+
+fn type_text(ty: Option<&TypeRef>) -> String {
+    match ty {
+        None => "Real".into(),
+        Some(TypeRef::Quantity(q)) => q.name.clone(),
+        Some(TypeRef::Unit(u)) => format!("[{}]", u.text),
+    }
+}
+
+/// Elements along the `extends` chain, bases first.
+fn elements<'a>(library: &'a Library, c: &'a ComponentDecl, depth: usize, out: &mut Vec<&'a Element>) {
+    if depth > 16 {
+        return;
+    }
+    for e in &c.extends {
+        if let Some(base) = library.component(&e.base.name) {
+            elements(library, base, depth + 1, out);
+        }
+    }
+    out.extend(c.elements.iter());
+}
+
+fn component(library: &Library, sources: &SourceMap, c: &ComponentDecl, out: &mut String) {
+    let kind = match c.kind {
+        ehac_dsl::ast::ComponentKind::Model => "model",
+        ehac_dsl::ast::ComponentKind::Component => "component",
+    };
+    let _ = writeln!(out, "### `{}` ({kind})\n", c.name.name);
+    if let Some(doc) = &c.doc {
+        let _ = writeln!(out, "{doc}\n");
+    }
+    let mut all = Vec::new();
+    elements(library, c, 0, &mut all);
+    let doc = |d: &Option<String>| d.as_deref().map(|d| format!(" — {d}")).unwrap_or_default();
+    for e in &all {
+        let line = match e {
+            Element::Node(n) => format!("- node `{}`: {}{}", n.name.name, n.domain.name, doc(&n.doc)),
+            Element::Port(p) => {
+                let dir = if p.direction == ehac_dsl::ast::Direction::Input { "input" } else { "output" };
+                format!("- {dir} `{}`: {}{}", p.name.name, type_text(p.ty.as_ref()), doc(&p.doc))
+            }
+            Element::Parameter(p) => {
+                let default = p.default.as_ref().map(|d| format!(" = `{}`", sources.snippet(d.span))).unwrap_or_default();
+                let kind = if p.structural { "structural parameter" } else { "parameter" };
+                format!("- {kind} `{}`: {}{default}{}", p.name.name, type_text(p.ty.as_ref()), doc(&p.doc))
+            }
+            Element::Table(t) => format!("- table `{}`{}", t.name.name, doc(&t.doc)),
+            Element::Instance(i) => format!("- part `{}`: {}{}", i.name.name, i.component.name, doc(&i.doc)),
+            Element::Variable(_) => continue,
+        };
+        let _ = writeln!(out, "{line}");
+    }
+    out.push('\n');
+}
