@@ -13,6 +13,7 @@
 //! See docs/performance.md.
 
 mod eha;
+mod eha_hand;
 mod measure;
 mod rc;
 mod stages;
@@ -69,6 +70,11 @@ fn reps_for(n: usize, quick: bool) -> usize {
         1001..=10_000 => 5,
         _ => 3,
     }
+}
+
+/// Whether the hand-written EHA baseline exists.
+pub fn eha_hand_available() -> bool {
+    eha_hand::AVAILABLE
 }
 
 fn run_child(args: &[String]) -> Report {
@@ -442,7 +448,7 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
     }
 }
 
-fn stats_into(r: &mut Report, prefix: &str, s: &SolverStats) {
+pub(crate) fn stats_into(r: &mut Report, prefix: &str, s: &SolverStats) {
     r.set(&format!("{prefix}.steps"), s.steps);
     r.set(&format!("{prefix}.residual_evals"), s.residual_evals);
     r.set(&format!("{prefix}.jacobian_evals"), s.jacobian_evals);

@@ -120,8 +120,4 @@ impl Report {
     pub fn s(&self, key: &str) -> &str {
         self.0.get(key).map_or("?", String::as_str)
     }
-
-    pub fn merge(&mut self, other: Report) {
-        self.0.extend(other.0);
-    }
 }

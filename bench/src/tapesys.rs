@@ -102,11 +102,6 @@ impl<'m> TapeSystem<'m> {
             .collect();
         self.relations = values;
     }
-
-    /// Registers on the residual tape, on the Jacobian tape.
-    pub fn tape_sizes(&self) -> (usize, usize) {
-        (self.model.residual.ops.len(), self.model.jacobian.ops.len())
-    }
 }
 
 impl DaeSystem for TapeSystem<'_> {

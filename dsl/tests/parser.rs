@@ -199,6 +199,7 @@ fn reference_example_has_the_expected_structure() {
             Element::Node(n) => n.name.name.as_str(),
             Element::Port(p) => p.name.name.as_str(),
             Element::Instance(i) => i.name.name.as_str(),
+            Element::Table(t) => t.name.name.as_str(),
         })
         .collect();
     assert_eq!(
@@ -949,4 +950,21 @@ fn messages_are_lowercase_without_final_punctuation() {
             assert!(d.primary.is_some());
         }
     }
+}
+
+#[test]
+fn table_declarations() {
+    let src = "component T\n  table cd([1]) -> [1] = akima [0, 0.5;\n    1, -2e-1; 2, 3]\n  table map([rpm], [bar]) -> [N*m] = linear file(\"map.csv\") \"torque map\"\nend\n";
+    let file = ehac_dsl::parse_file(ehac_dsl::FileId(0), src).unwrap_or_else(|d| panic!("{d:?}"));
+    let ehac_dsl::ast::Item::Component(c) = &file.items[0] else { panic!("a component") };
+    let Element::Table(cd) = &c.elements[0] else { panic!("a table") };
+    assert_eq!(cd.name.name, "cd");
+    assert_eq!(cd.method.name, "akima");
+    assert_eq!(cd.inputs.len(), 1);
+    let ehac_dsl::ast::TableData::Rows { rows, .. } = &cd.data else { panic!("inline rows") };
+    assert_eq!(rows, &vec![vec![0.0, 0.5], vec![1.0, -0.2], vec![2.0, 3.0]]);
+    let Element::Table(map) = &c.elements[1] else { panic!("a table") };
+    assert_eq!(map.inputs.len(), 2);
+    assert_eq!(map.doc.as_deref(), Some("torque map"));
+    assert!(matches!(&map.data, ehac_dsl::ast::TableData::File { path, .. } if path == "map.csv"));
 }

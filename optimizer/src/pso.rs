@@ -6,7 +6,9 @@
 //! dimension, mapped to a parameter linearly or logarithmically ([`Scale`]); on a log
 //! scale a range of 0.001–1000× is six equal decades, where a linear one would put
 //! all but 0.1 % of the particles above 1×. Velocities are limited to half the unit
-//! range; a particle that hits a wall stops there in that dimension.
+//! range; a particle that hits a wall stops there in that dimension. A particle
+//! whose every evaluation failed (`+∞`) is drawn to the swarm's best twice over
+//! instead of back to the failed point it started from.
 //!
 //! Determinism: the random numbers of particle `i` in generation `k` come from a
 //! ChaCha8 stream seeded with `seed` on stream `k << 32 | i` (generation 0 is the
@@ -241,10 +243,12 @@ impl Swarm {
         let Settings { inertia: w, c1, c2, seed, .. } = self.settings;
         for i in 0..self.position.len() {
             let mut rng = stream(seed, self.generation, i);
+            // A particle that has only failed has no best of its own worth returning to.
+            let own = if self.best_cost[i].is_finite() { &self.best_position[i] } else { &self.global_position };
             for j in 0..self.space.len() {
                 let (r1, r2): (f64, f64) = (rng.random(), rng.random());
                 let x = self.position[i][j];
-                let v = w * self.velocity[i][j] + c1 * r1 * (self.best_position[i][j] - x) + c2 * r2 * (self.global_position[j] - x);
+                let v = w * self.velocity[i][j] + c1 * r1 * (own[j] - x) + c2 * r2 * (self.global_position[j] - x);
                 let v = v.clamp(-VELOCITY_LIMIT, VELOCITY_LIMIT);
                 let moved = x + v;
                 let (x, v) = if moved < 0.0 {

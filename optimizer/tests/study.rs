@@ -31,9 +31,9 @@ name = "Kd"
 role = "kd"
 
 [pso]
-population = 25
-generations = 8
-seed = 3
+population = POP
+generations = GEN
+seed = SEED
 
 [[loop]]
 name = "characterization"
@@ -63,7 +63,7 @@ fn ziegler_nichols_and_three_loops_compile_once() {
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pid_loop.eham");
     let path = dir.path().join("pid.toml");
-    let text = STUDY.replace("MODEL", &model.display().to_string()).replace("ALPHA", &std::env::var("ALPHA").unwrap_or("10.0".into()));
+    let text = STUDY.replace("MODEL", &model.display().to_string()).replace("ALPHA", &std::env::var("ALPHA").unwrap_or("10.0".into())).replace("POP", &std::env::var("POP").unwrap_or("25".into())).replace("GEN", &std::env::var("GEN").unwrap_or("8".into())).replace("SEED", &std::env::var("SEED").unwrap_or("3".into()));
     let study = Study::parse(&path, text).unwrap_or_else(|e| panic!("{e}"));
     let compiled_before = ehac::compilations();
     let report = run(&study, &RunOptions::default()).unwrap_or_else(|e| panic!("{e}"));

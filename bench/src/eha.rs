@@ -1,0 +1,227 @@
+//! The EHA inertia-load step (examples/eha/inertia.eham): ehac, and the same
+//! equations written by hand in `eha_hand` (when present).
+
+use std::path::PathBuf;
+
+use ehac_solver::{DaeSystem, Ida};
+
+use crate::measure::{keep, median, rate, rate_pair, time, vm_kib, Report};
+use crate::tapesys::TapeSystem;
+
+pub const T_FIX: f64 = 0.25;
+
+pub fn model_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/eha/inertia.eham")
+}
+
+pub fn library_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/eha/lib")
+}
+
+pub fn compile() -> Result<ehac::Model, String> {
+    let options = ehac::CompileOptions { libraries: vec![library_dir()], ..Default::default() };
+    ehac::Model::compile_file(&model_path(), &options).map_err(|e| e.render())
+}
+
+/// ehac's tapes at the solution of an ehac run at `T_FIX`: states, algebraic
+/// unknowns and discrete values from the run's outputs, relations evaluated there,
+/// then made consistent by `IDACalcIC`.
+pub fn ehac_fixed_state(model: &ehac::Model) -> Result<Ida<TapeSystem<'_>>, String> {
+    let res = model.simulate(&ehac::SimOptions { stop: Some(T_FIX), ..Default::default() }).map_err(|e| e.render())?;
+    let compiled = model.compiled();
+    let mut ts = TapeSystem::new(compiled, model.parameter_values());
+    let (mut y, yp) = ts.start();
+    for (k, name) in compiled.column_names.iter().enumerate() {
+        if let Some(v) = res.final_value(name) {
+            y[k] = v;
+        }
+    }
+    for (k, (name, _)) in compiled.discrete.iter().enumerate() {
+        if let Some(v) = res.final_value(name) {
+            ts.d[k] = v;
+            ts.pre[k] = v;
+        }
+    }
+    ts.set_relations(T_FIX, &y, &yp);
+    let mut ida = Ida::new(ts, T_FIX, &y, &yp, &crate::rc::ida_options(compiled.experiment.tolerance)).map_err(|e| e.to_string())?;
+    ida.calc_ic(T_FIX + 1e-6).map_err(|e| e.to_string())?;
+    Ok(ida)
+}
+
+fn has_hand() -> bool {
+    crate::eha_hand_available()
+}
+
+pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
+    let mut compile_times = Vec::new();
+    let mut model = None;
+    for _ in 0..reps.max(5) {
+        drop(model.take());
+        let (t, m) = time(compile);
+        compile_times.push(t);
+        model = Some(m?);
+    }
+    let model = model.ok_or("no repetitions")?;
+    r.set("compile", median(compile_times));
+    let compiled = model.compiled();
+    r.set("unknowns", compiled.size());
+    r.set("states", compiled.differential.iter().filter(|&&d| d).count());
+    r.set("nnz", compiled.jac_entries.len());
+    r.set("residual_ops", compiled.residual.ops.len());
+    r.set("jacobian_ops", compiled.jacobian.ops.len());
+
+    let mut ida_e = ehac_fixed_state(&model)?;
+    let (te, ye, ype) = (ida_e.t(), ida_e.y().to_vec(), ida_e.yp().to_vec());
+    let n = ye.len();
+    let nnz = compiled.jac_entries.len();
+    let (mut fe, mut je) = (vec![0.0; n], vec![0.0; nnz]);
+    let cj = 1e4;
+    let se = ida_e.system_mut();
+    if has_hand() {
+        let mut ida_h = crate::eha_hand::fixed_state(T_FIX)?;
+        let (th, yh, yph) = (ida_h.t(), ida_h.y().to_vec(), ida_h.yp().to_vec());
+        let sh = ida_h.system_mut();
+        r.set("hand.unknowns", sh.size());
+        r.set("hand.states", sh.differential().iter().filter(|&&d| d).count());
+        r.set("hand.nnz", sh.jacobian_sparsity().nnz());
+        let (mut fh, mut jh) = (vec![0.0; yh.len()], vec![0.0; sh.jacobian_sparsity().nnz()]);
+        let (a, b, ratio) = rate_pair(
+            || {
+                se.residual(te, &ye, &ype, &mut fe);
+                keep(&fe);
+            },
+            || {
+                sh.residual(th, &yh, &yph, &mut fh);
+                keep(&fh);
+            },
+            0.05,
+            9,
+        );
+        r.set("res.ehac", a);
+        r.set("res.hand", b);
+        r.set("res.ratio", ratio);
+        let (a, b, ratio) = rate_pair(
+            || {
+                se.jacobian(te, &ye, &ype, cj, &mut je);
+                keep(&je);
+            },
+            || {
+                sh.jacobian(th, &yh, &yph, cj, &mut jh);
+                keep(&jh);
+            },
+            0.05,
+            9,
+        );
+        r.set("jac.ehac", a);
+        r.set("jac.hand", b);
+        r.set("jac.ratio", ratio);
+    } else {
+        r.set(
+            "res.ehac",
+            rate(
+                || {
+                    se.residual(te, &ye, &ype, &mut fe);
+                    keep(&fe);
+                },
+                0.05,
+                9,
+            ),
+        );
+        r.set(
+            "jac.ehac",
+            rate(
+                || {
+                    se.jacobian(te, &ye, &ype, cj, &mut je);
+                    keep(&je);
+                },
+                0.05,
+                9,
+            ),
+        );
+    }
+    drop(ida_e);
+
+    let options = ehac::SimOptions { outputs: vec!["eha.x".into(), "eha.n".into(), "eha.p_a".into(), "eha.p_b".into()], ..Default::default() };
+    let (mut t_e, mut t_h, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    let mut last_e = None;
+    let mut last_h = None;
+    for _ in 0..reps {
+        let (a, res) = time(|| model.simulate(&options));
+        let res = res.map_err(|e| e.render())?;
+        t_e.push(a);
+        last_e = Some(res);
+        if has_hand() {
+            let (b, res) = time(crate::eha_hand::simulate);
+            let res = res?;
+            t_h.push(b);
+            ratios.push(a / b);
+            last_h = Some(res);
+        }
+    }
+    r.set("sim.ehac", median(t_e));
+    let res_e = last_e.ok_or("no repetitions")?;
+    crate::stats_into(r, "ehac", &res_e.stats);
+    r.set("ehac.events", res_e.events);
+    if let Some(h) = last_h {
+        r.set("sim.hand", median(t_h));
+        r.set("sim.ratio", median(ratios));
+        crate::stats_into(r, "hand", &h.stats);
+        r.set("hand.events", h.events);
+        let mut text = Vec::new();
+        for (name, value) in &h.finals {
+            let e = res_e.final_value(name).unwrap_or(f64::NAN);
+            text.push(format!("{name} ehac {e:.6e} hand {value:.6e}"));
+        }
+        r.set("agreement", text.join("; "));
+    }
+    Ok(())
+}
+
+pub fn mem_child(which: &str, r: &mut Report) -> Result<(), String> {
+    r.set("base_kib", vm_kib("VmHWM"));
+    match which {
+        "ehac" => {
+            let model = compile()?;
+            let res = model.simulate(&ehac::SimOptions { outputs: vec!["eha.x".into(), "eha.n".into(), "eha.p_a".into(), "eha.p_b".into()], ..Default::default() });
+            keep(&res.map_err(|e| e.render())?);
+        }
+        "hand" if has_hand() => {
+            keep(&crate::eha_hand::simulate()?.finals);
+        }
+        "hand" => return Ok(()),
+        other => return Err(format!("eha-mem: unknown `{other}`")),
+    }
+    r.set("hwm_kib", vm_kib("VmHWM"));
+    Ok(())
+}
+
+pub fn eval_child(which: &str, kind: &str, iters: usize, _r: &mut Report) -> Result<(), String> {
+    fn run<S: DaeSystem>(ida: &mut Ida<S>, kind: &str, iters: usize) {
+        let (t, y, yp) = (ida.t(), ida.y().to_vec(), ida.yp().to_vec());
+        let sys = ida.system_mut();
+        let mut f = vec![0.0; y.len()];
+        let mut j = vec![0.0; sys.jacobian_sparsity().nnz()];
+        for _ in 0..iters {
+            if kind == "jac" {
+                sys.jacobian(t, &y, &yp, 1e4, &mut j);
+                keep(&j);
+            } else {
+                sys.residual(t, &y, &yp, &mut f);
+                keep(&f);
+            }
+        }
+    }
+    match which {
+        "ehac" => {
+            let model = compile()?;
+            let mut ida = ehac_fixed_state(&model)?;
+            run(&mut ida, kind, iters);
+        }
+        "hand" if has_hand() => {
+            let mut ida = crate::eha_hand::fixed_state(T_FIX)?;
+            run(&mut ida, kind, iters);
+        }
+        other => return Err(format!("eval eha: `{other}` not available")),
+    }
+    Ok(())
+}
