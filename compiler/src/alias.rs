@@ -34,6 +34,7 @@ enum Shape {
 }
 
 pub fn eliminate(mut flat: FlatModel) -> Simplified {
+    fold_structural(&mut flat);
     let n = flat.vars.len();
     let differentiated = differentiated_vars(&flat);
     let discrete: Vec<bool> = flat.vars.iter().map(|v| v.discrete).collect();
@@ -148,6 +149,75 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
         }
     }
     Simplified { flat, alias, removed }
+}
+
+/// Structural parameters are fixed at compile time: their values are folded into
+/// every expression, so `if` on one selects a branch and a zero factor removes a
+/// term (`0 * der(q)` leaves `q` algebraic). Run-time parameters stay slots.
+fn fold_structural(flat: &mut FlatModel) {
+    if !flat.params.iter().any(|p| p.structural) {
+        return;
+    }
+    struct Params<'a>(&'a FlatModel, std::cell::RefCell<Vec<Option<f64>>>);
+    impl crate::expr::EvalContext for Params<'_> {
+        fn var(&self, _: VarId) -> f64 {
+            f64::NAN
+        }
+        fn der(&self, _: VarId) -> f64 {
+            f64::NAN
+        }
+        fn param(&self, p: crate::expr::ParamId) -> f64 {
+            if let Some(v) = self.1.borrow()[p.0 as usize] {
+                return v;
+            }
+            // Structural parameters depend on constants and other parameters'
+            // defaults; a cycle was reported by the parameter ordering already.
+            self.1.borrow_mut()[p.0 as usize] = Some(f64::NAN);
+            let v = self.0.pool.eval(self.0.params[p.0 as usize].value, self);
+            self.1.borrow_mut()[p.0 as usize] = Some(v);
+            v
+        }
+        fn time(&self) -> f64 {
+            f64::NAN
+        }
+        fn relation(&self, _: crate::expr::RelationId) -> bool {
+            false
+        }
+    }
+    let values: Vec<Option<f64>> = {
+        let ctx = Params(flat, std::cell::RefCell::new(vec![None; flat.params.len()]));
+        flat.params.iter().enumerate().map(|(i, p)| p.structural.then(|| crate::expr::EvalContext::param(&ctx, crate::expr::ParamId(i as u32)))).collect()
+    };
+    let mut memo = HashMap::new();
+    let mut fold = |pool: &mut ExprPool, node: Node| match node {
+        Node::Param(p) => values[p.0 as usize].map(|v| pool.constant(v)),
+        _ => None,
+    };
+    for eq in flat.equations.iter_mut().chain(flat.initial_equations.iter_mut()) {
+        eq.residual = flat.pool.substitute(eq.residual, &mut fold, &mut memo);
+    }
+    for var in &mut flat.vars {
+        if let Some(s) = var.start {
+            var.start = Some(flat.pool.substitute(s, &mut fold, &mut memo));
+        }
+    }
+    for param in &mut flat.params {
+        param.value = flat.pool.substitute(param.value, &mut fold, &mut memo);
+    }
+    for when in &mut flat.whens {
+        for b in &mut when.branches {
+            b.trigger = match b.trigger {
+                crate::flat::Trigger::Condition(c) => crate::flat::Trigger::Condition(flat.pool.substitute(c, &mut fold, &mut memo)),
+                crate::flat::Trigger::Sample { start, period } => crate::flat::Trigger::Sample {
+                    start: flat.pool.substitute(start, &mut fold, &mut memo),
+                    period: flat.pool.substitute(period, &mut fold, &mut memo),
+                },
+            };
+            for a in b.assignments.iter_mut().chain(b.reinits.iter_mut()) {
+                a.1 = flat.pool.substitute(a.1, &mut fold, &mut memo);
+            }
+        }
+    }
 }
 
 fn find(parent: &mut [usize], sign: &mut [f64], v: usize) -> (usize, f64) {

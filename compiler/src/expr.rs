@@ -467,8 +467,8 @@ impl ExprPool {
         out
     }
 
-    /// Rewrites variable and `der` leaves through `map`, rebuilding (and simplifying)
-    /// every node above a changed leaf. Relations are rebuilt too.
+    /// Rewrites variable, `der`, `pre` and parameter leaves through `map`, rebuilding
+    /// (and simplifying) every node above a changed leaf. Relations are rebuilt too.
     pub fn substitute(
         &mut self,
         root: ExprId,
@@ -484,7 +484,7 @@ impl ExprPool {
             let node = self.node(id);
             let get = |memo: &HashMap<ExprId, ExprId>, e: ExprId| memo.get(&e).copied().unwrap_or(e);
             let new = match node {
-                Node::Var(_) | Node::Der(_) | Node::Pre(_) => map(self, node).unwrap_or(id),
+                Node::Var(_) | Node::Der(_) | Node::Pre(_) | Node::Param(_) => map(self, node).unwrap_or(id),
                 Node::Relation(rel) => {
                     let r = self.relation(rel);
                     let lhs = self.substitute(r.lhs, map, memo);

@@ -28,6 +28,8 @@ pub struct FlatParam {
     /// Default value: a constant, or an expression over other parameters (derived).
     pub value: ExprId,
     pub structural: bool,
+    /// Declared `Boolean`: its value is a condition (1 or 0), usable in `if`.
+    pub boolean: bool,
     pub span: Span,
 }
 

@@ -366,11 +366,13 @@ impl<'a> Flattener<'a> {
                 let dim = self.type_dim(p.ty.as_ref());
                 let param = ParamId(self.params.len() as u32);
                 let nan = self.pool.constant(f64::NAN);
+                let boolean = matches!(&p.ty, Some(TypeRef::Quantity(q)) if q.name == "Boolean");
                 self.params.push(FlatParam {
                     name: format!("{prefix}{name}"),
                     dim,
                     value: nan,
                     structural: p.structural,
+                    boolean,
                     span: p.name.span,
                 });
                 self.declare(id, name, p.name.span, Member::Param(param));
@@ -610,7 +612,15 @@ impl<'a> Flattener<'a> {
                 Job::ParamValue { param, expr, scope } => {
                     let Some((value, ty)) = self.lower(scope, expr, params_ctx) else { continue };
                     let (dim, span) = (self.params[param.0 as usize].dim, self.params[param.0 as usize].span);
-                    self.expect_dim(ty, dim, expr.span, span, "parameter");
+                    match (self.params[param.0 as usize].boolean, ty) {
+                        (true, Ty::Bool) => {}
+                        (true, _) => self.diags.push(
+                            Diagnostic::error("E0303", "a Boolean parameter needs `true`, `false` or a condition")
+                                .at(expr.span, "a number here")
+                                .with_label(span, "declared Boolean"),
+                        ),
+                        (false, _) => self.expect_dim(ty, dim, expr.span, span, "parameter"),
+                    }
                     self.params[param.0 as usize].value = value;
                 }
                 Job::Start { var, expr, scope } => {
@@ -1111,8 +1121,9 @@ impl<'a> Flattener<'a> {
                     return None;
                 }
                 Some(Member::Param(p)) if last => {
-                    let dim = self.params[p.0 as usize].dim;
-                    return Some((self.pool.param(p), Ty::Num(Some(dim))));
+                    let info = &self.params[p.0 as usize];
+                    let ty = if info.boolean { Ty::Bool } else { Ty::Num(Some(info.dim)) };
+                    return Some((self.pool.param(p), ty));
                 }
                 Some(Member::Var(v, _)) if last => {
                     if ctx.params_only {

@@ -21,9 +21,12 @@
 //!   purpose of the step (a better starting point than Ziegler–Nichols), so a main
 //!   criterion can instead be minimized: [`Shape::Minimize`] applies `f2` to it.
 //! - The paper does not give `α`. Defaults (set by the study file, see
-//!   `crate::study`) are 10 for a main criterion, 1 for a secondary one and 10 for a
-//!   bound: missing a target by 20 % (`e^2`) then weighs as much as doubling two
-//!   secondary criteria.
+//!   `crate::study`) are 30 for a main criterion, 1 for a secondary one and 10 for a
+//!   bound. With `g = 0.8` the reference then costs `e^6` in its main criterion, so
+//!   reaching the target outweighs a doubling of all four secondary criteria, as the
+//!   paper's "search on the Pareto front around the desired value" asks; with 10
+//!   (`e^2`) the loops of the test study often stayed at their reference, the
+//!   secondary cost of a 20 % faster rise eating the reward.
 //!
 //! The optimizer minimizes `ln F`, the sum of the exponents: the same ranking as
 //! `F` (PSO only compares costs), without overflow for the far corners of a search

@@ -239,7 +239,7 @@ struct RawBound {
     alpha: f64,
 }
 
-const MAIN_ALPHA: f64 = 10.0;
+const MAIN_ALPHA: f64 = 30.0;
 const SECONDARY_ALPHA: f64 = 1.0;
 
 fn bound_alpha() -> f64 {

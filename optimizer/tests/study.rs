@@ -31,26 +31,9 @@ name = "Kd"
 role = "kd"
 
 [pso]
-population = POP
-generations = GEN
-seed = SEED
-
-[[loop]]
-name = "characterization"
-main = "itse"
-secondary = {}
-
-[[loop]]
-name = "rise time"
-main = "rise_time"
-g = 0.8
-alpha = ALPHA
-
-[[loop]]
-name = "overshoot"
-main = "overshoot"
-g = 0.8
-alpha = ALPHA
+population = 40
+generations = 10
+seed = 3
 "#;
 
 fn criterion(report: &ehac_optimize::Report, stage: usize, name: &str) -> f64 {
@@ -63,7 +46,7 @@ fn ziegler_nichols_and_three_loops_compile_once() {
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pid_loop.eham");
     let path = dir.path().join("pid.toml");
-    let text = STUDY.replace("MODEL", &model.display().to_string()).replace("ALPHA", &std::env::var("ALPHA").unwrap_or("10.0".into())).replace("POP", &std::env::var("POP").unwrap_or("25".into())).replace("GEN", &std::env::var("GEN").unwrap_or("8".into())).replace("SEED", &std::env::var("SEED").unwrap_or("3".into()));
+    let text = STUDY.replace("MODEL", &model.display().to_string());
     let study = Study::parse(&path, text).unwrap_or_else(|e| panic!("{e}"));
     let compiled_before = ehac::compilations();
     let report = run(&study, &RunOptions::default()).unwrap_or_else(|e| panic!("{e}"));
@@ -81,7 +64,7 @@ fn ziegler_nichols_and_three_loops_compile_once() {
     let names: Vec<&str> = report.stages.iter().map(|s| s.name.as_str()).collect();
     assert_eq!(names, ["Ziegler–Nichols", "characterization", "rise time", "overshoot"]);
     assert!(report.stages.iter().all(|s| s.complete && s.stable));
-    assert!(report.stages[1..].iter().all(|s| s.evaluations == 200));
+    assert!(report.stages[1..].iter().all(|s| s.evaluations == 400));
     let itse = |k| criterion(&report, k, "itse");
     assert!(itse(1) < itse(0), "characterization ITSE {} vs Ziegler–Nichols {}", itse(1), itse(0));
     let rise = |k| criterion(&report, k, "rise_time");
