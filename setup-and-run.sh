@@ -7,5 +7,5 @@ SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 $SUDO apt-get update -qq
 DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libsundials-dev libsuitesparse-dev libclang-dev >/dev/null
-cargo build --release -p ehac
+cargo build --release -p ehac-cli
 ./target/release/ehac run examples/rc.eham --out rc.csv

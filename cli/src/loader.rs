@@ -32,7 +32,7 @@ pub fn load_text(name: &str, text: &str, options: &CompileOptions) -> Result<(So
         Ok(mut file) => {
             load_tables(&mut file, &dir, &mut diags);
             let model = pick_model(&file, options.model.as_deref());
-            if let Err(d) = library.add_file(file) {
+            if let Err(d) = library.add_user_file(file) {
                 diags.extend(d);
             }
             model

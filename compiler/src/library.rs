@@ -22,7 +22,20 @@ impl Library {
     /// Adds every declaration of a parsed file; a name declared twice is an error
     /// that points at both declarations.
     pub fn add_file(&mut self, file: File) -> Result<(), Diagnostics> {
+        self.add(file, false)
+    }
+
+    /// Adds a user's file: its `model`s may shadow library components of the same
+    /// name (a test model called `DCMotor` is fine). Components may not: library
+    /// components refer to each other by name, and a user's `Resistor` would
+    /// silently replace the one inside the library's `DCMotor`.
+    pub fn add_user_file(&mut self, file: File) -> Result<(), Diagnostics> {
+        self.add(file, true)
+    }
+
+    fn add(&mut self, file: File, shadow: bool) -> Result<(), Diagnostics> {
         let mut diags = Diagnostics::new();
+        let before = self.components.len();
         for item in file.items {
             match item {
                 Item::Domain(d) => {
@@ -34,6 +47,13 @@ impl Library {
                     self.domains.push(d);
                 }
                 Item::Component(c) => {
+                    let earlier = self.component_index.get(&c.name.name).copied();
+                    let is_model = c.kind == ehac_dsl::ast::ComponentKind::Model;
+                    if shadow && is_model && earlier.is_some_and(|i| i < before) && self.domain(&c.name.name).is_none() {
+                        self.component_index.insert(c.name.name.clone(), self.components.len());
+                        self.components.push(c);
+                        continue;
+                    }
                     if let Some(prev) = self.previous(&c.name.name) {
                         diags.push(duplicate(&c.name.name, c.name.span, prev));
                         continue;
@@ -60,7 +80,8 @@ impl Library {
         self.component_index.get(name).map(|&i| &self.components[i])
     }
 
-    /// Every component in declaration order, for `ehac doc` and library checks.
+    /// Every component in declaration order (shadowed ones included), for
+    /// `ehac doc` and library checks.
     pub fn components(&self) -> &[ComponentDecl] {
         &self.components
     }
