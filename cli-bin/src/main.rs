@@ -1,5 +1,5 @@
 //! The `ehac` command line: `run`, `check` and `flatten` a model, `compare` results
-//! with a reference.
+//! with a reference, `optimize` controller parameters by a study file.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -102,6 +102,19 @@ enum Command {
         #[arg(long, value_enum, default_value_t = BandKind::Peak)]
         band: BandKind,
     },
+    /// Tune controller parameters by simulation: Ziegler–Nichols, then PSO loops with the
+    /// cost functions of Dörr et al. 2022. Writes a table, a plot and a checkpoint into the
+    /// study's output directory; Ctrl-C stops keeping the best so far (exit status 130).
+    Optimize {
+        /// The study file (TOML)
+        study: PathBuf,
+        /// Worker threads for the simulations (default: one per core)
+        #[arg(long, value_name = "N")]
+        threads: Option<usize>,
+        /// Continue from the checkpoint in the output directory
+        #[arg(long)]
+        resume: bool,
+    },
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -117,6 +130,8 @@ enum Failure {
     Message(String),
     /// A comparison found signals outside their bands; the report is printed.
     Mismatch,
+    /// An optimization was stopped by Ctrl-C; the best so far is written.
+    Interrupted,
 }
 
 impl From<Error> for Failure {
@@ -138,6 +153,7 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
         Err(Failure::Mismatch) => ExitCode::FAILURE,
+        Err(Failure::Interrupted) => ExitCode::from(130),
     }
 }
 
@@ -198,7 +214,35 @@ fn run(command: Command) -> Result<(), Failure> {
             Ok(())
         }
         Command::Compare { result, reference, signals, rel, band } => compare(&result, &reference, signals.as_deref(), rel, band),
+        Command::Optimize { study, threads, resume } => optimize(&study, threads, resume),
     }
+}
+
+fn optimize(path: &Path, threads: Option<usize>, resume: bool) -> Result<(), Failure> {
+    let failure = |e: ehac_optimize::Error| match e {
+        ehac_optimize::Error::Model(e) => Failure::Diagnostics(e),
+        other => Failure::Message(other.to_string()),
+    };
+    let study = ehac_optimize::Study::load(path).map_err(failure)?;
+    let options = ehac_optimize::RunOptions { threads, resume, progress: true, ..ehac_optimize::RunOptions::default() };
+    let cancel = options.cancel.clone();
+    // The first Ctrl-C lets the study stop cleanly; a second one, for a study that
+    // takes long to get there, ends the process at once.
+    ctrlc::set_handler(move || {
+        if cancel.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    })
+    .map_err(|e| Failure::Message(format!("cannot install the Ctrl-C handler: {e}")))?;
+    let report = ehac_optimize::run(&study, &options).map_err(failure)?;
+    print!("{}", report.markdown());
+    let files: Vec<String> = report.files.iter().map(|f| f.display().to_string()).collect();
+    println!("{} simulations in {:.1} s; wrote {}", report.simulations, report.seconds, files.join(", "));
+    if report.interrupted {
+        eprintln!("interrupted: the best parameters so far are written; continue with `ehac optimize {} --resume`", path.display());
+        return Err(Failure::Interrupted);
+    }
+    Ok(())
 }
 
 fn compare(result: &Path, reference: &Path, signals: Option<&str>, rel: f64, band: BandKind) -> Result<(), Failure> {

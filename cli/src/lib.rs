@@ -106,6 +106,12 @@ impl Model {
         Ok(Model { compiled: Arc::new(compiled), sources: Arc::new(sources), overrides })
     }
 
+    /// Warnings of the compilation (ignored start values, ...), rendered with
+    /// file:line:col; empty when there are none.
+    pub fn warnings(&self) -> String {
+        render::to_string(&self.compiled.warnings, &self.sources)
+    }
+
     pub fn compiled(&self) -> &CompiledModel {
         &self.compiled
     }

@@ -26,7 +26,11 @@ fn report(d: &Diagnostic) -> Report<usize> {
     if let Some(h) = &d.help {
         notes.push(format!("help: {h}"));
     }
-    Report::error().with_code(d.code).with_message(&d.message).with_labels(labels).with_notes(notes)
+    let report = match d.severity {
+        ehac_dsl::Severity::Error => Report::error(),
+        ehac_dsl::Severity::Warning => Report::warning(),
+    };
+    report.with_code(d.code).with_message(&d.message).with_labels(labels).with_notes(notes)
 }
 
 /// Plain text, for tests and for non-terminal output.

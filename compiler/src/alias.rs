@@ -253,6 +253,7 @@ fn carry_start(flat: &mut FlatModel, child: usize, root: usize, rel: f64) {
         if let Some(start) = flat.vars[child].start {
             let k = flat.pool.constant(rel);
             flat.vars[root].start = Some(flat.pool.mul(k, start));
+            flat.vars[root].start_span = flat.vars[child].start_span;
             flat.vars[root].fixed = flat.vars[root].fixed.or(flat.vars[child].fixed);
         }
     }

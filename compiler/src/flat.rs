@@ -12,8 +12,9 @@ use crate::expr::{ExprId, ExprPool, ParamId, VarId};
 pub struct FlatVar {
     pub name: String,
     pub dim: Dim,
-    /// Start value, an expression over parameters.
+    /// Start value, an expression over parameters, and where it was written.
     pub start: Option<ExprId>,
+    pub start_span: Option<Span>,
     /// `fixed` attribute: `Some(true)` forces the start value at initialization.
     pub fixed: Option<bool>,
     /// Assigned in `when` clauses (or declared `discrete`): constant between events.

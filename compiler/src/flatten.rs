@@ -600,7 +600,7 @@ impl<'a> Flattener<'a> {
     fn push_var(&mut self, id: InstId, name: &str, dim: Dim, span: Span) -> VarId {
         let var = VarId(self.vars.len() as u32);
         let prefix = &self.inst(id).prefix;
-        self.vars.push(FlatVar { name: format!("{prefix}{name}"), dim, start: None, fixed: None, discrete: false, span });
+        self.vars.push(FlatVar { name: format!("{prefix}{name}"), dim, start: None, start_span: None, fixed: None, discrete: false, span });
         var
     }
 
@@ -628,6 +628,7 @@ impl<'a> Flattener<'a> {
                     let (dim, span) = (self.vars[var.0 as usize].dim, self.vars[var.0 as usize].span);
                     self.expect_dim(ty, dim, expr.span, span, "start value of");
                     self.vars[var.0 as usize].start = Some(value);
+                    self.vars[var.0 as usize].start_span = Some(expr.span);
                 }
                 Job::Fixed { var, expr, scope } => {
                     let Some((value, ty)) = self.lower(scope, expr, params_ctx) else { continue };

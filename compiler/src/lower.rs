@@ -105,6 +105,8 @@ pub struct CompiledModel {
     /// Where each relation was written (by relation index).
     pub relation_spans: Vec<Option<Span>>,
     pub report: StructureReport,
+    /// Things worth knowing that do not stop the model (ignored start values).
+    pub warnings: Diagnostics,
 }
 
 /// A `sample(start, period)` clock: ticks at `start + k period`.
@@ -438,6 +440,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         whens,
         relation_spans,
         report,
+        warnings: ignored_starts(&s),
     })
 }
 
@@ -464,6 +467,29 @@ fn report(s: &Structured, column_names: &[String]) -> StructureReport {
         largest_block: s.blocks.iter().copied().max().unwrap_or(0),
         equations,
     }
+}
+
+/// Start values that fix nothing: the variable had `der` but index reduction made
+/// its derivative a dummy, so another variable of its constraint is the state.
+/// (A start value on an algebraic variable is only a guess, as in Modelica.)
+fn ignored_starts(s: &Structured) -> Diagnostics {
+    let flat = &s.simplified.flat;
+    let states: Vec<&str> =
+        s.columns.iter().zip(&s.differential).filter(|(_, &d)| d).map(|(&v, _)| s.vars[v.0 as usize].name.as_str()).collect();
+    let mut out = Diagnostics::new();
+    for (i, var) in flat.vars.iter().enumerate() {
+        let demoted = s.vars[i].derivative.is_some_and(|d| s.vars[d.0 as usize].dummy);
+        if demoted && var.start.is_some() && var.fixed != Some(false) {
+            out.push(
+                Diagnostic::warning("W0501", format!("the start value of `{}` is not used", var.name))
+                    .at(var.start_span.unwrap_or(var.span), "index reduction made this variable algebraic")
+                    .with_label(var.span, "declared here")
+                    .with_note(format!("its constraint with other variables leaves it no freedom; the states are: {}", states.join(", ")))
+                    .with_help("give start values to the states instead, or `fixed = false` to mark this one a guess"),
+            );
+        }
+    }
+    out
 }
 
 /// Rewrites initial equations and `when` branches in terms of the unknowns IDA keeps.

@@ -15,6 +15,7 @@ pub struct Label {
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Diagnostic {
+    pub severity: Severity,
     pub code: &'static str,
     pub message: String,
     /// Where the problem is; `None` only for errors without a source location
@@ -25,9 +26,21 @@ pub struct Diagnostic {
     pub help: Option<String>,
 }
 
+/// Errors stop the compilation; warnings are reported and the model still runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Severity {
+    Error,
+    Warning,
+}
+
 impl Diagnostic {
+    pub fn warning(code: &'static str, message: impl Into<String>) -> Self {
+        Diagnostic { severity: Severity::Warning, ..Self::error(code, message) }
+    }
+
     pub fn error(code: &'static str, message: impl Into<String>) -> Self {
         Diagnostic {
+            severity: Severity::Error,
             code,
             message: message.into(),
             primary: None,

@@ -9,6 +9,6 @@ pub mod parser;
 pub mod source;
 pub mod units;
 
-pub use diagnostic::{Diagnostic, Diagnostics, Label};
+pub use diagnostic::{Diagnostic, Diagnostics, Label, Severity};
 pub use parser::parse_file;
 pub use source::{FileId, SourceMap, Span};

@@ -55,3 +55,32 @@ end
     m.set("on", 0.0).unwrap_or_else(|e| panic!("{}", e.render()));
     assert_eq!(simulate(&m).final_value("y"), Some(3.0));
 }
+
+#[test]
+fn a_start_value_index_reduction_cannot_use_is_a_warning() {
+    // Two capacitors in parallel: only one voltage can be a state.
+    let m = compile(
+        r#"
+model ParallelCapacitors
+  src = ConstantVoltage(V = 1 V)
+  r = Resistor(R = 1 kOhm)
+  c1 = Capacitor(C = 1 uF, v.start = 0.5 V)
+  c2 = Capacitor(C = 2 uF, v.start = 0.5 V)
+  gnd = Ground()
+connections
+  connect(src.p, r.p)
+  connect(r.n, c1.p, c2.p)
+  connect(c1.n, c2.n, src.n, gnd.p)
+experiment
+  stop = 10 ms
+end
+"#,
+    );
+    let warnings = m.warnings();
+    assert!(warnings.contains("W0501") && warnings.contains("is not used"), "{warnings}");
+    assert!(warnings.contains("test.eham:5:") || warnings.contains("test.eham:6:"), "points at a capacitor: {warnings}");
+    // The run still works, from the state's start value: v(t) = 1 - 0.5 exp(-t / (R (C1 + C2))).
+    let r = simulate(&m);
+    let v = r.value_at("c1.v", 3e-3).unwrap_or_default();
+    assert!((v - (1.0 - 0.5 * (-1.0f64).exp())).abs() < 1e-5, "{v}");
+}
