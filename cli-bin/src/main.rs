@@ -166,6 +166,7 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Run { source, stop, interval, tolerance, params, param_files, out, vars, plot, plot_vars } => {
             let started = Instant::now();
             let mut model = Model::compile_file(&source.file, &options(&source))?;
+            eprint!("{}", model.warnings());
             let compiled_in = started.elapsed();
             for file in &param_files {
                 model.set_file(file)?;
@@ -201,6 +202,7 @@ fn run(command: Command) -> Result<(), Failure> {
         }
         Command::Check { source } => {
             let model = Model::compile_file(&source.file, &options(&source))?;
+            eprint!("{}", model.warnings());
             print!("{}", ehac::dump::summary(model.compiled()));
             Ok(())
         }

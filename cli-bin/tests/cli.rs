@@ -1,5 +1,6 @@
 //! The `ehac` binary end to end: bad input gives a located, coded message and a
-//! non-zero exit (never a panic); `run`, `check` and `flatten` succeed on the example.
+//! non-zero exit (never a panic); `run`, `check` and `flatten` succeed on the example;
+//! `optimize` runs a small study and reports study-file errors with file:line:col.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -311,4 +312,43 @@ fn doc_lists_components_with_nodes_and_parameters() {
     for name in ["Capacitor", "Inertia", "Mass", "Pipe", "DiscretePID", "PMSM"] {
         assert!(all.contains(&format!("### `{name}`")), "`{name}` missing from ehac doc");
     }
+}
+
+/// A short study of `examples/pid_loop.eham` with known Ku and Tu.
+fn pid_study(extra: &str) -> String {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pid_loop.eham");
+    format!(
+        "model = \"{}\"\nstop = 20.0\n{extra}[step]\ntime = 1.0\nto = 1.0\n[signals]\noutput = \"y\"\ncontrol = \"u\"\n[[parameter]]\nname = \"Kp\"\nrole = \"kp\"\n[[parameter]]\nname = \"Ki\"\nrole = \"ki\"\n[ziegler_nichols]\nku = 3.0\ntu = 2.2214\n[pso]\npopulation = 4\ngenerations = 2\n",
+        model.display()
+    )
+}
+
+#[test]
+fn optimize_writes_the_table_and_the_plot() {
+    let dir = Scratch::new("optimize");
+    dir.write("pid.toml", &pid_study(""));
+    let out = ehac(&dir.0, &["optimize", "pid.toml", "--threads", "2"]);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    assert!(out.stdout.contains("| Ziegler–Nichols | 1.8 | 1.6206 |"), "{}", out.stdout);
+    assert!(out.stdout.contains("| overshoot |"), "{}", out.stdout);
+    let mut written: Vec<String> = std::fs::read_dir(dir.0.join("pid-results"))
+        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+        .unwrap_or_default();
+    written.sort();
+    assert_eq!(written, ["checkpoint.toml", "results.csv", "results.md", "step-responses.svg"]);
+    // Resuming the finished study simulates only the table's rows.
+    let again = ehac(&dir.0, &["optimize", "pid.toml", "--resume"]);
+    assert!(again.stdout.contains("4 simulations"), "{}", again.stdout);
+}
+
+#[test]
+fn optimize_points_at_study_errors() {
+    let dir = Scratch::new("optimize-errors");
+    dir.write("typo.toml", &pid_study("stopp = 1.0\n"));
+    let out = ehac(&dir.0, &["optimize", "typo.toml"]);
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(out.stderr.starts_with("error: typo.toml:3:1: unknown field `stopp`"), "{}", out.stderr);
+    dir.write("param.toml", &pid_study("").replace("name = \"Ki\"", "name = \"Kx\""));
+    let out = ehac(&dir.0, &["optimize", "param.toml"]);
+    assert!(out.stderr.contains("param.toml:13:8: model `PidLoop` has no parameter `Kx`"), "{}", out.stderr);
 }

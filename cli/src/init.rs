@@ -47,9 +47,16 @@ pub fn consistent(ida: &mut Ida<System>, t0: f64, first_step: f64) -> Result<(),
 
 /// Re-initializes after an event at `t`: states keep their values, algebraic
 /// variables and derivatives are recomputed.
-pub fn after_event(ida: &mut Ida<System>, t: f64, interval: f64) -> Result<(), Diagnostic> {
+/// `h_before` is the step size reached before the event: the restart tries a
+/// quarter of it (IDA cuts it further if the error test asks) instead of IDA's own
+/// cautious first step.
+pub fn after_event(ida: &mut Ida<System>, t: f64, interval: f64, h_before: f64) -> Result<(), Diagnostic> {
     let model = ida.system().model;
     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+    let h = h_before.abs();
+    if h > 0.0 {
+        ida.set_initial_step(0.25 * h).map_err(|e| solver_error(model, e))?;
+    }
     ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
     let step = interval.min(1e-3 * interval.max(t.abs()).max(1e-9)).max(1e-12);
     ida.calc_ic(t + step).map_err(|e| solver_error(model, e))

@@ -1,5 +1,6 @@
 //! ehac as a library: compile a model once, set parameters, simulate many times.
-//! The command line (`src/main.rs`) and the optimizer are both built on this API.
+//! The command line (package `ehac-cli`, `cli-bin/`) and the optimizer
+//! (`ehac-optimize`) are both built on this API.
 //!
 //! ```no_run
 //! let mut model = ehac::Model::compile_file("rc.eham".as_ref(), &ehac::CompileOptions::default())?;

@@ -467,6 +467,7 @@ fn handle_event(
         rec.record(ida, t);
     }
     events.count += 1;
+    let h_before = ida.last_step();
     let model = ida.system().model;
     let mut fired = vec![false; model.relations.len()];
     {
@@ -499,7 +500,7 @@ fn handle_event(
         fire_branches(ida, events, &now, if first { &ticking } else { &[] })?;
         events.conditions = now;
         first = false;
-        init::after_event(ida, t, interval)?;
+        init::after_event(ida, t, interval, h_before)?;
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
         let relations_now = sys.evaluate_relations(t, &y, &yp);
