@@ -69,6 +69,8 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
     r.set("nnz", compiled.jac_entries.len());
     r.set("residual_ops", compiled.residual.ops.len());
     r.set("jacobian_ops", compiled.jacobian.ops.len());
+    r.set("residual_mix", crate::tapesys::op_mix(&compiled.residual));
+    r.set("jacobian_mix", crate::tapesys::op_mix(&compiled.jacobian));
 
     let mut ida_e = ehac_fixed_state(&model)?;
     let (te, ye, ype) = (ida_e.t(), ida_e.y().to_vec(), ida_e.yp().to_vec());
@@ -167,12 +169,27 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
         r.set("sim.ratio", median(ratios));
         crate::stats_into(r, "hand", &h.stats);
         r.set("hand.events", h.events);
+        r.set("hand.rows", h.rows);
         let mut text = Vec::new();
         for (name, value) in &h.finals {
             let e = res_e.final_value(name).unwrap_or(f64::NAN);
             text.push(format!("{name} ehac {e:.6e} hand {value:.6e}"));
         }
         r.set("agreement", text.join("; "));
+        // Over the whole run: the largest deviation of each signal relative to its
+        // peak, on rows with the same time stamp (both record the same rows).
+        let mut worst = Vec::new();
+        if res_e.time.len() == h.time.len() {
+            for (j, (name, _)) in h.finals.iter().enumerate() {
+                let Some(col) = res_e.column(name) else { continue };
+                let peak = h.signals.iter().map(|s| s[j].abs()).fold(0.0, f64::max);
+                let dev = col.iter().zip(&h.signals).map(|(e, s)| (e - s[j]).abs()).fold(0.0, f64::max);
+                worst.push(format!("{name} {:.1e}", dev / peak));
+            }
+            r.set("trajectory_deviation", worst.join(", "));
+        } else {
+            r.set("trajectory_deviation", format!("rows differ: ehac {}, hand {}", res_e.time.len(), h.time.len()));
+        }
     }
     Ok(())
 }

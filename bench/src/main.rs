@@ -416,6 +416,7 @@ fn print_eha(r: &Report, callgrind: bool) {
     line("peak memory [MiB]", mib(r.f("mem.ehac.hwm_kib")), mib(r.f("mem.hand.hwm_kib")), r.f("mem.ehac.hwm_kib") / r.f("mem.hand.hwm_kib"));
     if hand {
         println!("   agreement at t = 0.5 s: {}", r.s("agreement"));
+        println!("   largest deviation over the run, relative to the signal's peak: {}", r.s("trajectory_deviation"));
     }
 }
 
@@ -444,6 +445,13 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
         }
         Some("eha-mem") => eha::mem_child(args.get(1).map_or("", String::as_str), r),
         Some("eval") => eval_child(args, r),
+        Some("eha-check") => {
+            for t in [0.001, 0.0015, 0.002, 0.003, 0.005, 0.01, 0.05, 0.1, 0.25] {
+                let (dev, row, col, fd, an) = eha_hand::check_jacobian(t)?;
+                r.set(&format!("jacobian_fd_deviation_t{t}"), format!("{dev:.2e} at ({row}, {col}): differences {fd:.6e}, analytic {an:.6e}"));
+            }
+            Ok(())
+        }
         other => Err(format!("unknown child job {other:?}")),
     }
 }
@@ -492,6 +500,8 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
     r.set("nnz", compiled.jac_entries.len());
     r.set("residual_ops", compiled.residual.ops.len());
     r.set("jacobian_ops", compiled.jacobian.ops.len());
+    r.set("residual_mix", crate::tapesys::op_mix(&compiled.residual));
+    r.set("jacobian_mix", crate::tapesys::op_mix(&compiled.jacobian));
     r.set("output_ops", compiled.output_tape.ops.len());
 
     // Both at the state of t = STOP / 10.

@@ -146,3 +146,21 @@ impl DaeSystem for TapeSystem<'_> {
         }
     }
 }
+
+/// Instruction mix of a tape: `loads` (y, y', p, constants, time, relations,
+/// discrete), `neg`, `arith` (+ - * /), `other` (powers, functions, selects, tables).
+pub fn op_mix(tape: &ehac_compiler::tape::Tape) -> String {
+    use ehac_compiler::tape::Op;
+    let (mut params, mut consts, mut loads, mut neg, mut arith, mut other) = (0, 0, 0, 0, 0, 0);
+    for op in &tape.ops {
+        match op {
+            Op::P(_) => params += 1,
+            Op::Const(_) => consts += 1,
+            Op::Y(_) | Op::Yp(_) | Op::Time | Op::Rel(_) | Op::D(_) | Op::Pre(_) => loads += 1,
+            Op::Neg(_) => neg += 1,
+            Op::Add(..) | Op::Sub(..) | Op::Mul(..) | Op::Div(..) => arith += 1,
+            _ => other += 1,
+        }
+    }
+    format!("{} ops: {loads} y/y'/t/discrete loads, {params} parameter loads, {consts} constants, {neg} negations, {arith} + - * /, {other} other", tape.ops.len())
+}

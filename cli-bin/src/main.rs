@@ -115,6 +115,24 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Step-response criteria of a result (Dörr et al. 2022, Eq. 7-11): ITSE, rise
+    /// time, settling time, overshoot and, given a controller output, noise
+    Metrics {
+        /// A result CSV written by `ehac run` (or any CSV with time first)
+        result: PathBuf,
+        /// The controlled output
+        #[arg(long)]
+        output: String,
+        /// The step: TIME:FROM:TO in SI units, e.g. `0:0:0.005`
+        #[arg(long, value_name = "TIME:FROM:TO")]
+        step: String,
+        /// The controller output, for the noise criterion
+        #[arg(long)]
+        control: Option<String>,
+        /// Settling band, as a fraction of the step height
+        #[arg(long, default_value_t = 0.02)]
+        band: f64,
+    },
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -217,7 +235,28 @@ fn run(command: Command) -> Result<(), Failure> {
         }
         Command::Compare { result, reference, signals, rel, band } => compare(&result, &reference, signals.as_deref(), rel, band),
         Command::Optimize { study, threads, resume } => optimize(&study, threads, resume),
+        Command::Metrics { result, output, step, control, band } => metrics(&result, output, &step, control, band),
     }
+}
+
+/// Prints the step-response criteria of one signal of a result file.
+fn metrics(path: &Path, output: String, step: &str, control: Option<String>, band: f64) -> Result<(), Failure> {
+    use ehac_optimize::criteria::{Criteria, FinalValue, Signals, Step};
+    let parts: Vec<f64> = step.split(':').map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| {
+        Failure::Message(format!("bad --step `{step}`: expected TIME:FROM:TO, e.g. 0:0:0.005"))
+    })?;
+    let [time, from, to] = parts[..] else {
+        return Err(Failure::Message(format!("bad --step `{step}`: expected TIME:FROM:TO, e.g. 0:0:0.005")));
+    };
+    let table = ehac::compare::Table::read(path).map_err(Failure::Message)?;
+    let result = ehac::SimResult::from_table(&table);
+    let signals = Signals { output, setpoint: None, control };
+    let criteria = Criteria::standard(Step { time, from, to }, signals, band, FinalValue::Setpoint);
+    let values = criteria.evaluate(&result).map_err(|e| Failure::Message(e.to_string()))?;
+    for (name, value) in criteria.names().iter().zip(values) {
+        println!("{name:>14} = {value:.6e}");
+    }
+    Ok(())
 }
 
 fn optimize(path: &Path, threads: Option<usize>, resume: bool) -> Result<(), Failure> {
@@ -237,9 +276,14 @@ fn optimize(path: &Path, threads: Option<usize>, resume: bool) -> Result<(), Fai
     })
     .map_err(|e| Failure::Message(format!("cannot install the Ctrl-C handler: {e}")))?;
     let report = ehac_optimize::run(&study, &options).map_err(failure)?;
-    print!("{}", report.markdown());
+    if !report.stages.is_empty() {
+        print!("{}", report.markdown());
+    }
     let files: Vec<String> = report.files.iter().map(|f| f.display().to_string()).collect();
-    println!("{} simulations in {:.1} s; wrote {}", report.simulations, report.seconds, files.join(", "));
+    println!("{} simulations in {:.1} s", report.simulations, report.seconds);
+    if !files.is_empty() {
+        println!("wrote {}", files.join(", "));
+    }
     if report.interrupted {
         eprintln!("interrupted: the best parameters so far are written; continue with `ehac optimize {} --resume`", path.display());
         return Err(Failure::Interrupted);

@@ -129,11 +129,6 @@ impl Cost {
             })
             .sum()
     }
-
-    /// Whether every bound holds.
-    pub fn within_bounds(&self, values: &[f64]) -> bool {
-        self.bounds.iter().all(|b| b.max.is_none_or(|max| values[b.criterion] <= max) && b.min.is_none_or(|min| values[b.criterion] >= min))
-    }
 }
 
 #[cfg(test)]
@@ -166,7 +161,6 @@ mod tests {
         let f3 = (5.0f64 * 0.5 / 3.0).exp();
         let product = f1(1.5, 2.0, 10.0, 0.8) * f2(5.0, 4.0, 1.0) * f2(3.5, 1.0, 2.0) * f3;
         close(cost.ln_cost(&values, &reference, &floors, true), product.ln());
-        assert!(!cost.within_bounds(&values));
         assert_eq!(cost.ln_cost(&values, &reference, &floors, false), f64::INFINITY);
     }
 

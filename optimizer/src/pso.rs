@@ -55,7 +55,7 @@ pub enum DimensionError {
 
 impl Dimension {
     pub fn new(lo: f64, hi: f64, scale: Scale) -> Result<Dimension, DimensionError> {
-        if !(lo < hi) || !lo.is_finite() || !hi.is_finite() {
+        if !lo.is_finite() || !hi.is_finite() || lo >= hi {
             return Err(DimensionError::Empty(lo, hi));
         }
         let scale = match scale {
@@ -245,21 +245,18 @@ impl Swarm {
             let mut rng = stream(seed, self.generation, i);
             // A particle that has only failed has no best of its own worth returning to.
             let own = if self.best_cost[i].is_finite() { &self.best_position[i] } else { &self.global_position };
-            for j in 0..self.space.len() {
+            let dimensions = self.position[i].iter_mut().zip(&mut self.velocity[i]).zip(own.iter().zip(&self.global_position));
+            for ((x, v), (&p, &g)) in dimensions {
                 let (r1, r2): (f64, f64) = (rng.random(), rng.random());
-                let x = self.position[i][j];
-                let v = w * self.velocity[i][j] + c1 * r1 * (own[j] - x) + c2 * r2 * (self.global_position[j] - x);
-                let v = v.clamp(-VELOCITY_LIMIT, VELOCITY_LIMIT);
-                let moved = x + v;
-                let (x, v) = if moved < 0.0 {
+                let step = (w * *v + c1 * r1 * (p - *x) + c2 * r2 * (g - *x)).clamp(-VELOCITY_LIMIT, VELOCITY_LIMIT);
+                let moved = *x + step;
+                (*x, *v) = if moved < 0.0 {
                     (0.0, 0.0)
                 } else if moved > 1.0 {
                     (1.0, 0.0)
                 } else {
-                    (moved, v)
+                    (moved, step)
                 };
-                self.position[i][j] = x;
-                self.velocity[i][j] = v;
             }
         }
     }

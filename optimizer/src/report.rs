@@ -147,7 +147,7 @@ impl Report {
             if let Some(step) = self.step {
                 (lo, hi) = (lo.min(step.from.min(step.to)), hi.max(step.from.max(step.to)));
             }
-            if !(t1 > t0) || !(hi >= lo) {
+            if t1 <= t0 || hi < lo {
                 return Err("no samples to plot".into());
             }
             let pad = 0.05 * (hi - lo).max(1e-12);

@@ -351,9 +351,13 @@ fn stage(sim: &Simulator, name: &str, parameters: Vec<f64>, ln_cost: Option<f64>
     Ok(Stage { name: name.to_string(), parameters, criteria: values, stable, ln_cost, evaluations: 0, failures: 0, complete: true, time: r.time, output: y, unit })
 }
 
+/// The first loop's reference parameters, and Ku and Tu if they come from
+/// Ziegler–Nichols.
+type StartPoint = (Vec<f64>, Option<Ultimate>);
+
 /// The first loop's reference: Ziegler–Nichols gains or the model's values. `None`
 /// when cancelled.
-fn find_start(sim: &Simulator, options: &RunOptions) -> Result<Option<(Vec<f64>, Option<Ultimate>)>, Error> {
+fn find_start(sim: &Simulator, options: &RunOptions) -> Result<Option<StartPoint>, Error> {
     let study = sim.study;
     let mut start: Vec<f64> = study.parameters.iter().map(|p| p.value.or_else(|| sim.model.parameter(&p.name)).unwrap_or_default()).collect();
     if study.start == Start::Model {

@@ -340,7 +340,7 @@ impl Study {
         if raw.step.height() == 0.0 {
             return Err(loc.error(text.find("[step]").unwrap_or(0), "the step has no height: `from` and `to` are equal"));
         }
-        if !(raw.criteria.band > 0.0) || !(raw.criteria.stability_limit > 0.0) {
+        if !positive(raw.criteria.band) || !positive(raw.criteria.stability_limit) {
             return Err(loc.error(text.find("[criteria]").unwrap_or(0), "`band` and `stability_limit` must be positive"));
         }
         let parameters = resolve_parameters(&loc, &raw)?;
@@ -365,7 +365,7 @@ impl Study {
                 .collect::<Result<Vec<_>, Error>>()?,
             None => paper_loops(&criteria, &parameters, &bounds, &raw.pso),
         };
-        if raw.start == Start::ZieglerNichols && !parameters.iter().any(|p| p.role == Some(Role::Kp)) && (raw.ziegler_nichols.ku.is_none() || raw.ziegler_nichols.tu.is_none()) {
+        if raw.start == Start::ZieglerNichols && !parameters.iter().any(|p| p.role == Some(Role::Kp)) {
             return Err(loc.error(0, "the study starts from Ziegler–Nichols but no parameter has `role = \"kp\"`: add the roles, or `start = \"model\"`"));
         }
         if raw.ziegler_nichols.ku.is_some() != raw.ziegler_nichols.tu.is_some() {
@@ -386,10 +386,6 @@ impl Study {
             loops,
             text,
         })
-    }
-
-    pub fn parameter_names(&self) -> Vec<&str> {
-        self.parameters.iter().map(|p| p.name.as_str()).collect()
     }
 
     pub fn role(&self, role: Role) -> Option<usize> {
@@ -426,7 +422,7 @@ fn resolve_criteria(loc: &Locator, raw: &RawStudy) -> Result<Criteria, Error> {
     }
     for (name, &floor) in &raw.criteria.floor {
         let k = criterion_index(loc, &criteria, name)?;
-        if !(floor > 0.0) {
+        if !positive(floor) {
             return Err(loc.spanned(name, "a floor must be positive"));
         }
         criteria.list[k].floor = floor;
@@ -449,6 +445,11 @@ fn signal_locations(loc: &Locator, raw: &RawStudy, criteria: &Criteria) -> Vec<(
         }
     }
     out
+}
+
+/// False for NaN too.
+fn positive(x: f64) -> bool {
+    x > 0.0
 }
 
 fn criterion_index(loc: &Locator, criteria: &Criteria, name: &Spanned<String>) -> Result<usize, Error> {

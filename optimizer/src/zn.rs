@@ -105,7 +105,7 @@ fn peak_time(time: &[f64], y: &[f64], k: usize) -> f64 {
     let d01 = (y1 - y0) / (t1 - t0);
     let d12 = (y2 - y1) / (t2 - t1);
     let curvature = (d12 - d01) / (t2 - t0);
-    if !(curvature < 0.0) || !curvature.is_finite() {
+    if !curvature.is_finite() || curvature >= 0.0 {
         return t1;
     }
     // y' = d01 + curvature (2t - t0 - t1) = 0.
