@@ -37,10 +37,15 @@ fn main() {
         return;
     }
     if args.iter().any(|a| a == "--help" || a == "-h") {
-        println!("usage: ehac-bench [--quick] [--sizes 10,100,...] [--no-eha] [--no-rc] [--callgrind]");
+        println!("usage: ehac-bench [--quick] [--sizes 10,100,...] [--no-eha] [--no-rc] [--callgrind] [--timeout SECONDS_PER_CHILD]");
         return;
     }
     let quick = args.iter().any(|a| a == "--quick");
+    if let Some(t) = args.iter().position(|a| a == "--timeout").and_then(|i| args.get(i + 1)).and_then(|t| t.parse().ok()) {
+        TIMEOUT.store(t, std::sync::atomic::Ordering::Relaxed);
+    } else if quick {
+        TIMEOUT.store(300, std::sync::atomic::Ordering::Relaxed);
+    }
     let sizes: Vec<usize> = match args.iter().position(|a| a == "--sizes") {
         Some(i) => args.get(i + 1).map(|s| s.split(',').filter_map(|x| x.trim().replace('_', "").parse().ok()).collect()).unwrap_or_default(),
         None if quick => vec![10, 100, 1000],
@@ -77,23 +82,57 @@ pub fn eha_hand_available() -> bool {
     eha_hand::AVAILABLE
 }
 
+/// Seconds a child may run before it is killed and its measurement reported as
+/// missing (`--timeout`; a compile that grows quadratically must not hang the run).
+static TIMEOUT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1200);
+
 fn run_child(args: &[String]) -> Report {
+    use std::io::Read;
     let exe = std::env::current_exe().unwrap_or_else(|_| "ehac-bench".into());
-    eprintln!("  [child] {}", args.join(" "));
-    match Command::new(exe).arg("--child").args(args).output() {
-        Ok(out) => {
-            let mut r = Report::parse(&String::from_utf8_lossy(&out.stdout));
-            if !out.status.success() {
-                r.set("error", format!("child exited with {}: {}", out.status, String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")));
-            }
-            r
-        }
+    let limit = std::time::Duration::from_secs(TIMEOUT.load(std::sync::atomic::Ordering::Relaxed));
+    let start = std::time::Instant::now();
+    eprint!("  [child] {} ...", args.join(" "));
+    let mut r = Report::default();
+    let spawned = Command::new(exe).arg("--child").args(args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn();
+    let mut child = match spawned {
+        Ok(c) => c,
         Err(e) => {
-            let mut r = Report::default();
             r.set("error", e);
-            r
+            return r;
         }
+    };
+    let mut pipe = |p: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            if let Some(mut p) = p {
+                let _ = p.read_to_string(&mut s);
+            }
+            s
+        })
+    };
+    let out = pipe(child.stdout.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
+    let err = pipe(child.stderr.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break Some(status),
+            Ok(None) if start.elapsed() > limit => {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            Ok(None) => std::thread::sleep(std::time::Duration::from_millis(50)),
+            Err(_) => break None,
+        }
+    };
+    let (out, err) = (out.join().unwrap_or_default(), err.join().unwrap_or_default());
+    r = Report::parse(&out);
+    match status {
+        Some(s) if s.success() => {}
+        Some(s) => r.set("error", format!("child exited with {s}: {}", err.lines().last().unwrap_or(""))),
+        None => r.set("error", format!("timed out after {} s (--timeout)", limit.as_secs())),
     }
+    eprintln!(" {:.1} s", start.elapsed().as_secs_f64());
+    r
 }
 
 /// Instructions per call from two callgrind runs with different call counts.
@@ -486,7 +525,9 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
     let text = rc::eham(n);
     let mut compile_times = Vec::new();
     let mut model = None;
-    for _ in 0..reps {
+    // A single compile for the largest sizes: it is the slowest part of the run.
+    let compile_reps = if n >= 100_000 { 1 } else { reps };
+    for _ in 0..compile_reps {
         drop(model.take());
         let (t, m) = time(|| rc_compile(&text));
         compile_times.push(t);
