@@ -101,7 +101,7 @@ fn run_child(args: &[String]) -> Report {
             return r;
         }
     };
-    let mut pipe = |p: Option<Box<dyn Read + Send>>| {
+    let pipe = |p: Option<Box<dyn Read + Send>>| {
         std::thread::spawn(move || {
             let mut s = String::new();
             if let Some(mut p) = p {
