@@ -72,6 +72,12 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
     r.set("residual_mix", crate::tapesys::op_mix(&compiled.residual));
     r.set("jacobian_mix", crate::tapesys::op_mix(&compiled.jacobian));
 
+    if let (true, Some(table)) = (has_hand(), compiled.pool.tables().first()) {
+        let (e, h, diff) = crate::eha_hand::table_timing(table)?;
+        r.set("table.ehac_ns", e);
+        r.set("table.hand_ns", h);
+        r.set("table.difference", diff);
+    }
     let mut ida_e = ehac_fixed_state(&model)?;
     let (te, ye, ype) = (ida_e.t(), ida_e.y().to_vec(), ida_e.yp().to_vec());
     let n = ye.len();

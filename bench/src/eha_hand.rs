@@ -948,3 +948,23 @@ pub fn check_jacobian(t: f64) -> Result<(f64, usize, usize, f64, f64), String> {
     }
     Ok(worst)
 }
+
+/// Nanoseconds per value of the pump map: ehac's `Table::eval` (the table the
+/// compiled model holds) and the allocation-free evaluation here, timed in
+/// alternation at the same point; also the largest difference of the two values.
+pub fn table_timing(table: &ehac_compiler::table::Table) -> Result<(f64, f64, f64), String> {
+    let map = PumpMap::load()?;
+    let (w, dp) = (157.3, 3.1e6);
+    let (a, b) = (table.eval(w, dp, 0), map.value(w, dp));
+    let (ra, rb, _) = crate::measure::rate_pair(
+        || {
+            crate::measure::keep(table.eval(crate::measure::keep(w), dp, 0));
+        },
+        || {
+            crate::measure::keep(map.value(crate::measure::keep(w), dp));
+        },
+        0.02,
+        7,
+    );
+    Ok((1e9 / ra, 1e9 / rb, (a - b).abs()))
+}

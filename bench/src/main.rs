@@ -179,7 +179,7 @@ fn parent(sizes: &[usize], o: &ParentOptions) {
             for e in [me.0.get("error"), mh.0.get("error")].into_iter().flatten() {
                 r.set("error.mem", e);
             }
-            if o.callgrind && n <= 10_000 {
+            if o.callgrind && n <= 1000 {
                 let iters = if n <= 1000 { (200, 2200) } else { (20, 220) };
                 for (which, kind) in [("ehac", "res"), ("hand", "res"), ("ehac", "jac"), ("hand", "jac")] {
                     if let Some(ir) = callgrind_per_call(&["eval", "rc", which, &ns, kind], iters.0, iters.1) {
@@ -452,6 +452,7 @@ fn print_eha(r: &Report, callgrind: bool) {
     for key in ["steps", "residual_evals", "jacobian_evals", "root_evals", "events"] {
         line(key, r.s(&format!("ehac.{key}")).to_string(), r.s(&format!("hand.{key}")).to_string(), r.f(&format!("ehac.{key}")) / r.f(&format!("hand.{key}")));
     }
+    line("pump map eval [ns]", format!("{:.0}", r.f("table.ehac_ns")), format!("{:.0}", r.f("table.hand_ns")), r.f("table.ehac_ns") / r.f("table.hand_ns"));
     line("peak memory [MiB]", mib(r.f("mem.ehac.hwm_kib")), mib(r.f("mem.hand.hwm_kib")), r.f("mem.ehac.hwm_kib") / r.f("mem.hand.hwm_kib"));
     if hand {
         println!("   agreement at t = 0.5 s: {}", r.s("agreement"));

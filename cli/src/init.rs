@@ -38,7 +38,7 @@ pub fn consistent(ida: &mut Ida<System>, t0: f64, first_step: f64) -> Result<(),
         let sys = ida.system_mut();
         let now = sys.evaluate_relations(t0, &y, &yp);
         if now == sys.state.relations {
-            return Ok(());
+            return algebraic_derivatives(ida, t0, first_step);
         }
         sys.state.relations = now;
     }
@@ -47,19 +47,39 @@ pub fn consistent(ida: &mut Ida<System>, t0: f64, first_step: f64) -> Result<(),
 
 /// Re-initializes after an event at `t`: states keep their values, algebraic
 /// variables and derivatives are recomputed.
-/// `h_before` is the step size reached before the event: the restart tries a
-/// quarter of it (IDA cuts it further if the error test asks) instead of IDA's own
-/// cautious first step.
-pub fn after_event(ida: &mut Ida<System>, t: f64, interval: f64, h_before: f64) -> Result<(), Diagnostic> {
+pub fn after_event(ida: &mut Ida<System>, t: f64, interval: f64) -> Result<(), Diagnostic> {
     let model = ida.system().model;
     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-    let h = h_before.abs();
-    if h > 0.0 {
-        ida.set_initial_step(0.25 * h).map_err(|e| solver_error(model, e))?;
-    }
     ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
     let step = interval.min(1e-3 * interval.max(t.abs()).max(1e-9)).max(1e-12);
-    ida.calc_ic(t + step).map_err(|e| solver_error(model, e))
+    ida.calc_ic(t + step).map_err(|e| solver_error(model, e))?;
+    algebraic_derivatives(ida, t, interval)
+}
+
+/// `IDACalcIC` leaves the derivatives of algebraic variables at their guess, which
+/// IDA's predictor then trusts: the first step's error test on algebraic variables
+/// fails for any step size when they move. They are found here by a forward
+/// difference: a second consistent point a tiny `delta` later, states advanced
+/// along their derivatives. The result is handed to IDA as the restart point.
+fn algebraic_derivatives(ida: &mut Ida<System>, t: f64, interval: f64) -> Result<(), Diagnostic> {
+    let model = ida.system().model;
+    if model.differential.iter().all(|&d| d) {
+        return Ok(());
+    }
+    let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+    let delta = 1e-7 * interval.max(1e-9);
+    let ahead: Vec<f64> = y.iter().zip(&yp).zip(&model.differential).map(|((v, d), &diff)| if diff { v + delta * d } else { *v }).collect();
+    ida.reinit(t + delta, &ahead, &yp).map_err(|e| solver_error(model, e))?;
+    let moved = ida.calc_ic(t + delta + interval.min(1e-3)).map(|()| ida.y().to_vec());
+    let mut yp = yp;
+    if let Ok(later) = moved {
+        for (k, &diff) in model.differential.iter().enumerate() {
+            if !diff {
+                yp[k] = (later[k] - y[k]) / delta;
+            }
+        }
+    }
+    ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))
 }
 
 /// Which states keep their start value when initial equations determine the rest:

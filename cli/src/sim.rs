@@ -360,7 +360,7 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
     let mut sys = System::new(model, p.to_vec());
     let (y0, yp0) = init::initial_guess(&mut sys, t0)?;
     let ida_options =
-        IdaOptions { rtol, atol: rtol * 1e-2, linear_solver: options.linear_solver, suppress_algebraic: true, ..IdaOptions::default() };
+        IdaOptions { rtol, atol: rtol * 1e-2, linear_solver: options.linear_solver, ..IdaOptions::default() };
     let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
     init::consistent(&mut ida, t0, interval.min(t_end - t0))?;
     events.conditions = events.evaluate_conditions(&ida, t0);
@@ -480,7 +480,6 @@ fn handle_event(
         rec.record(ida, t);
     }
     events.count += 1;
-    let h_before = ida.last_step();
     let model = ida.system().model;
     let mut fired = vec![false; model.relations.len()];
     {
@@ -513,7 +512,7 @@ fn handle_event(
         fire_branches(ida, events, &now, if first { &ticking } else { &[] })?;
         events.conditions = now;
         first = false;
-        init::after_event(ida, t, interval, h_before)?;
+        init::after_event(ida, t, interval)?;
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
         let relations_now = sys.evaluate_relations(t, &y, &yp);

@@ -61,17 +61,24 @@ impl Tape {
     /// Runs the tape; `regs` must have `ops.len()` entries (see [`Tape::scratch`]).
     #[inline]
     pub fn run(&self, inp: &Inputs, regs: &mut [f64]) {
-        for (i, op) in self.ops.iter().enumerate() {
+        // The hot loop of every residual and Jacobian evaluation. With `regs` cut to
+        // exactly `ops.len()` and `i` bounded by it, fetching the instruction and
+        // writing its register need no bounds check, and the input slices are read
+        // out of `inp` once instead of per instruction (about 15% fewer instructions
+        // per evaluation, see docs/performance.md).
+        let regs = &mut regs[..self.ops.len()];
+        let Inputs { t, y, yp, p, relations, d, pre } = *inp;
+        for i in 0..regs.len() {
             let r = |k: u32| regs[k as usize];
-            let value = match *op {
-                Op::Y(k) => inp.y[k as usize],
-                Op::Yp(k) => inp.yp[k as usize],
-                Op::P(k) => inp.p[k as usize],
-                Op::Time => inp.t,
+            let value = match self.ops[i] {
+                Op::Y(k) => y[k as usize],
+                Op::Yp(k) => yp[k as usize],
+                Op::P(k) => p[k as usize],
+                Op::Time => t,
                 Op::Const(c) => c,
-                Op::Rel(k) => f64::from(u8::from(inp.relations[k as usize])),
-                Op::D(k) => inp.d[k as usize],
-                Op::Pre(k) => inp.pre[k as usize],
+                Op::Rel(k) => f64::from(u8::from(relations[k as usize])),
+                Op::D(k) => d[k as usize],
+                Op::Pre(k) => pre[k as usize],
                 Op::Neg(a) => -r(a),
                 Op::Add(a, b) => r(a) + r(b),
                 Op::Sub(a, b) => r(a) - r(b),

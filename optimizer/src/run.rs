@@ -204,6 +204,7 @@ fn compile(study: &Study) -> Result<Model, Error> {
 
 fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
     let started = Instant::now();
+    let sim = Simulator { model: compile(study)?, study, simulations: AtomicUsize::new(0) };
     let output = options.output.clone().unwrap_or_else(|| study.output.clone());
     std::fs::create_dir_all(&output).map_err(|source| Error::Io { action: "create", path: output.clone(), source })?;
     let checkpoint_path = output.join(CHECKPOINT);
@@ -212,8 +213,6 @@ fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
     let loaded = if options.resume { Checkpoint::load(&checkpoint_path, &print)? } else { None };
     let resumed = loaded.is_some();
     let mut checkpoint = loaded.unwrap_or(Checkpoint { fingerprint: print, ultimate: None, start: None, finished: Vec::new(), current: None });
-
-    let sim = Simulator { model: compile(study)?, study, simulations: AtomicUsize::new(0) };
     let mut report = Report::new(study);
     report.resumed = resumed;
 

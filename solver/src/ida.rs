@@ -480,25 +480,6 @@ impl<S: DaeSystem> Ida<S> {
         Ok(())
     }
 
-    /// The first step size IDA tries after the next [`Ida::reinit`] (`IDASetInitStep`).
-    /// After an event the solution is usually as smooth as before it, so the step
-    /// size the integrator had reached is a far better start than IDA's cautious
-    /// estimate, which would re-grow it from scratch at every sample instant.
-    pub fn set_initial_step(&mut self, h: f64) -> Result<(), SolverError> {
-        self.begin_call();
-        // SAFETY: `mem` is a live IDA instance.
-        let flag = unsafe { sys::IDASetInitStep(self.mem, h) };
-        self.check("IDASetInitStep", flag)
-    }
-
-    /// Size of the last step taken since the last (re)initialization, 0 before any.
-    pub fn last_step(&self) -> f64 {
-        let mut h = 0.0;
-        // SAFETY: `mem` is a live IDA instance; IDA writes one double.
-        unsafe { sys::IDAGetLastStep(self.mem, &mut h) };
-        h
-    }
-
     /// Counters since [`Ida::new`], across reinitializations.
     pub fn stats(&self) -> SolverStats {
         let mut total = self.finished.clone();
