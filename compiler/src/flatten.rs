@@ -1252,20 +1252,7 @@ impl<'a> Flattener<'a> {
     }
 
     fn node_equations(&mut self, sets: &mut UnionFind, spans: &[Option<(Span, InstId)>]) {
-        let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
-        let mut roots = Vec::new();
-        for (k, span) in spans.iter().enumerate() {
-            if span.is_some() {
-                let root = sets.find(k);
-                let group = groups.entry(root).or_default();
-                if group.is_empty() {
-                    roots.push(root);
-                }
-                group.push(k);
-            }
-        }
-        for root in roots {
-            let members = &groups[&root];
+        for members in &sets.groups(spans.iter().map(Option::is_some)) {
             let Some((span, scope)) = spans[members[0]] else { continue };
             let origin = self.inst(scope).prefix.trim_end_matches('.').to_string();
             let first = &self.nodes[members[0] / 2];
@@ -1307,20 +1294,7 @@ impl<'a> Flattener<'a> {
     }
 
     fn signal_equations(&mut self, sets: &mut UnionFind, spans: &[Option<(Span, InstId, Role)>]) {
-        let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
-        let mut roots = Vec::new();
-        for (k, span) in spans.iter().enumerate() {
-            if span.is_some() {
-                let root = sets.find(k);
-                let group = groups.entry(root).or_default();
-                if group.is_empty() {
-                    roots.push(root);
-                }
-                group.push(k);
-            }
-        }
-        for root in roots {
-            let members = &groups[&root];
+        for members in &sets.groups(spans.iter().map(Option::is_some)) {
             let Some((span, scope, _)) = spans[members[0]] else { continue };
             // A driver is an output seen from outside or an input seen from inside.
             let drivers: Vec<usize> = members
@@ -1472,6 +1446,24 @@ impl UnionFind {
             x = self.parent[x];
         }
         x
+    }
+
+    /// The sets of the elements `used` marks, each in first-seen order, the sets in
+    /// the order of their first element: deterministic, whatever the hashing.
+    fn groups(&mut self, used: impl Iterator<Item = bool>) -> Vec<Vec<usize>> {
+        let mut index: HashMap<usize, usize> = HashMap::new();
+        let mut out: Vec<Vec<usize>> = Vec::new();
+        for (k, used) in used.enumerate() {
+            if used {
+                let root = self.find(k);
+                let slot = *index.entry(root).or_insert_with(|| {
+                    out.push(Vec::new());
+                    out.len() - 1
+                });
+                out[slot].push(k);
+            }
+        }
+        out
     }
 
     fn union(&mut self, a: usize, b: usize) {
