@@ -221,22 +221,29 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Check { source } => {
             let model = Model::compile_file(&source.file, &options(&source))?;
             eprint!("{}", model.warnings());
-            print!("{}", ehac::dump::summary(model.compiled()));
+            emit(&ehac::dump::summary(model.compiled()));
             Ok(())
         }
         Command::Doc { filter, libraries } => {
             let options = CompileOptions { libraries, model: None };
-            print!("{}", ehac::library_doc(&options, &filter)?);
+            emit(&ehac::library_doc(&options, &filter)?);
             Ok(())
         }
         Command::Flatten { source } => {
-            print!("{}", ehac::flatten_file(&source.file, &options(&source))?);
+            emit(&ehac::flatten_file(&source.file, &options(&source))?);
             Ok(())
         }
         Command::Compare { result, reference, signals, rel, band } => compare(&result, &reference, signals.as_deref(), rel, band),
         Command::Optimize { study, threads, resume } => optimize(&study, threads, resume),
         Command::Metrics { result, output, step, control, band } => metrics(&result, output, &step, control, band),
     }
+}
+
+/// Writes a (possibly long) text to stdout; a reader that stops early (`| head`)
+/// is not an error.
+fn emit(text: &str) {
+    use std::io::Write;
+    let _ = std::io::stdout().lock().write_all(text.as_bytes());
 }
 
 /// Prints the step-response criteria of one signal of a result file.

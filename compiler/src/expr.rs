@@ -424,19 +424,21 @@ impl ExprPool {
 
     /// Visits every node reachable from `roots` once, children before parents.
     pub fn postorder(&self, roots: &[ExprId], mut visit: impl FnMut(ExprId)) {
-        let mut seen = vec![false; self.nodes.len()];
+        // A set of the nodes seen, not a flag per arena node: traversals of one
+        // equation must cost what the equation is, not what the whole model is.
+        let mut seen: std::collections::HashSet<ExprId> = std::collections::HashSet::new();
         let mut stack: Vec<(ExprId, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
         while let Some((id, expanded)) = stack.pop() {
             if expanded {
                 visit(id);
                 continue;
             }
-            if std::mem::replace(&mut seen[id.0 as usize], true) {
+            if !seen.insert(id) {
                 continue;
             }
             stack.push((id, true));
             for &c in self.children(id).as_slice().iter().rev() {
-                if !seen[c.0 as usize] {
+                if !seen.contains(&c) {
                     stack.push((c, false));
                 }
             }
