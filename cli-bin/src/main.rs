@@ -11,7 +11,11 @@ use ehac::{CompileOptions, Error, Model, SimOptions};
 use ehac_dsl::Diagnostic;
 
 #[derive(Parser)]
-#[command(name = "ehac", version, about = "Compile and simulate acausal multi-domain models written in .eham")]
+#[command(
+    name = "ehac",
+    version,
+    about = "Compile and simulate acausal multi-domain models written in .eham"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -176,12 +180,26 @@ fn main() -> ExitCode {
 }
 
 fn options(source: &Source) -> CompileOptions {
-    CompileOptions { libraries: source.libraries.clone(), model: source.model.clone() }
+    CompileOptions {
+        libraries: source.libraries.clone(),
+        model: source.model.clone(),
+    }
 }
 
 fn run(command: Command) -> Result<(), Failure> {
     match command {
-        Command::Run { source, stop, interval, tolerance, params, param_files, out, vars, plot, plot_vars } => {
+        Command::Run {
+            source,
+            stop,
+            interval,
+            tolerance,
+            params,
+            param_files,
+            out,
+            vars,
+            plot,
+            plot_vars,
+        } => {
             let started = Instant::now();
             let mut model = Model::compile_file(&source.file, &options(&source))?;
             eprint!("{}", model.warnings());
@@ -191,8 +209,14 @@ fn run(command: Command) -> Result<(), Failure> {
             }
             for p in &params {
                 let Some((name, value)) = p.split_once('=') else {
-                    let d = Diagnostic::error("E0604", format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm"));
-                    return Err(Failure::Diagnostics(Error { diagnostics: d.into(), sources: model.sources().clone() }));
+                    let d = Diagnostic::error(
+                        "E0604",
+                        format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm"),
+                    );
+                    return Err(Failure::Diagnostics(Error {
+                        diagnostics: d.into(),
+                        sources: model.sources().clone(),
+                    }));
                 };
                 model.set_text(name.trim(), value)?;
             }
@@ -200,22 +224,34 @@ fn run(command: Command) -> Result<(), Failure> {
                 stop: stop.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
                 interval: interval.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
                 tolerance,
-                outputs: vars.map(|v| v.split(',').map(|s| s.trim().to_string()).collect()).unwrap_or_default(),
+                outputs: vars
+                    .map(|v| v.split(',').map(|s| s.trim().to_string()).collect())
+                    .unwrap_or_default(),
                 ..SimOptions::default()
             };
             let result = model.simulate(&sim)?;
             let simulated_in = started.elapsed() - compiled_in;
-            ehac::csv::write(&result, &out).map_err(|e| Failure::Message(format!("cannot write `{}`: {e}", out.display())))?;
+            ehac::csv::write(&result, &out)
+                .map_err(|e| Failure::Message(format!("cannot write `{}`: {e}", out.display())))?;
             if let Some(path) = &plot {
                 let groups: Vec<Vec<String>> = match &plot_vars {
-                    Some(spec) => spec.split(';').map(|g| g.split(',').map(|s| s.trim().to_string()).collect()).collect(),
+                    Some(spec) => spec
+                        .split(';')
+                        .map(|g| g.split(',').map(|s| s.trim().to_string()).collect())
+                        .collect(),
                     None => result.names.iter().take(8).map(|n| vec![n.clone()]).collect(),
                 };
                 let title = format!("{} ({})", model.compiled().name, source.file.display());
                 ehac::plot::write(&result, &groups, &title, path).map_err(Failure::Message)?;
                 println!("plotted to {}", path.display());
             }
-            summary(&model, &result, &out, compiled_in.as_secs_f64(), simulated_in.as_secs_f64());
+            summary(
+                &model,
+                &result,
+                &out,
+                compiled_in.as_secs_f64(),
+                simulated_in.as_secs_f64(),
+            );
             Ok(())
         }
         Command::Check { source } => {
@@ -233,9 +269,21 @@ fn run(command: Command) -> Result<(), Failure> {
             emit(&ehac::flatten_file(&source.file, &options(&source))?);
             Ok(())
         }
-        Command::Compare { result, reference, signals, rel, band } => compare(&result, &reference, signals.as_deref(), rel, band),
+        Command::Compare {
+            result,
+            reference,
+            signals,
+            rel,
+            band,
+        } => compare(&result, &reference, signals.as_deref(), rel, band),
         Command::Optimize { study, threads, resume } => optimize(&study, threads, resume),
-        Command::Metrics { result, output, step, control, band } => metrics(&result, output, &step, control, band),
+        Command::Metrics {
+            result,
+            output,
+            step,
+            control,
+            band,
+        } => metrics(&result, output, &step, control, band),
     }
 }
 
@@ -249,17 +297,27 @@ fn emit(text: &str) {
 /// Prints the step-response criteria of one signal of a result file.
 fn metrics(path: &Path, output: String, step: &str, control: Option<String>, band: f64) -> Result<(), Failure> {
     use ehac_optimize::criteria::{Criteria, FinalValue, Signals, Step};
-    let parts: Vec<f64> = step.split(':').map(|p| p.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| {
-        Failure::Message(format!("bad --step `{step}`: expected TIME:FROM:TO, e.g. 0:0:0.005"))
-    })?;
+    let parts: Vec<f64> = step
+        .split(':')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| Failure::Message(format!("bad --step `{step}`: expected TIME:FROM:TO, e.g. 0:0:0.005")))?;
     let [time, from, to] = parts[..] else {
-        return Err(Failure::Message(format!("bad --step `{step}`: expected TIME:FROM:TO, e.g. 0:0:0.005")));
+        return Err(Failure::Message(format!(
+            "bad --step `{step}`: expected TIME:FROM:TO, e.g. 0:0:0.005"
+        )));
     };
     let table = ehac::compare::Table::read(path).map_err(Failure::Message)?;
     let result = ehac::SimResult::from_table(&table);
-    let signals = Signals { output, setpoint: None, control };
+    let signals = Signals {
+        output,
+        setpoint: None,
+        control,
+    };
     let criteria = Criteria::standard(Step { time, from, to }, signals, band, FinalValue::Setpoint);
-    let values = criteria.evaluate(&result).map_err(|e| Failure::Message(e.to_string()))?;
+    let values = criteria
+        .evaluate(&result)
+        .map_err(|e| Failure::Message(e.to_string()))?;
     for (name, value) in criteria.names().iter().zip(values) {
         println!("{name:>14} = {value:.6e}");
     }
@@ -272,7 +330,12 @@ fn optimize(path: &Path, threads: Option<usize>, resume: bool) -> Result<(), Fai
         other => Failure::Message(other.to_string()),
     };
     let study = ehac_optimize::Study::load(path).map_err(failure)?;
-    let options = ehac_optimize::RunOptions { threads, resume, progress: true, ..ehac_optimize::RunOptions::default() };
+    let options = ehac_optimize::RunOptions {
+        threads,
+        resume,
+        progress: true,
+        ..ehac_optimize::RunOptions::default()
+    };
     let cancel = options.cancel.clone();
     // The first Ctrl-C lets the study stop cleanly; a second one, for a study that
     // takes long to get there, ends the process at once.
@@ -292,7 +355,10 @@ fn optimize(path: &Path, threads: Option<usize>, resume: bool) -> Result<(), Fai
         println!("wrote {}", files.join(", "));
     }
     if report.interrupted {
-        eprintln!("interrupted: the best parameters so far are written; continue with `ehac optimize {} --resume`", path.display());
+        eprintln!(
+            "interrupted: the best parameters so far are written; continue with `ehac optimize {} --resume`",
+            path.display()
+        );
         return Err(Failure::Interrupted);
     }
     Ok(())
@@ -301,7 +367,9 @@ fn optimize(path: &Path, threads: Option<usize>, resume: bool) -> Result<(), Fai
 fn compare(result: &Path, reference: &Path, signals: Option<&str>, rel: f64, band: BandKind) -> Result<(), Failure> {
     use ehac::compare::{Band, Options, Signal, Table};
     if !(rel > 0.0 && rel.is_finite()) {
-        return Err(Failure::Message(format!("--rel {rel}: expected a positive number such as 2e-3")));
+        return Err(Failure::Message(format!(
+            "--rel {rel}: expected a positive number such as 2e-3"
+        )));
     }
     let simulated = Table::read(result).map_err(Failure::Message)?;
     let reference = Table::read(reference).map_err(Failure::Message)?;
@@ -321,7 +389,15 @@ fn compare(result: &Path, reference: &Path, signals: Option<&str>, rel: f64, ban
             .collect(),
         None => reference.names.iter().map(|n| Signal::new(n, band)).collect(),
     };
-    let report = ehac::compare::compare(&simulated, &reference, &signals, &Options { rel, ..Options::default() });
+    let report = ehac::compare::compare(
+        &simulated,
+        &reference,
+        &signals,
+        &Options {
+            rel,
+            ..Options::default()
+        },
+    );
     println!("{report}");
     if report.passed() {
         Ok(())
@@ -342,7 +418,13 @@ fn summary(model: &Model, result: &ehac::SimResult, out: &Path, compile_s: f64, 
     let c = model.compiled();
     let s = &result.stats;
     let t_end = result.time.last().copied().unwrap_or_default();
-    println!("{}: {} unknowns ({} states), compiled in {:.1} ms", c.name, c.size(), c.report.states.len(), compile_s * 1e3);
+    println!(
+        "{}: {} unknowns ({} states), compiled in {:.1} ms",
+        c.name,
+        c.size(),
+        c.report.states.len(),
+        compile_s * 1e3
+    );
     println!(
         "simulated to t = {t_end} s in {:.1} ms: {} steps, {} residual and {} Jacobian evaluations, {} events",
         simulate_s * 1e3,
@@ -359,5 +441,10 @@ fn summary(model: &Model, result: &ehac::SimResult, out: &Path, compile_s: f64, 
     if result.names.len() > shown {
         println!("  ... and {} more", result.names.len() - shown);
     }
-    println!("wrote {} rows x {} columns to {}", result.time.len(), result.names.len() + 1, out.display());
+    println!(
+        "wrote {} rows x {} columns to {}",
+        result.time.len(),
+        result.names.len() + 1,
+        out.display()
+    );
 }

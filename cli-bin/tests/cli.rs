@@ -23,7 +23,11 @@ impl Scratch {
 
     fn entries(&self) -> Vec<String> {
         let mut names: Vec<String> = std::fs::read_dir(&self.0)
-            .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+            .map(|d| {
+                d.filter_map(|e| e.ok())
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .collect()
+            })
             .unwrap_or_default();
         names.sort();
         names
@@ -63,10 +67,22 @@ fn example() -> PathBuf {
 
 /// A failure, not a crash: non-zero exit code, the error code, no panic.
 fn assert_failed(out: &Output, code: &str) {
-    let all = format!("exit code {:?}\n--- stdout\n{}--- stderr\n{}", out.code, out.stdout, out.stderr);
-    assert!(matches!(out.code, Some(c) if c != 0), "expected a non-zero exit code:\n{all}");
-    assert!(out.stderr.contains(&format!("error[{code}]")), "expected error {code}:\n{all}");
-    assert!(!out.stderr.contains("panicked") && !out.stderr.contains("RUST_BACKTRACE"), "ehac panicked:\n{all}");
+    let all = format!(
+        "exit code {:?}\n--- stdout\n{}--- stderr\n{}",
+        out.code, out.stdout, out.stderr
+    );
+    assert!(
+        matches!(out.code, Some(c) if c != 0),
+        "expected a non-zero exit code:\n{all}"
+    );
+    assert!(
+        out.stderr.contains(&format!("error[{code}]")),
+        "expected error {code}:\n{all}"
+    );
+    assert!(
+        !out.stderr.contains("panicked") && !out.stderr.contains("RUST_BACKTRACE"),
+        "ehac panicked:\n{all}"
+    );
 }
 
 /// `assert_failed`, and the message points into the source: `file:line:col` and
@@ -76,7 +92,11 @@ fn assert_located(out: &Output, code: &str, location: &str) {
     let Some(at) = out.stderr.find(location) else {
         panic!("expected the location `{location}` in:\n{}", out.stderr);
     };
-    assert!(out.stderr[at..].lines().any(|l| l.contains('^')), "expected a caret line after `{location}`:\n{}", out.stderr);
+    assert!(
+        out.stderr[at..].lines().any(|l| l.contains('^')),
+        "expected a caret line after `{location}`:\n{}",
+        out.stderr
+    );
 }
 
 fn check(test: &str, text: &str) -> Output {
@@ -87,16 +107,26 @@ fn check(test: &str, text: &str) -> Output {
 
 #[test]
 fn syntax_error() {
-    let out = check("syntax", "model Bad\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\nequations\n  r.v = 2 * * 3\nend\n");
+    let out = check(
+        "syntax",
+        "model Bad\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\nequations\n  r.v = 2 * * 3\nend\n",
+    );
     assert_located(&out, "E0101", "bad.eham:5:13");
     assert!(out.stderr.contains("`*`"), "{}", out.stderr);
 }
 
 #[test]
 fn unknown_component() {
-    let out = check("component", "model Bad\n  r = Resistr(R = 1 kOhm)\n  gnd = Ground()\nconnections\n  connect(r.p, gnd.p)\nend\n");
+    let out = check(
+        "component",
+        "model Bad\n  r = Resistr(R = 1 kOhm)\n  gnd = Ground()\nconnections\n  connect(r.p, gnd.p)\nend\n",
+    );
     assert_located(&out, "E0202", "bad.eham:2:7");
-    assert!(out.stderr.contains("`Resistr`") && out.stderr.contains("Resistor"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("`Resistr`") && out.stderr.contains("Resistor"),
+        "{}",
+        out.stderr
+    );
 }
 
 #[test]
@@ -111,14 +141,20 @@ fn unknown_node() {
 
 #[test]
 fn unknown_variable() {
-    let out = check("variable", "model Bad\n  variable x: Voltage\nequations\n  x = y + 1 V\nend\n");
+    let out = check(
+        "variable",
+        "model Bad\n  variable x: Voltage\nequations\n  x = y + 1 V\nend\n",
+    );
     assert_located(&out, "E0201", "bad.eham:4:7");
     assert!(out.stderr.contains("`y`"), "{}", out.stderr);
 }
 
 #[test]
 fn unit_mismatch_in_an_equation() {
-    let out = check("unit", "model Bad\n  variable x: Voltage\n  variable i: Current\nequations\n  x = 1 V\n  i = x + 1 A\nend\n");
+    let out = check(
+        "unit",
+        "model Bad\n  variable x: Voltage\n  variable i: Current\nequations\n  x = 1 V\n  i = x + 1 A\nend\n",
+    );
     assert_located(&out, "E0301", "bad.eham:6:7");
     assert!(out.stderr.contains('V') && out.stderr.contains('A'), "{}", out.stderr);
 }
@@ -132,7 +168,11 @@ fn over_determined_component() {
     );
     assert_located(&out, "E0401", "bad.eham:9:3");
     assert!(out.stderr.contains("over-determined"), "{}", out.stderr);
-    assert!(out.stderr.contains("`x` (Extra)"), "the message names the instance:\n{}", out.stderr);
+    assert!(
+        out.stderr.contains("`x` (Extra)"),
+        "the message names the instance:\n{}",
+        out.stderr
+    );
 }
 
 #[test]
@@ -144,7 +184,11 @@ fn under_determined_component() {
     );
     assert_located(&out, "E0401", "bad.eham:10:3");
     assert!(out.stderr.contains("under-determined"), "{}", out.stderr);
-    assert!(out.stderr.contains("`h` (Half)"), "the message names the instance:\n{}", out.stderr);
+    assert!(
+        out.stderr.contains("`h` (Half)"),
+        "the message names the instance:\n{}",
+        out.stderr
+    );
 }
 
 #[test]
@@ -157,7 +201,11 @@ fn over_determined_by_two_grounds_names_the_instance() {
          connections\n  connect(source.p, r.p, gnd2.p)\n  connect(r.n, source.n, gnd.p)\nend\n",
     );
     assert_located(&out, "E0501", "std/electrical/analog.eham:");
-    assert!(out.stderr.contains("`source`"), "the message names the instance:\n{}", out.stderr);
+    assert!(
+        out.stderr.contains("`source`"),
+        "the message names the instance:\n{}",
+        out.stderr
+    );
 }
 
 #[test]
@@ -168,7 +216,11 @@ fn over_determined_by_parallel_sources_names_the_instances() {
          connections\n  connect(source.p, r.p, src2.p)\n  connect(r.n, source.n, gnd.p, src2.n)\nend\n",
     );
     assert_located(&out, "E0502", "std/electrical/analog.eham:");
-    assert!(out.stderr.contains("`source`") && out.stderr.contains("`src2`"), "the message names the instances:\n{}", out.stderr);
+    assert!(
+        out.stderr.contains("`source`") && out.stderr.contains("`src2`"),
+        "the message names the instances:\n{}",
+        out.stderr
+    );
 }
 
 #[test]
@@ -181,22 +233,50 @@ fn unreadable_file() {
     std::fs::create_dir_all(dir.0.join("adir.eham")).unwrap_or_else(|e| panic!("{e}"));
     let out = ehac(&dir.0, &["check", "adir.eham"]);
     assert_failed(&out, "E0001");
-    assert!(dir.entries().iter().all(|e| e == "adir.eham"), "nothing written: {:?}", dir.entries());
+    assert!(
+        dir.entries().iter().all(|e| e == "adir.eham"),
+        "nothing written: {:?}",
+        dir.entries()
+    );
 }
 
 #[test]
 fn param_flag_without_equals() {
     let dir = Scratch::new("param-eq");
-    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--param", "r.R", "--out", "rc.csv"]);
+    let out = ehac(
+        &dir.0,
+        &[
+            "run",
+            &example().display().to_string(),
+            "--param",
+            "r.R",
+            "--out",
+            "rc.csv",
+        ],
+    );
     assert_failed(&out, "E0604");
-    assert!(out.stderr.contains("r.R") && out.stderr.contains("NAME=VALUE"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("r.R") && out.stderr.contains("NAME=VALUE"),
+        "{}",
+        out.stderr
+    );
     assert!(dir.entries().is_empty(), "nothing written: {:?}", dir.entries());
 }
 
 #[test]
 fn param_flag_unknown_parameter() {
     let dir = Scratch::new("param-unknown");
-    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--param", "r.X=3", "--out", "rc.csv"]);
+    let out = ehac(
+        &dir.0,
+        &[
+            "run",
+            &example().display().to_string(),
+            "--param",
+            "r.X=3",
+            "--out",
+            "rc.csv",
+        ],
+    );
     assert_failed(&out, "E0602");
     assert!(out.stderr.contains("`r.X`"), "{}", out.stderr);
     assert!(dir.entries().is_empty(), "nothing written: {:?}", dir.entries());
@@ -205,17 +285,34 @@ fn param_flag_unknown_parameter() {
 #[test]
 fn param_flag_wrong_unit() {
     let dir = Scratch::new("param-unit");
-    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--param", "r.R=3V", "--out", "rc.csv"]);
+    let out = ehac(
+        &dir.0,
+        &[
+            "run",
+            &example().display().to_string(),
+            "--param",
+            "r.R=3V",
+            "--out",
+            "rc.csv",
+        ],
+    );
     // Points at the declaration of the parameter, which says what unit it takes.
     assert_located(&out, "E0604", "analog.eham:");
-    assert!(out.stderr.contains("`r.R`") && out.stderr.contains("Ohm"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("`r.R`") && out.stderr.contains("Ohm"),
+        "{}",
+        out.stderr
+    );
     assert!(dir.entries().is_empty(), "nothing written: {:?}", dir.entries());
 }
 
 #[test]
 fn unwritable_output_is_an_error_not_a_panic() {
     let dir = Scratch::new("unwritable");
-    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "no/such/dir/rc.csv"]);
+    let out = ehac(
+        &dir.0,
+        &["run", &example().display().to_string(), "--out", "no/such/dir/rc.csv"],
+    );
     assert!(matches!(out.code, Some(c) if c != 0), "{}", out.stderr);
     assert!(out.stderr.contains("no/such/dir/rc.csv"), "{}", out.stderr);
     assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
@@ -224,9 +321,29 @@ fn unwritable_output_is_an_error_not_a_panic() {
 #[test]
 fn run_writes_the_selected_columns() {
     let dir = Scratch::new("run");
-    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "rc.csv", "--vars", "c.v"]);
-    assert_eq!(out.code, Some(0), "--- stdout\n{}--- stderr\n{}", out.stdout, out.stderr);
-    assert!(out.stdout.contains("RCStep") && out.stdout.contains("c.v"), "summary:\n{}", out.stdout);
+    let out = ehac(
+        &dir.0,
+        &[
+            "run",
+            &example().display().to_string(),
+            "--out",
+            "rc.csv",
+            "--vars",
+            "c.v",
+        ],
+    );
+    assert_eq!(
+        out.code,
+        Some(0),
+        "--- stdout\n{}--- stderr\n{}",
+        out.stdout,
+        out.stderr
+    );
+    assert!(
+        out.stdout.contains("RCStep") && out.stdout.contains("c.v"),
+        "summary:\n{}",
+        out.stdout
+    );
     // Only the result: the temporary file was renamed, not left beside it.
     assert_eq!(dir.entries(), ["rc.csv"]);
     let csv = std::fs::read_to_string(dir.0.join("rc.csv")).unwrap_or_default();
@@ -234,8 +351,13 @@ fn run_writes_the_selected_columns() {
     assert_eq!(lines.next(), Some("time [s],c.v [V]"));
     let rows: Vec<(f64, f64)> = lines
         .map(|l| {
-            let (t, v) = l.split_once(',').unwrap_or_else(|| panic!("row `{l}` has not two columns"));
-            (t.parse().unwrap_or_else(|_| panic!("bad time in `{l}`")), v.parse().unwrap_or_else(|_| panic!("bad value in `{l}`")))
+            let (t, v) = l
+                .split_once(',')
+                .unwrap_or_else(|| panic!("row `{l}` has not two columns"));
+            (
+                t.parse().unwrap_or_else(|_| panic!("bad time in `{l}`")),
+                v.parse().unwrap_or_else(|_| panic!("bad value in `{l}`")),
+            )
         })
         .collect();
     // 10 ms at 10 us: 1001 sample times, plus the row before the step at 1 ms.
@@ -245,13 +367,30 @@ fn run_writes_the_selected_columns() {
     let (t_end, v_end) = rows[rows.len() - 1];
     assert!((t_end - 10e-3).abs() < 1e-15, "last time {t_end}");
     let exact = 5.0 * (1.0 - (-9.0_f64).exp());
-    assert!((v_end - exact).abs() < 1e-5, "c.v at 10 ms is {v_end}, expected {exact}");
+    assert!(
+        (v_end - exact).abs() < 1e-5,
+        "c.v at 10 ms is {v_end}, expected {exact}"
+    );
 }
 
 #[test]
 fn run_with_param_changes_the_result() {
     let dir = Scratch::new("run-param");
-    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "rc.csv", "--vars", "c.v", "--param", "r.R=9kOhm", "--stop", "10ms"]);
+    let out = ehac(
+        &dir.0,
+        &[
+            "run",
+            &example().display().to_string(),
+            "--out",
+            "rc.csv",
+            "--vars",
+            "c.v",
+            "--param",
+            "r.R=9kOhm",
+            "--stop",
+            "10ms",
+        ],
+    );
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     let csv = std::fs::read_to_string(dir.0.join("rc.csv")).unwrap_or_default();
     let last = csv.lines().last().unwrap_or_default();
@@ -265,14 +404,38 @@ fn run_with_param_changes_the_result() {
 fn times_in_scientific_notation() {
     // `1e-3` is a number, not 1 with the unit `e-3`.
     let dir = Scratch::new("scientific");
-    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "rc.csv", "--vars", "c.v", "--stop", "2e-3", "--interval", "1e-4"]);
+    let out = ehac(
+        &dir.0,
+        &[
+            "run",
+            &example().display().to_string(),
+            "--out",
+            "rc.csv",
+            "--vars",
+            "c.v",
+            "--stop",
+            "2e-3",
+            "--interval",
+            "1e-4",
+        ],
+    );
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     let csv = std::fs::read_to_string(dir.0.join("rc.csv")).unwrap_or_default();
     // 21 sample times to 2 ms, plus the row before the step at 1 ms.
     assert_eq!(csv.lines().count(), 1 + 22, "{csv}");
     let last = csv.lines().last().unwrap_or_default();
     assert!(last.starts_with("2e-3,"), "last row `{last}`");
-    let out = ehac(&dir.0, &["run", &example().display().to_string(), "--out", "rc.csv", "--stop", "2.5E+0ms"]);
+    let out = ehac(
+        &dir.0,
+        &[
+            "run",
+            &example().display().to_string(),
+            "--out",
+            "rc.csv",
+            "--stop",
+            "2.5E+0ms",
+        ],
+    );
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     assert!(out.stdout.contains("t = 0.0025 s"), "{}", out.stdout);
 }
@@ -282,8 +445,20 @@ fn check_prints_the_structure() {
     let dir = Scratch::new("check");
     let out = ehac(&dir.0, &["check", &example().display().to_string()]);
     assert_eq!(out.code, Some(0), "{}", out.stderr);
-    for expected in ["model RCStep", "states:", "  c.v", "algebraic:", "parameters:", "r.R [Ohm]", "index reduction: none needed"] {
-        assert!(out.stdout.contains(expected), "`{expected}` missing from:\n{}", out.stdout);
+    for expected in [
+        "model RCStep",
+        "states:",
+        "  c.v",
+        "algebraic:",
+        "parameters:",
+        "r.R [Ohm]",
+        "index reduction: none needed",
+    ] {
+        assert!(
+            out.stdout.contains(expected),
+            "`{expected}` missing from:\n{}",
+            out.stdout
+        );
     }
     assert!(out.stderr.is_empty(), "{}", out.stderr);
 }
@@ -293,8 +468,19 @@ fn flatten_prints_the_flat_equations() {
     let dir = Scratch::new("flatten");
     let out = ehac(&dir.0, &["flatten", &example().display().to_string()]);
     assert_eq!(out.code, Some(0), "{}", out.stderr);
-    for expected in ["model RCStep", "parameter r.R [Ohm] = 1000", "variable c.v [V] (start = 0)", "equations", "der(c.v)", "end RCStep"] {
-        assert!(out.stdout.contains(expected), "`{expected}` missing from:\n{}", out.stdout);
+    for expected in [
+        "model RCStep",
+        "parameter r.R [Ohm] = 1000",
+        "variable c.v [V] (start = 0)",
+        "equations",
+        "der(c.v)",
+        "end RCStep",
+    ] {
+        assert!(
+            out.stdout.contains(expected),
+            "`{expected}` missing from:\n{}",
+            out.stdout
+        );
     }
 }
 
@@ -304,7 +490,10 @@ fn doc_lists_components_with_nodes_and_parameters() {
     assert_eq!(out.code, Some(0));
     let text = &out.stdout;
     assert!(text.contains("### `Resistor` (component)"), "{text}");
-    assert!(text.contains("- node `p`: Electrical"), "inherited nodes are listed: {text}");
+    assert!(
+        text.contains("- node `p`: Electrical"),
+        "inherited nodes are listed: {text}"
+    );
     assert!(text.contains("- parameter `R`: Resistance = `1 Ohm`"), "{text}");
     // Every library component is documented.
     let all = ehac(&std::env::temp_dir(), &["doc"]);
@@ -329,13 +518,24 @@ fn optimize_writes_the_table_and_the_plot() {
     dir.write("pid.toml", &pid_study(""));
     let out = ehac(&dir.0, &["optimize", "pid.toml", "--threads", "2"]);
     assert_eq!(out.code, Some(0), "{}", out.stderr);
-    assert!(out.stdout.contains("| Ziegler–Nichols | 1.8 | 1.6206 |"), "{}", out.stdout);
+    assert!(
+        out.stdout.contains("| Ziegler–Nichols | 1.8 | 1.6206 |"),
+        "{}",
+        out.stdout
+    );
     assert!(out.stdout.contains("| overshoot |"), "{}", out.stdout);
     let mut written: Vec<String> = std::fs::read_dir(dir.0.join("pid-results"))
-        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
         .unwrap_or_default();
     written.sort();
-    assert_eq!(written, ["checkpoint.toml", "results.csv", "results.md", "step-responses.svg"]);
+    assert_eq!(
+        written,
+        ["checkpoint.toml", "results.csv", "results.md", "step-responses.svg"]
+    );
     // Resuming the finished study simulates only the table's rows.
     let again = ehac(&dir.0, &["optimize", "pid.toml", "--resume"]);
     assert!(again.stdout.contains("4 simulations"), "{}", again.stdout);
@@ -347,8 +547,17 @@ fn optimize_points_at_study_errors() {
     dir.write("typo.toml", &pid_study("stopp = 1.0\n"));
     let out = ehac(&dir.0, &["optimize", "typo.toml"]);
     assert_eq!(out.code, Some(2), "{}", out.stderr);
-    assert!(out.stderr.starts_with("error: typo.toml:3:1: unknown field `stopp`"), "{}", out.stderr);
+    assert!(
+        out.stderr.starts_with("error: typo.toml:3:1: unknown field `stopp`"),
+        "{}",
+        out.stderr
+    );
     dir.write("param.toml", &pid_study("").replace("name = \"Ki\"", "name = \"Kx\""));
     let out = ehac(&dir.0, &["optimize", "param.toml"]);
-    assert!(out.stderr.contains("param.toml:13:8: model `PidLoop` has no parameter `Kx`"), "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("param.toml:13:8: model `PidLoop` has no parameter `Kx`"),
+        "{}",
+        out.stderr
+    );
 }

@@ -30,8 +30,14 @@ pub struct Table {
 impl Table {
     /// The outputs of a simulation.
     pub fn from_result(result: &SimResult) -> Table {
-        let columns = (0..result.names.len()).map(|j| result.rows.iter().map(|r| r[j]).collect()).collect();
-        Table { names: result.names.clone(), time: result.time.clone(), columns }
+        let columns = (0..result.names.len())
+            .map(|j| result.rows.iter().map(|r| r[j]).collect())
+            .collect();
+        Table {
+            names: result.names.clone(),
+            time: result.time.clone(),
+            columns,
+        }
     }
 
     pub fn read(path: &Path) -> Result<Table, String> {
@@ -45,26 +51,41 @@ impl Table {
     /// stripped.
     pub fn parse(text: &str) -> Result<Table, String> {
         let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-        let Some((_, header)) = lines.next() else { return Err("the file is empty".into()) };
+        let Some((_, header)) = lines.next() else {
+            return Err("the file is empty".into());
+        };
         let fields = split_fields(header);
         if fields.len() < 2 {
             return Err("the header needs a time column and at least one signal".into());
         }
         let names: Vec<String> = fields[1..].iter().map(|f| signal_name(f)).collect();
-        let mut table = Table { columns: vec![Vec::new(); names.len()], names, time: Vec::new() };
+        let mut table = Table {
+            columns: vec![Vec::new(); names.len()],
+            names,
+            time: Vec::new(),
+        };
         for (index, line) in lines {
             let line_no = index + 1;
             let fields = split_fields(line);
             if fields.len() != table.names.len() + 1 {
-                return Err(format!("line {line_no}: {} values, the header has {} columns", fields.len(), table.names.len() + 1));
+                return Err(format!(
+                    "line {line_no}: {} values, the header has {} columns",
+                    fields.len(),
+                    table.names.len() + 1
+                ));
             }
             let mut values = Vec::with_capacity(fields.len());
             for f in &fields {
-                let v: f64 = f.parse().map_err(|_| format!("line {line_no}: `{f}` is not a number"))?;
+                let v: f64 = f
+                    .parse()
+                    .map_err(|_| format!("line {line_no}: `{f}` is not a number"))?;
                 values.push(v);
             }
             if !values[0].is_finite() {
-                return Err(format!("line {line_no}: the time `{}` is not a finite number", fields[0]));
+                return Err(format!(
+                    "line {line_no}: the time `{}` is not a finite number",
+                    fields[0]
+                ));
             }
             if table.time.last().is_some_and(|&last| values[0] < last) {
                 return Err(format!("line {line_no}: time {} goes backwards", values[0]));
@@ -169,12 +190,19 @@ pub struct Signal {
 
 impl Signal {
     pub fn new(name: &str, band: Band) -> Signal {
-        Signal { name: name.to_string(), result: name.to_string(), band }
+        Signal {
+            name: name.to_string(),
+            result: name.to_string(),
+            band,
+        }
     }
 
     /// Compares the simulation's column `result` with the reference's `name`.
     pub fn from_result(self, result: &str) -> Signal {
-        Signal { result: result.to_string(), ..self }
+        Signal {
+            result: result.to_string(),
+            ..self
+        }
     }
 
     /// `result` alone, or `result as name` when they differ.
@@ -199,7 +227,10 @@ pub struct Options {
 impl Default for Options {
     /// The Modelica Association's tolerance, 2e-3, for both.
     fn default() -> Self {
-        Options { rel: 2e-3, window: 2e-3 }
+        Options {
+            rel: 2e-3,
+            window: 2e-3,
+        }
     }
 }
 
@@ -241,7 +272,16 @@ impl SignalReport {
     }
 
     fn problem(name: &str, band: String, problem: String) -> SignalReport {
-        SignalReport { name: name.to_string(), band, scale: 1.0, tolerance: 0.0, compared: 0, skipped: 0, worst: None, problem: Some(problem) }
+        SignalReport {
+            name: name.to_string(),
+            band,
+            scale: 1.0,
+            tolerance: 0.0,
+            compared: 0,
+            skipped: 0,
+            worst: None,
+            problem: Some(problem),
+        }
     }
 }
 
@@ -270,8 +310,17 @@ impl Report {
 /// run, fail with a message instead of a deviation.
 pub fn compare(simulated: &Table, reference: &Table, signals: &[Signal], options: &Options) -> Report {
     if simulated.time.is_empty() || reference.time.is_empty() {
-        let problem = |s: &Signal| SignalReport::problem(&s.label(), band_label(s.band, options.rel), "a table has no rows".into());
-        return Report { signals: signals.iter().map(problem).collect(), ..Report::default() };
+        let problem = |s: &Signal| {
+            SignalReport::problem(
+                &s.label(),
+                band_label(s.band, options.rel),
+                "a table has no rows".into(),
+            )
+        };
+        return Report {
+            signals: signals.iter().map(problem).collect(),
+            ..Report::default()
+        };
     }
     let (t_first, t_last) = (reference.time[0], reference.time[reference.time.len() - 1]);
     let window = options.window * (t_last - t_first);
@@ -279,25 +328,35 @@ pub fn compare(simulated: &Table, reference: &Table, signals: &[Signal], options
     let near_event = |t: f64| events.iter().any(|&e| (t - e).abs() <= window);
     // Float noise in the last digits of a time stamp is not a coverage gap.
     let slack = 1e-9 * (t_last - t_first).abs().max(t_last.abs());
-    let covered = |t: f64| {
-        t >= simulated.time[0] - slack && t <= simulated.time[simulated.time.len() - 1] + slack
-    };
+    let covered = |t: f64| t >= simulated.time[0] - slack && t <= simulated.time[simulated.time.len() - 1] + slack;
     let mut reports = Vec::new();
     for signal in signals {
         let (name, label) = (signal.label(), band_label(signal.band, options.rel));
         let Some(r) = reference.column_index(&signal.name) else {
-            reports.push(SignalReport::problem(&name, label, format!("`{}` is not in the reference", signal.name)));
+            reports.push(SignalReport::problem(
+                &name,
+                label,
+                format!("`{}` is not in the reference", signal.name),
+            ));
             continue;
         };
         let Some(s) = simulated.column_index(&signal.result) else {
-            reports.push(SignalReport::problem(&name, label, format!("`{}` is not in the simulation result", signal.result)));
+            reports.push(SignalReport::problem(
+                &name,
+                label,
+                format!("`{}` is not in the simulation result", signal.result),
+            ));
             continue;
         };
         let y_ref = &reference.columns[r];
         let scale = band_scale(signal.band, y_ref);
         // An identically zero reference has no magnitude to be relative to: the
         // band is then `rel` in the signal's unit.
-        let (scale, label) = if scale > 0.0 { (scale, format!("{label} {scale:.4e}")) } else { (1.0, format!("{label} 0, so absolute")) };
+        let (scale, label) = if scale > 0.0 {
+            (scale, format!("{label} {scale:.4e}"))
+        } else {
+            (1.0, format!("{label} 0, so absolute"))
+        };
         let mut report = SignalReport {
             name,
             band: label,
@@ -328,12 +387,21 @@ pub fn compare(simulated: &Table, reference: &Table, signals: &[Signal], options
             let d = if d.is_nan() { f64::INFINITY } else { d };
             report.compared += 1;
             if report.worst.is_none_or(|w| d > w.deviation) {
-                report.worst = Some(Deviation { time: t, simulated: v, reference: y, deviation: d });
+                report.worst = Some(Deviation {
+                    time: t,
+                    simulated: v,
+                    reference: y,
+                    deviation: d,
+                });
             }
         }
         reports.push(report);
     }
-    Report { events, window, signals: reports }
+    Report {
+        events,
+        window,
+        signals: reports,
+    }
 }
 
 fn band_label(band: Band, rel: f64) -> String {
@@ -373,8 +441,12 @@ pub struct Point {
 pub fn compare_points(simulated: &Table, points: &[Point], abs: f64, rel: f64) -> Report {
     let label = format!("{abs:e} + {rel:e} x |ref|");
     if simulated.time.is_empty() {
-        let problem = |p: &Point| SignalReport::problem(&p.name, label.clone(), "the simulation result has no rows".into());
-        return Report { signals: points.iter().map(problem).collect(), ..Report::default() };
+        let problem =
+            |p: &Point| SignalReport::problem(&p.name, label.clone(), "the simulation result has no rows".into());
+        return Report {
+            signals: points.iter().map(problem).collect(),
+            ..Report::default()
+        };
     }
     let (t0, t1) = (simulated.time[0], simulated.time[simulated.time.len() - 1]);
     let slack = 1e-9 * (t1 - t0).abs().max(t1.abs());
@@ -382,11 +454,19 @@ pub fn compare_points(simulated: &Table, points: &[Point], abs: f64, rel: f64) -
     for p in points {
         let label = label.clone();
         let Some(s) = simulated.column_index(&p.name) else {
-            reports.push(SignalReport::problem(&p.name, label, format!("`{}` is not in the simulation result", p.name)));
+            reports.push(SignalReport::problem(
+                &p.name,
+                label,
+                format!("`{}` is not in the simulation result", p.name),
+            ));
             continue;
         };
         if p.time < t0 - slack || p.time > t1 + slack {
-            reports.push(SignalReport::problem(&p.name, label, format!("the simulation covers t = {t0} .. {t1} s, not t = {} s", p.time)));
+            reports.push(SignalReport::problem(
+                &p.name,
+                label,
+                format!("the simulation covers t = {t0} .. {t1} s, not t = {} s", p.time),
+            ));
             continue;
         }
         let v = simulated.value_at(s, p.time);
@@ -400,18 +480,32 @@ pub fn compare_points(simulated: &Table, points: &[Point], abs: f64, rel: f64) -
             tolerance: abs + rel * scale,
             compared: 1,
             skipped: 0,
-            worst: Some(Deviation { time: p.time, simulated: v, reference: p.value, deviation: d }),
+            worst: Some(Deviation {
+                time: p.time,
+                simulated: v,
+                reference: p.value,
+                deviation: d,
+            }),
             problem: None,
         });
     }
-    Report { events: Vec::new(), window: 0.0, signals: reports }
+    Report {
+        events: Vec::new(),
+        window: 0.0,
+        signals: reports,
+    }
 }
 
 impl fmt::Display for Report {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if !self.events.is_empty() {
             let times: Vec<String> = self.events.iter().map(|t| format!("{t}")).collect();
-            writeln!(f, "events in the reference at t = {} s; rows within ±{} s of them are skipped", times.join(", "), number(self.window))?;
+            writeln!(
+                f,
+                "events in the reference at t = {} s; rows within ±{} s of them are skipped",
+                times.join(", "),
+                number(self.window)
+            )?;
         }
         let width = self.signals.iter().map(|s| s.name.len()).max().unwrap_or(0).max(6);
         writeln!(
@@ -423,7 +517,11 @@ impl fmt::Display for Report {
             let verdict = if s.passed() { "ok" } else { "FAIL" };
             match (&s.problem, s.worst) {
                 (Some(problem), _) => writeln!(f, "{:width$}  {verdict:6}  {problem}", s.name)?,
-                (None, None) => writeln!(f, "{:width$}  {verdict:6}  no rows compared ({} skipped)", s.name, s.skipped)?,
+                (None, None) => writeln!(
+                    f,
+                    "{:width$}  {verdict:6}  no rows compared ({} skipped)",
+                    s.name, s.skipped
+                )?,
                 (None, Some(w)) => writeln!(
                     f,
                     "{:width$}  {verdict:6}  {:>9.3e}  {:>9.3e}  {:>9.3e}  {:>10}  {:>22}  {:>22}  {:>6}  {:>7}  {}",
@@ -490,7 +588,12 @@ mod tests {
         let mut simulated = reference.clone();
         simulated.columns[0][4] += 0.02; // 4e-3 of the peak 5, at t = 1.5
         let options = Options { rel: 2e-3, window: 0.1 };
-        let report = compare(&simulated, &reference, &[Signal::new("x", Band::Peak), Signal::new("y", Band::Peak)], &options);
+        let report = compare(
+            &simulated,
+            &reference,
+            &[Signal::new("x", Band::Peak), Signal::new("y", Band::Peak)],
+            &options,
+        );
         let x = &report.signals[0];
         assert!(!x.passed());
         let w = x.worst.expect("rows were compared");
@@ -500,7 +603,10 @@ mod tests {
         assert_eq!(x.skipped, 3);
         assert!(report.signals[1].problem.is_some());
         let text = report.to_string();
-        assert!(text.contains("FAIL") && text.contains("2 of 2 signals outside"), "{text}");
+        assert!(
+            text.contains("FAIL") && text.contains("2 of 2 signals outside"),
+            "{text}"
+        );
     }
 
     #[test]
@@ -511,7 +617,12 @@ mod tests {
         let options = Options::default();
         let peak = compare(&simulated, &reference, &[Signal::new("s", Band::Peak)], &options);
         let range = compare(&simulated, &reference, &[Signal::new("s", Band::Range)], &options);
-        let around = compare(&simulated, &reference, &[Signal::new("s", Band::Around(-0.5))], &options);
+        let around = compare(
+            &simulated,
+            &reference,
+            &[Signal::new("s", Band::Around(-0.5))],
+            &options,
+        );
         assert!(peak.passed());
         assert!(!range.passed() && !around.passed());
     }

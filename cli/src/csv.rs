@@ -7,7 +7,10 @@ use std::path::Path;
 use crate::SimResult;
 
 pub fn write(result: &SimResult, path: &Path) -> std::io::Result<()> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("results.csv");
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let written = write_to(result, &tmp).and_then(|()| std::fs::rename(&tmp, path));

@@ -59,13 +59,30 @@ fn component(library: &Library, sources: &SourceMap, c: &ComponentDecl, out: &mu
         let line = match e {
             Element::Node(n) => format!("- node `{}`: {}{}", n.name.name, n.domain.name, doc(&n.doc)),
             Element::Port(p) => {
-                let dir = if p.direction == ehac_dsl::ast::Direction::Input { "input" } else { "output" };
+                let dir = if p.direction == ehac_dsl::ast::Direction::Input {
+                    "input"
+                } else {
+                    "output"
+                };
                 format!("- {dir} `{}`: {}{}", p.name.name, type_text(p.ty.as_ref()), doc(&p.doc))
             }
             Element::Parameter(p) => {
-                let default = p.default.as_ref().map(|d| format!(" = `{}`", sources.snippet(d.span))).unwrap_or_default();
-                let kind = if p.structural { "structural parameter" } else { "parameter" };
-                format!("- {kind} `{}`: {}{default}{}", p.name.name, type_text(p.ty.as_ref()), doc(&p.doc))
+                let default = p
+                    .default
+                    .as_ref()
+                    .map(|d| format!(" = `{}`", sources.snippet(d.span)))
+                    .unwrap_or_default();
+                let kind = if p.structural {
+                    "structural parameter"
+                } else {
+                    "parameter"
+                };
+                format!(
+                    "- {kind} `{}`: {}{default}{}",
+                    p.name.name,
+                    type_text(p.ty.as_ref()),
+                    doc(&p.doc)
+                )
             }
             Element::Table(t) => format!("- table `{}`{}", t.name.name, doc(&t.doc)),
             Element::Instance(i) => format!("- part `{}`: {}{}", i.name.name, i.component.name, doc(&i.doc)),

@@ -14,11 +14,18 @@ use crate::sim::{solver_error, System};
 /// Start values (0 where none is given) and zero derivatives; relations evaluated there.
 pub fn initial_guess(sys: &mut System, t0: f64) -> Result<(Vec<f64>, Vec<f64>), Diagnostic> {
     let model = sys.model;
-    let y: Vec<f64> = model.start.iter().map(|(s, _)| s.map_or(0.0, |e| params::eval(model, e, &sys.state.p))).collect();
+    let y: Vec<f64> = model
+        .start
+        .iter()
+        .map(|(s, _)| s.map_or(0.0, |e| params::eval(model, e, &sys.state.p)))
+        .collect();
     let yp = vec![0.0; y.len()];
     if let Some(k) = y.iter().position(|v| !v.is_finite()) {
-        return Err(Diagnostic::error("E0706", format!("the start value of `{}` is not a finite number", model.column_names[k]))
-            .with_help("check the parameters it is computed from"));
+        return Err(Diagnostic::error(
+            "E0706",
+            format!("the start value of `{}` is not a finite number", model.column_names[k]),
+        )
+        .with_help("check the parameters it is computed from"));
     }
     sys.state.relations = sys.evaluate_relations(t0, &y, &yp);
     Ok((y, yp))
@@ -42,7 +49,10 @@ pub fn consistent(ida: &mut Ida<System>, t0: f64, first_step: f64) -> Result<(),
         }
         sys.state.relations = now;
     }
-    Err(Diagnostic::error("E0705", "relations keep switching during initialization"))
+    Err(Diagnostic::error(
+        "E0705",
+        "relations keep switching during initialization",
+    ))
 }
 
 /// Re-initializes after an event at `t`: states keep their values, algebraic
@@ -68,7 +78,12 @@ fn algebraic_derivatives(ida: &mut Ida<System>, t: f64, interval: f64) -> Result
     }
     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
     let delta = 1e-7 * interval.max(1e-9);
-    let ahead: Vec<f64> = y.iter().zip(&yp).zip(&model.differential).map(|((v, d), &diff)| if diff { v + delta * d } else { *v }).collect();
+    let ahead: Vec<f64> = y
+        .iter()
+        .zip(&yp)
+        .zip(&model.differential)
+        .map(|((v, d), &diff)| if diff { v + delta * d } else { *v })
+        .collect();
     ida.reinit(t + delta, &ahead, &yp).map_err(|e| solver_error(model, e))?;
     let moved = ida.calc_ic(t + delta + interval.min(1e-3)).map(|()| ida.y().to_vec());
     let mut yp = yp;
@@ -92,7 +107,10 @@ fn fixed_states(sys: &System) -> Result<Vec<usize>, Diagnostic> {
         let span = model.initial_spans[0];
         return Err(Diagnostic::error(
             "E0707",
-            format!("initialization is over-determined: {initial} initial equations for {} states", states.len()),
+            format!(
+                "initialization is over-determined: {initial} initial equations for {} states",
+                states.len()
+            ),
         )
         .at(span, "initial equations start here"));
     };
@@ -115,7 +133,10 @@ fn fixed_states(sys: &System) -> Result<Vec<usize>, Diagnostic> {
     if let Some(&c) = chosen.iter().find(|&&c| rank(c) == 3) {
         return Err(Diagnostic::error(
             "E0707",
-            format!("initialization is under-determined: `{}` has `fixed = false` but no initial equation determines it", model.column_names[c]),
+            format!(
+                "initialization is under-determined: `{}` has `fixed = false` but no initial equation determines it",
+                model.column_names[c]
+            ),
         ));
     }
     Ok(chosen)
@@ -133,7 +154,10 @@ fn newton(ida: &mut Ida<System>, t0: f64) -> Result<(), Diagnostic> {
     }
     let fixed = fixed_states(ida.system())?;
     let p = ida.system().state.p.clone();
-    let targets: Vec<f64> = fixed.iter().map(|&c| model.start[c].0.map_or(0.0, |e| params::eval(model, e, &p))).collect();
+    let targets: Vec<f64> = fixed
+        .iter()
+        .map(|&c| model.start[c].0.map_or(0.0, |e| params::eval(model, e, &p)))
+        .collect();
     let unknowns = n + states.len();
     let (mut y, mut yp) = (ida.y().to_vec(), ida.yp().to_vec());
     let nnz = model.jac_entries.len();
@@ -142,7 +166,13 @@ fn newton(ida: &mut Ida<System>, t0: f64) -> Result<(), Diagnostic> {
     let mut init_jac_regs = model.initial_jac_tape.scratch();
     let mut f = vec![0.0; n];
     let mut g = vec![0.0; model.initial.outputs.len()];
-    let residual = |ida: &mut Ida<System>, y: &[f64], yp: &[f64], f: &mut [f64], g: &mut [f64], regs: &mut [f64]| -> DVector<f64> {
+    let residual = |ida: &mut Ida<System>,
+                    y: &[f64],
+                    yp: &[f64],
+                    f: &mut [f64],
+                    g: &mut [f64],
+                    regs: &mut [f64]|
+     -> DVector<f64> {
         let sys = ida.system_mut();
         ehac_solver::DaeSystem::residual(sys, t0, y, yp, f);
         let inp = sys.inputs(t0, y, yp);
@@ -170,7 +200,11 @@ fn newton(ida: &mut Ida<System>, t0: f64) -> Result<(), Diagnostic> {
             let inp = sys.inputs(t0, &y, &yp);
             model.initial_jac_tape.run(&inp, &mut init_jac_regs);
         }
-        let reg = |o: Option<u32>| o.map_or(0.0, |k| init_jac_regs[model.initial_jac_tape.outputs[k as usize] as usize]);
+        let reg = |o: Option<u32>| {
+            o.map_or(0.0, |k| {
+                init_jac_regs[model.initial_jac_tape.outputs[k as usize] as usize]
+            })
+        };
         for e in &model.initial_jac {
             let (row, col) = (n + e.row as usize, e.col as usize);
             jac[(row, col)] += reg(e.dy);
@@ -182,8 +216,11 @@ fn newton(ida: &mut Ida<System>, t0: f64) -> Result<(), Diagnostic> {
             jac[(n + g.len() + i, c)] = 1.0;
         }
         let Some(step) = jac.lu().solve(&(-&r)) else {
-            return Err(Diagnostic::error("E0708", "the initialization problem is singular")
-                .with_help("the initial equations and fixed start values do not determine the states; change which are given"));
+            return Err(
+                Diagnostic::error("E0708", "the initialization problem is singular").with_help(
+                    "the initial equations and fixed start values do not determine the states; change which are given",
+                ),
+            );
         };
         let mut lambda = 1.0;
         loop {
@@ -204,7 +241,10 @@ fn newton(ida: &mut Ida<System>, t0: f64) -> Result<(), Diagnostic> {
     }
     let worst = r.iamax();
     if r[worst].abs() >= 1e-8 || !r[worst].is_finite() {
-        let mut d = Diagnostic::error("E0709", format!("initialization did not converge (largest residual {:.3e})", r[worst]));
+        let mut d = Diagnostic::error(
+            "E0709",
+            format!("initialization did not converge (largest residual {:.3e})", r[worst]),
+        );
         if worst < n {
             d = d.at(model.row_spans[worst], "this equation is not satisfied");
         } else if worst < n + g.len() {

@@ -13,10 +13,10 @@
 pub mod compare;
 pub mod csv;
 mod doc;
-pub mod plot;
 mod init;
 mod loader;
 mod params;
+pub mod plot;
 pub mod render;
 mod sim;
 
@@ -50,7 +50,10 @@ pub struct Error {
 
 impl Error {
     fn new(diagnostics: impl Into<Diagnostics>, sources: SourceMap) -> Self {
-        Error { diagnostics: diagnostics.into(), sources }
+        Error {
+            diagnostics: diagnostics.into(),
+            sources,
+        }
     }
 
     /// The diagnostics as text with file:line:col and carets (no colors).
@@ -104,7 +107,11 @@ impl Model {
         COMPILATIONS.fetch_add(1, Ordering::Relaxed);
         let compiled = ehac_compiler::compile(library, name).map_err(|d| Error::new(d, sources.clone()))?;
         let overrides = vec![None; compiled.params.len()];
-        Ok(Model { compiled: Arc::new(compiled), sources: Arc::new(sources), overrides })
+        Ok(Model {
+            compiled: Arc::new(compiled),
+            sources: Arc::new(sources),
+            overrides,
+        })
     }
 
     /// Warnings of the compilation (ignored start values, ...), rendered with
@@ -144,7 +151,10 @@ impl Model {
     /// Returns how many parameters were set.
     pub fn set_file(&mut self, path: &Path) -> Result<usize, Error> {
         let text = std::fs::read_to_string(path).map_err(|e| {
-            self.error(Diagnostic::error("E0001", format!("cannot read parameter file `{}`: {e}", path.display())))
+            self.error(Diagnostic::error(
+                "E0001",
+                format!("cannot read parameter file `{}`: {e}", path.display()),
+            ))
         })?;
         let mut sources = (*self.sources).clone();
         let file = sources.add(path, text.clone());

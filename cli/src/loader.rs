@@ -48,7 +48,8 @@ pub fn load_text(name: &str, text: &str, options: &CompileOptions) -> Result<(So
     match model {
         Some(m) => Ok((sources, library, m)),
         None => Err(Error::new(
-            Diagnostic::error("E0002", format!("`{name}` declares no model")).with_help("declare a `model`, or pick a component with `--model NAME`"),
+            Diagnostic::error("E0002", format!("`{name}` declares no model"))
+                .with_help("declare a `model`, or pick a component with `--model NAME`"),
             sources,
         )),
     }
@@ -61,7 +62,13 @@ fn load_libraries(options: &CompileOptions, extra: Option<PathBuf>) -> (SourceMa
     let mut library = Library::new();
     let mut diags = Diagnostics::new();
     for (path, text) in ehac_stdlib::files() {
-        add(&mut sources, &mut library, &mut diags, PathBuf::from(format!("std/{path}")), text.to_string());
+        add(
+            &mut sources,
+            &mut library,
+            &mut diags,
+            PathBuf::from(format!("std/{path}")),
+            text.to_string(),
+        );
     }
     let mut dirs = options.libraries.clone();
     dirs.extend(extra.filter(|d| !options.libraries.contains(d)));
@@ -74,11 +81,17 @@ fn load_libraries(options: &CompileOptions, extra: Option<PathBuf>) -> (SourceMa
                 for file in files {
                     match std::fs::read_to_string(&file) {
                         Ok(text) => add(&mut sources, &mut library, &mut diags, file, text),
-                        Err(e) => diags.push(Diagnostic::error("E0001", format!("cannot read `{}`: {e}", file.display()))),
+                        Err(e) => diags.push(Diagnostic::error(
+                            "E0001",
+                            format!("cannot read `{}`: {e}", file.display()),
+                        )),
                     }
                 }
             }
-            Err(e) => diags.push(Diagnostic::error("E0001", format!("cannot read library directory `{}`: {e}", dir.display()))),
+            Err(e) => diags.push(Diagnostic::error(
+                "E0001",
+                format!("cannot read library directory `{}`: {e}", dir.display()),
+            )),
         }
     }
     (sources, library, diags)
@@ -115,10 +128,17 @@ fn load_tables(file: &mut File, dir: &Path, diags: &mut Diagnostics) {
         let Item::Component(c) = item else { continue };
         for element in &mut c.elements {
             let Element::Table(t) = element else { continue };
-            let TableData::File { path, span } = &t.data else { continue };
+            let TableData::File { path, span } = &t.data else {
+                continue;
+            };
             let full = dir.join(path);
             match std::fs::read_to_string(&full) {
-                Ok(text) => t.data = TableData::Rows { rows: csv_rows(&text), span: *span },
+                Ok(text) => {
+                    t.data = TableData::Rows {
+                        rows: csv_rows(&text),
+                        span: *span,
+                    }
+                }
                 Err(e) => diags.push(
                     Diagnostic::error("E0003", format!("cannot read table file `{}`: {e}", full.display()))
                         .at(*span, "table data from here"),

@@ -24,9 +24,12 @@ pub fn lookup(model: &CompiledModel, name: &str) -> Result<usize, Diagnostic> {
     };
     let info = &model.params[p.0 as usize];
     if info.structural {
-        return Err(Diagnostic::error("E0603", format!("`{name}` is a structural parameter: changing it needs a new compile"))
-            .at(info.span, "declared `structural` here")
-            .with_help("change it in the source (or with a modifier) and compile again"));
+        return Err(Diagnostic::error(
+            "E0603",
+            format!("`{name}` is a structural parameter: changing it needs a new compile"),
+        )
+        .at(info.span, "declared `structural` here")
+        .with_help("change it in the source (or with a modifier) and compile again"));
     }
     Ok(p.0 as usize)
 }
@@ -35,15 +38,22 @@ pub fn lookup(model: &CompiledModel, name: &str) -> Result<usize, Diagnostic> {
 pub fn parse_value(info: &ParamInfo, text: &str) -> Result<f64, Diagnostic> {
     let text = text.trim();
     let (value, unit) = split_number(text).ok_or_else(|| {
-        Diagnostic::error("E0604", format!("`{text}` is not a number with an optional unit")).with_help("write e.g. `2.5`, `10 mH`, `2bar` or `100 1/s`")
+        Diagnostic::error("E0604", format!("`{text}` is not a number with an optional unit"))
+            .with_help("write e.g. `2.5`, `10 mH`, `2bar` or `100 1/s`")
     })?;
     if unit.is_empty() {
         return Ok(value);
     }
     let u = units::parse_unit(unit).map_err(|e| Diagnostic::error("E0604", format!("in `{text}`: {}", e.message)))?;
     if u.dim != info.dim {
-        return Err(Diagnostic::error("E0604", format!("unit mismatch: `{}` is in {}, `{text}` is in {}", info.name, info.dim, u.dim))
-            .at(info.span, format!("declared here, in {}", info.dim)));
+        return Err(Diagnostic::error(
+            "E0604",
+            format!(
+                "unit mismatch: `{}` is in {}, `{text}` is in {}",
+                info.name, info.dim, u.dim
+            ),
+        )
+        .at(info.span, format!("declared here, in {}", info.dim)));
     }
     Ok(value * u.scale)
 }
@@ -97,7 +107,10 @@ pub fn values(model: &CompiledModel, overrides: &[Option<f64>]) -> Vec<f64> {
         let i = id.0 as usize;
         p[i] = match overrides[i] {
             Some(v) => v,
-            None => model.pool.as_const(model.params[i].default).unwrap_or_else(|| model.pool.eval(model.params[i].default, &Params(&p))),
+            None => model
+                .pool
+                .as_const(model.params[i].default)
+                .unwrap_or_else(|| model.pool.eval(model.params[i].default, &Params(&p))),
         };
     }
     p

@@ -20,10 +20,15 @@ const COLORS: [RGBColor; 6] = [
 pub fn write(result: &SimResult, groups: &[Vec<String>], title: &str, path: &Path) -> Result<(), String> {
     for name in groups.iter().flatten() {
         if result.column_index(name).is_none() {
-            return Err(format!("cannot plot `{name}`: it is not among the written variables (see --vars)"));
+            return Err(format!(
+                "cannot plot `{name}`: it is not among the written variables (see --vars)"
+            ));
         }
     }
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let file = path.file_name().and_then(|n| n.to_str()).unwrap_or("plot.svg");
     let tmp = dir.join(format!(".{file}.{}.tmp", std::process::id()));
     let drawn = draw(result, groups, title, &tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
@@ -39,7 +44,10 @@ fn draw(result: &SimResult, groups: &[Vec<String>], title: &str, path: &Path) ->
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
     let panels = root.split_evenly((groups.len().max(1), 1));
-    let (t0, t1) = (result.time.first().copied().unwrap_or(0.0), result.time.last().copied().unwrap_or(1.0));
+    let (t0, t1) = (
+        result.time.first().copied().unwrap_or(0.0),
+        result.time.last().copied().unwrap_or(1.0),
+    );
     for (panel, group) in panels.iter().zip(groups) {
         let series: Vec<(String, Vec<(f64, f64)>)> = group
             .iter()
@@ -54,8 +62,16 @@ fn draw(result: &SimResult, groups: &[Vec<String>], title: &str, path: &Path) ->
             .filter(|v| v.is_finite())
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
         let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 1.0) };
-        let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.5 * lo.abs().max(1.0) };
-        let unit = group.first().and_then(|n| result.column_index(n)).map(|j| result.units[j].clone()).unwrap_or_default();
+        let pad = if hi > lo {
+            0.05 * (hi - lo)
+        } else {
+            0.5 * lo.abs().max(1.0)
+        };
+        let unit = group
+            .first()
+            .and_then(|n| result.column_index(n))
+            .map(|j| result.units[j].clone())
+            .unwrap_or_default();
         let mut chart = ChartBuilder::on(panel)
             .margin(12)
             .x_label_area_size(36)

@@ -17,10 +17,16 @@ fn files(sources: &SourceMap) -> SimpleFiles<String, &str> {
 fn report(d: &Diagnostic) -> Report<usize> {
     let mut labels = Vec::new();
     if let Some(p) = &d.primary {
-        labels.push(ReportLabel::primary(p.span.file.0 as usize, p.span.start as usize..p.span.end as usize).with_message(&p.message));
+        labels.push(
+            ReportLabel::primary(p.span.file.0 as usize, p.span.start as usize..p.span.end as usize)
+                .with_message(&p.message),
+        );
     }
     for l in &d.secondary {
-        labels.push(ReportLabel::secondary(l.span.file.0 as usize, l.span.start as usize..l.span.end as usize).with_message(&l.message));
+        labels.push(
+            ReportLabel::secondary(l.span.file.0 as usize, l.span.start as usize..l.span.end as usize)
+                .with_message(&l.message),
+        );
     }
     let mut notes = d.notes.clone();
     if let Some(h) = &d.help {
@@ -30,7 +36,11 @@ fn report(d: &Diagnostic) -> Report<usize> {
         ehac_dsl::Severity::Error => Report::error(),
         ehac_dsl::Severity::Warning => Report::warning(),
     };
-    report.with_code(d.code).with_message(&d.message).with_labels(labels).with_notes(notes)
+    report
+        .with_code(d.code)
+        .with_message(&d.message)
+        .with_labels(labels)
+        .with_notes(notes)
 }
 
 /// Plain text, for tests and for non-terminal output.

@@ -38,7 +38,9 @@ pub struct SimResult {
 impl SimResult {
     /// A result read back from a CSV file (units unknown, no solver statistics).
     pub fn from_table(table: &crate::compare::Table) -> SimResult {
-        let rows = (0..table.time.len()).map(|k| table.columns.iter().map(|c| c[k]).collect()).collect();
+        let rows = (0..table.time.len())
+            .map(|k| table.columns.iter().map(|c| c[k]).collect())
+            .collect();
         SimResult {
             names: table.names.clone(),
             units: vec![String::new(); table.names.len()],
@@ -92,7 +94,15 @@ pub(crate) struct State {
 
 impl State {
     pub fn inputs<'a>(&'a self, t: f64, y: &'a [f64], yp: &'a [f64]) -> Inputs<'a> {
-        Inputs { t, y, yp, p: &self.p, relations: &self.relations, d: &self.d, pre: &self.pre }
+        Inputs {
+            t,
+            y,
+            yp,
+            p: &self.p,
+            relations: &self.relations,
+            d: &self.d,
+            pre: &self.pre,
+        }
     }
 }
 
@@ -114,17 +124,35 @@ impl<'m> System<'m> {
     pub fn new(model: &'m CompiledModel, p: Vec<f64>) -> Self {
         let out = |o: Option<u32>| o.map_or(u32::MAX, |k| model.jacobian.outputs[k as usize]);
         let jac_regs = model.jac_entries.iter().map(|e| (out(e.dy), out(e.dyp))).collect();
-        let root_relations = model.relations.iter().enumerate().filter(|(_, r)| r.root.is_some()).map(|(i, _)| i).collect();
-        let d: Vec<f64> = model.discrete.iter().map(|(_, start)| start.map_or(0.0, |e| params::eval(model, e, &p))).collect();
+        let root_relations = model
+            .relations
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.root.is_some())
+            .map(|(i, _)| i)
+            .collect();
+        let d: Vec<f64> = model
+            .discrete
+            .iter()
+            .map(|(_, start)| start.map_or(0.0, |e| params::eval(model, e, &p)))
+            .collect();
         System {
             model,
-            state: State { relations: vec![false; model.relations.len()], pre: d.clone(), d, p },
+            state: State {
+                relations: vec![false; model.relations.len()],
+                pre: d.clone(),
+                d,
+                p,
+            },
             residual_regs: model.residual.scratch(),
             jacobian_regs: model.jacobian.scratch(),
             root_regs: model.roots.scratch(),
             jac_regs,
             root_relations,
-            sparsity: Sparsity { col_start: model.col_start.clone(), row_index: model.row_index.clone() },
+            sparsity: Sparsity {
+                col_start: model.col_start.clone(),
+                row_index: model.row_index.clone(),
+            },
         }
     }
 
@@ -134,10 +162,20 @@ impl<'m> System<'m> {
 
     /// `dF/dy` (with `cj = 0`) and `dF/dy'` values per nonzero, for initialization.
     pub fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
-        self.model.jacobian.run(&self.state.inputs(t, y, yp), &mut self.jacobian_regs);
+        self.model
+            .jacobian
+            .run(&self.state.inputs(t, y, yp), &mut self.jacobian_regs);
         for (k, &(a, b)) in self.jac_regs.iter().enumerate() {
-            dy[k] = if a == u32::MAX { 0.0 } else { self.jacobian_regs[a as usize] };
-            dyp[k] = if b == u32::MAX { 0.0 } else { self.jacobian_regs[b as usize] };
+            dy[k] = if a == u32::MAX {
+                0.0
+            } else {
+                self.jacobian_regs[a as usize]
+            };
+            dyp[k] = if b == u32::MAX {
+                0.0
+            } else {
+                self.jacobian_regs[b as usize]
+            };
         }
     }
 
@@ -181,7 +219,9 @@ impl DaeSystem for System<'_> {
     }
 
     fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
-        self.model.residual.eval(&self.state.inputs(t, y, yp), &mut self.residual_regs, out);
+        self.model
+            .residual
+            .eval(&self.state.inputs(t, y, yp), &mut self.residual_regs, out);
     }
 
     fn jacobian_sparsity(&self) -> &Sparsity {
@@ -189,7 +229,9 @@ impl DaeSystem for System<'_> {
     }
 
     fn jacobian(&mut self, t: f64, y: &[f64], yp: &[f64], cj: f64, values: &mut [f64]) {
-        self.model.jacobian.run(&self.state.inputs(t, y, yp), &mut self.jacobian_regs);
+        self.model
+            .jacobian
+            .run(&self.state.inputs(t, y, yp), &mut self.jacobian_regs);
         let regs = &self.jacobian_regs;
         for (v, &(a, b)) in values.iter_mut().zip(&self.jac_regs) {
             let dy = if a == u32::MAX { 0.0 } else { regs[a as usize] };
@@ -279,8 +321,19 @@ impl Events {
         let clock_start: Vec<f64> = model.clocks.iter().map(|c| params::eval(model, c.start, p)).collect();
         let clock_period: Vec<f64> = model.clocks.iter().map(|c| params::eval(model, c.period, p)).collect();
         if let Some(bad) = clock_period.iter().position(|&period| !(period > 0.0)) {
-            let span = model.whens.iter().flatten().find(|b| b.trigger == BranchTrigger::Clock(bad)).map(|b| b.span);
-            let mut d = Diagnostic::error("E0711", format!("a `sample` period must be positive, this one is {} s", clock_period[bad]));
+            let span = model
+                .whens
+                .iter()
+                .flatten()
+                .find(|b| b.trigger == BranchTrigger::Clock(bad))
+                .map(|b| b.span);
+            let mut d = Diagnostic::error(
+                "E0711",
+                format!(
+                    "a `sample` period must be positive, this one is {} s",
+                    clock_period[bad]
+                ),
+            );
             if let Some(span) = span {
                 d = d.at(span, "in this `when`");
             }
@@ -300,7 +353,12 @@ impl Events {
             condition_regs: model.conditions.scratch(),
             condition_out: vec![0.0; model.conditions.outputs.len()],
             branch_regs: model.whens.iter().flatten().map(|b| b.tape.scratch()).collect(),
-            branch_out: model.whens.iter().flatten().map(|b| vec![0.0; b.tape.outputs.len()]).collect(),
+            branch_out: model
+                .whens
+                .iter()
+                .flatten()
+                .map(|b| vec![0.0; b.tape.outputs.len()])
+                .collect(),
             close_events: 0,
             last_state_event: f64::NEG_INFINITY,
             count: 0,
@@ -313,9 +371,16 @@ impl Events {
 
     /// The next scheduled event after `t`: a relation with `time` or a clock tick.
     fn next_time_event(&self, sys: &System, t: f64) -> Option<f64> {
-        let relations = sys.model.relations.iter().filter_map(|r| r.time_event.map(|(at, _)| params::eval(sys.model, at, &sys.state.p)));
+        let relations = sys
+            .model
+            .relations
+            .iter()
+            .filter_map(|r| r.time_event.map(|(at, _)| params::eval(sys.model, at, &sys.state.p)));
         let ticks = (0..self.next_tick.len()).map(|c| self.tick_time(c, self.next_tick[c]));
-        relations.chain(ticks).filter(|&te| te > t).fold(None, |acc: Option<f64>, te| Some(acc.map_or(te, |a| a.min(te))))
+        relations
+            .chain(ticks)
+            .filter(|&te| te > t)
+            .fold(None, |acc: Option<f64>, te| Some(acc.map_or(te, |a| a.min(te))))
     }
 
     /// Clocks that tick at `t` (advancing them past it).
@@ -334,7 +399,11 @@ impl Events {
 
     fn evaluate_conditions(&mut self, ida: &Ida<System>, t: f64) -> Vec<bool> {
         let sys = ida.system();
-        sys.model.conditions.eval(&sys.inputs(t, ida.y(), ida.yp()), &mut self.condition_regs, &mut self.condition_out);
+        sys.model.conditions.eval(
+            &sys.inputs(t, ida.y(), ida.yp()),
+            &mut self.condition_regs,
+            &mut self.condition_out,
+        );
         self.condition_out.iter().map(|&c| c != 0.0).collect()
     }
 }
@@ -346,21 +415,32 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
     let interval = options.interval.or(exp.interval).unwrap_or((t_end - t0) / 500.0);
     let rtol = options.tolerance.unwrap_or(exp.tolerance);
     if !(t_end > t0) || !(interval > 0.0) || !(rtol > 0.0) {
-        return Err(Diagnostic::error("E0701", format!("bad run settings: start {t0} s, stop {t_end} s, interval {interval} s, tolerance {rtol}"))
-            .with_help("stop must be after start, and interval and tolerance positive"));
+        return Err(Diagnostic::error(
+            "E0701",
+            format!("bad run settings: start {t0} s, stop {t_end} s, interval {interval} s, tolerance {rtol}"),
+        )
+        .with_help("stop must be after start, and interval and tolerance positive"));
     }
     let selected: Vec<usize> = (0..model.outputs.len())
-        .filter(|&j| options.outputs.is_empty() || options.outputs.iter().any(|pat| matches(pat, &model.outputs[j].name)))
+        .filter(|&j| {
+            options.outputs.is_empty() || options.outputs.iter().any(|pat| matches(pat, &model.outputs[j].name))
+        })
         .collect();
     if selected.is_empty() {
-        return Err(Diagnostic::error("E0702", format!("no variable matches `{}`", options.outputs.join(",")))
-            .with_help("patterns use `*` as a wildcard, e.g. `c.*` or `*.v`"));
+        return Err(
+            Diagnostic::error("E0702", format!("no variable matches `{}`", options.outputs.join(",")))
+                .with_help("patterns use `*` as a wildcard, e.g. `c.*` or `*.v`"),
+        );
     }
     let mut events = Events::new(model, p, t0)?;
     let mut sys = System::new(model, p.to_vec());
     let (y0, yp0) = init::initial_guess(&mut sys, t0)?;
-    let ida_options =
-        IdaOptions { rtol, atol: rtol * 1e-2, linear_solver: options.linear_solver, ..IdaOptions::default() };
+    let ida_options = IdaOptions {
+        rtol,
+        atol: rtol * 1e-2,
+        linear_solver: options.linear_solver,
+        ..IdaOptions::default()
+    };
     let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
     init::consistent(&mut ida, t0, interval.min(t_end - t0))?;
     events.conditions = events.evaluate_conditions(&ida, t0);
@@ -374,7 +454,12 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
         rows: Vec::new(),
     };
     // Clocks that tick at the start act before the first output, like an initial event.
-    if events.next_tick.iter().enumerate().any(|(c, &k)| events.tick_time(c, k) == t0) {
+    if events
+        .next_tick
+        .iter()
+        .enumerate()
+        .any(|(c, &k)| events.tick_time(c, k) == t0)
+    {
         handle_event(&mut ida, &mut rec, &mut events, t0, None, interval, false)?;
     } else {
         rec.record(&ida, t0);
@@ -426,7 +511,14 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
     let names = selected.iter().map(|&j| model.outputs[j].name.clone()).collect();
     let units = selected.iter().map(|&j| model.outputs[j].dim.to_string()).collect();
     let stats = ida.stats();
-    Ok(SimResult { names, units, time: rec.time, rows: rec.rows, stats, events: events.count })
+    Ok(SimResult {
+        names,
+        units,
+        time: rec.time,
+        rows: rec.rows,
+        stats,
+        events: events.count,
+    })
 }
 
 /// Whether an event at `t` also completes the output step to `t_out`: output times
@@ -445,7 +537,14 @@ fn switches(sys: &System, roots: &[i32]) -> bool {
 }
 
 /// Reports a relation that fires again and again at nearly the same instant.
-fn chattering(model: &CompiledModel, events: &mut Events, t: f64, span: f64, roots: &[i32], sys: &System) -> Result<(), Diagnostic> {
+fn chattering(
+    model: &CompiledModel,
+    events: &mut Events,
+    t: f64,
+    span: f64,
+    roots: &[i32],
+    sys: &System,
+) -> Result<(), Diagnostic> {
     if t - events.last_state_event < CHATTER_SPAN * span {
         events.close_events += 1;
     } else {
@@ -455,8 +554,19 @@ fn chattering(model: &CompiledModel, events: &mut Events, t: f64, span: f64, roo
     if events.close_events < CHATTER_EVENTS {
         return Ok(());
     }
-    let fired = sys.root_relations.iter().zip(roots).find(|(_, &d)| d != 0).map(|(&r, _)| r);
-    let mut d = Diagnostic::error("E0710", format!("chattering: {CHATTER_EVENTS} events within {:.1e} s near t = {t:.9} s", CHATTER_SPAN * span * CHATTER_EVENTS as f64));
+    let fired = sys
+        .root_relations
+        .iter()
+        .zip(roots)
+        .find(|(_, &d)| d != 0)
+        .map(|(&r, _)| r);
+    let mut d = Diagnostic::error(
+        "E0710",
+        format!(
+            "chattering: {CHATTER_EVENTS} events within {:.1e} s near t = {t:.9} s",
+            CHATTER_SPAN * span * CHATTER_EVENTS as f64
+        ),
+    );
     if let Some(span) = fired.and_then(|r| model.relation_spans.get(r).copied().flatten()) {
         d = d.at(span, "this condition keeps switching");
     }
@@ -498,7 +608,13 @@ fn handle_event(
             if let Some((at, rising)) = rel.time_event {
                 let te = params::eval(model, at, &sys.state.p);
                 let after = if rising { 1.0 } else { -1.0 };
-                let g = if t == te { after } else if rising { t - te } else { te - t };
+                let g = if t == te {
+                    after
+                } else if rising {
+                    t - te
+                } else {
+                    te - t
+                };
                 sys.state.relations[r] = compare(rel.op, g);
             }
         }
@@ -531,7 +647,11 @@ fn handle_event(
                 changed_relations.push(r);
             }
         }
-        let rising = events.evaluate_conditions(ida, t).iter().zip(&events.conditions).any(|(&n, &o)| n && !o);
+        let rising = events
+            .evaluate_conditions(ida, t)
+            .iter()
+            .zip(&events.conditions)
+            .any(|(&n, &o)| n && !o);
         last_changed = changed_relations;
         if !changed && !rising {
             let sys = ida.system_mut();
@@ -542,8 +662,16 @@ fn handle_event(
     }
     let mut d = Diagnostic::error("E0705", format!("chattering: events do not settle at t = {t} s"))
         .with_note("relations or `when` conditions keep switching each other at the same instant");
-    for (k, span) in last_changed.iter().filter_map(|&r| model.relation_spans.get(r).copied().flatten()).enumerate() {
-        d = if k == 0 { d.at(span, "this condition keeps switching") } else { d.with_label(span, "and this one") };
+    for (k, span) in last_changed
+        .iter()
+        .filter_map(|&r| model.relation_spans.get(r).copied().flatten())
+        .enumerate()
+    {
+        d = if k == 0 {
+            d.at(span, "this condition keeps switching")
+        } else {
+            d.with_label(span, "and this one")
+        };
     }
     Err(d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase"))
 }
@@ -551,7 +679,12 @@ fn handle_event(
 /// Runs the `when` branches that fire: for each `when`, the first branch whose clock
 /// ticks or whose condition has just become true; `reinit`s go into the solver's
 /// state. Returns whether any acted.
-fn fire_branches(ida: &mut Ida<System>, events: &mut Events, now: &[bool], ticking: &[bool]) -> Result<bool, Diagnostic> {
+fn fire_branches(
+    ida: &mut Ida<System>,
+    events: &mut Events,
+    now: &[bool],
+    ticking: &[bool],
+) -> Result<bool, Diagnostic> {
     let model = ida.system().model;
     let t = ida.t();
     let mut acted = false;
@@ -573,7 +706,11 @@ fn fire_branches(ida: &mut Ida<System>, events: &mut Events, now: &[bool], ticki
             done = true;
             acted = true;
             let sys = ida.system_mut();
-            branch.tape.eval(&sys.state.inputs(t, &y, &yp), &mut events.branch_regs[k], &mut events.branch_out[k]);
+            branch.tape.eval(
+                &sys.state.inputs(t, &y, &yp),
+                &mut events.branch_regs[k],
+                &mut events.branch_out[k],
+            );
             let out = &events.branch_out[k];
             for (i, &slot) in branch.assigns.iter().enumerate() {
                 sys.state.d[slot as usize] = out[i];
@@ -593,14 +730,26 @@ fn fire_branches(ida: &mut Ida<System>, events: &mut Events, now: &[bool], ticki
 pub fn solver_error(model: &CompiledModel, e: SolverError) -> Diagnostic {
     let name = |k: Option<usize>| k.and_then(|k| model.column_names.get(k)).cloned();
     match e {
-        SolverError::Failed { t, message, worst_component, .. } => {
+        SolverError::Failed {
+            t,
+            message,
+            worst_component,
+            ..
+        } => {
             let mut d = Diagnostic::error("E0703", format!("simulation failed at t = {t:.6e} s: {message}"));
             if let Some(v) = name(worst_component) {
                 d = d.with_note(format!("the largest local error is in `{v}`"));
             }
-            d.with_help("check parameters and start values near that variable; a tighter tolerance can help stiff models")
+            d.with_help(
+                "check parameters and start values near that variable; a tighter tolerance can help stiff models",
+            )
         }
-        SolverError::InitialConditions { t, message, worst_component, .. } => {
+        SolverError::InitialConditions {
+            t,
+            message,
+            worst_component,
+            ..
+        } => {
             let mut d = Diagnostic::error("E0704", format!("no consistent initial values at t = {t} s: {message}"));
             if let Some(k) = worst_component {
                 if let Some(&span) = model.row_spans.get(k) {

@@ -55,7 +55,11 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
                     false
                 } else {
                     let rel = s * sb * sa;
-                    let (child, root) = if prefer(&flat, &differentiated, ra, rb) { (rb, ra) } else { (ra, rb) };
+                    let (child, root) = if prefer(&flat, &differentiated, ra, rb) {
+                        (rb, ra)
+                    } else {
+                        (ra, rb)
+                    };
                     parent[child] = root;
                     sign[child] = rel;
                     if let Some(value) = bound[child].take() {
@@ -95,7 +99,10 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
                 Alias::Value(flat.pool.mul(k, value))
             }
             None if r == v => Alias::Keep,
-            None => Alias::Of { sign: s, rep: VarId(r as u32) },
+            None => Alias::Of {
+                sign: s,
+                rep: VarId(r as u32),
+            },
         };
     }
     let mut memo = HashMap::new();
@@ -132,7 +139,10 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
     };
     let mut rewrite_all = |pool: &mut ExprPool, eqs: Vec<FlatEquation>| -> Vec<FlatEquation> {
         eqs.into_iter()
-            .map(|eq| FlatEquation { residual: pool.substitute(eq.residual, &mut rewrite, &mut memo), ..eq })
+            .map(|eq| FlatEquation {
+                residual: pool.substitute(eq.residual, &mut rewrite, &mut memo),
+                ..eq
+            })
             .collect()
     };
     flat.equations = rewrite_all(&mut flat.pool, keep);
@@ -186,7 +196,14 @@ fn fold_structural(flat: &mut FlatModel) {
     }
     let values: Vec<Option<f64>> = {
         let ctx = Params(flat, std::cell::RefCell::new(vec![None; flat.params.len()]));
-        flat.params.iter().enumerate().map(|(i, p)| p.structural.then(|| crate::expr::EvalContext::param(&ctx, crate::expr::ParamId(i as u32)))).collect()
+        flat.params
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                p.structural
+                    .then(|| crate::expr::EvalContext::param(&ctx, crate::expr::ParamId(i as u32)))
+            })
+            .collect()
     };
     let mut memo = HashMap::new();
     let mut fold = |pool: &mut ExprPool, node: Node| match node {
@@ -207,7 +224,9 @@ fn fold_structural(flat: &mut FlatModel) {
     for when in &mut flat.whens {
         for b in &mut when.branches {
             b.trigger = match b.trigger {
-                crate::flat::Trigger::Condition(c) => crate::flat::Trigger::Condition(flat.pool.substitute(c, &mut fold, &mut memo)),
+                crate::flat::Trigger::Condition(c) => {
+                    crate::flat::Trigger::Condition(flat.pool.substitute(c, &mut fold, &mut memo))
+                }
                 crate::flat::Trigger::Sample { start, period } => crate::flat::Trigger::Sample {
                     start: flat.pool.substitute(start, &mut fold, &mut memo),
                     period: flat.pool.substitute(period, &mut fold, &mut memo),
@@ -243,7 +262,13 @@ fn find(parent: &mut [usize], sign: &mut [f64], v: usize) -> (usize, f64) {
 fn prefer(flat: &FlatModel, differentiated: &[bool], a: usize, b: usize) -> bool {
     let key = |v: usize| {
         let var = &flat.vars[v];
-        (!differentiated[v], var.start.is_none(), var.name.matches('.').count(), var.name.len(), v)
+        (
+            !differentiated[v],
+            var.start.is_none(),
+            var.name.matches('.').count(),
+            var.name.len(),
+            v,
+        )
     };
     key(a) < key(b)
 }
@@ -293,7 +318,11 @@ fn shape(pool: &mut ExprPool, residual: ExprId, discrete: &[bool]) -> Option<Sha
     };
     if let Some((v, s)) = signed_var(pool, residual) {
         let zero = pool.constant(0.0);
-        return Some(Shape::Bind { var: v, sign: s, rest: zero });
+        return Some(Shape::Bind {
+            var: v,
+            sign: s,
+            rest: zero,
+        });
     }
     let (a, b, minus) = match pool.node(residual) {
         Node::Add(a, b) => (a, b, false),
@@ -304,13 +333,25 @@ fn shape(pool: &mut ExprPool, residual: ExprId, discrete: &[bool]) -> Option<Sha
     match (signed_var(pool, a), signed_var(pool, b)) {
         (Some((va, sa)), Some((vb, sb))) if va != vb => {
             // sa*va + f*sb*vb = 0  =>  va = -(f*sb/sa) vb
-            Some(Shape::Pair { a: va, b: vb, sign: -(sb_factor * sb) / sa })
+            Some(Shape::Pair {
+                a: va,
+                b: vb,
+                sign: -(sb_factor * sb) / sa,
+            })
         }
         (Some((va, sa)), None) if is_known(pool, b) => {
             let rest = if minus { pool.neg(b) } else { b };
-            Some(Shape::Bind { var: va, sign: sa, rest })
+            Some(Shape::Bind {
+                var: va,
+                sign: sa,
+                rest,
+            })
         }
-        (None, Some((vb, sb))) if is_known(pool, a) => Some(Shape::Bind { var: vb, sign: sb_factor * sb, rest: a }),
+        (None, Some((vb, sb))) if is_known(pool, a) => Some(Shape::Bind {
+            var: vb,
+            sign: sb_factor * sb,
+            rest: a,
+        }),
         _ => None,
     }
 }

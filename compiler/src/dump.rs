@@ -13,7 +13,14 @@ pub fn expr(pool: &ExprPool, e: ExprId, var: &dyn Fn(u32) -> String, param: &dyn
     out
 }
 
-fn write_expr(pool: &ExprPool, e: ExprId, var: &dyn Fn(u32) -> String, param: &dyn Fn(u32) -> String, out: &mut String, parent: u8) {
+fn write_expr(
+    pool: &ExprPool,
+    e: ExprId,
+    var: &dyn Fn(u32) -> String,
+    param: &dyn Fn(u32) -> String,
+    out: &mut String,
+    parent: u8,
+) {
     let prec = |n: Node| match n {
         Node::Add(..) | Node::Sub(..) => 1,
         Node::Mul(..) | Node::Div(..) => 2,
@@ -59,7 +66,11 @@ fn write_expr(pool: &ExprPool, e: ExprId, var: &dyn Fn(u32) -> String, param: &d
             sub(a, p, out);
             out.push_str(sym);
             // Right operands of - and / bind tighter to keep the meaning.
-            let right = if matches!(node, Node::Sub(..) | Node::Div(..)) { p + 1 } else { p };
+            let right = if matches!(node, Node::Sub(..) | Node::Div(..)) {
+                p + 1
+            } else {
+                p
+            };
             sub(b, right, out);
         }
         Node::Powi(a, n) => {
@@ -138,13 +149,32 @@ pub fn flat(model: &FlatModel) -> String {
     let param = |p: u32| model.params[p as usize].name.clone();
     let mut out = String::new();
     let _ = writeln!(out, "model {}", model.name);
-    let _ = writeln!(out, "  // {} parameters, {} variables, {} equations", model.params.len(), model.vars.len(), model.equations.len());
+    let _ = writeln!(
+        out,
+        "  // {} parameters, {} variables, {} equations",
+        model.params.len(),
+        model.vars.len(),
+        model.equations.len()
+    );
     for p in &model.params {
-        let kind = if p.structural { "structural parameter" } else { "parameter" };
-        let _ = writeln!(out, "  {kind} {} [{}] = {}", p.name, p.dim, expr(&model.pool, p.value, &var, &param));
+        let kind = if p.structural {
+            "structural parameter"
+        } else {
+            "parameter"
+        };
+        let _ = writeln!(
+            out,
+            "  {kind} {} [{}] = {}",
+            p.name,
+            p.dim,
+            expr(&model.pool, p.value, &var, &param)
+        );
     }
     for v in &model.vars {
-        let start = v.start.map(|s| format!(" (start = {})", expr(&model.pool, s, &var, &param))).unwrap_or_default();
+        let start = v
+            .start
+            .map(|s| format!(" (start = {})", expr(&model.pool, s, &var, &param)))
+            .unwrap_or_default();
         let _ = writeln!(out, "  variable {} [{}]{start}", v.name, v.dim);
     }
     let _ = writeln!(out, "equations");
@@ -166,17 +196,39 @@ pub fn summary(model: &CompiledModel) -> String {
     let r = &model.report;
     let mut out = String::new();
     let _ = writeln!(out, "model {}", model.name);
-    let _ = writeln!(out, "  flat: {} equations, {} variables, {} parameters", r.flat_equations, r.flat_variables, model.params.len());
+    let _ = writeln!(
+        out,
+        "  flat: {} equations, {} variables, {} parameters",
+        r.flat_equations,
+        r.flat_variables,
+        model.params.len()
+    );
     let _ = writeln!(out, "  alias elimination removed {} equations", r.aliases_removed);
-    let _ = writeln!(out, "  DAE: {} unknowns ({} states, {} algebraic), {} Jacobian nonzeros", model.size(), r.states.len(), r.algebraic.len(), model.jac_entries.len());
+    let _ = writeln!(
+        out,
+        "  DAE: {} unknowns ({} states, {} algebraic), {} Jacobian nonzeros",
+        model.size(),
+        r.states.len(),
+        r.algebraic.len(),
+        model.jac_entries.len()
+    );
     let _ = writeln!(out, "  BLT: {} blocks, largest {}", r.blocks, r.largest_block);
     if r.differentiated.is_empty() {
         let _ = writeln!(out, "  index reduction: none needed (index 1)");
     } else {
-        let _ = writeln!(out, "  index reduction: differentiated {} equations; dummy derivatives: {}", r.differentiated.len(), r.dummy_derivatives.join(", "));
+        let _ = writeln!(
+            out,
+            "  index reduction: differentiated {} equations; dummy derivatives: {}",
+            r.differentiated.len(),
+            r.dummy_derivatives.join(", ")
+        );
         for (_, origin, times) in &r.differentiated {
             let what = if origin.is_empty() { "the model" } else { origin };
-            let _ = writeln!(out, "    an equation of `{what}` differentiated {times} time{}", if *times == 1 { "" } else { "s" });
+            let _ = writeln!(
+                out,
+                "    an equation of `{what}` differentiated {times} time{}",
+                if *times == 1 { "" } else { "s" }
+            );
         }
     }
     let _ = writeln!(out, "states:");

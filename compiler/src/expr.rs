@@ -118,7 +118,12 @@ pub enum Node {
     Select(ExprId, ExprId, ExprId),
     /// Lookup table `t` at `(a, b)` (`b` repeats `a` for 1-D tables): its value
     /// (`deriv` 0) or a partial derivative (1: along `a`, 2: along `b`).
-    Table { table: u32, a: ExprId, b: ExprId, deriv: u8 },
+    Table {
+        table: u32,
+        a: ExprId,
+        b: ExprId,
+        deriv: u8,
+    },
 }
 
 /// The relation behind a [`Node::Relation`]: its zero-crossing function is `lhs - rhs`.

@@ -55,7 +55,12 @@ pub struct Experiment {
 
 impl Default for Experiment {
     fn default() -> Self {
-        Experiment { start: 0.0, stop: 1.0, tolerance: 1e-6, interval: None }
+        Experiment {
+            start: 0.0,
+            stop: 1.0,
+            tolerance: 1e-6,
+            interval: None,
+        }
     }
 }
 

@@ -9,8 +9,7 @@
 use std::collections::HashMap;
 
 use ehac_dsl::ast::{
-    BinaryOp, ComponentDecl, Connect, Element, Equation, EquationKind, Expr, ExprKind, Modifier, Path, TypeRef,
-    UnaryOp,
+    BinaryOp, ComponentDecl, Connect, Element, Equation, EquationKind, Expr, ExprKind, Modifier, Path, TypeRef, UnaryOp,
 };
 use ehac_dsl::units::{self, Dim};
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
@@ -35,7 +34,17 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
     f.connect_all();
     let experiment = f.experiment(decl, top);
     f.check_balance(top);
-    let Flattener { pool, vars, params, equations, initial_equations, whens, relation_spans, diags, .. } = f;
+    let Flattener {
+        pool,
+        vars,
+        params,
+        equations,
+        initial_equations,
+        whens,
+        relation_spans,
+        diags,
+        ..
+    } = f;
     diags.into_result(FlatModel {
         name: name.to_string(),
         pool,
@@ -121,11 +130,30 @@ impl PendingMod<'_> {
 }
 
 enum Job<'a> {
-    ParamValue { param: ParamId, expr: &'a Expr, scope: InstId },
-    Start { var: VarId, expr: &'a Expr, scope: InstId },
-    Fixed { var: VarId, expr: &'a Expr, scope: InstId },
-    Equation { eq: &'a Equation, scope: InstId, initial: bool },
-    Connect { connect: &'a Connect, scope: InstId },
+    ParamValue {
+        param: ParamId,
+        expr: &'a Expr,
+        scope: InstId,
+    },
+    Start {
+        var: VarId,
+        expr: &'a Expr,
+        scope: InstId,
+    },
+    Fixed {
+        var: VarId,
+        expr: &'a Expr,
+        scope: InstId,
+    },
+    Equation {
+        eq: &'a Equation,
+        scope: InstId,
+        initial: bool,
+    },
+    Connect {
+        connect: &'a Connect,
+        scope: InstId,
+    },
 }
 
 /// The type of a lowered expression: a number of a dimension (`None`: a bare
@@ -252,7 +280,8 @@ impl<'a> Flattener<'a> {
     }
 
     fn unknown_component(&self, name: &str, span: Span) -> Diagnostic {
-        let mut d = Diagnostic::error("E0202", format!("unknown component `{name}`")).at(span, "not found in any library");
+        let mut d =
+            Diagnostic::error("E0202", format!("unknown component `{name}`")).at(span, "not found in any library");
         let similar = self.library.similar_components(name);
         if !similar.is_empty() {
             d = d.with_help(format!("did you mean {}?", similar.join(", ")));
@@ -285,7 +314,11 @@ impl<'a> Flattener<'a> {
         // Modifiers from the instantiation win over those of `extends` clauses.
         let mut mods = mods;
         let outer_count = mods.len();
-        mods.extend(parts.extends_mods.iter().map(|&m| PendingMod { modifier: m, depth: 0, scope: id }));
+        mods.extend(parts.extends_mods.iter().map(|&m| PendingMod {
+            modifier: m,
+            depth: 0,
+            scope: id,
+        }));
         let mut used = vec![false; mods.len()];
         for &element in &parts.elements {
             self.add_element(id, element, &mods, &mut used);
@@ -307,16 +340,27 @@ impl<'a> Flattener<'a> {
             if !used {
                 let target = &m.modifier.target.parts[m.depth];
                 self.diags.push(
-                    Diagnostic::error("E0203", format!("base of `{}` has no element `{}`", decl.name.name, target.name))
-                        .at(target.span, "no such element"),
+                    Diagnostic::error(
+                        "E0203",
+                        format!("base of `{}` has no element `{}`", decl.name.name, target.name),
+                    )
+                    .at(target.span, "no such element"),
                 );
             }
         }
         for eq in parts.equations {
-            self.jobs.push(Job::Equation { eq, scope: id, initial: false });
+            self.jobs.push(Job::Equation {
+                eq,
+                scope: id,
+                initial: false,
+            });
         }
         for eq in parts.initial_equations {
-            self.jobs.push(Job::Equation { eq, scope: id, initial: true });
+            self.jobs.push(Job::Equation {
+                eq,
+                scope: id,
+                initial: true,
+            });
         }
         for c in parts.connections {
             self.jobs.push(Job::Connect { connect: c, scope: id });
@@ -337,8 +381,11 @@ impl<'a> Flattener<'a> {
         let inst = self.inst_mut(id);
         if inst.members.insert(name.to_string(), member).is_some() {
             self.diags.push(
-                Diagnostic::error("E0204", format!("`{name}` is declared twice in `{}`", self.inst(id).decl.name.name))
-                    .at(span, "declared again here"),
+                Diagnostic::error(
+                    "E0204",
+                    format!("`{name}` is declared twice in `{}`", self.inst(id).decl.name.name),
+                )
+                .at(span, "declared again here"),
             );
             return;
         }
@@ -433,7 +480,13 @@ impl<'a> Flattener<'a> {
                         out.push(self.push_var(id, &full, dim, n.name.span));
                     }
                 }
-                self.nodes.push(NodeInst { owner: id, across, through, domain: domain.name.name.clone(), span: n.name.span });
+                self.nodes.push(NodeInst {
+                    owner: id,
+                    across,
+                    through,
+                    domain: domain.name.name.clone(),
+                    span: n.name.span,
+                });
                 self.declare(id, &n.name.name, n.name.span, Member::Node(node));
             }
             Element::Table(t) => {
@@ -455,13 +508,21 @@ impl<'a> Flattener<'a> {
                             self.attribute_error(&m, "a component cannot be given a value");
                             None
                         } else {
-                            Some(PendingMod { depth: m.depth + 1, ..m })
+                            Some(PendingMod {
+                                depth: m.depth + 1,
+                                ..m
+                            })
                         }
                     })
                     .collect();
-                child_mods.extend(inst.modifiers.iter().map(|m| PendingMod { modifier: m, depth: 0, scope: id }));
+                child_mods.extend(inst.modifiers.iter().map(|m| PendingMod {
+                    modifier: m,
+                    depth: 0,
+                    scope: id,
+                }));
                 let Some(decl) = self.library.component(&inst.component.name) else {
-                    self.diags.push(self.unknown_component(&inst.component.name, inst.component.span));
+                    self.diags
+                        .push(self.unknown_component(&inst.component.name, inst.component.span));
                     self.declare(id, name, inst.name.span, Member::Broken);
                     return;
                 };
@@ -483,12 +544,19 @@ impl<'a> Flattener<'a> {
             "linear" => Method::Linear,
             "akima" => Method::Akima,
             other => {
-                return self.fail(t.method.span, "E0222", &format!("unknown interpolation `{other}`"), "expected `linear` or `akima`");
+                return self.fail(
+                    t.method.span,
+                    "E0222",
+                    &format!("unknown interpolation `{other}`"),
+                    "expected `linear` or `akima`",
+                );
             }
         };
         let mut scale_dim = |ty: &TypeRef| -> (f64, Dim) {
             match ty {
-                TypeRef::Unit(u) => units::parse_unit(&u.text).map(|u| (u.scale, u.dim)).unwrap_or((1.0, Dim::NONE)),
+                TypeRef::Unit(u) => units::parse_unit(&u.text)
+                    .map(|u| (u.scale, u.dim))
+                    .unwrap_or((1.0, Dim::NONE)),
                 TypeRef::Quantity(_) => (1.0, self.type_dim(Some(ty))),
             }
         };
@@ -497,23 +565,43 @@ impl<'a> Flattener<'a> {
         let (rows, span) = match &t.data {
             TableData::Rows { rows, span } => (rows, *span),
             TableData::File { path, span } => {
-                return self.fail(*span, "E0222", &format!("table file `{path}` was not loaded"), "the loader reads table files");
+                return self.fail(
+                    *span,
+                    "E0222",
+                    &format!("table file `{path}` was not loaded"),
+                    "the loader reads table files",
+                );
             }
         };
         let built = if inputs.len() == 1 {
-            let x = rows.iter().map(|r| r.first().copied().unwrap_or(f64::NAN) * inputs[0].0).collect();
-            let y = rows.iter().map(|r| if r.len() == 2 { r[1] * out_scale } else { f64::NAN }).collect();
+            let x = rows
+                .iter()
+                .map(|r| r.first().copied().unwrap_or(f64::NAN) * inputs[0].0)
+                .collect();
+            let y = rows
+                .iter()
+                .map(|r| if r.len() == 2 { r[1] * out_scale } else { f64::NAN })
+                .collect();
             if rows.iter().any(|r| r.len() != 2) {
                 Err("a 1-D table needs rows of two values: input, output".to_string())
             } else {
                 Table::new_1d(method, x, y)
             }
         } else {
-            let u2: Vec<f64> = rows.first().map(|r| r.iter().skip(1).map(|v| v * inputs[1].0).collect()).unwrap_or_default();
+            let u2: Vec<f64> = rows
+                .first()
+                .map(|r| r.iter().skip(1).map(|v| v * inputs[1].0).collect())
+                .unwrap_or_default();
             let body = rows.get(1..).unwrap_or_default();
-            let u1 = body.iter().map(|r| r.first().copied().unwrap_or(f64::NAN) * inputs[0].0).collect();
+            let u1 = body
+                .iter()
+                .map(|r| r.first().copied().unwrap_or(f64::NAN) * inputs[0].0)
+                .collect();
             if body.iter().any(|r| r.len() != u2.len() + 1) {
-                Err(format!("every row of this 2-D table needs {} values: the first input, then one per column", u2.len() + 1))
+                Err(format!(
+                    "every row of this 2-D table needs {} values: the first input, then one per column",
+                    u2.len() + 1
+                ))
             } else {
                 let values = body.iter().flat_map(|r| r[1..].iter().map(|v| v * out_scale)).collect();
                 Table::new_2d(method, u1, u2, values)
@@ -524,7 +612,11 @@ impl<'a> Flattener<'a> {
             Err(message) => return self.fail(span, "E0222", &format!("bad table data: {message}"), "in these data"),
         };
         let id = self.pool.add_table(table);
-        self.table_fns.push(TableFn { table: id, inputs: inputs.iter().map(|i| i.1).collect(), output: out_dim });
+        self.table_fns.push(TableFn {
+            table: id,
+            inputs: inputs.iter().map(|i| i.1).collect(),
+            output: out_dim,
+        });
         self.table_by_span.insert(t.span, self.table_fns.len() - 1);
         Some(self.table_fns.len() - 1)
     }
@@ -547,8 +639,15 @@ impl<'a> Flattener<'a> {
     ) {
         let mut start: Option<(&'a Expr, InstId)> = None;
         let mut fixed: Option<(&'a Expr, InstId)> = None;
-        let local = attrs.iter().map(|m| PendingMod { modifier: m, depth: 0, scope: id });
-        let outer = Self::take_mods(mods, used, name).into_iter().map(|m| PendingMod { depth: m.depth + 1, ..m });
+        let local = attrs.iter().map(|m| PendingMod {
+            modifier: m,
+            depth: 0,
+            scope: id,
+        });
+        let outer = Self::take_mods(mods, used, name).into_iter().map(|m| PendingMod {
+            depth: m.depth + 1,
+            ..m
+        });
         // Outer modifiers come last so they win.
         let all: Vec<PendingMod<'a>> = local.chain(outer.collect::<Vec<_>>().into_iter().rev()).collect();
         for m in all {
@@ -585,7 +684,8 @@ impl<'a> Flattener<'a> {
             Some(TypeRef::Unit(u)) => match units::parse_unit(&u.text) {
                 Ok(unit) => unit.dim,
                 Err(e) => {
-                    self.diags.push(Diagnostic::error("E0102", e.message).at(u.span, "in this unit"));
+                    self.diags
+                        .push(Diagnostic::error("E0102", e.message).at(u.span, "in this unit"));
                     Dim::NONE
                 }
             },
@@ -600,17 +700,30 @@ impl<'a> Flattener<'a> {
     fn push_var(&mut self, id: InstId, name: &str, dim: Dim, span: Span) -> VarId {
         let var = VarId(self.vars.len() as u32);
         let prefix = &self.inst(id).prefix;
-        self.vars.push(FlatVar { name: format!("{prefix}{name}"), dim, start: None, start_span: None, fixed: None, discrete: false, span });
+        self.vars.push(FlatVar {
+            name: format!("{prefix}{name}"),
+            dim,
+            start: None,
+            start_span: None,
+            fixed: None,
+            discrete: false,
+            span,
+        });
         var
     }
 
     fn run_jobs(&mut self) {
         let jobs = std::mem::take(&mut self.jobs);
-        let params_ctx = Ctx { params_only: true, no_event: true };
+        let params_ctx = Ctx {
+            params_only: true,
+            no_event: true,
+        };
         for job in &jobs {
             match *job {
                 Job::ParamValue { param, expr, scope } => {
-                    let Some((value, ty)) = self.lower(scope, expr, params_ctx) else { continue };
+                    let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
+                        continue;
+                    };
                     let (dim, span) = (self.params[param.0 as usize].dim, self.params[param.0 as usize].span);
                     match (self.params[param.0 as usize].boolean, ty) {
                         (true, Ty::Bool) => {}
@@ -624,18 +737,23 @@ impl<'a> Flattener<'a> {
                     self.params[param.0 as usize].value = value;
                 }
                 Job::Start { var, expr, scope } => {
-                    let Some((value, ty)) = self.lower(scope, expr, params_ctx) else { continue };
+                    let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
+                        continue;
+                    };
                     let (dim, span) = (self.vars[var.0 as usize].dim, self.vars[var.0 as usize].span);
                     self.expect_dim(ty, dim, expr.span, span, "start value of");
                     self.vars[var.0 as usize].start = Some(value);
                     self.vars[var.0 as usize].start_span = Some(expr.span);
                 }
                 Job::Fixed { var, expr, scope } => {
-                    let Some((value, ty)) = self.lower(scope, expr, params_ctx) else { continue };
+                    let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
+                        continue;
+                    };
                     match (ty, self.pool.as_const(value)) {
                         (Ty::Bool, Some(v)) => self.vars[var.0 as usize].fixed = Some(v != 0.0),
                         _ => self.diags.push(
-                            Diagnostic::error("E0213", "`fixed` must be `true` or `false`").at(expr.span, "not a constant boolean"),
+                            Diagnostic::error("E0213", "`fixed` must be `true` or `false`")
+                                .at(expr.span, "not a constant boolean"),
                         ),
                     }
                 }
@@ -651,24 +769,34 @@ impl<'a> Flattener<'a> {
             Ty::Num(None) => {}
             Ty::Num(Some(d)) if d == dim => {}
             Ty::Num(Some(d)) => self.diags.push(
-                Diagnostic::error("E0301", format!("unit mismatch: {what} `{}` is in {dim}, the value is in {d}", self.span_text(decl_span)))
-                    .at(value_span, format!("this is in {d}"))
-                    .with_label(decl_span, format!("declared in {dim}")),
+                Diagnostic::error(
+                    "E0301",
+                    format!(
+                        "unit mismatch: {what} `{}` is in {dim}, the value is in {d}",
+                        self.span_text(decl_span)
+                    ),
+                )
+                .at(value_span, format!("this is in {d}"))
+                .with_label(decl_span, format!("declared in {dim}")),
             ),
-            Ty::Bool => self.diags.push(
-                Diagnostic::error("E0303", "expected a number, found a boolean").at(value_span, "a condition"),
-            ),
+            Ty::Bool => self
+                .diags
+                .push(Diagnostic::error("E0303", "expected a number, found a boolean").at(value_span, "a condition")),
         }
     }
 
     fn span_text(&self, span: Span) -> String {
         // Declarations are identified by name; the span is the name's.
         let var = self.vars.iter().find(|v| v.span == span).map(|v| v.name.clone());
-        var.or_else(|| self.params.iter().find(|p| p.span == span).map(|p| p.name.clone())).unwrap_or_default()
+        var.or_else(|| self.params.iter().find(|p| p.span == span).map(|p| p.name.clone()))
+            .unwrap_or_default()
     }
 
     fn equation(&mut self, eq: &'a Equation, scope: InstId, initial: bool) {
-        let ctx = Ctx { params_only: false, no_event: initial };
+        let ctx = Ctx {
+            params_only: false,
+            no_event: initial,
+        };
         match &eq.kind {
             EquationKind::Simple { lhs, rhs } => {
                 let (Some((l, lt)), Some((r, rt))) = (self.lower(scope, lhs, ctx), self.lower(scope, rhs, ctx)) else {
@@ -677,16 +805,20 @@ impl<'a> Flattener<'a> {
                 match (lt, rt) {
                     (Ty::Num(Some(a)), Ty::Num(Some(b))) if a != b => {
                         self.diags.push(
-                            Diagnostic::error("E0301", format!("unit mismatch in equation: left side is in {a}, right side is in {b}"))
-                                .at(eq.span, "both sides must have the same unit")
-                                .with_label(lhs.span, format!("{a}"))
-                                .with_label(rhs.span, format!("{b}")),
+                            Diagnostic::error(
+                                "E0301",
+                                format!("unit mismatch in equation: left side is in {a}, right side is in {b}"),
+                            )
+                            .at(eq.span, "both sides must have the same unit")
+                            .with_label(lhs.span, format!("{a}"))
+                            .with_label(rhs.span, format!("{b}")),
                         );
                         return;
                     }
                     (Ty::Bool, _) | (_, Ty::Bool) => {
                         self.diags.push(
-                            Diagnostic::error("E0303", "an equation relates numbers, not conditions").at(eq.span, "boolean here"),
+                            Diagnostic::error("E0303", "an equation relates numbers, not conditions")
+                                .at(eq.span, "boolean here"),
                         );
                         return;
                     }
@@ -694,7 +826,11 @@ impl<'a> Flattener<'a> {
                 }
                 let residual = self.pool.sub(l, r);
                 let origin = self.inst(scope).prefix.trim_end_matches('.').to_string();
-                let flat = FlatEquation { residual, span: eq.span, origin };
+                let flat = FlatEquation {
+                    residual,
+                    span: eq.span,
+                    origin,
+                };
                 if initial {
                     self.initial_equations.push(flat);
                 } else {
@@ -704,7 +840,8 @@ impl<'a> Flattener<'a> {
             }
             EquationKind::When { branches } if !initial => self.when(eq, branches, scope),
             EquationKind::When { .. } => self.diags.push(
-                Diagnostic::error("E0214", "`when` cannot appear in initial equations").at(eq.span, "move it to `equations`"),
+                Diagnostic::error("E0214", "`when` cannot appear in initial equations")
+                    .at(eq.span, "move it to `equations`"),
             ),
             EquationKind::Reinit { .. } => self.diags.push(
                 Diagnostic::error("E0214", "`reinit` is only allowed inside `when`").at(eq.span, "outside a `when`"),
@@ -717,12 +854,25 @@ impl<'a> Flattener<'a> {
     fn when(&mut self, eq: &'a Equation, branches: &'a [ehac_dsl::ast::WhenBranch], scope: InstId) {
         // Values computed at an event are evaluated once, so their comparisons need
         // no events of their own.
-        let ctx = Ctx { params_only: false, no_event: true };
+        let ctx = Ctx {
+            params_only: false,
+            no_event: true,
+        };
         let mut assigned: Vec<VarId> = Vec::new();
-        let mut flat = FlatWhen { branches: Vec::new(), span: eq.span };
+        let mut flat = FlatWhen {
+            branches: Vec::new(),
+            span: eq.span,
+        };
         for branch in branches {
-            let Some(trigger) = self.trigger(scope, &branch.condition) else { continue };
-            let mut out = WhenBranch { trigger, assignments: Vec::new(), reinits: Vec::new(), span: branch.span };
+            let Some(trigger) = self.trigger(scope, &branch.condition) else {
+                continue;
+            };
+            let mut out = WhenBranch {
+                trigger,
+                assignments: Vec::new(),
+                reinits: Vec::new(),
+                span: branch.span,
+            };
             for inner in &branch.equations {
                 match &inner.kind {
                     EquationKind::Simple { lhs, rhs } => {
@@ -740,10 +890,16 @@ impl<'a> Flattener<'a> {
                             continue;
                         };
                         let Node::Var(v) = self.pool.node(target) else {
-                            self.diags.push(Diagnostic::error("E0219", "only variables can be assigned in `when`").at(lhs.span, "not a variable"));
+                            self.diags.push(
+                                Diagnostic::error("E0219", "only variables can be assigned in `when`")
+                                    .at(lhs.span, "not a variable"),
+                            );
                             continue;
                         };
-                        if self.unify(tt, vt, lhs.span, rhs.span, "the two sides of this assignment").is_none() {
+                        if self
+                            .unify(tt, vt, lhs.span, rhs.span, "the two sides of this assignment")
+                            .is_none()
+                        {
                             continue;
                         }
                         self.vars[v.0 as usize].discrete = true;
@@ -753,14 +909,22 @@ impl<'a> Flattener<'a> {
                         out.assignments.push((v, value, inner.span));
                     }
                     EquationKind::Reinit { target, value } => {
-                        let (Some((t, tt)), Some((val, vt))) = (self.lower_path(scope, target, ctx), self.lower(scope, value, ctx)) else {
+                        let (Some((t, tt)), Some((val, vt))) =
+                            (self.lower_path(scope, target, ctx), self.lower(scope, value, ctx))
+                        else {
                             continue;
                         };
                         let Node::Var(v) = self.pool.node(t) else {
-                            self.diags.push(Diagnostic::error("E0219", "`reinit` needs a variable").at(target.span, "not a variable"));
+                            self.diags.push(
+                                Diagnostic::error("E0219", "`reinit` needs a variable")
+                                    .at(target.span, "not a variable"),
+                            );
                             continue;
                         };
-                        if self.unify(tt, vt, target.span, value.span, "the variable and its new value").is_some() {
+                        if self
+                            .unify(tt, vt, target.span, value.span, "the variable and its new value")
+                            .is_some()
+                        {
                             out.reinits.push((v, val, inner.span));
                         }
                     }
@@ -775,9 +939,15 @@ impl<'a> Flattener<'a> {
         for v in assigned {
             if std::mem::replace(&mut self.when_assigned[v.0 as usize], true) {
                 self.diags.push(
-                    Diagnostic::error("E0220", format!("`{}` is assigned in more than one `when` statement", self.vars[v.0 as usize].name))
-                        .at(eq.span, "assigned again here")
-                        .with_help("use `elsewhen` branches of one `when` statement"),
+                    Diagnostic::error(
+                        "E0220",
+                        format!(
+                            "`{}` is assigned in more than one `when` statement",
+                            self.vars[v.0 as usize].name
+                        ),
+                    )
+                    .at(eq.span, "assigned again here")
+                    .with_help("use `elsewhen` branches of one `when` statement"),
                 );
             }
             self.inst_mut(scope).equations += 1;
@@ -789,9 +959,17 @@ impl<'a> Flattener<'a> {
         if let ExprKind::Call { function, args } = &condition.kind {
             if function.name == "sample" {
                 if args.len() != 2 {
-                    return self.fail(condition.span, "E0215", "`sample` takes 2 arguments: start and period", "here");
+                    return self.fail(
+                        condition.span,
+                        "E0215",
+                        "`sample` takes 2 arguments: start and period",
+                        "here",
+                    );
                 }
-                let params = Ctx { params_only: true, no_event: true };
+                let params = Ctx {
+                    params_only: true,
+                    no_event: true,
+                };
                 let (start, st) = self.lower(scope, &args[0], params)?;
                 let (period, pt) = self.lower(scope, &args[1], params)?;
                 let seconds = Ty::Num(Some(units::parse_unit("s").map(|u| u.dim).unwrap_or(Dim::NONE)));
@@ -800,9 +978,21 @@ impl<'a> Flattener<'a> {
                 return Some(Trigger::Sample { start, period });
             }
         }
-        let (c, ty) = self.lower(scope, condition, Ctx { params_only: false, no_event: false })?;
+        let (c, ty) = self.lower(
+            scope,
+            condition,
+            Ctx {
+                params_only: false,
+                no_event: false,
+            },
+        )?;
         if ty != Ty::Bool {
-            return self.fail(condition.span, "E0303", "a `when` condition must be a condition or `sample(start, period)`", "a number here");
+            return self.fail(
+                condition.span,
+                "E0303",
+                "a `when` condition must be a condition or `sample(start, period)`",
+                "a number here",
+            );
         }
         Some(Trigger::Condition(c))
     }
@@ -814,7 +1004,8 @@ impl<'a> Flattener<'a> {
                 Some(u) => match units::parse_unit(&u.text) {
                     Ok(unit) => Some((self.pool.constant(value * unit.scale), Ty::Num(Some(unit.dim)))),
                     Err(err) => {
-                        self.diags.push(Diagnostic::error("E0102", err.message).at(u.span, "in this unit"));
+                        self.diags
+                            .push(Diagnostic::error("E0102", err.message).at(u.span, "in this unit"));
                         None
                     }
                 },
@@ -827,17 +1018,26 @@ impl<'a> Flattener<'a> {
                     (UnaryOp::Neg, Ty::Num(_)) => Some((self.pool.neg(a), ty)),
                     (UnaryOp::Not, Ty::Bool) => Some((self.pool.not(a), Ty::Bool)),
                     (UnaryOp::Neg, Ty::Bool) => self.fail(e.span, "E0303", "cannot negate a condition", "use `not`"),
-                    (UnaryOp::Not, Ty::Num(_)) => self.fail(e.span, "E0303", "`not` needs a condition", "a number here"),
+                    (UnaryOp::Not, Ty::Num(_)) => {
+                        self.fail(e.span, "E0303", "`not` needs a condition", "a number here")
+                    }
                 }
             }
             ExprKind::Binary { op, lhs, rhs } => self.lower_binary(scope, *op, lhs, rhs, e.span, ctx),
-            ExprKind::Call { function, args } => self.lower_call(scope, &function.name, function.span, args, e.span, ctx),
+            ExprKind::Call { function, args } => {
+                self.lower_call(scope, &function.name, function.span, args, e.span, ctx)
+            }
             ExprKind::If { branches, otherwise } => {
                 let (mut acc, mut acc_ty) = self.lower(scope, otherwise, ctx)?;
                 for (cond, value) in branches.iter().rev() {
                     let (c, ct) = self.lower(scope, cond, ctx)?;
                     if ct != Ty::Bool {
-                        return self.fail(cond.span, "E0303", "an `if` condition must be a comparison or boolean", "a number here");
+                        return self.fail(
+                            cond.span,
+                            "E0303",
+                            "an `if` condition must be a comparison or boolean",
+                            "a number here",
+                        );
                     }
                     let (v, vt) = self.lower(scope, value, ctx)?;
                     acc_ty = self.unify(vt, acc_ty, value.span, otherwise.span, "the branches of this `if`")?;
@@ -879,7 +1079,15 @@ impl<'a> Flattener<'a> {
         }
     }
 
-    fn lower_binary(&mut self, scope: InstId, op: BinaryOp, lhs: &Expr, rhs: &Expr, span: Span, ctx: Ctx) -> Option<(ExprId, Ty)> {
+    fn lower_binary(
+        &mut self,
+        scope: InstId,
+        op: BinaryOp,
+        lhs: &Expr,
+        rhs: &Expr,
+        span: Span,
+        ctx: Ctx,
+    ) -> Option<(ExprId, Ty)> {
         let (a, at) = self.lower(scope, lhs, ctx)?;
         let (b, bt) = self.lower(scope, rhs, ctx)?;
         let num = |t: Ty| match t {
@@ -889,9 +1097,18 @@ impl<'a> Flattener<'a> {
         match op {
             BinaryOp::And | BinaryOp::Or => {
                 if at != Ty::Bool || bt != Ty::Bool {
-                    return self.fail(span, "E0303", "`and`/`or` need conditions on both sides", "a number here");
+                    return self.fail(
+                        span,
+                        "E0303",
+                        "`and`/`or` need conditions on both sides",
+                        "a number here",
+                    );
                 }
-                let e = if op == BinaryOp::And { self.pool.and(a, b) } else { self.pool.or(a, b) };
+                let e = if op == BinaryOp::And {
+                    self.pool.and(a, b)
+                } else {
+                    self.pool.or(a, b)
+                };
                 Some((e, Ty::Bool))
             }
             BinaryOp::Add | BinaryOp::Sub => {
@@ -899,7 +1116,11 @@ impl<'a> Flattener<'a> {
                 if ty == Ty::Bool {
                     return self.fail(span, "E0303", "cannot add conditions", "booleans here");
                 }
-                let e = if op == BinaryOp::Add { self.pool.add(a, b) } else { self.pool.sub(a, b) };
+                let e = if op == BinaryOp::Add {
+                    self.pool.add(a, b)
+                } else {
+                    self.pool.sub(a, b)
+                };
                 Some((e, ty))
             }
             BinaryOp::Mul | BinaryOp::Div => {
@@ -913,7 +1134,11 @@ impl<'a> Flattener<'a> {
                         Some(if op == BinaryOp::Mul { x.mul(y) } else { x.div(y) })
                     }
                 };
-                let e = if op == BinaryOp::Mul { self.pool.mul(a, b) } else { self.pool.div(a, b) };
+                let e = if op == BinaryOp::Mul {
+                    self.pool.mul(a, b)
+                } else {
+                    self.pool.div(a, b)
+                };
                 Some((e, Ty::Num(dim)))
             }
             BinaryOp::Pow => self.lower_pow(a, at, b, bt, lhs.span, rhs.span),
@@ -949,16 +1174,28 @@ impl<'a> Flattener<'a> {
             return self.fail(a_span.to(b_span), "E0303", "`^` needs numbers", "a condition here");
         };
         if let Some(d) = db.filter(|d| !d.is_none()) {
-            return self.fail(b_span, "E0301", &format!("an exponent must be dimensionless, this one is in {d}"), "exponent");
+            return self.fail(
+                b_span,
+                "E0301",
+                &format!("an exponent must be dimensionless, this one is in {d}"),
+                "exponent",
+            );
         }
         let Some(base) = da.filter(|d| !d.is_none()) else {
             return Some((self.pool.pow(a, b), Ty::Num(da)));
         };
         match self.pool.as_const(b) {
-            Some(n) if n.fract() == 0.0 && n.abs() < 64.0 => Some((self.pool.powi(a, n as i32), Ty::Num(Some(base.powi(n as i32))))),
+            Some(n) if n.fract() == 0.0 && n.abs() < 64.0 => {
+                Some((self.pool.powi(a, n as i32), Ty::Num(Some(base.powi(n as i32)))))
+            }
             Some(h) if h == 0.5 => match base.sqrt() {
                 Some(d) => Some((self.pool.f1(Func1::Sqrt, a), Ty::Num(Some(d)))),
-                None => self.fail(a_span, "E0301", &format!("the square root of {base} has no unit"), "base"),
+                None => self.fail(
+                    a_span,
+                    "E0301",
+                    &format!("the square root of {base} has no unit"),
+                    "base",
+                ),
             },
             _ => self.fail(
                 b_span,
@@ -969,12 +1206,29 @@ impl<'a> Flattener<'a> {
         }
     }
 
-    fn lower_call(&mut self, scope: InstId, name: &str, name_span: Span, args: &[Expr], span: Span, ctx: Ctx) -> Option<(ExprId, Ty)> {
+    fn lower_call(
+        &mut self,
+        scope: InstId,
+        name: &str,
+        name_span: Span,
+        args: &[Expr],
+        span: Span,
+        ctx: Ctx,
+    ) -> Option<(ExprId, Ty)> {
         let arity = |n: usize, this: &mut Self| -> Option<()> {
             if args.len() == n {
                 Some(())
             } else {
-                this.fail(span, "E0215", &format!("`{name}` takes {n} argument{}, found {}", if n == 1 { "" } else { "s" }, args.len()), "here")
+                this.fail(
+                    span,
+                    "E0215",
+                    &format!(
+                        "`{name}` takes {n} argument{}, found {}",
+                        if n == 1 { "" } else { "s" },
+                        args.len()
+                    ),
+                    "here",
+                )
             }
         };
         if let Some(Member::Broken) = self.inst(scope).members.get(name) {
@@ -1004,10 +1258,17 @@ impl<'a> Flattener<'a> {
             };
             let (v, ty) = self.lower_path(scope, path, ctx)?;
             let crate::expr::Node::Var(var) = self.pool.node(v) else {
-                return self.fail(args[0].span, "E0216", "`der` takes a variable", "a parameter or constant");
+                return self.fail(
+                    args[0].span,
+                    "E0216",
+                    "`der` takes a variable",
+                    "a parameter or constant",
+                );
             };
             let dim = match ty {
-                Ty::Num(d) => d.unwrap_or(Dim::NONE).div(units::parse_unit("s").map(|u| u.dim).unwrap_or(Dim::NONE)),
+                Ty::Num(d) => d
+                    .unwrap_or(Dim::NONE)
+                    .div(units::parse_unit("s").map(|u| u.dim).unwrap_or(Dim::NONE)),
                 Ty::Bool => return self.fail(args[0].span, "E0303", "`der` of a condition", "boolean"),
             };
             return Some((self.pool.der(var), Ty::Num(Some(dim))));
@@ -1019,12 +1280,22 @@ impl<'a> Flattener<'a> {
             };
             let (v, ty) = self.lower_path(scope, path, ctx)?;
             let Node::Var(var) = self.pool.node(v) else {
-                return self.fail(args[0].span, "E0216", "`pre` takes a variable", "a parameter or constant");
+                return self.fail(
+                    args[0].span,
+                    "E0216",
+                    "`pre` takes a variable",
+                    "a parameter or constant",
+                );
             };
             return Some((self.pool.pre(var), ty));
         }
         if name == "sample" {
-            return self.fail(span, "E0221", "`sample(start, period)` can only be the condition of a `when`", "here");
+            return self.fail(
+                span,
+                "E0221",
+                "`sample(start, period)` can only be the condition of a `when`",
+                "here",
+            );
         }
         if name == "noEvent" || name == "smooth" {
             let n = if name == "smooth" { 2 } else { 1 };
@@ -1053,19 +1324,36 @@ impl<'a> Flattener<'a> {
             arity(1, self)?;
             let (a, ty) = self.lower(scope, &args[0], ctx)?;
             let Ty::Num(d) = ty else {
-                return self.fail(args[0].span, "E0303", &format!("`{name}` takes a number"), "a condition");
+                return self.fail(
+                    args[0].span,
+                    "E0303",
+                    &format!("`{name}` takes a number"),
+                    "a condition",
+                );
             };
             let out = match f {
                 Func1::Abs => d,
                 Func1::Sign => Some(Dim::NONE),
                 Func1::Sqrt => match d.map(|d| (d, d.sqrt())) {
-                    Some((d, None)) => return self.fail(args[0].span, "E0301", &format!("the square root of {d} has no unit"), "argument"),
+                    Some((d, None)) => {
+                        return self.fail(
+                            args[0].span,
+                            "E0301",
+                            &format!("the square root of {d} has no unit"),
+                            "argument",
+                        )
+                    }
                     Some((_, s)) => s,
                     None => None,
                 },
                 _ => {
                     if let Some(d) = d.filter(|d| !d.is_none()) {
-                        return self.fail(args[0].span, "E0301", &format!("`{name}` needs a dimensionless argument, this is in {d}"), "argument");
+                        return self.fail(
+                            args[0].span,
+                            "E0301",
+                            &format!("`{name}` needs a dimensionless argument, this is in {d}"),
+                            "argument",
+                        );
                     }
                     Some(Dim::NONE)
                 }
@@ -1083,11 +1371,26 @@ impl<'a> Flattener<'a> {
             arity(2, self)?;
             let (a, at) = self.lower(scope, &args[0], ctx)?;
             let (b, bt) = self.lower(scope, &args[1], ctx)?;
-            let ty = self.unify(at, bt, args[0].span, args[1].span, &format!("the arguments of `{name}`"))?;
-            let ty = if matches!(f, Func2::Atan2 | Func2::Gaussian) { Ty::Num(Some(Dim::NONE)) } else { ty };
+            let ty = self.unify(
+                at,
+                bt,
+                args[0].span,
+                args[1].span,
+                &format!("the arguments of `{name}`"),
+            )?;
+            let ty = if matches!(f, Func2::Atan2 | Func2::Gaussian) {
+                Ty::Num(Some(Dim::NONE))
+            } else {
+                ty
+            };
             return Some((self.pool.f2(f, a, b), ty));
         }
-        self.fail(name_span, "E0217", &format!("unknown function `{name}`"), "not a built-in function")
+        self.fail(
+            name_span,
+            "E0217",
+            &format!("unknown function `{name}`"),
+            "not a built-in function",
+        )
     }
 
     fn lower_path(&mut self, scope: InstId, path: &Path, ctx: Ctx) -> Option<(ExprId, Ty)> {
@@ -1123,12 +1426,24 @@ impl<'a> Flattener<'a> {
                 }
                 Some(Member::Param(p)) if last => {
                     let info = &self.params[p.0 as usize];
-                    let ty = if info.boolean { Ty::Bool } else { Ty::Num(Some(info.dim)) };
+                    let ty = if info.boolean {
+                        Ty::Bool
+                    } else {
+                        Ty::Num(Some(info.dim))
+                    };
                     return Some((self.pool.param(p), ty));
                 }
                 Some(Member::Var(v, _)) if last => {
                     if ctx.params_only {
-                        return self.fail(path.span, "E0207", &format!("a parameter or start value cannot depend on the variable `{}`", path.dotted()), "a variable");
+                        return self.fail(
+                            path.span,
+                            "E0207",
+                            &format!(
+                                "a parameter or start value cannot depend on the variable `{}`",
+                                path.dotted()
+                            ),
+                            "a variable",
+                        );
                     }
                     let dim = self.vars[v.0 as usize].dim;
                     return Some((self.pool.var(v), Ty::Num(Some(dim))));
@@ -1143,10 +1458,20 @@ impl<'a> Flattener<'a> {
                         names.zip(vars).find(|(nm, _)| *nm == field.name).map(|(_, &v)| v)
                     });
                     let Some(v) = found else {
-                        return self.fail(field.span, "E0201", &format!("a {} node has no variable `{}`", node.domain, field.name), "unknown");
+                        return self.fail(
+                            field.span,
+                            "E0201",
+                            &format!("a {} node has no variable `{}`", node.domain, field.name),
+                            "unknown",
+                        );
                     };
                     if ctx.params_only {
-                        return self.fail(path.span, "E0207", "a parameter cannot depend on a node variable", "a variable");
+                        return self.fail(
+                            path.span,
+                            "E0207",
+                            "a parameter cannot depend on a node variable",
+                            "a variable",
+                        );
                     }
                     let dim = self.vars[v.0 as usize].dim;
                     return Some((self.pool.var(v), Ty::Num(Some(dim))));
@@ -1208,7 +1533,8 @@ impl<'a> Flattener<'a> {
                 continue;
             }
             if ends.len() < 2 {
-                self.diags.push(Diagnostic::error("E0209", "`connect` needs at least two ends").at(c.span, "only one end"));
+                self.diags
+                    .push(Diagnostic::error("E0209", "`connect` needs at least two ends").at(c.span, "only one end"));
                 continue;
             }
             let key = |e: &End| match *e {
@@ -1253,7 +1579,9 @@ impl<'a> Flattener<'a> {
 
     fn node_equations(&mut self, sets: &mut UnionFind, spans: &[Option<(Span, InstId)>]) {
         for members in &sets.groups(spans.iter().map(Option::is_some)) {
-            let Some((span, scope)) = spans[members[0]] else { continue };
+            let Some((span, scope)) = spans[members[0]] else {
+                continue;
+            };
             let origin = self.inst(scope).prefix.trim_end_matches('.').to_string();
             let first = &self.nodes[members[0] / 2];
             let first_across = first.across.clone();
@@ -1269,13 +1597,21 @@ impl<'a> Flattener<'a> {
                 let mut sum = self.pool.constant(0.0);
                 for &m in members {
                     let v = self.pool.var(self.nodes[m / 2].through[t]);
-                    sum = if m % 2 == 1 { self.pool.sub(sum, v) } else { self.pool.add(sum, v) };
+                    sum = if m % 2 == 1 {
+                        self.pool.sub(sum, v)
+                    } else {
+                        self.pool.add(sum, v)
+                    };
                 }
                 eqs.push(sum);
             }
             self.inst_mut(scope).equations += eqs.len();
             for residual in eqs {
-                self.equations.push(FlatEquation { residual, span, origin: origin.clone() });
+                self.equations.push(FlatEquation {
+                    residual,
+                    span,
+                    origin: origin.clone(),
+                });
             }
         }
         // Ends seen from outside that no `connect` names carry no flow.
@@ -1284,10 +1620,17 @@ impl<'a> Flattener<'a> {
                 continue;
             }
             let scope = self.instances[node.owner.0 as usize].parent.unwrap_or(node.owner);
-            let origin = self.instances[node.owner.0 as usize].prefix.trim_end_matches('.').to_string();
+            let origin = self.instances[node.owner.0 as usize]
+                .prefix
+                .trim_end_matches('.')
+                .to_string();
             for &t in &node.through {
                 let residual = self.pool.var(t);
-                self.equations.push(FlatEquation { residual, span: node.span, origin: origin.clone() });
+                self.equations.push(FlatEquation {
+                    residual,
+                    span: node.span,
+                    origin: origin.clone(),
+                });
                 self.instances[scope.0 as usize].equations += 1;
             }
         }
@@ -1295,7 +1638,9 @@ impl<'a> Flattener<'a> {
 
     fn signal_equations(&mut self, sets: &mut UnionFind, spans: &[Option<(Span, InstId, Role)>]) {
         for members in &sets.groups(spans.iter().map(Option::is_some)) {
-            let Some((span, scope, _)) = spans[members[0]] else { continue };
+            let Some((span, scope, _)) = spans[members[0]] else {
+                continue;
+            };
             // A driver is an output seen from outside or an input seen from inside.
             let drivers: Vec<usize> = members
                 .iter()
@@ -1324,7 +1669,11 @@ impl<'a> Flattener<'a> {
             for &k in members.iter().filter(|&&k| k != drivers[0]) {
                 let sink = self.pool.var(VarId((k / 2) as u32));
                 let residual = self.pool.sub(sink, driver);
-                self.equations.push(FlatEquation { residual, span, origin: origin.clone() });
+                self.equations.push(FlatEquation {
+                    residual,
+                    span,
+                    origin: origin.clone(),
+                });
                 self.inst_mut(scope).equations += 1;
             }
         }
@@ -1332,10 +1681,12 @@ impl<'a> Flattener<'a> {
         // if none does, the balance check names them.
         let unconnected: Vec<VarId> = self.instances[1..]
             .iter()
-            .flat_map(|inst| inst.order.iter().filter_map(|name| match inst.members.get(name) {
-                Some(Member::Var(v, Role::Input)) if spans[2 * v.0 as usize].is_none() => Some(*v),
-                _ => None,
-            }))
+            .flat_map(|inst| {
+                inst.order.iter().filter_map(|name| match inst.members.get(name) {
+                    Some(Member::Var(v, Role::Input)) if spans[2 * v.0 as usize].is_none() => Some(*v),
+                    _ => None,
+                })
+            })
             .collect();
         self.unconnected_inputs = unconnected;
     }
@@ -1345,17 +1696,32 @@ impl<'a> Flattener<'a> {
         let Some(section) = &decl.experiment else { return exp };
         let seconds = units::parse_unit("s").map(|u| u.dim).unwrap_or(Dim::NONE);
         for s in &section.settings {
-            let Some((value, ty)) = self.lower(top, &s.value, Ctx { params_only: true, no_event: true }) else { continue };
+            let Some((value, ty)) = self.lower(
+                top,
+                &s.value,
+                Ctx {
+                    params_only: true,
+                    no_event: true,
+                },
+            ) else {
+                continue;
+            };
             let Some(v) = self.pool.as_const(value) else {
-                self.diags.push(Diagnostic::error("E0218", "experiment settings must be constants").at(s.value.span, "not a constant"));
+                self.diags.push(
+                    Diagnostic::error("E0218", "experiment settings must be constants")
+                        .at(s.value.span, "not a constant"),
+                );
                 continue;
             };
             let want = if s.name.name == "tolerance" { Dim::NONE } else { seconds };
             if let Ty::Num(Some(d)) = ty {
                 if d != want {
                     self.diags.push(
-                        Diagnostic::error("E0301", format!("unit mismatch: `{}` is in {want}, the value is in {d}", s.name.name))
-                            .at(s.value.span, format!("{d}")),
+                        Diagnostic::error(
+                            "E0301",
+                            format!("unit mismatch: `{}` is in {want}, the value is in {d}", s.name.name),
+                        )
+                        .at(s.value.span, format!("{d}")),
                     );
                     continue;
                 }
@@ -1401,18 +1767,33 @@ impl<'a> Flattener<'a> {
                 }
             }
         }
-        let kind = if equations > unknowns { "over-determined" } else { "under-determined" };
+        let kind = if equations > unknowns {
+            "over-determined"
+        } else {
+            "under-determined"
+        };
         let model = self.inst(top).decl.name.name.clone();
-        let mut d = Diagnostic::error("E0401", format!("model `{model}` is {kind}: {equations} equations for {unknowns} unknowns"));
+        let mut d = Diagnostic::error(
+            "E0401",
+            format!("model `{model}` is {kind}: {equations} equations for {unknowns} unknowns"),
+        );
         let mut first = true;
         for (i, inst) in self.instances.iter().enumerate() {
             let (e, u) = (inst.equations, local_unknowns[i]);
             if e == u {
                 continue;
             }
-            let name = if inst.prefix.is_empty() { model.clone() } else { inst.prefix.trim_end_matches('.').to_string() };
+            let name = if inst.prefix.is_empty() {
+                model.clone()
+            } else {
+                inst.prefix.trim_end_matches('.').to_string()
+            };
             let label = format!("`{name}` ({}) has {e} equations for {u} unknowns", inst.decl.name.name);
-            d = if first { d.at(inst.span, label) } else { d.with_label(inst.span, label) };
+            d = if first {
+                d.at(inst.span, label)
+            } else {
+                d.with_label(inst.span, label)
+            };
             first = false;
             if inst.decl.name.span != inst.span {
                 d = d.with_label(inst.decl.name.span, format!("`{}` declared here", inst.decl.name.name));
@@ -1422,7 +1803,12 @@ impl<'a> Flattener<'a> {
             d = d.at(self.inst(top).span, "in this model");
         }
         if !self.unconnected_inputs.is_empty() {
-            let names: Vec<&str> = self.unconnected_inputs.iter().take(8).map(|v| self.vars[v.0 as usize].name.as_str()).collect();
+            let names: Vec<&str> = self
+                .unconnected_inputs
+                .iter()
+                .take(8)
+                .map(|v| self.vars[v.0 as usize].name.as_str())
+                .collect();
             d = d.with_note(format!("inputs not connected to any output: {}", names.join(", ")));
         }
         d = d.with_note("each component needs one equation per variable it declares, counting node across variables but not node through variables (those are set by connections)");
@@ -1437,7 +1823,9 @@ struct UnionFind {
 
 impl UnionFind {
     fn new(n: usize) -> Self {
-        UnionFind { parent: (0..n).collect() }
+        UnionFind {
+            parent: (0..n).collect(),
+        }
     }
 
     fn find(&mut self, mut x: usize) -> usize {

@@ -11,7 +11,10 @@ pub struct Matching {
 
 impl Matching {
     pub fn new(rows: usize, cols: usize) -> Self {
-        Matching { col_of_row: vec![None; rows], row_of_col: vec![None; cols] }
+        Matching {
+            col_of_row: vec![None; rows],
+            row_of_col: vec![None; cols],
+        }
     }
 
     pub fn grow(&mut self, rows: usize, cols: usize) {
@@ -36,7 +39,10 @@ pub struct Augmenter {
 
 impl Augmenter {
     pub fn new(cols: usize) -> Self {
-        Augmenter { stamp: vec![0; cols], current: 0 }
+        Augmenter {
+            stamp: vec![0; cols],
+            current: 0,
+        }
     }
 
     /// Tries to match `root` by an augmenting path over columns for which `allowed`
@@ -202,7 +208,9 @@ mod tests {
     #[test]
     fn long_chains_do_not_overflow() {
         let n = 200_000;
-        let adj: Vec<Vec<usize>> = (0..n).map(|i| if i + 1 < n { vec![i, i + 1] } else { vec![i] }).collect();
+        let adj: Vec<Vec<usize>> = (0..n)
+            .map(|i| if i + 1 < n { vec![i, i + 1] } else { vec![i] })
+            .collect();
         // Force long augmenting paths: the greedy look-ahead takes column i for row i.
         let (_, unmatched) = match_all(&adj, n, &|_| true);
         assert!(unmatched.is_empty());

@@ -49,7 +49,8 @@ impl Library {
                 Item::Component(c) => {
                     let earlier = self.component_index.get(&c.name.name).copied();
                     let is_model = c.kind == ehac_dsl::ast::ComponentKind::Model;
-                    if shadow && is_model && earlier.is_some_and(|i| i < before) && self.domain(&c.name.name).is_none() {
+                    if shadow && is_model && earlier.is_some_and(|i| i < before) && self.domain(&c.name.name).is_none()
+                    {
                         self.component_index.insert(c.name.name.clone(), self.components.len());
                         self.components.push(c);
                         continue;

@@ -142,7 +142,10 @@ impl CompiledModel {
     }
 
     pub fn param_index(&self, name: &str) -> Option<ParamId> {
-        self.params.iter().position(|p| p.name == name).map(|i| ParamId(i as u32))
+        self.params
+            .iter()
+            .position(|p| p.name == name)
+            .map(|i| ParamId(i as u32))
     }
 }
 
@@ -211,7 +214,9 @@ fn jacobian_parts(pool: &mut ExprPool, residuals: &[ExprId], slots: &Slots) -> P
     for (row, &residual) in residuals.iter().enumerate() {
         let mut cells: Vec<(u32, Option<ExprId>, Option<ExprId>)> = Vec::new();
         for (v, is_der) in pool.variables(residual) {
-            let Some((col, through_yp)) = slots.place(v, is_der) else { continue };
+            let Some((col, through_yp)) = slots.place(v, is_der) else {
+                continue;
+            };
             let leaf = if is_der { Node::Der(v) } else { Node::Var(v) };
             let d = pool.diff(residual, leaf, &mut HashMap::new());
             if pool.as_const(d) == Some(0.0) {
@@ -224,7 +229,11 @@ fn jacobian_parts(pool: &mut ExprPool, residuals: &[ExprId], slots: &Slots) -> P
                     cells.len() - 1
                 }
             };
-            let target = if through_yp { &mut cells[idx].2 } else { &mut cells[idx].1 };
+            let target = if through_yp {
+                &mut cells[idx].2
+            } else {
+                &mut cells[idx].1
+            };
             *target = Some(match *target {
                 Some(prev) => pool.add(prev, d),
                 None => d,
@@ -289,8 +298,12 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
 
     // Everything that creates arena nodes happens before the tapes borrow the arena.
     let (parts, initial_parts, relation_roots, branches) = {
-        let slots =
-            Slots { slot: &s.slot, differential: &s.differential, derivative: derivative.clone(), relation: &relation_ids };
+        let slots = Slots {
+            slot: &s.slot,
+            differential: &s.differential,
+            derivative: derivative.clone(),
+            relation: &relation_ids,
+        };
         let pool = &mut s.simplified.flat.pool;
         let parts = jacobian_parts(pool, &residuals, &slots);
         let initial_parts = jacobian_parts(pool, &initial_residuals, &slots);
@@ -306,7 +319,12 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     };
 
     let pool = s.pool();
-    let leaves = Slots { slot: &s.slot, differential: &s.differential, derivative, relation: &relation_ids };
+    let leaves = Slots {
+        slot: &s.slot,
+        differential: &s.differential,
+        derivative,
+        relation: &relation_ids,
+    };
 
     let mut b = TapeBuilder::new(pool, &leaves);
     for &r in &residuals {
@@ -327,7 +345,11 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     let mut b = TapeBuilder::new(pool, &leaves);
     let relations = relation_roots
         .iter()
-        .map(|&(op, time_event, g)| RelationInfo { op, time_event, root: time_event.is_none().then(|| b.output(g)) })
+        .map(|&(op, time_event, g)| RelationInfo {
+            op,
+            time_event,
+            root: time_event.is_none().then(|| b.output(g)),
+        })
         .collect();
     let roots = b.finish();
 
@@ -336,7 +358,16 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         b.output(r);
     }
     let output_tape = b.finish();
-    let outputs = s.simplified.flat.vars.iter().map(|v| OutputInfo { name: v.name.clone(), dim: v.dim }).collect();
+    let outputs = s
+        .simplified
+        .flat
+        .vars
+        .iter()
+        .map(|v| OutputInfo {
+            name: v.name.clone(),
+            dim: v.dim,
+        })
+        .collect();
 
     let mut b = TapeBuilder::new(pool, &leaves);
     for &r in &initial_residuals {
@@ -364,7 +395,13 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
                 tb.output(value);
                 match s.slot[v.0 as usize] {
                     Some(Slot::D(k)) => assigns.push(k),
-                    _ => return Err(Diagnostic::error("E0605", "a `when` assigns a variable that is not discrete").at(pb.span, "here").into()),
+                    _ => {
+                        return Err(
+                            Diagnostic::error("E0605", "a `when` assigns a variable that is not discrete")
+                                .at(pb.span, "here")
+                                .into(),
+                        )
+                    }
                 }
             }
             let mut reinits = Vec::new();
@@ -373,13 +410,25 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
                 match s.slot[v.0 as usize] {
                     Some(Slot::Y(k)) if s.differential[k as usize] => reinits.push((k, sign)),
                     _ => {
-                        return Err(Diagnostic::error("E0605", format!("`reinit` needs a state, and `{}` is not one", s.simplified.flat.vars[v.0 as usize].name))
-                            .at(span, "this variable is not integrated (it has no `der`)")
-                            .into())
+                        return Err(Diagnostic::error(
+                            "E0605",
+                            format!(
+                                "`reinit` needs a state, and `{}` is not one",
+                                s.simplified.flat.vars[v.0 as usize].name
+                            ),
+                        )
+                        .at(span, "this variable is not integrated (it has no `der`)")
+                        .into())
                     }
                 }
             }
-            out.push(Branch { trigger, tape: tb.finish(), assigns, reinits, span: pb.span });
+            out.push(Branch {
+                trigger,
+                tape: tb.finish(),
+                assigns,
+                reinits,
+                span: pb.span,
+            });
         }
         whens.push(out);
     }
@@ -392,7 +441,10 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         .map(|(i, v)| (v.name.clone(), s.simplified.flat.vars.get(i).and_then(|f| f.start)))
         .collect();
     let span_of: HashMap<RelationId, Span> = s.simplified.flat.relation_spans.iter().copied().collect();
-    let relation_spans = relation_list.iter().map(|&r| span_of.get(&pool.relation_origin(r)).copied()).collect();
+    let relation_spans = relation_list
+        .iter()
+        .map(|&r| span_of.get(&pool.relation_origin(r)).copied())
+        .collect();
 
     let start = s
         .columns
@@ -409,7 +461,13 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         .flat
         .params
         .iter()
-        .map(|p| ParamInfo { name: p.name.clone(), dim: p.dim, structural: p.structural, default: p.value, span: p.span })
+        .map(|p| ParamInfo {
+            name: p.name.clone(),
+            dim: p.dim,
+            structural: p.structural,
+            default: p.value,
+            span: p.span,
+        })
         .collect();
     Ok(CompiledModel {
         name: s.simplified.flat.name.clone(),
@@ -445,11 +503,30 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
 }
 
 fn report(s: &Structured, column_names: &[String]) -> StructureReport {
-    let var = |v: u32| s.vars.get(v as usize).map_or_else(|| format!("v{v}"), |x| x.name.clone());
-    let param = |p: u32| s.simplified.flat.params.get(p as usize).map_or_else(|| format!("p{p}"), |x| x.name.clone());
-    let equations = s.rows.iter().map(|&r| crate::dump::expr(s.pool(), s.equations[r].residual, &var, &param)).collect();
+    let var = |v: u32| {
+        s.vars
+            .get(v as usize)
+            .map_or_else(|| format!("v{v}"), |x| x.name.clone())
+    };
+    let param = |p: u32| {
+        s.simplified
+            .flat
+            .params
+            .get(p as usize)
+            .map_or_else(|| format!("p{p}"), |x| x.name.clone())
+    };
+    let equations = s
+        .rows
+        .iter()
+        .map(|&r| crate::dump::expr(s.pool(), s.equations[r].residual, &var, &param))
+        .collect();
     let pick = |want: bool| {
-        column_names.iter().zip(&s.differential).filter(|(_, &d)| d == want).map(|(n, _)| n.clone()).collect()
+        column_names
+            .iter()
+            .zip(&s.differential)
+            .filter(|(_, &d)| d == want)
+            .map(|(n, _)| n.clone())
+            .collect()
     };
     StructureReport {
         flat_equations: s.simplified.flat.equations.len() + s.simplified.removed,
@@ -474,17 +551,28 @@ fn report(s: &Structured, column_names: &[String]) -> StructureReport {
 /// (A start value on an algebraic variable is only a guess, as in Modelica.)
 fn ignored_starts(s: &Structured) -> Diagnostics {
     let flat = &s.simplified.flat;
-    let states: Vec<&str> =
-        s.columns.iter().zip(&s.differential).filter(|(_, &d)| d).map(|(&v, _)| s.vars[v.0 as usize].name.as_str()).collect();
+    let states: Vec<&str> = s
+        .columns
+        .iter()
+        .zip(&s.differential)
+        .filter(|(_, &d)| d)
+        .map(|(&v, _)| s.vars[v.0 as usize].name.as_str())
+        .collect();
     let mut out = Diagnostics::new();
     for (i, var) in flat.vars.iter().enumerate() {
         let demoted = s.vars[i].derivative.is_some_and(|d| s.vars[d.0 as usize].dummy);
         if demoted && var.start.is_some() && var.fixed != Some(false) {
             out.push(
                 Diagnostic::warning("W0501", format!("the start value of `{}` is not used", var.name))
-                    .at(var.start_span.unwrap_or(var.span), "index reduction made this variable algebraic")
+                    .at(
+                        var.start_span.unwrap_or(var.span),
+                        "index reduction made this variable algebraic",
+                    )
                     .with_label(var.span, "declared here")
-                    .with_note(format!("its constraint with other variables leaves it no freedom; the states are: {}", states.join(", ")))
+                    .with_note(format!(
+                        "its constraint with other variables leaves it no freedom; the states are: {}",
+                        states.join(", ")
+                    ))
                     .with_help("give start values to the states instead, or `fixed = false` to mark this one a guess"),
             );
         }
@@ -550,7 +638,10 @@ fn time_event(pool: &ExprPool, lhs: ExprId, rhs: ExprId) -> Option<(ExprId, bool
     let params_only = |e: ExprId| {
         let mut ok = true;
         pool.postorder(&[e], |id| {
-            if matches!(pool.node(id), Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_)) {
+            if matches!(
+                pool.node(id),
+                Node::Var(_) | Node::Der(_) | Node::Time | Node::Relation(_)
+            ) {
                 ok = false;
             }
         });
@@ -574,7 +665,11 @@ struct PendingBranch {
     span: Span,
 }
 
-fn when_branches(pool: &mut ExprPool, whens: &[crate::flat::FlatWhen], alias: &[Alias]) -> Result<Vec<Vec<PendingBranch>>, Diagnostics> {
+fn when_branches(
+    pool: &mut ExprPool,
+    whens: &[crate::flat::FlatWhen],
+    alias: &[Alias],
+) -> Result<Vec<Vec<PendingBranch>>, Diagnostics> {
     let mut out = Vec::new();
     for when in whens {
         let mut branches = Vec::new();
@@ -585,13 +680,18 @@ fn when_branches(pool: &mut ExprPool, whens: &[crate::flat::FlatWhen], alias: &[
             while !pending.is_empty() {
                 let assigned: Vec<VarId> = pending.iter().map(|a| a.0).collect();
                 let ready = pending.iter().position(|&(_, value, _)| {
-                    pool.variables(value).iter().all(|(v, _)| !assigned.contains(v) || done.contains_key(v))
+                    pool.variables(value)
+                        .iter()
+                        .all(|(v, _)| !assigned.contains(v) || done.contains_key(v))
                 });
                 let Some(i) = ready else {
-                    return Err(Diagnostic::error("E0606", "the assignments of this `when` branch depend on each other in a cycle")
-                        .at(pending[0].2, "part of the cycle")
-                        .with_help("use `pre(x)` for the value before the event")
-                        .into());
+                    return Err(Diagnostic::error(
+                        "E0606",
+                        "the assignments of this `when` branch depend on each other in a cycle",
+                    )
+                    .at(pending[0].2, "part of the cycle")
+                    .with_help("use `pre(x)` for the value before the event")
+                    .into());
                 };
                 let (v, value, _) = pending.remove(i);
                 let mut map = |_: &mut ExprPool, node: Node| match node {
@@ -610,7 +710,12 @@ fn when_branches(pool: &mut ExprPool, whens: &[crate::flat::FlatWhen], alias: &[
                     _ => (v, 1.0, value, span),
                 })
                 .collect();
-            branches.push(PendingBranch { trigger: b.trigger, assignments: ordered, reinits, span: b.span });
+            branches.push(PendingBranch {
+                trigger: b.trigger,
+                assignments: ordered,
+                reinits,
+                span: b.span,
+            });
         }
         out.push(branches);
     }
@@ -642,9 +747,12 @@ fn param_order(s: &Structured) -> Result<Vec<ParamId>, Diagnostics> {
         if cyclic {
             let names: Vec<&str> = comp.iter().map(|&p| flat.params[p].name.as_str()).collect();
             let p = &flat.params[comp[0]];
-            return Err(Diagnostic::error("E0601", format!("parameters depend on each other in a cycle: {}", names.join(", ")))
-                .at(p.span, "part of the cycle")
-                .into());
+            return Err(Diagnostic::error(
+                "E0601",
+                format!("parameters depend on each other in a cycle: {}", names.join(", ")),
+            )
+            .at(p.span, "part of the cycle")
+            .into());
         }
         order.push(ParamId(comp[0] as u32));
     }

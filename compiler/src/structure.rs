@@ -141,10 +141,30 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
     pantelides(pool, &mut vars, &mut equations, &mut adj)?;
     // A variable the user gave a start value should stay a state: otherwise that
     // start value is silently ignored and the model starts somewhere else.
-    let initialized: Vec<u8> = flat.vars.iter().map(|v| if v.fixed == Some(true) { 2 } else { u8::from(v.start.is_some()) }).collect();
+    let initialized: Vec<u8> = flat
+        .vars
+        .iter()
+        .map(|v| {
+            if v.fixed == Some(true) {
+                2
+            } else {
+                u8::from(v.start.is_some())
+            }
+        })
+        .collect();
     select_dummies(&mut vars, &equations, &adj, &initialized);
     let (columns, differential, slot, rows, blocks, solved) = order(pool, &mut vars, &mut equations)?;
-    Ok(Structured { simplified, vars, equations, columns, differential, rows, slot, blocks, solved })
+    Ok(Structured {
+        simplified,
+        vars,
+        equations,
+        columns,
+        differential,
+        rows,
+        slot,
+        blocks,
+        solved,
+    })
 }
 
 fn derivative_var(vars: &mut Vec<SVar>, v: VarId) -> VarId {
@@ -154,14 +174,26 @@ fn derivative_var(vars: &mut Vec<SVar>, v: VarId) -> VarId {
     let d = VarId(vars.len() as u32);
     let name = format!("der({})", vars[v.0 as usize].name);
     let span = vars[v.0 as usize].span;
-    vars.push(SVar { name, integral: Some(v), derivative: None, dummy: false, kept: true, discrete: false, span });
+    vars.push(SVar {
+        name,
+        integral: Some(v),
+        derivative: None,
+        dummy: false,
+        kept: true,
+        discrete: false,
+        span,
+    });
     vars[v.0 as usize].derivative = Some(d);
     d
 }
 
 /// The continuous unknowns an equation reads.
 fn incidence(pool: &ExprPool, vars: &[SVar], residual: ExprId) -> Vec<usize> {
-    pool.variables(residual).into_iter().map(|(v, _)| v.0 as usize).filter(|&v| vars[v].kept).collect()
+    pool.variables(residual)
+        .into_iter()
+        .map(|(v, _)| v.0 as usize)
+        .filter(|&v| vars[v].kept)
+        .collect()
 }
 
 fn base(vars: &[SVar], mut v: usize) -> usize {
@@ -236,12 +268,24 @@ fn check_regular(vars: &[SVar], equations: &[SEquation], adj: &[Vec<usize>]) -> 
         .collect();
     let mut d = Diagnostic::error(
         "E0502",
-        format!("structurally singular model: {} equations over-determine {} unknowns", rows.len(), cols.len()),
+        format!(
+            "structurally singular model: {} equations over-determine {} unknowns",
+            rows.len(),
+            cols.len()
+        ),
     );
     for (k, &r) in rows.iter().take(12).enumerate() {
         let of = of_instance(&equations[r].origin);
-        let label = if k == 0 { format!("this equation{of} cannot be used to solve for any unknown") } else { format!("this equation{of} is involved") };
-        d = if k == 0 { d.at(equations[r].span, label) } else { d.with_label(equations[r].span, label) };
+        let label = if k == 0 {
+            format!("this equation{of} cannot be used to solve for any unknown")
+        } else {
+            format!("this equation{of} is involved")
+        };
+        d = if k == 0 {
+            d.at(equations[r].span, label)
+        } else {
+            d.with_label(equations[r].span, label)
+        };
     }
     d = d.with_note(format!("over-determined unknowns: {}", names.join(", ")));
     if !free.is_empty() {
@@ -282,7 +326,11 @@ fn pantelides(
             if aug.augment(row, adj, &highest, &mut m, &mut visited) {
                 break;
             }
-            if let Some(&r) = visited.rows.iter().find(|&&r| equations[r].order >= MAX_DIFFERENTIATIONS) {
+            if let Some(&r) = visited
+                .rows
+                .iter()
+                .find(|&&r| equations[r].order >= MAX_DIFFERENTIATIONS)
+            {
                 return Err(Diagnostic::error("E0503", "index reduction does not terminate")
                     .at(equations[r].span, format!("differentiated {MAX_DIFFERENTIATIONS} times"))
                     .with_note("the equations involved constrain the same unknowns again and again; check for a missing or repeated equation")
@@ -360,14 +408,24 @@ fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]
         }
         h
     };
-    let mut group: Vec<usize> = (0..equations.len()).filter(|&e| equations[e].order >= 1 && !has_derivative[e]).collect();
+    let mut group: Vec<usize> = (0..equations.len())
+        .filter(|&e| equations[e].order >= 1 && !has_derivative[e])
+        .collect();
     let mut candidates: Option<Vec<bool>> = None;
     while !group.is_empty() {
         let allowed: Vec<bool> = match &candidates {
-            None => vars.iter().map(|v| v.kept && v.integral.is_some() && v.derivative.is_none()).collect(),
+            None => vars
+                .iter()
+                .map(|v| v.kept && v.integral.is_some() && v.derivative.is_none())
+                .collect(),
             Some(c) => c.clone(),
         };
-        let rank = |c: usize| vars[c].integral.and_then(|i| initialized.get(i.0 as usize).copied()).unwrap_or(0);
+        let rank = |c: usize| {
+            vars[c]
+                .integral
+                .and_then(|i| initialized.get(i.0 as usize).copied())
+                .unwrap_or(0)
+        };
         let local: Vec<Vec<usize>> = group
             .iter()
             .map(|&e| {
@@ -401,11 +459,22 @@ fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]
             }
         }
         candidates = Some(next);
-        group = group.iter().filter_map(|&e| equations[e].derived_from).filter(|&e| equations[e].order >= 1).collect();
+        group = group
+            .iter()
+            .filter_map(|&e| equations[e].derived_from)
+            .filter(|&e| equations[e].order >= 1)
+            .collect();
     }
 }
 
-type Ordering = (Vec<VarId>, Vec<bool>, Vec<Option<Slot>>, Vec<usize>, Vec<usize>, HashMap<VarId, ExprId>);
+type Ordering = (
+    Vec<VarId>,
+    Vec<bool>,
+    Vec<Option<Slot>>,
+    Vec<usize>,
+    Vec<usize>,
+    HashMap<VarId, ExprId>,
+);
 
 /// Assigns IDA components, adds link equations for states whose derivative is
 /// itself a state, and orders rows and columns block-lower-triangular.
@@ -427,7 +496,14 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
             let der = pool.der(VarId(x));
             let residual = pool.sub(own, der);
             let span = vars[x as usize].span;
-            equations.push(SEquation { residual, span, origin: vars[x as usize].name.clone(), order: 0, derived_from: None, link: true });
+            equations.push(SEquation {
+                residual,
+                span,
+                origin: vars[x as usize].name.clone(),
+                order: 0,
+                derived_from: None,
+                link: true,
+            });
         }
     }
     // Where each variable lives: its own column, or the y' of its integral's column.
@@ -454,8 +530,11 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     let adj: Vec<Vec<usize>> = equations
         .iter()
         .map(|eq| {
-            let mut cols: Vec<usize> =
-                pool.variables(eq.residual).into_iter().filter_map(|(v, d)| unknown_ref(v.0 as usize, d)).collect();
+            let mut cols: Vec<usize> = pool
+                .variables(eq.residual)
+                .into_iter()
+                .filter_map(|(v, d)| unknown_ref(v.0 as usize, d))
+                .collect();
             cols.sort_unstable();
             cols.dedup();
             cols
@@ -465,7 +544,10 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     if adj.len() != n {
         return Err(Diagnostic::error(
             "E0504",
-            format!("after index reduction the system has {} equations for {n} unknowns", adj.len()),
+            format!(
+                "after index reduction the system has {} equations for {n} unknowns",
+                adj.len()
+            ),
         )
         .with_note("this is a limitation of the structural analysis for this model; please report it")
         .into());
@@ -473,15 +555,22 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     let (m, unmatched) = graph::match_all(&adj, n, &|_| true);
     if let Some(&r) = unmatched.first() {
         let eq = &equations[r];
-        return Err(Diagnostic::error("E0504", "the index-reduced system is structurally singular")
-            .at(eq.span, "no unknown is left for this equation")
-            .into());
+        return Err(
+            Diagnostic::error("E0504", "the index-reduced system is structurally singular")
+                .at(eq.span, "no unknown is left for this equation")
+                .into(),
+        );
     }
     // Row r depends on the rows matched to the columns it reads.
     let succ: Vec<Vec<usize>> = adj
         .iter()
         .enumerate()
-        .map(|(r, cols)| cols.iter().filter_map(|&c| m.row_of_col[c]).filter(|&r2| r2 != r).collect())
+        .map(|(r, cols)| {
+            cols.iter()
+                .filter_map(|&c| m.row_of_col[c])
+                .filter(|&r2| r2 != r)
+                .collect()
+        })
         .collect();
     let comps = graph::tarjan(&succ);
     substitute_explicit_derivatives(pool, vars, equations, &comps, &m, &column_var, &col_of_var);
@@ -547,11 +636,29 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     if columns.is_empty() {
         // Everything is known or explicit; IDA still needs one unknown, so a
         // placeholder `0 = z` carries the run.
-        let span = equations.first().map(|e| e.span).unwrap_or(Span::new(ehac_dsl::FileId(0), 0, 0));
+        let span = equations
+            .first()
+            .map(|e| e.span)
+            .unwrap_or(Span::new(ehac_dsl::FileId(0), 0, 0));
         let z = VarId(vars.len() as u32);
-        vars.push(SVar { name: "(no unknowns)".into(), integral: None, derivative: None, dummy: false, kept: true, discrete: false, span });
+        vars.push(SVar {
+            name: "(no unknowns)".into(),
+            integral: None,
+            derivative: None,
+            dummy: false,
+            kept: true,
+            discrete: false,
+            span,
+        });
         let residual = pool.var(z);
-        equations.push(SEquation { residual, span, origin: String::new(), order: 0, derived_from: None, link: true });
+        equations.push(SEquation {
+            residual,
+            span,
+            origin: String::new(),
+            order: 0,
+            derived_from: None,
+            link: true,
+        });
         rows.push(equations.len() - 1);
         columns.push(z);
         blocks.push(1);
@@ -564,7 +671,10 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
             discrete += 1;
         }
     }
-    let differential = columns.iter().map(|&v| vars[v.0 as usize].derivative.is_some_and(|d| !vars[d.0 as usize].dummy)).collect();
+    let differential = columns
+        .iter()
+        .map(|&v| vars[v.0 as usize].derivative.is_some_and(|d| !vars[d.0 as usize].dummy))
+        .collect();
     Ok((columns, differential, slot, rows, blocks, solved))
 }
 
@@ -588,7 +698,9 @@ fn substitute_explicit_derivatives(
     for comp in comps {
         let [r] = comp[..] else { continue };
         let x = column_var[m.col_of_row[r].unwrap_or_default()];
-        let Some(dx) = vars[x.0 as usize].derivative.filter(|d| pure_derivative(d.0 as usize)) else { continue };
+        let Some(dx) = vars[x.0 as usize].derivative.filter(|d| pure_derivative(d.0 as usize)) else {
+            continue;
+        };
         if equations[r].link {
             continue;
         }
@@ -600,7 +712,10 @@ fn substitute_explicit_derivatives(
         let zero = pool.constant(0.0);
         let mut at_zero = |_: &mut ExprPool, node: Node| (node == Node::Var(dx)).then_some(zero);
         let b = pool.substitute(residual, &mut at_zero, &mut HashMap::new());
-        let reads_derivatives = pool.variables(b).iter().any(|&(v, is_der)| is_der || pure_derivative(v.0 as usize));
+        let reads_derivatives = pool
+            .variables(b)
+            .iter()
+            .any(|&(v, is_der)| is_der || pure_derivative(v.0 as usize));
         if reads_derivatives {
             continue;
         }
@@ -623,7 +738,10 @@ fn substitute_explicit_derivatives(
 fn parameters_only(pool: &ExprPool, e: ExprId) -> bool {
     let mut ok = true;
     pool.postorder(&[e], |id| {
-        if matches!(pool.node(id), Node::Var(_) | Node::Der(_) | Node::Pre(_) | Node::Time | Node::Relation(_) | Node::Table { .. }) {
+        if matches!(
+            pool.node(id),
+            Node::Var(_) | Node::Der(_) | Node::Pre(_) | Node::Time | Node::Relation(_) | Node::Table { .. }
+        ) {
             ok = false;
         }
     });
@@ -631,7 +749,12 @@ fn parameters_only(pool: &ExprPool, e: ExprId) -> bool {
 }
 
 /// Replaces explicitly solved unknowns by their solutions.
-pub fn substitute_solved(pool: &mut ExprPool, solved: &HashMap<VarId, ExprId>, memo: &mut HashMap<ExprId, ExprId>, e: ExprId) -> ExprId {
+pub fn substitute_solved(
+    pool: &mut ExprPool,
+    solved: &HashMap<VarId, ExprId>,
+    memo: &mut HashMap<ExprId, ExprId>,
+    e: ExprId,
+) -> ExprId {
     if solved.is_empty() {
         return e;
     }

@@ -33,21 +33,38 @@ impl Table {
             return Err("every row needs two values: x and y".into());
         }
         let slopes = node_slopes(method, &x, &y);
-        Ok(Table { method, u1: x, u2: Vec::new(), values: y, slopes })
+        Ok(Table {
+            method,
+            u1: x,
+            u2: Vec::new(),
+            values: y,
+            slopes,
+        })
     }
 
     pub fn new_2d(method: Method, u1: Vec<f64>, u2: Vec<f64>, values: Vec<f64>) -> Result<Table, String> {
         check_grid(&u1, "the first column")?;
         check_grid(&u2, "the first row")?;
         if values.len() != u1.len() * u2.len() {
-            return Err(format!("a {}x{} grid needs {} values", u1.len(), u2.len(), u1.len() * u2.len()));
+            return Err(format!(
+                "a {}x{} grid needs {} values",
+                u1.len(),
+                u2.len(),
+                u1.len() * u2.len()
+            ));
         }
         let mut slopes = Vec::with_capacity(values.len());
         for j in 0..u2.len() {
             let column: Vec<f64> = (0..u1.len()).map(|i| values[i * u2.len() + j]).collect();
             slopes.extend(node_slopes(method, &u1, &column));
         }
-        Ok(Table { method, u1, u2, values, slopes })
+        Ok(Table {
+            method,
+            u1,
+            u2,
+            values,
+            slopes,
+        })
     }
 
     pub fn is_2d(&self) -> bool {
@@ -187,7 +204,12 @@ mod tests {
     fn akima_node_slopes_match_the_formula() {
         // x = 0..4, y = x^2: segment slopes 1, 3, 5, 7; at node 2 the weights are
         // |7-5| and |3-1|, so the slope is (2*3 + 2*5)/4 = 4 = the true derivative.
-        let t = Table::new_1d(Method::Akima, vec![0.0, 1.0, 2.0, 3.0, 4.0], vec![0.0, 1.0, 4.0, 9.0, 16.0]).unwrap();
+        let t = Table::new_1d(
+            Method::Akima,
+            vec![0.0, 1.0, 2.0, 3.0, 4.0],
+            vec![0.0, 1.0, 4.0, 9.0, 16.0],
+        )
+        .unwrap();
         assert!((t.eval(2.0, 0.0, 1) - 4.0).abs() < 1e-12);
         assert!((t.eval(2.0, 0.0, 0) - 4.0).abs() < 1e-12);
     }

@@ -67,7 +67,15 @@ impl Tape {
         // out of `inp` once instead of per instruction (about 15% fewer instructions
         // per evaluation, see docs/performance.md).
         let regs = &mut regs[..self.ops.len()];
-        let Inputs { t, y, yp, p, relations, d, pre } = *inp;
+        let Inputs {
+            t,
+            y,
+            yp,
+            p,
+            relations,
+            d,
+            pre,
+        } = *inp;
         for i in 0..regs.len() {
             let r = |k: u32| regs[k as usize];
             let value = match self.ops[i] {
@@ -136,7 +144,13 @@ pub struct TapeBuilder<'a> {
 
 impl<'a> TapeBuilder<'a> {
     pub fn new(pool: &'a ExprPool, leaves: &'a dyn Leaves) -> Self {
-        TapeBuilder { pool, leaves, tape: Tape::default(), reg: HashMap::new(), table_index: HashMap::new() }
+        TapeBuilder {
+            pool,
+            leaves,
+            tape: Tape::default(),
+            reg: HashMap::new(),
+            table_index: HashMap::new(),
+        }
     }
 
     /// Adds `root` as the next output and returns its output index.
@@ -219,7 +233,15 @@ mod tests {
         let mut b = TapeBuilder::new(&pool, &Direct);
         b.output(root);
         let tape = b.finish();
-        let inp = Inputs { t: 0.0, y: &[0.7], yp: &[], p: &[1.3], relations: &[], d: &[], pre: &[] };
+        let inp = Inputs {
+            t: 0.0,
+            y: &[0.7],
+            yp: &[],
+            p: &[1.3],
+            relations: &[],
+            d: &[],
+            pre: &[],
+        };
         let mut regs = tape.scratch();
         let mut out = [0.0];
         tape.eval(&inp, &mut regs, &mut out);

@@ -251,17 +251,33 @@ pub struct Expr {
 #[derive(Clone, Debug, PartialEq)]
 pub enum ExprKind {
     /// A literal, with an optional unit: `1.5`, `10 mH`, `241.381 N/mm`.
-    Number { value: f64, unit: Option<UnitExpr> },
+    Number {
+        value: f64,
+        unit: Option<UnitExpr>,
+    },
     /// `true` / `false`
     Bool(bool),
     /// A name or dotted reference; `time` is a plain path resolved by the compiler.
     Path(Path),
-    Unary { op: UnaryOp, operand: Box<Expr> },
-    Binary { op: BinaryOp, lhs: Box<Expr>, rhs: Box<Expr> },
+    Unary {
+        op: UnaryOp,
+        operand: Box<Expr>,
+    },
+    Binary {
+        op: BinaryOp,
+        lhs: Box<Expr>,
+        rhs: Box<Expr>,
+    },
     /// `sin(x)`, `der(x)`, `pre(u)`, `sample(0, 1 ms)`, `noEvent(c)`.
-    Call { function: Ident, args: Vec<Expr> },
+    Call {
+        function: Ident,
+        args: Vec<Expr>,
+    },
     /// `if c1 then a elseif c2 then b else c`
-    If { branches: Vec<(Expr, Expr)>, otherwise: Box<Expr> },
+    If {
+        branches: Vec<(Expr, Expr)>,
+        otherwise: Box<Expr>,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

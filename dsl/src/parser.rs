@@ -32,8 +32,7 @@ const MAX_DEPTH: usize = 256;
 /// Parses one file. Syntax errors stop at the first; errors found while lowering
 /// (unknown units, misplaced `reinit`, ...) are all reported.
 pub fn parse_file(file: FileId, text: &str) -> Result<File, Diagnostics> {
-    let mut pairs = EhamParser::parse(Rule::file, text)
-        .map_err(|e| Diagnostics::from(syntax_error(file, text, &e)))?;
+    let mut pairs = EhamParser::parse(Rule::file, text).map_err(|e| Diagnostics::from(syntax_error(file, text, &e)))?;
     let mut lower = Lower {
         file,
         diags: Diagnostics::new(),
@@ -78,10 +77,7 @@ fn has_kid(pair: &P<'_>, rule: Rule) -> bool {
 /// The text of a doc string without quotes, escapes resolved.
 fn doc_text(pair: &P<'_>) -> String {
     let raw = pair.as_str();
-    let inner = raw
-        .strip_prefix('"')
-        .and_then(|s| s.strip_suffix('"'))
-        .unwrap_or(raw);
+    let inner = raw.strip_prefix('"').and_then(|s| s.strip_suffix('"')).unwrap_or(raw);
     let mut out = String::with_capacity(inner.len());
     let mut chars = inner.chars();
     while let Some(c) = chars.next() {
@@ -141,11 +137,7 @@ impl Lower {
         let start = pair.as_span().start();
         let mut end = pair.as_span().end();
         let mut last = pair.clone();
-        while let Some(child) = last
-            .into_inner()
-            .filter(|c| c.as_rule() != Rule::eol)
-            .last()
-        {
+        while let Some(child) = last.into_inner().filter(|c| c.as_rule() != Rule::eol).last() {
             end = child.as_span().end();
             last = child;
         }
@@ -153,8 +145,7 @@ impl Lower {
     }
 
     fn error(&mut self, message: impl Into<String>, span: Span, label: impl Into<String>) {
-        self.diags
-            .push(Diagnostic::error(SYNTAX, message).at(span, label));
+        self.diags.push(Diagnostic::error(SYNTAX, message).at(span, label));
     }
 
     fn ident(&self, pair: P<'_>) -> Ident {
@@ -236,10 +227,7 @@ impl Lower {
         if end_name.name != name.name {
             let d = Diagnostic::error(
                 SYNTAX,
-                format!(
-                    "`end {}` does not match `{head} {}`",
-                    end_name.name, name.name
-                ),
+                format!("`end {}` does not match `{head} {}`", end_name.name, name.name),
             )
             .at(end_name.span, format!("expected `end {}`", name.name))
             .with_label(name.span, format!("`{head}` declared here"));
@@ -379,8 +367,11 @@ impl Lower {
                     let function = inner.next().map(|f| self.ident(f));
                     let path = inner.next().map(|p| doc_text(&p)).unwrap_or_default();
                     if let Some(f) = function.filter(|f| f.name != "file") {
-                        let d = Diagnostic::error(SYNTAX, format!("expected `file(\"...\")` or `[...]`, found `{}`", f.name))
-                            .at(f.span, "table data come from `file(\"name.csv\")` or inline rows");
+                        let d = Diagnostic::error(
+                            SYNTAX,
+                            format!("expected `file(\"...\")` or `[...]`, found `{}`", f.name),
+                        )
+                        .at(f.span, "table data come from `file(\"name.csv\")` or inline rows");
                         self.diags.push(d);
                     }
                     data = Some(TableData::File { path, span: file_span });
@@ -393,7 +384,15 @@ impl Lower {
         let name = idents.next().expect(GRAMMAR);
         let method = idents.next().expect(GRAMMAR);
         let output = types.pop().expect(GRAMMAR);
-        TableDecl { name, inputs: types, output, method, data: data.expect(GRAMMAR), doc, span }
+        TableDecl {
+            name,
+            inputs: types,
+            output,
+            method,
+            data: data.expect(GRAMMAR),
+            doc,
+            span,
+        }
     }
 
     fn type_ref(&mut self, pair: P<'_>) -> TypeRef {
@@ -432,11 +431,7 @@ impl Lower {
             let mut kids = kids(m);
             let target = self.path(kids.next().expect(GRAMMAR));
             let value = self.expr(kids.next().expect(GRAMMAR));
-            out.push(Modifier {
-                target,
-                value,
-                span,
-            });
+            out.push(Modifier { target, value, span });
         }
         out
     }
@@ -568,14 +563,8 @@ impl Lower {
     /// input never becomes recursion depth here.
     fn when(&mut self, eq: P<'_>, span: Span, in_when: bool) -> EquationKind {
         if in_when {
-            self.error(
-                "`when` equations cannot be nested",
-                span,
-                "inside another `when`",
-            );
-            return EquationKind::When {
-                branches: Vec::new(),
-            };
+            self.error("`when` equations cannot be nested", span, "inside another `when`");
+            return EquationKind::When { branches: Vec::new() };
         }
         let mut branches = Vec::new();
         for branch in eq.into_inner() {
@@ -605,17 +594,11 @@ impl Lower {
 
     /// Runs `f` `levels` deeper in the expression tree, or reports the input as
     /// nested too deeply and gives a placeholder (the result is an error anyway).
-    fn nested(
-        &mut self,
-        levels: usize,
-        span: Span,
-        f: impl FnOnce(&mut Self) -> ExprKind,
-    ) -> ExprKind {
+    fn nested(&mut self, levels: usize, span: Span, f: impl FnOnce(&mut Self) -> ExprKind) -> ExprKind {
         if self.depth + levels > MAX_DEPTH {
             if !self.too_deep {
                 self.too_deep = true;
-                let message =
-                    format!("expression nested too deeply (more than {MAX_DEPTH} levels)");
+                let message = format!("expression nested too deeply (more than {MAX_DEPTH} levels)");
                 self.error(message, span, "too deep");
             }
             return ExprKind::Bool(false);
@@ -653,9 +636,7 @@ impl Lower {
                     rhs: Box::new(exponent),
                 }
             }
-            Rule::or_expr | Rule::and_expr | Rule::cmp_expr | Rule::sum | Rule::product => {
-                self.chain(pair)
-            }
+            Rule::or_expr | Rule::and_expr | Rule::cmp_expr | Rule::sum | Rule::product => self.chain(pair),
             Rule::number => self.number(pair),
             Rule::kw_true => ExprKind::Bool(true),
             Rule::kw_false => ExprKind::Bool(false),
@@ -680,8 +661,7 @@ impl Lower {
         let span = self.span(&pair);
         let mut kids = kids(pair);
         let first = kids.next().expect(GRAMMAR);
-        let rest: Vec<(P<'_>, P<'_>)> =
-            std::iter::from_fn(|| Some((kids.next()?, kids.next()?))).collect();
+        let rest: Vec<(P<'_>, P<'_>)> = std::iter::from_fn(|| Some((kids.next()?, kids.next()?))).collect();
         self.nested(rest.len().saturating_sub(1), span, |s| {
             let mut acc = s.expr(first);
             for (op, operand) in rest {
@@ -729,11 +709,7 @@ impl Lower {
             Ok(v) if v.is_finite() => v,
             _ => {
                 let span = self.span(lit);
-                self.error(
-                    "number too large",
-                    span,
-                    "beyond the range of a 64-bit float",
-                );
+                self.error("number too large", span, "beyond the range of a 64-bit float");
                 0.0
             }
         }
@@ -934,8 +910,8 @@ fn expected_names(rule: Rule) -> &'static [&'static str] {
         when_eq | when_branch | kw_when => &["`when`"],
         elsewhen_branch | kw_elsewhen => &["`elsewhen`"],
         reinit_eq | kw_reinit => &["`reinit`"],
-        expr | if_expr | or_expr | and_expr | not_expr | cmp_expr | sum | product | unary
-        | power | paren | call | neg_op => &["an expression"],
+        expr | if_expr | or_expr | and_expr | not_expr | cmp_expr | sum | product | unary | power | paren | call
+        | neg_op => &["an expression"],
         number | num_lit => &["a number"],
         unit | unit_one => &["a unit"],
         cmp_op | add_op | mul_op | pow_op | kw_and | kw_or => &["an operator"],
@@ -1057,10 +1033,7 @@ fn found_at(text: &str, pos: usize) -> Found {
         let numeric = c.is_ascii_digit() || c == '.';
         rest.find(|ch: char| !(ch.is_ascii_alphanumeric() || ch == '_' || (numeric && ch == '.')))
             .unwrap_or(rest.len())
-    } else if ["<=", ">=", "<>", "=="]
-        .iter()
-        .any(|op| rest.starts_with(op))
-    {
+    } else if ["<=", ">=", "<>", "=="].iter().any(|op| rest.starts_with(op)) {
         2
     } else {
         c.len_utf8()
@@ -1097,16 +1070,12 @@ fn starts_line(text: &str, pos: usize) -> bool {
 fn syntax_help(text: &str, pos: usize, found: &Found, expected: &[&str]) -> Option<String> {
     let token = found.text.as_str();
     if KEYWORDS.contains(&token) && expected.contains(&"a name") {
-        return Some(format!(
-            "`{token}` is a keyword and cannot be used as a name"
-        ));
+        return Some(format!("`{token}` is a keyword and cannot be used as a name"));
     }
     if token == "connect" && expected.contains(&"an equation") {
         return Some("connections go in the `connections` section".to_string());
     }
-    let binary = [
-        "+", "*", "/", "^", "<", ">", "<=", ">=", "==", "<>", "and", "or",
-    ];
+    let binary = ["+", "*", "/", "^", "<", ">", "<=", ">=", "==", "<>", "and", "or"];
     if binary.contains(&token) && starts_line(text, pos) {
         return Some(
             "a line cannot start with a binary operator; to continue an expression on \
@@ -1148,17 +1117,14 @@ fn syntax_error(file: FileId, text: &str, err: &PestError<Rule>) -> Diagnostic {
                 format!("expected {}, found {}", join_or(&expected), found.describe)
             };
             let help = syntax_help(text, pos, &found, &expected);
-            let d = Diagnostic::error(SYNTAX, message)
-                .at(span, format!("unexpected {}", found.describe));
+            let d = Diagnostic::error(SYNTAX, message).at(span, format!("unexpected {}", found.describe));
             match help {
                 Some(h) => d.with_help(h),
                 None => d,
             }
         }
-        ErrorVariant::CustomError { message } => {
-            Diagnostic::error(SYNTAX, "the input is nested too deeply to parse")
-                .at(span, "while parsing this")
-                .with_note(format!("the parser stopped: {message}"))
-        }
+        ErrorVariant::CustomError { message } => Diagnostic::error(SYNTAX, "the input is nested too deeply to parse")
+            .at(span, "while parsing this")
+            .with_note(format!("the parser stopped: {message}")),
     }
 }

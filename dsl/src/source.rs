@@ -16,12 +16,20 @@ pub struct Span {
 
 impl Span {
     pub fn new(file: FileId, start: usize, end: usize) -> Self {
-        Span { file, start: start as u32, end: end as u32 }
+        Span {
+            file,
+            start: start as u32,
+            end: end as u32,
+        }
     }
 
     /// The smallest span covering both; both must be in the same file.
     pub fn to(self, other: Span) -> Span {
-        Span { file: self.file, start: self.start.min(other.start), end: self.end.max(other.end) }
+        Span {
+            file: self.file,
+            start: self.start.min(other.start),
+            end: self.end.max(other.end),
+        }
     }
 }
 
@@ -45,7 +53,10 @@ impl SourceMap {
     }
 
     pub fn add(&mut self, name: impl Into<PathBuf>, text: String) -> FileId {
-        self.files.push(SourceFile { name: name.into(), text });
+        self.files.push(SourceFile {
+            name: name.into(),
+            text,
+        });
         FileId(self.files.len() as u32 - 1)
     }
 

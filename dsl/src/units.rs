@@ -77,15 +77,7 @@ const NAMED_DIMS: &[(Dim, &str)] = &[
 
 /// Base unit symbols in the order they are printed (mass first: `kg*m^2/s^2`),
 /// with their index in [`Dim`].
-const PRINT_ORDER: [(usize, &str); 7] = [
-    (1, "kg"),
-    (0, "m"),
-    (2, "s"),
-    (3, "A"),
-    (4, "K"),
-    (5, "mol"),
-    (6, "cd"),
-];
+const PRINT_ORDER: [(usize, &str); 7] = [(1, "kg"), (0, "m"), (2, "s"), (3, "A"), (4, "K"), (5, "mol"), (6, "cd")];
 
 impl fmt::Display for Dim {
     /// `V`, `kg*m^2`, `m/s^2`, `1/s`, `kg/(m*s^2)`; dimensionless is `1`.
@@ -104,11 +96,7 @@ impl fmt::Display for Dim {
                 .collect()
         };
         let (num, den) = (factors(1), factors(-1));
-        let num = if num.is_empty() {
-            "1".to_string()
-        } else {
-            num.join("*")
-        };
+        let num = if num.is_empty() { "1".to_string() } else { num.join("*") };
         match den.as_slice() {
             [] => f.write_str(&num),
             [one] => write!(f, "{num}/{one}"),
@@ -261,8 +249,7 @@ const UNPREFIXABLE: &[(&str, Scaled)] = &[
 ];
 
 /// The help text for an unknown unit: what a unit atom may be.
-pub const UNIT_ATOM_HELP: &str =
-    "a unit atom is an optional SI prefix (Y Z E P T G M k h da d c m u µ n p f a) \
+pub const UNIT_ATOM_HELP: &str = "a unit atom is an optional SI prefix (Y Z E P T G M k h da d c m u µ n p f a) \
      followed by one of m g s A K mol cd N Pa bar J W V Ohm Ω S F H Wb T Hz rad sr C L l, \
      or one of min h rpm deg percent, e.g. `kOhm`, `mm`, `kg*m^2`, `N/mm`, `1/s`";
 
@@ -351,13 +338,11 @@ impl UnitReader<'_> {
         }
         self.pos += digits;
         let value = self.text[start..self.pos].parse::<i32>().ok();
-        value
-            .filter(|n| n.abs() <= MAX_EXPONENT)
-            .ok_or_else(|| UnitError {
-                message: format!("exponent too large (at most {MAX_EXPONENT})"),
-                offset: start,
-                len: self.pos - start,
-            })
+        value.filter(|n| n.abs() <= MAX_EXPONENT).ok_or_else(|| UnitError {
+            message: format!("exponent too large (at most {MAX_EXPONENT})"),
+            offset: start,
+            len: self.pos - start,
+        })
     }
 
     /// "expected ..., found `x`" at the current position.

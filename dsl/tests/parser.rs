@@ -76,10 +76,7 @@ fn rhs(expr: &str) -> Expr {
 fn sexpr(e: &Expr) -> String {
     match &e.kind {
         ExprKind::Number { value, unit: None } => format!("{value}"),
-        ExprKind::Number {
-            value,
-            unit: Some(u),
-        } => format!("{value}[{}]", u.text),
+        ExprKind::Number { value, unit: Some(u) } => format!("{value}[{}]", u.text),
         ExprKind::Bool(b) => b.to_string(),
         ExprKind::Path(p) => p.dotted(),
         ExprKind::Unary { op, operand } => {
@@ -111,10 +108,7 @@ fn sexpr(e: &Expr) -> String {
             let args: Vec<String> = args.iter().map(sexpr).collect();
             format!("{}({})", function.name, args.join(", "))
         }
-        ExprKind::If {
-            branches,
-            otherwise,
-        } => {
+        ExprKind::If { branches, otherwise } => {
             let mut s = String::from("(if");
             for (c, v) in branches {
                 s += &format!(" {} {}", sexpr(c), sexpr(v));
@@ -167,10 +161,7 @@ fn reference_example_has_the_expected_structure() {
 
     let d = domain(&file, 0);
     assert_eq!(text(src, d.name.span), "Electrical");
-    assert!(d
-        .doc
-        .as_deref()
-        .is_some_and(|s| s.starts_with("electrical pins")));
+    assert!(d.doc.as_deref().is_some_and(|s| s.starts_with("electrical pins")));
     assert_eq!(d.across.len(), 1);
     assert_eq!(text(src, d.across[0].span), "across v: Voltage");
     assert_eq!(text(src, d.through[0].name.span), "i");
@@ -202,10 +193,7 @@ fn reference_example_has_the_expected_structure() {
             Element::Table(t) => t.name.name.as_str(),
         })
         .collect();
-    assert_eq!(
-        names,
-        ["R", "G", "n", "v", "u", "p", "n", "u_in", "y", "sub"]
-    );
+    assert_eq!(names, ["R", "G", "n", "v", "u", "p", "n", "u_in", "y", "sub"]);
 
     let Element::Parameter(r) = &c.elements[0] else {
         panic!()
@@ -214,10 +202,7 @@ fn reference_example_has_the_expected_structure() {
         text(src, r.span),
         "parameter R: Resistance = 1 Ohm \"resistance at reference temperature\""
     );
-    assert_eq!(
-        r.doc.as_deref(),
-        Some("resistance at reference temperature")
-    );
+    assert_eq!(r.doc.as_deref(), Some("resistance at reference temperature"));
     assert!(!r.structural);
     let default = r.default.as_ref().expect("a default");
     assert_eq!(text(src, default.span), "1 Ohm");
@@ -239,16 +224,12 @@ fn reference_example_has_the_expected_structure() {
     assert!(n.structural);
     assert_eq!(text(src, n.span), "structural parameter n: Integer = 3");
 
-    let Element::Variable(v) = &c.elements[3] else {
-        panic!()
-    };
+    let Element::Variable(v) = &c.elements[3] else { panic!() };
     assert!(!v.discrete);
     assert_eq!(v.attributes.len(), 1);
     assert_eq!(v.attributes[0].target.dotted(), "start");
     assert_eq!(text(src, v.attributes[0].span), "start = 0 V");
-    let Element::Variable(u) = &c.elements[4] else {
-        panic!()
-    };
+    let Element::Variable(u) = &c.elements[4] else { panic!() };
     assert!(u.discrete);
 
     let (Element::Node(p), Element::Node(n)) = (&c.elements[5], &c.elements[6]) else {
@@ -256,19 +237,12 @@ fn reference_example_has_the_expected_structure() {
     };
     assert_eq!(p.domain.name, "Electrical");
     assert_eq!(text(src, p.span), "node p, n: Electrical");
-    assert_eq!(
-        p.span, n.span,
-        "a list lowers to decls sharing the line's span"
-    );
+    assert_eq!(p.span, n.span, "a list lowers to decls sharing the line's span");
     assert_eq!(text(src, n.name.span), "n");
 
-    let Element::Port(u_in) = &c.elements[7] else {
-        panic!()
-    };
+    let Element::Port(u_in) = &c.elements[7] else { panic!() };
     assert_eq!(u_in.direction, Direction::Input);
-    let Element::Port(y) = &c.elements[8] else {
-        panic!()
-    };
+    let Element::Port(y) = &c.elements[8] else { panic!() };
     assert_eq!(y.direction, Direction::Output);
 
     let Element::Instance(sub) = &c.elements[9] else {
@@ -303,12 +277,7 @@ fn reference_example_has_the_expected_structure() {
         .collect();
     assert_eq!(
         settings,
-        [
-            "start=0[s]",
-            "stop=20[ms]",
-            "tolerance=0.00000001",
-            "interval=10[us]"
-        ]
+        ["start=0[s]", "stop=20[ms]", "tolerance=0.00000001", "interval=10[us]"]
     );
     assert_eq!(
         text(src, exp.span),
@@ -412,9 +381,7 @@ fn each_declaration_kind() {
     let Element::Parameter(b) = &c.elements[1] else {
         panic!()
     };
-    let Some(TypeRef::Unit(u)) = &b.ty else {
-        panic!("{b:?}")
-    };
+    let Some(TypeRef::Unit(u)) = &b.ty else { panic!("{b:?}") };
     assert_eq!(u.text, "N*s/m");
     assert_eq!(text(&src, u.span), "N*s/m");
     let Element::Parameter(c_) = &c.elements[2] else {
@@ -427,9 +394,7 @@ fn each_declaration_kind() {
     assert_eq!((d.name.name.as_str(), e.name.name.as_str()), ("d", "e"));
     assert_eq!(d.ty, e.ty);
 
-    let Element::Variable(g) = &c.elements[6] else {
-        panic!()
-    };
+    let Element::Variable(g) = &c.elements[6] else { panic!() };
     assert!(g.ty.is_none());
     assert_eq!(g.attributes.len(), 1);
     let (Element::Variable(h), Element::Variable(i)) = (&c.elements[7], &c.elements[8]) else {
@@ -437,24 +402,13 @@ fn each_declaration_kind() {
     };
     assert_eq!(h.attributes, i.attributes);
     assert_eq!(i.doc.as_deref(), Some("two"));
-    let Element::Variable(j) = &c.elements[9] else {
-        panic!()
-    };
+    let Element::Variable(j) = &c.elements[9] else { panic!() };
     assert!(j.discrete);
-    let Element::Node(k) = &c.elements[10] else {
-        panic!()
-    };
-    assert_eq!(
-        (k.domain.name.as_str(), k.doc.as_deref()),
-        ("Electrical", Some("pin"))
-    );
-    let Element::Port(l) = &c.elements[11] else {
-        panic!()
-    };
+    let Element::Node(k) = &c.elements[10] else { panic!() };
+    assert_eq!((k.domain.name.as_str(), k.doc.as_deref()), ("Electrical", Some("pin")));
+    let Element::Port(l) = &c.elements[11] else { panic!() };
     assert!(l.ty.is_none() && l.direction == Direction::Input);
-    let Element::Port(m) = &c.elements[12] else {
-        panic!()
-    };
+    let Element::Port(m) = &c.elements[12] else { panic!() };
     assert_eq!(m.attributes.len(), 1);
     let Element::Instance(n) = &c.elements[13] else {
         panic!()
@@ -499,14 +453,12 @@ fn end_may_repeat_the_name() {
 
 #[test]
 fn sections_in_any_order_each_once() {
-    let file = parse(&wrap("connections\n  connect(a, b)\nexperiment\n  stop = 1\nequations\n  x = 1\ninitial equations\n  x = 0"));
+    let file = parse(&wrap(
+        "connections\n  connect(a, b)\nexperiment\n  stop = 1\nequations\n  x = 1\ninitial equations\n  x = 0",
+    ));
     let c = component(&file, 0);
     assert_eq!(
-        (
-            c.connections.len(),
-            c.equations.len(),
-            c.initial_equations.len()
-        ),
+        (c.connections.len(), c.equations.len(), c.initial_equations.len()),
         (1, 1, 1)
     );
     assert!(c.experiment.is_some());
@@ -515,10 +467,7 @@ fn sections_in_any_order_each_once() {
     let src = wrap("equations\n  x = 1\nequations\n  y = 2");
     let d = error(&src);
     assert_eq!(d.message, "duplicate `equations` section");
-    assert_eq!(
-        text(&src, d.primary.as_ref().expect("primary").span),
-        "equations"
-    );
+    assert_eq!(text(&src, d.primary.as_ref().expect("primary").span), "equations");
     assert_eq!(d.primary.as_ref().expect("primary").span.start, 30);
 }
 
@@ -531,10 +480,7 @@ fn experiment_settings_on_one_or_several_lines() {
         "experiment start = 0 s, stop = 1 s",
     ] {
         let file = parse(&wrap(body));
-        let exp = component(&file, 0)
-            .experiment
-            .clone()
-            .expect("an experiment");
+        let exp = component(&file, 0).experiment.clone().expect("an experiment");
         assert_eq!(exp.settings.len(), 2, "{body}");
     }
 }
@@ -573,18 +519,12 @@ fn precedence() {
         ("(a + b) * c", "(* (+ a b) c)"),
         ("if c then a else b", "(if c a else b)"),
         ("if c then a elseif d then b else e", "(if c a d b else e)"),
-        (
-            "if a > b or c then 1 else 2 + 3",
-            "(if (or (> a b) c) 1 else (+ 2 3))",
-        ),
+        ("if a > b or c then 1 else 2 + 3", "(if (or (> a b) c) 1 else (+ 2 3))"),
         ("f(if c then 1 else 2, g())", "f((if c 1 else 2), g())"),
         ("true and false", "(and true false)"),
         ("r.p.v + time", "(+ r.p.v time)"),
         ("sample(0, 1 ms)", "sample(0, 1[ms])"),
-        (
-            ".5 + 1. + 2.5E+3 + 1e-8",
-            "(+ (+ (+ 0.5 1) 2500) 0.00000001)",
-        ),
+        (".5 + 1. + 2.5E+3 + 1e-8", "(+ (+ (+ 0.5 1) 2500) 0.00000001)"),
     ];
     for (src, expected) in cases {
         assert_eq!(sexpr(&rhs(src)), expected, "{src}");
@@ -601,9 +541,7 @@ fn expression_spans_cover_their_text() {
     assert_eq!(text(&src, lhs.span), "y");
     assert_eq!(text(&src, rhs.span), "-(a + b) * f(c, 2 V)");
     let ExprKind::Binary {
-        lhs: neg,
-        rhs: call,
-        ..
+        lhs: neg, rhs: call, ..
     } = &rhs.kind
     else {
         panic!()
@@ -641,10 +579,7 @@ fn unit_literals() {
         ("1 / s", "(/ 1 s)"),
         ("2 m ^ 2", "(^ 2[m] 2)"),
         ("if x > 0 then 1 else 2", "(if (> x 0) 1 else 2)"),
-        (
-            "if x > 0 V then 1 V else 2 V",
-            "(if (> x 0[V]) 1[V] else 2[V])",
-        ),
+        ("if x > 0 V then 1 V else 2 V", "(if (> x 0[V]) 1[V] else 2[V])"),
         ("1 and b", "(and 1 b)"),
         ("1e3 m", "1000[m]"),
     ];
@@ -725,19 +660,14 @@ fn reinit_outside_when_is_an_error() {
     let d = error(&src);
     assert_eq!(d.code, "E0101");
     assert_eq!(d.message, "`reinit` is only allowed inside `when`");
-    assert_eq!(
-        text(&src, d.primary.as_ref().expect("primary").span),
-        "reinit(x, 1)"
-    );
+    assert_eq!(text(&src, d.primary.as_ref().expect("primary").span), "reinit(x, 1)");
     // `reinit` is no keyword: as a plain name it is fine.
     assert_eq!(eq_sexpr(&equations("  reinit = 1")[0]), "reinit = 1");
 }
 
 #[test]
 fn nested_when_is_an_error() {
-    let d = error(&wrap(
-        "equations\n  when a then\n    when b then\n    end\n  end",
-    ));
+    let d = error(&wrap("equations\n  when a then\n    when b then\n    end\n  end"));
     assert_eq!(d.message, "`when` equations cannot be nested");
 }
 
@@ -746,10 +676,7 @@ fn connect_needs_two_ends() {
     let src = wrap("connections\n  connect(a.p)");
     let d = error(&src);
     assert_eq!(d.message, "a connection needs at least two ends");
-    assert_eq!(
-        text(&src, d.primary.as_ref().expect("primary").span),
-        "connect(a.p)"
-    );
+    assert_eq!(text(&src, d.primary.as_ref().expect("primary").span), "connect(a.p)");
 }
 
 #[test]
@@ -767,8 +694,7 @@ fn comments_are_whitespace() {
 
 #[test]
 fn crlf_line_ends() {
-    let file =
-        parse("component C\r\n  parameter a = 1\r\nequations\r\n  x = a\r\n  y = 2\r\nend\r\n");
+    let file = parse("component C\r\n  parameter a = 1\r\nequations\r\n  x = a\r\n  y = 2\r\nend\r\n");
     assert_eq!(component(&file, 0).equations.len(), 2);
 }
 
@@ -806,10 +732,7 @@ fn missing_end() {
     let src = "component A\nequations\n  x = 1\n";
     let d = error(src);
     assert_eq!(d.code, "E0101");
-    assert_eq!(
-        d.message,
-        "expected an equation, a section or `end`, found end of file"
-    );
+    assert_eq!(d.message, "expected an equation, a section or `end`, found end of file");
     assert_eq!(at(&d), (src.len() as u32, src.len() as u32));
     assert_eq!(d.help.as_deref(), Some("a closing `end` is missing"));
 }
@@ -825,10 +748,7 @@ fn missing_expression() {
 #[test]
 fn junk_after_an_expression() {
     let d = error("component A\nequations\n  x = y z\nend\n");
-    assert_eq!(
-        d.message,
-        "expected an operator, `(` or end of line, found `z`"
-    );
+    assert_eq!(d.message, "expected an operator, `(` or end of line, found `z`");
     assert_eq!(at(&d), (30, 31));
 }
 
@@ -836,10 +756,7 @@ fn junk_after_an_expression() {
 fn line_starting_with_an_operator() {
     let src = "component A\nequations\n  x = a\n    + b\nend\n";
     let d = error(src);
-    assert_eq!(
-        d.message,
-        "expected an equation, a section or `end`, found `+`"
-    );
+    assert_eq!(d.message, "expected an equation, a section or `end`, found `+`");
     assert_eq!(at(&d), (34, 35));
     assert!(d
         .help
@@ -864,10 +781,7 @@ fn declaration_errors() {
     let d = error("domain D\n  across v\nend\n");
     assert_eq!(d.message, "expected `:`, found end of line");
     let d = error("domain D\n  foo\nend\n");
-    assert_eq!(
-        d.message,
-        "expected `across`, `through` or `end`, found `foo`"
-    );
+    assert_eq!(d.message, "expected `across`, `through` or `end`, found `foo`");
 }
 
 #[test]
@@ -896,25 +810,15 @@ fn unterminated_tokens() {
     );
     assert_eq!(at(&d), (12, 19));
     let d = error("component A\n/* never closed\nend\n");
-    assert!(
-        d.message.ends_with("found an unterminated comment"),
-        "{}",
-        d.message
-    );
+    assert!(d.message.ends_with("found an unterminated comment"), "{}", d.message);
     assert_eq!(at(&d), (12, 14));
 }
 
 #[test]
 fn connect_in_equations_gets_a_hint() {
     let d = error("component A\nequations\n  connect(a, b)\nend\n");
-    assert_eq!(
-        d.message,
-        "expected an equation, a section or `end`, found `connect`"
-    );
-    assert_eq!(
-        d.help.as_deref(),
-        Some("connections go in the `connections` section")
-    );
+    assert_eq!(d.message, "expected an equation, a section or `end`, found `connect`");
+    assert_eq!(d.help.as_deref(), Some("connections go in the `connections` section"));
 }
 
 #[test]
@@ -956,14 +860,22 @@ fn messages_are_lowercase_without_final_punctuation() {
 fn table_declarations() {
     let src = "component T\n  table cd([1]) -> [1] = akima [0, 0.5;\n    1, -2e-1; 2, 3]\n  table map([rpm], [bar]) -> [N*m] = linear file(\"map.csv\") \"torque map\"\nend\n";
     let file = ehac_dsl::parse_file(ehac_dsl::FileId(0), src).unwrap_or_else(|d| panic!("{d:?}"));
-    let ehac_dsl::ast::Item::Component(c) = &file.items[0] else { panic!("a component") };
-    let Element::Table(cd) = &c.elements[0] else { panic!("a table") };
+    let ehac_dsl::ast::Item::Component(c) = &file.items[0] else {
+        panic!("a component")
+    };
+    let Element::Table(cd) = &c.elements[0] else {
+        panic!("a table")
+    };
     assert_eq!(cd.name.name, "cd");
     assert_eq!(cd.method.name, "akima");
     assert_eq!(cd.inputs.len(), 1);
-    let ehac_dsl::ast::TableData::Rows { rows, .. } = &cd.data else { panic!("inline rows") };
+    let ehac_dsl::ast::TableData::Rows { rows, .. } = &cd.data else {
+        panic!("inline rows")
+    };
     assert_eq!(rows, &vec![vec![0.0, 0.5], vec![1.0, -0.2], vec![2.0, 3.0]]);
-    let Element::Table(map) = &c.elements[1] else { panic!("a table") };
+    let Element::Table(map) = &c.elements[1] else {
+        panic!("a table")
+    };
     assert_eq!(map.inputs.len(), 2);
     assert_eq!(map.doc.as_deref(), Some("torque map"));
     assert!(matches!(&map.data, ehac_dsl::ast::TableData::File { path, .. } if path == "map.csv"));

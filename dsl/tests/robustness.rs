@@ -9,27 +9,17 @@ fn check(src: &str) {
         assert!(!diags.is_empty());
         for d in diags.iter() {
             assert!(d.code.starts_with("E01"), "{}", d.code);
-            let span = d
-                .primary
-                .as_ref()
-                .expect("syntax errors have a location")
-                .span;
+            let span = d.primary.as_ref().expect("syntax errors have a location").span;
             assert!(
                 span.start <= span.end && span.end as usize <= src.len(),
                 "{d:?} in {src:?}"
             );
-            assert!(
-                src.is_char_boundary(span.start as usize)
-                    && src.is_char_boundary(span.end as usize)
-            );
+            assert!(src.is_char_boundary(span.start as usize) && src.is_char_boundary(span.end as usize));
         }
     }
 }
 
-const VALID: [&str; 2] = [
-    include_str!("data/reference.eham"),
-    include_str!("data/bouncing.eham"),
-];
+const VALID: [&str; 2] = [include_str!("data/reference.eham"), include_str!("data/bouncing.eham")];
 
 #[test]
 fn every_prefix_of_valid_files() {
@@ -68,9 +58,7 @@ fn random_bytes() {
     let mut rng = Lcg(1);
     for _ in 0..2000 {
         let len = rng.next(60);
-        let src: String = (0..len)
-            .map(|_| alphabet[rng.next(alphabet.len())])
-            .collect();
+        let src: String = (0..len).map(|_| alphabet[rng.next(alphabet.len())]).collect();
         check(&src);
     }
 }
@@ -179,18 +167,11 @@ fn mutations_of_valid_files() {
 /// Parses on a thread with a small stack (like a test harness or a compiler thread);
 /// the input must be rejected as too deeply nested.
 fn on_small_stack(src: String) {
-    let worker = std::thread::Builder::new()
-        .stack_size(2 << 20)
-        .spawn(move || {
-            check(&src);
-            parse_file(FileId(0), &src)
-                .err()
-                .map(|d| d.0[0].message.clone())
-        });
-    let message = worker
-        .expect("spawn")
-        .join()
-        .expect("no panic, no stack overflow");
+    let worker = std::thread::Builder::new().stack_size(2 << 20).spawn(move || {
+        check(&src);
+        parse_file(FileId(0), &src).err().map(|d| d.0[0].message.clone())
+    });
+    let message = worker.expect("spawn").join().expect("no panic, no stack overflow");
     let message = message.expect("deep nesting is an error");
     assert!(message.contains("nested"), "{message}");
 }
@@ -200,21 +181,13 @@ fn deep_nesting_is_an_error_not_a_crash() {
     for depth in [300, 5_000, 100_000] {
         let open = "(".repeat(depth);
         let close = ")".repeat(depth);
-        on_small_stack(format!(
-            "component C\nequations\n  x = {open}1{close}\nend\n"
-        ));
-        on_small_stack(format!(
-            "component C\nequations\n  x = {}1\nend\n",
-            "-".repeat(depth)
-        ));
+        on_small_stack(format!("component C\nequations\n  x = {open}1{close}\nend\n"));
+        on_small_stack(format!("component C\nequations\n  x = {}1\nend\n", "-".repeat(depth)));
         on_small_stack(format!(
             "component C\nequations\n  x = {}1\nend\n",
             "not ".repeat(depth)
         ));
-        on_small_stack(format!(
-            "component C\nequations\n  x = 1{}\nend\n",
-            "^1".repeat(depth)
-        ));
+        on_small_stack(format!("component C\nequations\n  x = 1{}\nend\n", "^1".repeat(depth)));
         on_small_stack(format!(
             "component C\nequations\n  x = 1{}\nend\n",
             " + 1".repeat(depth)
@@ -237,9 +210,6 @@ fn moderate_nesting_is_fine() {
         ")".repeat(100)
     );
     assert!(parse_file(FileId(0), &src).is_ok());
-    let src = format!(
-        "component C\nequations\n  x = 1{}\nend\n",
-        " + 1".repeat(200)
-    );
+    let src = format!("component C\nequations\n  x = 1{}\nend\n", " + 1".repeat(200));
     assert!(parse_file(FileId(0), &src).is_ok());
 }

@@ -131,15 +131,9 @@ fn rpm_is_radians_per_second() {
 #[test]
 fn unknown_units_report_the_atom() {
     let e = error("kgg");
-    assert_eq!(
-        (e.message.as_str(), e.offset, e.len),
-        ("unknown unit `kgg`", 0, 3)
-    );
+    assert_eq!((e.message.as_str(), e.offset, e.len), ("unknown unit `kgg`", 0, 3));
     let e = error("N/kgg");
-    assert_eq!(
-        (e.message.as_str(), e.offset, e.len),
-        ("unknown unit `kgg`", 2, 3)
-    );
+    assert_eq!((e.message.as_str(), e.offset, e.len), ("unknown unit `kgg`", 2, 3));
     let e = error("kmin"); // min takes no prefix
     assert_eq!((e.offset, e.len), (0, 4));
     let e = error("Nm"); // N*m must be written with `*`; `Nm` is no unit
@@ -154,11 +148,7 @@ fn malformed_units_report_the_position() {
     assert_eq!((e.offset, e.len), (0, 0));
     let e = error("m^");
     assert_eq!(e.offset, 2);
-    assert!(
-        e.message.starts_with("expected an integer exponent"),
-        "{}",
-        e.message
-    );
+    assert!(e.message.starts_with("expected an integer exponent"), "{}", e.message);
     let e = error("m^999");
     assert_eq!((e.offset, e.len), (2, 3));
     let e = error("m**s");

@@ -47,12 +47,23 @@ generations = 10
     let mut tables = Vec::new();
     for threads in [1, 2] {
         let started = Instant::now();
-        let report = match run(&study, &RunOptions { threads: Some(threads), output: Some(dir.join(format!("t{threads}"))), ..RunOptions::default() }) {
+        let report = match run(
+            &study,
+            &RunOptions {
+                threads: Some(threads),
+                output: Some(dir.join(format!("t{threads}"))),
+                ..RunOptions::default()
+            },
+        ) {
             Ok(r) => r,
             Err(e) => panic!("{e}"),
         };
         let wall = started.elapsed().as_secs_f64();
-        println!("| {threads} | {} | {wall:.2} | {:.0} |", report.simulations, report.simulations as f64 / wall);
+        println!(
+            "| {threads} | {} | {wall:.2} | {:.0} |",
+            report.simulations,
+            report.simulations as f64 / wall
+        );
         tables.push(report.csv());
     }
     let _ = std::fs::remove_dir_all(&dir);

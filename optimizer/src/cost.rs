@@ -107,7 +107,11 @@ impl Cost {
                 Shape::Minimize => m.alpha * relative(m.criterion, reference[m.criterion]),
             })
             .sum();
-        let secondary: f64 = self.secondary.iter().map(|s| s.alpha * relative(s.criterion, reference[s.criterion])).sum();
+        let secondary: f64 = self
+            .secondary
+            .iter()
+            .map(|s| s.alpha * relative(s.criterion, reference[s.criterion]))
+            .sum();
         let cost = main + secondary + self.ln_bounds(values, floors);
         // A NaN criterion (0/0 in a degenerate run) must lose, not poison comparisons.
         if cost.is_nan() {
@@ -123,8 +127,12 @@ impl Cost {
             .iter()
             .map(|b| {
                 let x = values[b.criterion];
-                let over = b.max.map_or(0.0, |max| (x - max).max(0.0) / normalizer(max, floors[b.criterion]));
-                let under = b.min.map_or(0.0, |min| (min - x).max(0.0) / normalizer(min, floors[b.criterion]));
+                let over = b
+                    .max
+                    .map_or(0.0, |max| (x - max).max(0.0) / normalizer(max, floors[b.criterion]));
+                let under = b
+                    .min
+                    .map_or(0.0, |min| (min - x).max(0.0) / normalizer(min, floors[b.criterion]));
                 b.alpha * (over + under)
             })
             .sum()
@@ -151,9 +159,27 @@ mod tests {
     fn ln_cost_is_the_log_of_the_product() {
         // Criteria 0 (main, valley g = 0.8), 1 and 2 (secondary), bound on 2.
         let cost = Cost {
-            main: vec![Main { criterion: 0, alpha: 10.0, shape: Shape::Valley { g: 0.8 } }],
-            secondary: vec![Secondary { criterion: 1, alpha: 1.0 }, Secondary { criterion: 2, alpha: 2.0 }],
-            bounds: vec![Bound { criterion: 2, min: None, max: Some(3.0), alpha: 5.0 }],
+            main: vec![Main {
+                criterion: 0,
+                alpha: 10.0,
+                shape: Shape::Valley { g: 0.8 },
+            }],
+            secondary: vec![
+                Secondary {
+                    criterion: 1,
+                    alpha: 1.0,
+                },
+                Secondary {
+                    criterion: 2,
+                    alpha: 2.0,
+                },
+            ],
+            bounds: vec![Bound {
+                criterion: 2,
+                min: None,
+                max: Some(3.0),
+                alpha: 5.0,
+            }],
         };
         let reference = [2.0, 4.0, 1.0];
         let values = [1.5, 5.0, 3.5];
@@ -166,13 +192,26 @@ mod tests {
 
     #[test]
     fn minimize_is_f2_on_the_main_criterion() {
-        let cost = Cost { main: vec![Main { criterion: 0, alpha: 3.0, shape: Shape::Minimize }], ..Cost::default() };
+        let cost = Cost {
+            main: vec![Main {
+                criterion: 0,
+                alpha: 3.0,
+                shape: Shape::Minimize,
+            }],
+            ..Cost::default()
+        };
         close(cost.ln_cost(&[0.5], &[2.0], &[0.0], true), f2(0.5, 2.0, 3.0).ln());
     }
 
     #[test]
     fn a_zero_reference_is_normalized_by_the_floor() {
-        let cost = Cost { secondary: vec![Secondary { criterion: 0, alpha: 1.0 }], ..Cost::default() };
+        let cost = Cost {
+            secondary: vec![Secondary {
+                criterion: 0,
+                alpha: 1.0,
+            }],
+            ..Cost::default()
+        };
         close(cost.ln_cost(&[0.05], &[0.0], &[0.01], true), 5.0);
     }
 }

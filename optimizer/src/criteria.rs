@@ -156,18 +156,43 @@ impl Criteria {
     /// The built-in criteria: ITSE, rise time, settling time, overshoot, and noise when
     /// a controller output is named.
     pub fn standard(step: Step, signals: Signals, band: f64, final_value: FinalValue) -> Criteria {
-        let mut kinds = vec![(ITSE, Kind::Itse), (RISE_TIME, Kind::RiseTime), (SETTLING_TIME, Kind::SettlingTime), (OVERSHOOT, Kind::Overshoot)];
+        let mut kinds = vec![
+            (ITSE, Kind::Itse),
+            (RISE_TIME, Kind::RiseTime),
+            (SETTLING_TIME, Kind::SettlingTime),
+            (OVERSHOOT, Kind::Overshoot),
+        ];
         if signals.control.is_some() {
             kinds.push((NOISE, Kind::Noise));
         }
-        let list = kinds.into_iter().map(|(name, kind)| Criterion { name: name.to_string(), floor: default_floor(&kind), kind }).collect();
-        Criteria { step, signals, band, final_value, list }
+        let list = kinds
+            .into_iter()
+            .map(|(name, kind)| Criterion {
+                name: name.to_string(),
+                floor: default_floor(&kind),
+                kind,
+            })
+            .collect();
+        Criteria {
+            step,
+            signals,
+            band,
+            final_value,
+            list,
+        }
     }
 
     /// Adds a user-defined extreme of a signal.
     pub fn add_extreme(&mut self, name: &str, signal: &str, stat: Stat) {
-        let kind = Kind::Extreme { signal: signal.to_string(), stat };
-        self.list.push(Criterion { name: name.to_string(), floor: default_floor(&kind), kind });
+        let kind = Kind::Extreme {
+            signal: signal.to_string(),
+            stat,
+        };
+        self.list.push(Criterion {
+            name: name.to_string(),
+            floor: default_floor(&kind),
+            kind,
+        });
     }
 
     pub fn index(&self, name: &str) -> Option<usize> {
@@ -250,7 +275,8 @@ impl Criteria {
 }
 
 fn column(r: &SimResult, name: &str) -> Result<Vec<f64>, CriteriaError> {
-    r.column(name).ok_or_else(|| CriteriaError::MissingSignal(name.to_string()))
+    r.column(name)
+        .ok_or_else(|| CriteriaError::MissingSignal(name.to_string()))
 }
 
 /// `∫_{t_s}^{t_end} (t - t_s) e² dt` by trapezoids on the samples.
@@ -262,7 +288,11 @@ pub fn itse(time: &[f64], e: &[f64], t_s: f64) -> f64 {
             continue;
         }
         // Cut a segment that straddles the step time at it.
-        let (a, ea) = if t0 < t_s { (t_s, lerp(t0, e[k - 1], t1, e[k], t_s)) } else { (t0, e[k - 1]) };
+        let (a, ea) = if t0 < t_s {
+            (t_s, lerp(t0, e[k - 1], t1, e[k], t_s))
+        } else {
+            (t0, e[k - 1])
+        };
         let f = |t: f64, e: f64| (t - t_s) * e * e;
         sum += 0.5 * (f(a, ea) + f(t1, e[k])) * (t1 - a);
     }
@@ -297,7 +327,10 @@ pub fn rise_time(time: &[f64], y: &[f64], step: &Step) -> f64 {
     let h = step.height();
     let z: Vec<f64> = y.iter().map(|y| (y - step.from) / h).collect();
     let horizon = time.last().map_or(0.0, |&end| end - step.time);
-    match (first_crossing(time, &z, step.time, 0.1), first_crossing(time, &z, step.time, 0.9)) {
+    match (
+        first_crossing(time, &z, step.time, 0.1),
+        first_crossing(time, &z, step.time, 0.9),
+    ) {
         (Some(t10), Some(t90)) => t90 - t10,
         _ => horizon,
     }
@@ -349,7 +382,11 @@ mod tests {
         (0..=n).map(|k| end * k as f64 / n as f64).collect()
     }
 
-    const STEP: Step = Step { time: 0.0, from: 0.0, to: 1.0 };
+    const STEP: Step = Step {
+        time: 0.0,
+        from: 0.0,
+        to: 1.0,
+    };
 
     fn close(a: f64, b: f64, tol: f64) {
         assert!((a - b).abs() <= tol, "{a} is not {b} within {tol}");
@@ -376,9 +413,16 @@ mod tests {
     fn time_is_measured_from_the_step() {
         let tau = 0.5;
         let ts = 1.0;
-        let step = Step { time: ts, from: 2.0, to: 3.0 };
+        let step = Step {
+            time: ts,
+            from: 2.0,
+            to: 3.0,
+        };
         let t = grid(20.0, 19_000);
-        let y: Vec<f64> = t.iter().map(|&t| if t < ts { 2.0 } else { 3.0 - (-(t - ts) / tau).exp() }).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&t| if t < ts { 2.0 } else { 3.0 - (-(t - ts) / tau).exp() })
+            .collect();
         let e: Vec<f64> = t.iter().zip(&y).map(|(&t, y)| step.setpoint(t) - y).collect();
         close(itse(&t, &e, ts), tau * tau / 4.0, 1e-5);
         close(rise_time(&t, &y, &step), tau * 9f64.ln(), 1e-5);
@@ -402,7 +446,10 @@ mod tests {
         // happens before exp(-a t) = 0.02.
         let ts = settling_time(&t, &y, 1.0, &STEP, 0.02);
         let envelope = 50f64.ln() / a;
-        assert!(ts <= envelope && ts > envelope - std::f64::consts::PI / w, "settling {ts}, envelope {envelope}");
+        assert!(
+            ts <= envelope && ts > envelope - std::f64::consts::PI / w,
+            "settling {ts}, envelope {envelope}"
+        );
         let k = t.partition_point(|&x| x < ts);
         assert!((y[k - 1] - 1.0).abs() >= 0.02 - 1e-6 && (y[k + 1] - 1.0).abs() <= 0.02);
     }
@@ -432,7 +479,11 @@ mod tests {
 
     #[test]
     fn negative_step_counts_downward_overshoot() {
-        let step = Step { time: 0.0, from: 1.0, to: 0.0 };
+        let step = Step {
+            time: 0.0,
+            from: 1.0,
+            to: 0.0,
+        };
         let t = vec![0.0, 1.0, 2.0, 3.0];
         let y = vec![1.0, -0.2, 0.05, 0.0];
         close(overshoot(&t, &y, 0.0, &step), 0.2, 1e-12);

@@ -37,11 +37,20 @@ pub use study::Study;
 pub enum Error {
     /// A problem in the study file, at a line and column of it.
     #[error("{}:{line}:{column}: {message}", path.display())]
-    Study { path: PathBuf, line: usize, column: usize, message: String },
+    Study {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        message: String,
+    },
     #[error("{0}")]
     Model(#[from] ehac::Error),
     #[error("cannot {action} `{}`: {source}", path.display())]
-    Io { action: &'static str, path: PathBuf, source: std::io::Error },
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("Ziegler–Nichols: {0}")]
     ZieglerNichols(#[from] zn::ZnError),
     /// The start or a loop's result cannot be simulated or measured.

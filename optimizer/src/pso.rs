@@ -100,7 +100,14 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { population: 125, generations: 10, inertia: 0.7298, c1: 1.49618, c2: 1.49618, seed: 1 }
+        Settings {
+            population: 125,
+            generations: 10,
+            inertia: 0.7298,
+            c1: 1.49618,
+            c2: 1.49618,
+            seed: 1,
+        }
     }
 }
 
@@ -240,12 +247,25 @@ impl Swarm {
     }
 
     fn advance(&mut self) {
-        let Settings { inertia: w, c1, c2, seed, .. } = self.settings;
+        let Settings {
+            inertia: w,
+            c1,
+            c2,
+            seed,
+            ..
+        } = self.settings;
         for i in 0..self.position.len() {
             let mut rng = stream(seed, self.generation, i);
             // A particle that has only failed has no best of its own worth returning to.
-            let own = if self.best_cost[i].is_finite() { &self.best_position[i] } else { &self.global_position };
-            let dimensions = self.position[i].iter_mut().zip(&mut self.velocity[i]).zip(own.iter().zip(&self.global_position));
+            let own = if self.best_cost[i].is_finite() {
+                &self.best_position[i]
+            } else {
+                &self.global_position
+            };
+            let dimensions = self.position[i]
+                .iter_mut()
+                .zip(&mut self.velocity[i])
+                .zip(own.iter().zip(&self.global_position));
             for ((x, v), (&p, &g)) in dimensions {
                 let (r1, r2): (f64, f64) = (rng.random(), rng.random());
                 let step = (w * *v + c1 * r1 * (p - *x) + c2 * r2 * (g - *x)).clamp(-VELOCITY_LIMIT, VELOCITY_LIMIT);
@@ -294,11 +314,18 @@ mod tests {
     }
 
     fn space(d: usize, lo: f64, hi: f64) -> Vec<Dimension> {
-        (0..d).map(|_| Dimension::new(lo, hi, Scale::Linear).unwrap_or_else(|e| panic!("{e}"))).collect()
+        (0..d)
+            .map(|_| Dimension::new(lo, hi, Scale::Linear).unwrap_or_else(|e| panic!("{e}")))
+            .collect()
     }
 
     fn settings(population: usize, generations: usize, seed: u64) -> Settings {
-        Settings { population, generations, seed, ..Settings::default() }
+        Settings {
+            population,
+            generations,
+            seed,
+            ..Settings::default()
+        }
     }
 
     #[test]
@@ -315,7 +342,10 @@ mod tests {
         let mut swarm = Swarm::new(space(2, -2.0, 2.0), settings(40, 200, 3), None);
         assert_eq!(swarm.run(&Function(rosenbrock)), Ok(()));
         let (x, cost) = swarm.best();
-        assert!(cost < 1e-6 && (x[0] - 1.0).abs() < 1e-2 && (x[1] - 1.0).abs() < 2e-2, "rosenbrock {cost} at {x:?}");
+        assert!(
+            cost < 1e-6 && (x[0] - 1.0).abs() < 1e-2 && (x[1] - 1.0).abs() < 2e-2,
+            "rosenbrock {cost} at {x:?}"
+        );
     }
 
     #[test]
@@ -324,13 +354,25 @@ mod tests {
         assert_eq!(d.scale, Scale::Log);
         assert!((d.value(0.5) - 1.0).abs() < 1e-12);
         assert!((d.unit(10.0) - 4.0 / 6.0).abs() < 1e-12);
-        assert_eq!(Dimension::new(0.5, 2.0, Scale::Auto).map(|d| d.scale), Ok(Scale::Linear));
-        assert_eq!(Dimension::new(-1.0, 2.0, Scale::Log), Err(DimensionError::LogOfNonPositive(-1.0, 2.0)));
-        assert_eq!(Dimension::new(2.0, 2.0, Scale::Linear), Err(DimensionError::Empty(2.0, 2.0)));
+        assert_eq!(
+            Dimension::new(0.5, 2.0, Scale::Auto).map(|d| d.scale),
+            Ok(Scale::Linear)
+        );
+        assert_eq!(
+            Dimension::new(-1.0, 2.0, Scale::Log),
+            Err(DimensionError::LogOfNonPositive(-1.0, 2.0))
+        );
+        assert_eq!(
+            Dimension::new(2.0, 2.0, Scale::Linear),
+            Err(DimensionError::Empty(2.0, 2.0))
+        );
     }
 
     fn run_on(threads: usize, seed: u64) -> Swarm {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap_or_else(|e| panic!("{e}"));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap_or_else(|e| panic!("{e}"));
         pool.install(|| {
             let mut swarm = Swarm::new(space(2, -2.0, 2.0), settings(30, 25, seed), None);
             let _ = swarm.run(&Function(rosenbrock));

@@ -108,7 +108,11 @@ impl Report {
             let mut row = vec![csv_field(&s.name)];
             row.extend(s.parameters.iter().chain(&s.criteria).map(|v| v.to_string()));
             row.push(s.ln_cost.map(|c| c.to_string()).unwrap_or_default());
-            row.extend([s.evaluations.to_string(), s.failures.to_string(), s.status().to_string()]);
+            row.extend([
+                s.evaluations.to_string(),
+                s.failures.to_string(),
+                s.status().to_string(),
+            ]);
             out += &(row.join(",") + "\n");
         }
         out
@@ -117,7 +121,12 @@ impl Report {
     pub fn markdown(&self) -> String {
         let mut out = String::new();
         if let Some(u) = &self.ultimate {
-            out += &format!("Ziegler–Nichols: Ku = {}, Tu = {} s ({} simulations)\n\n", short(u.ku), short(u.tu), u.simulations);
+            out += &format!(
+                "Ziegler–Nichols: Ku = {}, Tu = {} s ({} simulations)\n\n",
+                short(u.ku),
+                short(u.tu),
+                u.simulations
+            );
         }
         let header = self.header();
         out += &format!("| {} |\n", header.join(" | "));
@@ -126,7 +135,11 @@ impl Report {
             let mut row = vec![s.name.clone()];
             row.extend(s.parameters.iter().chain(&s.criteria).map(|&v| short(v)));
             row.push(s.ln_cost.map(short).unwrap_or_default());
-            row.extend([s.evaluations.to_string(), s.failures.to_string(), s.status().to_string()]);
+            row.extend([
+                s.evaluations.to_string(),
+                s.failures.to_string(),
+                s.status().to_string(),
+            ]);
             out += &format!("| {} |\n", row.join(" | "));
         }
         out
@@ -151,7 +164,11 @@ impl Report {
                 return Err("no samples to plot".into());
             }
             let pad = 0.05 * (hi - lo).max(1e-12);
-            let unit = self.stages.first().map(|s| s.unit.as_str()).filter(|u| !u.is_empty() && *u != "1");
+            let unit = self
+                .stages
+                .first()
+                .map(|s| s.unit.as_str())
+                .filter(|u| !u.is_empty() && *u != "1");
             let y_label = unit.map_or(self.output_name.clone(), |u| format!("{} [{u}]", self.output_name));
             let mut chart = ChartBuilder::on(&root)
                 .caption("Step responses", ("sans-serif", 22))
@@ -160,9 +177,19 @@ impl Report {
                 .y_label_area_size(70)
                 .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
                 .map_err(|e| e.to_string())?;
-            chart.configure_mesh().x_desc("t [s]").y_desc(y_label).draw().map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc("t [s]")
+                .y_desc(y_label)
+                .draw()
+                .map_err(|e| e.to_string())?;
             if let Some(step) = self.step {
-                let setpoint = [(t0, step.setpoint(t0)), (step.time.max(t0), step.from), (step.time.max(t0), step.to), (t1, step.to)];
+                let setpoint = [
+                    (t0, step.setpoint(t0)),
+                    (step.time.max(t0), step.from),
+                    (step.time.max(t0), step.to),
+                    (t1, step.to),
+                ];
                 let grey = BLACK.mix(0.5);
                 chart
                     .draw_series(LineSeries::new(setpoint, grey.stroke_width(1)))
@@ -172,7 +199,12 @@ impl Report {
             }
             for (i, s) in self.stages.iter().enumerate() {
                 let color = Palette99::pick(i).to_rgba();
-                let points = s.time.iter().zip(&s.output).filter(|(_, y)| y.is_finite()).map(|(&t, &y)| (t, y));
+                let points = s
+                    .time
+                    .iter()
+                    .zip(&s.output)
+                    .filter(|(_, y)| y.is_finite())
+                    .map(|(&t, &y)| (t, y));
                 chart
                     .draw_series(LineSeries::new(points, color.stroke_width(2)))
                     .map_err(|e| e.to_string())?
@@ -198,7 +230,10 @@ impl Report {
         let md = dir.join("results.md");
         write_atomic(&md, self.markdown().as_bytes())?;
         let svg = dir.join("step-responses.svg");
-        let text = self.svg().map_err(|message| Error::Plot { path: svg.clone(), message })?;
+        let text = self.svg().map_err(|message| Error::Plot {
+            path: svg.clone(),
+            message,
+        })?;
         write_atomic(&svg, text.as_bytes())?;
         Ok(vec![csv, md, svg])
     }
@@ -236,7 +271,11 @@ mod tests {
             parameter_names: vec!["Kp".into(), "Ki".into()],
             criteria_names: vec!["itse".into()],
             output_name: "y".into(),
-            step: Some(Step { time: 0.5, from: 0.0, to: 1.0 }),
+            step: Some(Step {
+                time: 0.5,
+                from: 0.0,
+                to: 1.0,
+            }),
             stages: vec![stage("a, b", 1.0), stage("c", 1.5)],
             ..Report::default()
         }
@@ -247,14 +286,22 @@ mod tests {
         let r = report();
         assert_eq!(r.csv(), "stage,Kp,Ki,itse,ln_cost,evaluations,failed,status\n\"a, b\",1,2,0.5,-1,10,1,ok\nc,1.5,3,0.75,-1.5,10,1,ok\n");
         let md = r.markdown();
-        assert!(md.starts_with("| stage | Kp | Ki | itse | ln_cost | evaluations | failed | status |\n|---|---|"), "{md}");
+        assert!(
+            md.starts_with("| stage | Kp | Ki | itse | ln_cost | evaluations | failed | status |\n|---|---|"),
+            "{md}"
+        );
         assert!(md.contains("| c | 1.5 | 3 | 0.75 | -1.5 | 10 | 1 | ok |"), "{md}");
     }
 
     #[test]
     fn plot_has_a_line_per_stage_and_the_setpoint() {
         let svg = report().svg().unwrap_or_else(|e| panic!("{e}"));
-        assert!(svg.starts_with("<svg") && svg.contains("Step responses") && svg.contains("setpoint") && svg.contains("a, b"));
+        assert!(
+            svg.starts_with("<svg")
+                && svg.contains("Step responses")
+                && svg.contains("setpoint")
+                && svg.contains("a, b")
+        );
         // Each stage in its colour, twice: the curve and its legend mark.
         assert_eq!(svg.matches("stroke=\"#E6194B\" stroke-width=\"2\"").count(), 2);
         assert_eq!(svg.matches("stroke=\"#3CB44B\" stroke-width=\"2\"").count(), 2);

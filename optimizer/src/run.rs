@@ -83,7 +83,13 @@ fn fingerprint(parts: &[&[u8]]) -> String {
 /// Ctrl-C) never sees half a file.
 pub(crate) fn write_atomic(path: &Path, text: &[u8]) -> Result<(), Error> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).and_then(|()| std::fs::rename(&tmp, path)).map_err(|source| Error::Io { action: "write", path: path.to_path_buf(), source })
+    std::fs::write(&tmp, text)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|source| Error::Io {
+            action: "write",
+            path: path.to_path_buf(),
+            source,
+        })
 }
 
 impl Checkpoint {
@@ -91,20 +97,34 @@ impl Checkpoint {
         let text = match std::fs::read_to_string(path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(source) => return Err(Error::Io { action: "read", path: path.to_path_buf(), source }),
+            Err(source) => {
+                return Err(Error::Io {
+                    action: "read",
+                    path: path.to_path_buf(),
+                    source,
+                })
+            }
         };
-        let c: Checkpoint = toml::from_str(&text).map_err(|e| Error::Checkpoint { path: path.to_path_buf(), message: e.message().to_string() })?;
+        let c: Checkpoint = toml::from_str(&text).map_err(|e| Error::Checkpoint {
+            path: path.to_path_buf(),
+            message: e.message().to_string(),
+        })?;
         if c.fingerprint != fingerprint {
             return Err(Error::Checkpoint {
                 path: path.to_path_buf(),
-                message: "it was written for another version of the study or the model; run without --resume to start over".into(),
+                message:
+                    "it was written for another version of the study or the model; run without --resume to start over"
+                        .into(),
             });
         }
         Ok(Some(c))
     }
 
     fn save(&self, path: &Path) -> Result<(), Error> {
-        let text = toml::to_string(self).map_err(|e| Error::Checkpoint { path: path.to_path_buf(), message: e.to_string() })?;
+        let text = toml::to_string(self).map_err(|e| Error::Checkpoint {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
         write_atomic(path, text.as_bytes())
     }
 }
@@ -151,7 +171,9 @@ impl Objective for LoopObjective<'_> {
     }
 
     fn cost(&self, model: &mut Model, x: &[f64]) -> f64 {
-        let Ok(r) = self.sim.simulate(model, x) else { return f64::INFINITY };
+        let Ok(r) = self.sim.simulate(model, x) else {
+            return f64::INFINITY;
+        };
         match self.sim.measure(&r) {
             Ok(Some(values)) => self.cost.ln_cost(&values, self.reference, &self.floors, true),
             _ => f64::INFINITY,
@@ -164,14 +186,19 @@ impl Objective for LoopObjective<'_> {
 }
 
 fn style(template: &str) -> ProgressStyle {
-    ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> ")
+    ProgressStyle::with_template(template)
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ")
 }
 
 /// Runs a study: Ziegler–Nichols (or the model's values), then every loop.
 pub fn run(study: &Study, options: &RunOptions) -> Result<Report, Error> {
     match options.threads {
         Some(n) => {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| Error::Threads(n, e.to_string()))?;
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|e| Error::Threads(n, e.to_string()))?;
             pool.install(|| run_here(study, options))
         }
         None => run_here(study, options),
@@ -179,7 +206,12 @@ pub fn run(study: &Study, options: &RunOptions) -> Result<Report, Error> {
 }
 
 fn study_error(study: &Study, at: Location, message: String) -> Error {
-    Error::Study { path: study.path.clone(), line: at.line, column: at.column, message }
+    Error::Study {
+        path: study.path.clone(),
+        line: at.line,
+        column: at.column,
+        message,
+    }
 }
 
 /// Compiles the model and checks that the study's parameters and signals exist.
@@ -188,7 +220,11 @@ fn compile(study: &Study) -> Result<Model, Error> {
     let name = model.compiled().name.clone();
     for p in &study.parameters {
         let Some(current) = model.parameter(&p.name) else {
-            return Err(study_error(study, p.at, format!("model `{name}` has no parameter `{}`", p.name)));
+            return Err(study_error(
+                study,
+                p.at,
+                format!("model `{name}` has no parameter `{}`", p.name),
+            ));
         };
         // Refuses structural parameters, which cannot change without compiling again.
         model.set(&p.name, p.value.unwrap_or(current))?;
@@ -196,7 +232,11 @@ fn compile(study: &Study) -> Result<Model, Error> {
     model.reset();
     for (signal, at) in &study.signals {
         if !model.compiled().outputs.iter().any(|o| o.name == *signal) {
-            return Err(study_error(study, *at, format!("model `{name}` has no variable `{signal}`")));
+            return Err(study_error(
+                study,
+                *at,
+                format!("model `{name}` has no variable `{signal}`"),
+            ));
         }
     }
     Ok(model)
@@ -204,15 +244,37 @@ fn compile(study: &Study) -> Result<Model, Error> {
 
 fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
     let started = Instant::now();
-    let sim = Simulator { model: compile(study)?, study, simulations: AtomicUsize::new(0) };
+    let sim = Simulator {
+        model: compile(study)?,
+        study,
+        simulations: AtomicUsize::new(0),
+    };
     let output = options.output.clone().unwrap_or_else(|| study.output.clone());
-    std::fs::create_dir_all(&output).map_err(|source| Error::Io { action: "create", path: output.clone(), source })?;
+    std::fs::create_dir_all(&output).map_err(|source| Error::Io {
+        action: "create",
+        path: output.clone(),
+        source,
+    })?;
     let checkpoint_path = output.join(CHECKPOINT);
-    let model_text = std::fs::read(&study.model).map_err(|source| Error::Io { action: "read", path: study.model.clone(), source })?;
+    let model_text = std::fs::read(&study.model).map_err(|source| Error::Io {
+        action: "read",
+        path: study.model.clone(),
+        source,
+    })?;
     let print = fingerprint(&[study.text.as_bytes(), &model_text]);
-    let loaded = if options.resume { Checkpoint::load(&checkpoint_path, &print)? } else { None };
+    let loaded = if options.resume {
+        Checkpoint::load(&checkpoint_path, &print)?
+    } else {
+        None
+    };
     let resumed = loaded.is_some();
-    let mut checkpoint = loaded.unwrap_or(Checkpoint { fingerprint: print, ultimate: None, start: None, finished: Vec::new(), current: None });
+    let mut checkpoint = loaded.unwrap_or(Checkpoint {
+        fingerprint: print,
+        ultimate: None,
+        start: None,
+        finished: Vec::new(),
+        current: None,
+    });
     let mut report = Report::new(study);
     report.resumed = resumed;
 
@@ -232,7 +294,11 @@ fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
         },
     };
     report.ultimate = checkpoint.ultimate.clone();
-    let start_name = if study.start == Start::ZieglerNichols { "Ziegler–Nichols" } else { "start" };
+    let start_name = if study.start == Start::ZieglerNichols {
+        "Ziegler–Nichols"
+    } else {
+        "start"
+    };
     let mut reference = stage(&sim, start_name, start, None)?;
     report.stages.push(reference.clone());
 
@@ -252,14 +318,26 @@ fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
                     floors: study.criteria.list.iter().map(|c| c.floor).collect(),
                     cancel: &options.cancel,
                 };
-                let complete = run_swarm(&mut swarm, &objective, &mut checkpoint, &checkpoint_path, options, (l, study.loops.len(), &lp.name))?;
+                let complete = run_swarm(
+                    &mut swarm,
+                    &objective,
+                    &mut checkpoint,
+                    &checkpoint_path,
+                    options,
+                    (l, study.loops.len(), &lp.name),
+                )?;
                 if swarm.generation == 0 {
                     report.interrupted = true;
                     break;
                 }
                 let (best, cost) = swarm.best();
                 if complete {
-                    checkpoint.finished.push(Finished { parameters: best.clone(), ln_cost: cost, evaluations: swarm.evaluations, failures: swarm.failures });
+                    checkpoint.finished.push(Finished {
+                        parameters: best.clone(),
+                        ln_cost: cost,
+                        evaluations: swarm.evaluations,
+                        failures: swarm.failures,
+                    });
                     checkpoint.save(&checkpoint_path)?;
                 }
                 (best, cost, swarm.evaluations, swarm.failures, complete)
@@ -289,18 +367,40 @@ fn finish(mut report: Report, sim: &Simulator, started: Instant) -> Report {
 
 /// Steps the swarm to the end, saving a checkpoint after every generation; false when
 /// cancelled.
-fn run_swarm(swarm: &mut Swarm, objective: &LoopObjective, checkpoint: &mut Checkpoint, path: &Path, options: &RunOptions, (l, loops, name): (usize, usize, &str)) -> Result<bool, Error> {
+fn run_swarm(
+    swarm: &mut Swarm,
+    objective: &LoopObjective,
+    checkpoint: &mut Checkpoint,
+    path: &Path,
+    options: &RunOptions,
+    (l, loops, name): (usize, usize, &str),
+) -> Result<bool, Error> {
     let settings = &swarm.settings;
     let total = (settings.population * settings.generations) as u64;
-    let bar = if options.progress { ProgressBar::new(total) } else { ProgressBar::hidden() };
+    let bar = if options.progress {
+        ProgressBar::new(total)
+    } else {
+        ProgressBar::hidden()
+    };
     bar.set_style(style("{prefix} [{bar:30}] {pos}/{len} simulations, {msg}, ETA {eta}"));
     bar.set_prefix(format!("loop {}/{loops} {name}", l + 1));
     bar.set_position(swarm.evaluations as u64);
-    let message = |s: &Swarm| format!("generation {}/{}, best ln F {:.4}", (s.generation + 1).min(s.settings.generations), s.settings.generations, s.global_cost);
+    let message = |s: &Swarm| {
+        format!(
+            "generation {}/{}, best ln F {:.4}",
+            (s.generation + 1).min(s.settings.generations),
+            s.settings.generations,
+            s.global_cost
+        )
+    };
     bar.set_message(message(swarm));
     while !swarm.done() {
         if swarm.step(objective, &|| bar.inc(1)).is_err() {
-            bar.abandon_with_message(format!("interrupted at generation {}, best ln F {:.4}", swarm.generation + 1, swarm.global_cost));
+            bar.abandon_with_message(format!(
+                "interrupted at generation {}, best ln F {:.4}",
+                swarm.generation + 1,
+                swarm.global_cost
+            ));
             return Ok(false);
         }
         checkpoint.current = Some(swarm.clone());
@@ -339,15 +439,40 @@ fn search_space(study: &Study, l: usize, reference: &[f64]) -> Result<Vec<Dimens
 
 /// Simulates one parameter set for the table and the plot.
 fn stage(sim: &Simulator, name: &str, parameters: Vec<f64>, ln_cost: Option<f64>) -> Result<Stage, Error> {
-    let failed = |message: String| Error::Stage { stage: name.to_string(), message };
+    let failed = |message: String| Error::Stage {
+        stage: name.to_string(),
+        message,
+    };
     let mut model = sim.model.clone();
-    let r = sim.simulate(&mut model, &parameters).map_err(|e| failed(format!("the parameters {parameters:?} cannot be simulated:\n{}", e.render())))?;
+    let r = sim.simulate(&mut model, &parameters).map_err(|e| {
+        failed(format!(
+            "the parameters {parameters:?} cannot be simulated:\n{}",
+            e.render()
+        ))
+    })?;
     let criteria = &sim.study.criteria;
-    let stable = criteria.stable(&r, sim.study.stability_limit).map_err(|e| failed(e.to_string()))?;
+    let stable = criteria
+        .stable(&r, sim.study.stability_limit)
+        .map_err(|e| failed(e.to_string()))?;
     let values = criteria.evaluate(&r).map_err(|e| failed(e.to_string()))?;
     let y = r.column(&criteria.signals.output).unwrap_or_default();
-    let unit = r.column_index(&criteria.signals.output).map(|j| r.units[j].clone()).unwrap_or_default();
-    Ok(Stage { name: name.to_string(), parameters, criteria: values, stable, ln_cost, evaluations: 0, failures: 0, complete: true, time: r.time, output: y, unit })
+    let unit = r
+        .column_index(&criteria.signals.output)
+        .map(|j| r.units[j].clone())
+        .unwrap_or_default();
+    Ok(Stage {
+        name: name.to_string(),
+        parameters,
+        criteria: values,
+        stable,
+        ln_cost,
+        evaluations: 0,
+        failures: 0,
+        complete: true,
+        time: r.time,
+        output: y,
+        unit,
+    })
 }
 
 /// The first loop's reference parameters, and Ku and Tu if they come from
@@ -358,7 +483,11 @@ type StartPoint = (Vec<f64>, Option<Ultimate>);
 /// when cancelled.
 fn find_start(sim: &Simulator, options: &RunOptions) -> Result<Option<StartPoint>, Error> {
     let study = sim.study;
-    let mut start: Vec<f64> = study.parameters.iter().map(|p| p.value.or_else(|| sim.model.parameter(&p.name)).unwrap_or_default()).collect();
+    let mut start: Vec<f64> = study
+        .parameters
+        .iter()
+        .map(|p| p.value.or_else(|| sim.model.parameter(&p.name)).unwrap_or_default())
+        .collect();
     if study.start == Start::Model {
         return Ok(Some((start, None)));
     }
@@ -382,7 +511,11 @@ fn find_start(sim: &Simulator, options: &RunOptions) -> Result<Option<StartPoint
 /// Bisects the P-only loop's gain (integral and derivative gains at 0).
 fn ultimate(sim: &Simulator, start: &[f64], options: &RunOptions) -> Result<Ultimate, ZnError> {
     let study = sim.study;
-    let bar = if options.progress { ProgressBar::new_spinner() } else { ProgressBar::hidden() };
+    let bar = if options.progress {
+        ProgressBar::new_spinner()
+    } else {
+        ProgressBar::hidden()
+    };
     bar.set_style(style("{spinner} Ziegler–Nichols: {msg}"));
     let kp = study.role(Role::Kp).unwrap_or_default();
     let mut model = sim.model.clone();
@@ -399,16 +532,26 @@ fn ultimate(sim: &Simulator, start: &[f64], options: &RunOptions) -> Result<Ulti
                 x[k] = 0.0;
             }
         }
-        let Ok(r) = sim.simulate(&mut model, &x) else { return Ok(None) };
+        let Ok(r) = sim.simulate(&mut model, &x) else {
+            return Ok(None);
+        };
         if !study.criteria.stable(&r, study.stability_limit).unwrap_or(false) {
             return Ok(None);
         }
         let y = r.column(&study.criteria.signals.output).unwrap_or_default();
-        Ok(Some(zn::oscillation(&r.time, &y, study.criteria.step.time, study.criteria.step.height())))
+        Ok(Some(zn::oscillation(
+            &r.time,
+            &y,
+            study.criteria.step.time,
+            study.criteria.step.height(),
+        )))
     };
     let result = zn::find_ultimate(&study.zn, &mut probe);
     match &result {
-        Ok(u) => bar.finish_with_message(format!("Ku = {:.6e}, Tu = {:.6e} s ({} simulations)", u.ku, u.tu, u.simulations)),
+        Ok(u) => bar.finish_with_message(format!(
+            "Ku = {:.6e}, Tu = {:.6e} s ({} simulations)",
+            u.ku, u.tu, u.simulations
+        )),
         Err(e) => bar.abandon_with_message(e.to_string()),
     }
     result

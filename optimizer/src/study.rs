@@ -217,7 +217,13 @@ struct RawCriteria {
 
 impl Default for RawCriteria {
     fn default() -> Self {
-        RawCriteria { band: 0.02, final_value: FinalValue::Setpoint, stability_limit: 10.0, floor: BTreeMap::new(), extreme: Vec::new() }
+        RawCriteria {
+            band: 0.02,
+            final_value: FinalValue::Setpoint,
+            stability_limit: 10.0,
+            floor: BTreeMap::new(),
+            extreme: Vec::new(),
+        }
     }
 }
 
@@ -316,7 +322,12 @@ impl Locator<'_> {
 
     fn error(&self, offset: usize, message: impl Into<String>) -> Error {
         let Location { line, column } = self.at(offset);
-        Error::Study { path: self.path.to_path_buf(), line, column, message: message.into() }
+        Error::Study {
+            path: self.path.to_path_buf(),
+            line,
+            column,
+            message: message.into(),
+        }
     }
 
     fn spanned<T>(&self, s: &Spanned<T>, message: impl Into<String>) -> Error {
@@ -326,22 +337,35 @@ impl Locator<'_> {
 
 impl Study {
     pub fn load(path: &Path) -> Result<Study, Error> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { action: "read", path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            action: "read",
+            path: path.to_path_buf(),
+            source,
+        })?;
         Study::parse(path, text)
     }
 
     /// Parses study text; `path` names the file in messages and anchors relative paths.
     pub fn parse(path: &Path, text: String) -> Result<Study, Error> {
         let loc = Locator { path, text: &text };
-        let raw: RawStudy = toml::from_str(&text).map_err(|e| loc.error(e.span().map_or(0, |s| s.start), e.message().trim_end()))?;
+        let raw: RawStudy =
+            toml::from_str(&text).map_err(|e| loc.error(e.span().map_or(0, |s| s.start), e.message().trim_end()))?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let stem = path.file_stem().map_or("study".into(), |s| s.to_string_lossy().into_owned());
+        let stem = path
+            .file_stem()
+            .map_or("study".into(), |s| s.to_string_lossy().into_owned());
 
         if raw.step.height() == 0.0 {
-            return Err(loc.error(text.find("[step]").unwrap_or(0), "the step has no height: `from` and `to` are equal"));
+            return Err(loc.error(
+                text.find("[step]").unwrap_or(0),
+                "the step has no height: `from` and `to` are equal",
+            ));
         }
         if !positive(raw.criteria.band) || !positive(raw.criteria.stability_limit) {
-            return Err(loc.error(text.find("[criteria]").unwrap_or(0), "`band` and `stability_limit` must be positive"));
+            return Err(loc.error(
+                text.find("[criteria]").unwrap_or(0),
+                "`band` and `stability_limit` must be positive",
+            ));
         }
         let parameters = resolve_parameters(&loc, &raw)?;
         let criteria = resolve_criteria(&loc, &raw)?;
@@ -353,11 +377,21 @@ impl Study {
                 if b.min.is_none() && b.max.is_none() {
                     return Err(loc.spanned(&b.criterion, "a bound needs `min`, `max` or both"));
                 }
-                Ok(Bound { criterion, min: b.min, max: b.max, alpha: b.alpha })
+                Ok(Bound {
+                    criterion,
+                    min: b.min,
+                    max: b.max,
+                    alpha: b.alpha,
+                })
             })
             .collect::<Result<Vec<_>, Error>>()?;
         let loops = match &raw.loops {
-            Some(loops) if loops.is_empty() => return Err(loc.error(text.find("loop").unwrap_or(0), "`loop` is empty: give at least one loop or leave it out")),
+            Some(loops) if loops.is_empty() => {
+                return Err(loc.error(
+                    text.find("loop").unwrap_or(0),
+                    "`loop` is empty: give at least one loop or leave it out",
+                ))
+            }
             Some(loops) => loops
                 .iter()
                 .enumerate()
@@ -369,14 +403,26 @@ impl Study {
             return Err(loc.error(0, "the study starts from Ziegler–Nichols but no parameter has `role = \"kp\"`: add the roles, or `start = \"model\"`"));
         }
         if raw.ziegler_nichols.ku.is_some() != raw.ziegler_nichols.tu.is_some() {
-            return Err(loc.error(text.find("[ziegler_nichols]").unwrap_or(0), "give both `ku` and `tu`, or neither"));
+            return Err(loc.error(
+                text.find("[ziegler_nichols]").unwrap_or(0),
+                "give both `ku` and `tu`, or neither",
+            ));
         }
         Ok(Study {
             path: path.to_path_buf(),
             model: dir.join(&raw.model),
-            compile: CompileOptions { libraries: raw.libraries.iter().map(|l| dir.join(l)).collect(), model: raw.model_name.clone() },
+            compile: CompileOptions {
+                libraries: raw.libraries.iter().map(|l| dir.join(l)).collect(),
+                model: raw.model_name.clone(),
+            },
             output: dir.join(raw.output.clone().unwrap_or_else(|| format!("{stem}-results"))),
-            sim: SimOptions { stop: raw.stop, interval: raw.interval, tolerance: raw.tolerance, outputs: criteria.recorded_signals(), ..SimOptions::default() },
+            sim: SimOptions {
+                stop: raw.stop,
+                interval: raw.interval,
+                tolerance: raw.tolerance,
+                outputs: criteria.recorded_signals(),
+                ..SimOptions::default()
+            },
             start: raw.start,
             parameters,
             signals: signal_locations(&loc, &raw, &criteria),
@@ -404,19 +450,36 @@ fn resolve_parameters(loc: &Locator, raw: &RawStudy) -> Result<Vec<Parameter>, E
         }
         if let Some(role) = p.role {
             if out.iter().any(|q| q.role == Some(role)) {
-                return Err(loc.spanned(&p.name, format!("two parameters have the role `{role:?}`").to_lowercase()));
+                return Err(loc.spanned(
+                    &p.name,
+                    format!("two parameters have the role `{role:?}`").to_lowercase(),
+                ));
             }
         }
-        out.push(Parameter { name: p.name.get_ref().clone(), role: p.role, value: p.value, scale: p.scale, at: loc.at(p.name.span().start) });
+        out.push(Parameter {
+            name: p.name.get_ref().clone(),
+            role: p.role,
+            value: p.value,
+            scale: p.scale,
+            at: loc.at(p.name.span().start),
+        });
     }
     Ok(out)
 }
 
 fn resolve_criteria(loc: &Locator, raw: &RawStudy) -> Result<Criteria, Error> {
-    let mut criteria = Criteria::standard(raw.step, raw.signals.get_ref().clone(), raw.criteria.band, raw.criteria.final_value);
+    let mut criteria = Criteria::standard(
+        raw.step,
+        raw.signals.get_ref().clone(),
+        raw.criteria.band,
+        raw.criteria.final_value,
+    );
     for e in &raw.criteria.extreme {
         if criteria.index(e.name.get_ref()).is_some() {
-            return Err(loc.spanned(&e.name, format!("a criterion named `{}` exists already", e.name.get_ref())));
+            return Err(loc.spanned(
+                &e.name,
+                format!("a criterion named `{}` exists already", e.name.get_ref()),
+            ));
         }
         criteria.add_extreme(e.name.get_ref(), e.signal.get_ref(), e.stat);
     }
@@ -437,7 +500,8 @@ fn signal_locations(loc: &Locator, raw: &RawStudy, criteria: &Criteria) -> Vec<(
     let named = raw.signals.get_ref();
     for e in &raw.criteria.extreme {
         let signal = e.signal.get_ref();
-        if *signal == named.output || named.setpoint.as_ref() == Some(signal) || named.control.as_ref() == Some(signal) {
+        if *signal == named.output || named.setpoint.as_ref() == Some(signal) || named.control.as_ref() == Some(signal)
+        {
             continue;
         }
         if let Some(entry) = out.iter_mut().find(|(s, _)| s == signal) {
@@ -454,24 +518,54 @@ fn positive(x: f64) -> bool {
 
 fn criterion_index(loc: &Locator, criteria: &Criteria, name: &Spanned<String>) -> Result<usize, Error> {
     criteria.index(name.get_ref()).ok_or_else(|| {
-        let hint = if name.get_ref() == criteria::NOISE { " (`noise` needs `control` in [signals])" } else { "" };
-        loc.spanned(name, format!("unknown criterion `{}`{hint}; the criteria are {}", name.get_ref(), criteria.names().join(", ")))
+        let hint = if name.get_ref() == criteria::NOISE {
+            " (`noise` needs `control` in [signals])"
+        } else {
+            ""
+        };
+        loc.spanned(
+            name,
+            format!(
+                "unknown criterion `{}`{hint}; the criteria are {}",
+                name.get_ref(),
+                criteria.names().join(", ")
+            ),
+        )
     })
 }
 
 fn parameter_index(loc: &Locator, parameters: &[Parameter], name: &Spanned<String>) -> Result<usize, Error> {
-    parameters.iter().position(|p| p.name == *name.get_ref()).ok_or_else(|| loc.spanned(name, format!("`{}` is not a tuned parameter (add a [[parameter]])", name.get_ref())))
+    parameters
+        .iter()
+        .position(|p| p.name == *name.get_ref())
+        .ok_or_else(|| {
+            loc.spanned(
+                name,
+                format!("`{}` is not a tuned parameter (add a [[parameter]])", name.get_ref()),
+            )
+        })
 }
 
 fn check_pair(loc: &Locator, at: usize, [lo, hi]: [f64; 2]) -> Result<(), Error> {
     if lo < hi && lo.is_finite() && hi.is_finite() {
         Ok(())
     } else {
-        Err(loc.error(at, format!("[{lo}, {hi}] is not a range: the first number must be the smaller")))
+        Err(loc.error(
+            at,
+            format!("[{lo}, {hi}] is not a range: the first number must be the smaller"),
+        ))
     }
 }
 
-fn resolve_loop(loc: &Locator, criteria: &Criteria, parameters: &[Parameter], bounds: &[Bound], pso: &pso::Settings, index: usize, l: &Spanned<RawLoop>) -> Result<Loop, Error> {
+fn resolve_loop(
+    loc: &Locator,
+    criteria: &Criteria,
+    parameters: &[Parameter],
+    bounds: &[Bound],
+    pso: &pso::Settings,
+    index: usize,
+    l: &Spanned<RawLoop>,
+) -> Result<Loop, Error> {
     let raw = l.get_ref();
     let main = criterion_index(loc, criteria, &raw.main)?;
     let shape = raw.g.map_or(Shape::Minimize, |g| Shape::Valley { g });
@@ -481,7 +575,10 @@ fn resolve_loop(loc: &Locator, criteria: &Criteria, parameters: &[Parameter], bo
             .map(|(name, &alpha)| {
                 let k = criterion_index(loc, criteria, name)?;
                 if k == main {
-                    return Err(loc.spanned(name, "the main criterion cannot also be secondary (Eq. 14: A and B are disjoint)"));
+                    return Err(loc.spanned(
+                        name,
+                        "the main criterion cannot also be secondary (Eq. 14: A and B are disjoint)",
+                    ));
                 }
                 Ok(Secondary { criterion: k, alpha })
             })
@@ -501,7 +598,15 @@ fn resolve_loop(loc: &Locator, criteria: &Criteria, parameters: &[Parameter], bo
     }
     Ok(Loop {
         name: raw.name.clone(),
-        cost: Cost { main: vec![Main { criterion: main, alpha: raw.alpha, shape }], secondary, bounds: bounds.to_vec() },
+        cost: Cost {
+            main: vec![Main {
+                criterion: main,
+                alpha: raw.alpha,
+                shape,
+            }],
+            secondary,
+            bounds: bounds.to_vec(),
+        },
         ranges,
         pso: raw.pso.apply(pso, pso.seed.wrapping_add(index as u64)),
         at: Some(loc.at(l.span().start)),
@@ -515,7 +620,10 @@ fn other_builtins(criteria: &Criteria, main: usize) -> Vec<Secondary> {
         .iter()
         .enumerate()
         .filter(|(k, c)| *k != main && !matches!(c.kind, criteria::Kind::Extreme { .. }))
-        .map(|(k, _)| Secondary { criterion: k, alpha: SECONDARY_ALPHA })
+        .map(|(k, _)| Secondary {
+            criterion: k,
+            alpha: SECONDARY_ALPHA,
+        })
         .collect()
 }
 
@@ -535,12 +643,23 @@ fn paper_loops(criteria: &Criteria, parameters: &[Parameter], bounds: &[Bound], 
             Loop {
                 name: name.to_string(),
                 cost: Cost {
-                    main: vec![Main { criterion: main, alpha: MAIN_ALPHA, shape }],
-                    secondary: if with_secondary { other_builtins(criteria, main) } else { Vec::new() },
+                    main: vec![Main {
+                        criterion: main,
+                        alpha: MAIN_ALPHA,
+                        shape,
+                    }],
+                    secondary: if with_secondary {
+                        other_builtins(criteria, main)
+                    } else {
+                        Vec::new()
+                    },
                     bounds: bounds.to_vec(),
                 },
                 ranges: vec![Range::Relative(lo, hi); parameters.len()],
-                pso: pso::Settings { seed: pso.seed.wrapping_add(i as u64), ..pso.clone() },
+                pso: pso::Settings {
+                    seed: pso.seed.wrapping_add(i as u64),
+                    ..pso.clone()
+                },
                 at: None,
             }
         })
@@ -583,14 +702,24 @@ role = "ki"
         let s = parse(MINIMAL).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(s.model, Path::new("dir/plant.eham"));
         assert_eq!(s.output, Path::new("dir/study-results"));
-        assert_eq!(s.loops.iter().map(|l| l.name.as_str()).collect::<Vec<_>>(), ["characterization", "rise time", "overshoot"]);
+        assert_eq!(
+            s.loops.iter().map(|l| l.name.as_str()).collect::<Vec<_>>(),
+            ["characterization", "rise time", "overshoot"]
+        );
         assert_eq!(s.loops[0].ranges, vec![Range::Relative(0.1, 10.0); 2]);
         assert_eq!(s.loops[2].ranges[1], Range::Relative(1e-3, 1e3));
         assert!(s.loops[0].cost.secondary.is_empty());
         // The rise-time loop weighs ITSE, settling time, overshoot and noise.
         assert_eq!(s.loops[1].cost.secondary.len(), 4);
         assert_eq!(s.loops[1].cost.main[0].shape, Shape::Valley { g: 0.8 });
-        assert_eq!((s.loops[1].pso.population, s.loops[1].pso.generations, s.loops[1].pso.seed), (125, 10, 2));
+        assert_eq!(
+            (
+                s.loops[1].pso.population,
+                s.loops[1].pso.generations,
+                s.loops[1].pso.seed
+            ),
+            (125, 10, 2)
+        );
         assert_eq!(s.sim.outputs, ["y", "u"]);
     }
 
@@ -618,8 +747,22 @@ pso = { population = 7 }
         let s = parse(&text).unwrap_or_else(|e| panic!("{e}"));
         let l = &s.loops[0];
         assert_eq!(l.ranges, vec![Range::Absolute(1.0, 2.0), Range::Relative(0.01, 100.0)]);
-        assert_eq!(l.cost.secondary, vec![Secondary { criterion: 3, alpha: 2.0 }]);
-        assert_eq!(l.cost.bounds, vec![Bound { criterion: 5, min: None, max: Some(3.0), alpha: 10.0 }]);
+        assert_eq!(
+            l.cost.secondary,
+            vec![Secondary {
+                criterion: 3,
+                alpha: 2.0
+            }]
+        );
+        assert_eq!(
+            l.cost.bounds,
+            vec![Bound {
+                criterion: 5,
+                min: None,
+                max: Some(3.0),
+                alpha: 10.0
+            }]
+        );
         assert_eq!((l.pso.population, l.pso.generations), (7, 10));
         assert_eq!(s.criteria.list[3].floor, 0.05);
         assert_eq!(s.sim.outputs, ["y", "u"]);
@@ -632,7 +775,10 @@ pso = { population = 7 }
         assert!(m.starts_with("dir/study.toml:15:1: unknown field `rolle`"), "{m}");
         let unknown = format!("{MINIMAL}[[loop]]\nname = \"x\"\nmain = \"speed\"\n");
         let m = message(&unknown);
-        assert!(m.starts_with("dir/study.toml:17:8: unknown criterion `speed`; the criteria are itse, rise_time"), "{m}");
+        assert!(
+            m.starts_with("dir/study.toml:17:8: unknown criterion `speed`; the criteria are itse, rise_time"),
+            "{m}"
+        );
         let not_tuned = format!("{MINIMAL}[[loop]]\nname = \"x\"\nmain = \"itse\"\nbounds = {{ Kd = [1.0, 2.0] }}\n");
         assert!(message(&not_tuned).contains("`Kd` is not a tuned parameter"));
         let bad_range = format!("{MINIMAL}[[loop]]\nname = \"x\"\nmain = \"itse\"\nrange = [10.0, 0.1]\n");

@@ -42,8 +42,16 @@ pub struct Gains {
 pub fn gains(rule: Rule, ku: f64, tu: f64) -> Gains {
     let kp = 0.6 * ku;
     match rule {
-        Rule::Classic => Gains { kp, ki: kp / (tu / 2.0), kd: kp * tu / 8.0 },
-        Rule::Paper => Gains { kp, ki: 2.0 / tu, kd: tu / 8.0 },
+        Rule::Classic => Gains {
+            kp,
+            ki: kp / (tu / 2.0),
+            kd: kp * tu / 8.0,
+        },
+        Rule::Paper => Gains {
+            kp,
+            ki: 2.0 / tu,
+            kd: tu / 8.0,
+        },
     }
 }
 
@@ -82,7 +90,11 @@ pub fn oscillation(time: &[f64], y: &[f64], t_s: f64, h: f64) -> Oscillation {
         last_index = k;
     }
     let floor = 1e-6 * h.abs();
-    let swings: Vec<f64> = extrema.windows(2).map(|w| (y[w[1]] - y[w[0]]).abs()).take_while(|&p| p > floor).collect();
+    let swings: Vec<f64> = extrema
+        .windows(2)
+        .map(|w| (y[w[1]] - y[w[0]]).abs())
+        .take_while(|&p| p > floor)
+        .collect();
     let mut growth = f64::NEG_INFINITY;
     if swings.len() >= 3 {
         let last = swings.len() - 1;
@@ -90,7 +102,11 @@ pub fn oscillation(time: &[f64], y: &[f64], t_s: f64, h: f64) -> Oscillation {
         let first = first + (last - first) % 2;
         growth = (swings[last] / swings[first]).ln() / ((last - first) / 2) as f64;
     }
-    let maxima: Vec<f64> = extrema.iter().filter(|&&k| k > 0 && k + 1 < y.len() && y[k] > y[k - 1]).map(|&k| peak_time(time, y, k)).collect();
+    let maxima: Vec<f64> = extrema
+        .iter()
+        .filter(|&&k| k > 0 && k + 1 < y.len() && y[k] > y[k - 1])
+        .map(|&k| peak_time(time, y, k))
+        .collect();
     let period = (maxima.len() >= 2).then(|| {
         let from = maxima.len() / 2 - usize::from(maxima.len() / 2 == maxima.len() - 1);
         (maxima[maxima.len() - 1] - maxima[from]) / (maxima.len() - 1 - from) as f64
@@ -130,7 +146,14 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { rule: Rule::Classic, start: 1.0, tolerance: 0.01, decades: 12, ku: None, tu: None }
+        Settings {
+            rule: Rule::Classic,
+            start: 1.0,
+            tolerance: 0.01,
+            decades: 12,
+            ku: None,
+            tu: None,
+        }
     }
 }
 
@@ -218,7 +241,10 @@ mod tests {
     /// `Ku = 2`, and `ω = 2π` (`Tu = 1`).
     fn synthetic(kp: f64) -> Oscillation {
         let time: Vec<f64> = (0..=4000).map(|k| k as f64 * 0.005).collect();
-        let y: Vec<f64> = time.iter().map(|&t| 1.0 - ((kp - 2.0) * t).exp() * (std::f64::consts::TAU * t).cos()).collect();
+        let y: Vec<f64> = time
+            .iter()
+            .map(|&t| 1.0 - ((kp - 2.0) * t).exp() * (std::f64::consts::TAU * t).cos())
+            .collect();
         oscillation(&time, &y, 0.0, 1.0)
     }
 
@@ -232,7 +258,13 @@ mod tests {
         // A first-order rise has no extrema.
         let time: Vec<f64> = (0..100).map(|k| k as f64 * 0.1).collect();
         let y: Vec<f64> = time.iter().map(|t| 1.0 - (-t).exp()).collect();
-        assert_eq!(oscillation(&time, &y, 0.0, 1.0), Oscillation { growth: f64::NEG_INFINITY, period: None });
+        assert_eq!(
+            oscillation(&time, &y, 0.0, 1.0),
+            Oscillation {
+                growth: f64::NEG_INFINITY,
+                period: None
+            }
+        );
     }
 
     #[test]
@@ -243,23 +275,51 @@ mod tests {
         assert!((u.tu - 1.0).abs() < 1e-3, "{u:?}");
         // From above: start unstable and go down.
         let mut probe = |kp: f64| Ok(if kp > 50.0 { None } else { Some(synthetic(kp)) });
-        let u = find_ultimate(&Settings { start: 100.0, ..Settings::default() }, &mut probe).unwrap_or_else(|e| panic!("{e}"));
+        let u = find_ultimate(
+            &Settings {
+                start: 100.0,
+                ..Settings::default()
+            },
+            &mut probe,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
         assert!((u.ku - 2.0).abs() < 0.02, "{u:?}");
     }
 
     #[test]
     fn a_loop_without_ultimate_gain_is_reported() {
-        let mut probe = |_: f64| Ok(Some(Oscillation { growth: -1.0, period: Some(1.0) }));
-        let settings = Settings { decades: 3, ..Settings::default() };
-        assert_eq!(find_ultimate(&settings, &mut probe), Err(ZnError::NoUltimateGain(1000.0)));
+        let mut probe = |_: f64| {
+            Ok(Some(Oscillation {
+                growth: -1.0,
+                period: Some(1.0),
+            }))
+        };
+        let settings = Settings {
+            decades: 3,
+            ..Settings::default()
+        };
+        assert_eq!(
+            find_ultimate(&settings, &mut probe),
+            Err(ZnError::NoUltimateGain(1000.0))
+        );
     }
 
     #[test]
     fn rules() {
         let classic = gains(Rule::Classic, 10.0, 2.0);
-        assert_eq!(classic, Gains { kp: 6.0, ki: 6.0, kd: 1.5 });
+        assert_eq!(
+            classic,
+            Gains {
+                kp: 6.0,
+                ki: 6.0,
+                kd: 1.5
+            }
+        );
         // EHA-NOTES §9: Ku = 23,000 and Tu = 5.797 ms give the paper's 13,800 / 345 / 0.0007246.
         let paper = gains(Rule::Paper, 23_000.0, 5.797e-3);
-        assert!((paper.kp - 13_800.0).abs() < 1e-9 && (paper.ki - 345.0).abs() < 0.1 && (paper.kd - 7.246e-4).abs() < 1e-7, "{paper:?}");
+        assert!(
+            (paper.kp - 13_800.0).abs() < 1e-9 && (paper.ki - 345.0).abs() < 0.1 && (paper.kd - 7.246e-4).abs() < 1e-7,
+            "{paper:?}"
+        );
     }
 }

@@ -50,12 +50,29 @@ secondary = {{}}
     );
     let study = Study::parse(&dir.path().join("bounded.toml"), text).unwrap_or_else(|e| panic!("{e}"));
     let report = run(&study, &RunOptions::default()).unwrap_or_else(|e| panic!("{e}"));
-    let umax = report.criteria_names.iter().position(|n| n == "umax").unwrap_or_else(|| panic!("no umax column"));
+    let umax = report
+        .criteria_names
+        .iter()
+        .position(|n| n == "umax")
+        .unwrap_or_else(|| panic!("no umax column"));
     let (start, result) = (&report.stages[0], &report.stages[1]);
     // Kp + Kd/Tf: the proportional and derivative kick at the step.
-    assert!((start.criteria[umax] - (1.8 + 0.075 * 3.0 * 2.2214 / 0.05)).abs() < 1e-6, "{}", start.criteria[umax]);
-    assert!(result.criteria[umax] <= 8.0, "max |u| = {} with {:?}", result.criteria[umax], result.parameters);
+    assert!(
+        (start.criteria[umax] - (1.8 + 0.075 * 3.0 * 2.2214 / 0.05)).abs() < 1e-6,
+        "{}",
+        start.criteria[umax]
+    );
+    assert!(
+        result.criteria[umax] <= 8.0,
+        "max |u| = {} with {:?}",
+        result.criteria[umax],
+        result.parameters
+    );
     // The start's own cost is the bound's penalty alone: α (u - max)/max.
     let penalty = 1000.0 * (start.criteria[umax] - 8.0) / 8.0;
-    assert!(result.ln_cost.is_some_and(|c| c < penalty), "ln F {:?} vs the start's {penalty}", result.ln_cost);
+    assert!(
+        result.ln_cost.is_some_and(|c| c < penalty),
+        "ln F {:?} vs the start's {penalty}",
+        result.ln_cost
+    );
 }

@@ -49,12 +49,22 @@ fn csv(dir: &Path) -> String {
 fn interrupted_and_resumed_equals_uninterrupted() {
     let straight = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let s = study(straight.path());
-    let full = run(&s, &RunOptions { threads: Some(1), ..RunOptions::default() }).unwrap_or_else(|e| panic!("{e}"));
+    let full = run(
+        &s,
+        &RunOptions {
+            threads: Some(1),
+            ..RunOptions::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     assert!(!full.interrupted && full.stages.len() == 4);
 
     let broken = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let s = study(broken.path());
-    let options = RunOptions { threads: Some(2), ..RunOptions::default() };
+    let options = RunOptions {
+        threads: Some(2),
+        ..RunOptions::default()
+    };
     // Cancel once the second loop has checkpointed a generation.
     let checkpoint = broken.path().join("pid-results/checkpoint.toml");
     let cancel = options.cancel.clone();
@@ -73,12 +83,27 @@ fn interrupted_and_resumed_equals_uninterrupted() {
     assert!(watcher.join().unwrap_or(false), "the watcher never saw the second loop");
     assert!(partial.interrupted);
     let last = partial.stages.last().unwrap_or_else(|| panic!("no stages"));
-    assert!(!last.complete && last.name == "rise time", "{:?}", partial.stages.iter().map(|s| &s.name).collect::<Vec<_>>());
+    assert!(
+        !last.complete && last.name == "rise time",
+        "{:?}",
+        partial.stages.iter().map(|s| &s.name).collect::<Vec<_>>()
+    );
     // The best so far is written like a finished study's.
-    assert!(csv(broken.path()).lines().last().unwrap_or_default().ends_with(",interrupted"));
+    assert!(csv(broken.path())
+        .lines()
+        .last()
+        .unwrap_or_default()
+        .ends_with(",interrupted"));
 
     options.cancel.store(false, Ordering::SeqCst);
-    let resumed = run(&s, &RunOptions { resume: true, ..options }).unwrap_or_else(|e| panic!("{e}"));
+    let resumed = run(
+        &s,
+        &RunOptions {
+            resume: true,
+            ..options
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     assert!(resumed.resumed && !resumed.interrupted);
     assert_eq!(csv(broken.path()), csv(straight.path()));
     assert!(resumed.simulations < full.simulations);
@@ -90,12 +115,29 @@ fn resuming_a_finished_study_only_redraws_it() {
     let s = study(dir.path());
     let first = run(&s, &RunOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     let table = csv(dir.path());
-    let again = run(&s, &RunOptions { resume: true, ..RunOptions::default() }).unwrap_or_else(|e| panic!("{e}"));
+    let again = run(
+        &s,
+        &RunOptions {
+            resume: true,
+            ..RunOptions::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     // One simulation per table row; Ziegler–Nichols was given (ku, tu), so none for it.
     assert_eq!((first.simulations, again.simulations), (4 + 3 * 16 * 12, 4));
     assert_eq!(csv(dir.path()), table);
     // A changed study refuses the checkpoint.
-    let changed = Study::parse(&dir.path().join("pid.toml"), s.text.replace("seed = 9", "seed = 10")).unwrap_or_else(|e| panic!("{e}"));
-    let err = run(&changed, &RunOptions { resume: true, ..RunOptions::default() }).err().map(|e| e.to_string()).unwrap_or_default();
+    let changed = Study::parse(&dir.path().join("pid.toml"), s.text.replace("seed = 9", "seed = 10"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let err = run(
+        &changed,
+        &RunOptions {
+            resume: true,
+            ..RunOptions::default()
+        },
+    )
+    .err()
+    .map(|e| e.to_string())
+    .unwrap_or_default();
     assert!(err.contains("written for another version of the study"), "{err}");
 }

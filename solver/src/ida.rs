@@ -201,18 +201,10 @@ unsafe impl<S: DaeSystem + Send> Send for Ida<S> {}
 
 impl<S: DaeSystem> Ida<S> {
     /// Sets IDA up at `(t0, y0, yp0)`; call [`Ida::calc_ic`] if they are not consistent.
-    pub fn new(
-        system: S,
-        t0: f64,
-        y0: &[f64],
-        yp0: &[f64],
-        options: &IdaOptions,
-    ) -> Result<Self, SolverError> {
+    pub fn new(system: S, t0: f64, y0: &[f64], yp0: &[f64], options: &IdaOptions) -> Result<Self, SolverError> {
         let n = system.size();
         if n == 0 {
-            return Err(SolverError::InvalidProblem(
-                "the system has no unknowns".into(),
-            ));
+            return Err(SolverError::InvalidProblem("the system has no unknowns".into()));
         }
         check_len("y0", y0, n)?;
         check_len("yp0", yp0, n)?;
@@ -300,10 +292,7 @@ impl<S: DaeSystem> Ida<S> {
             ida.check("IDASetId", flag)?;
 
             let max_steps = c_long::try_from(options.max_steps).unwrap_or(c_long::MAX);
-            ida.check(
-                "IDASetMaxNumSteps",
-                sys::IDASetMaxNumSteps(ida.mem, max_steps),
-            )?;
+            ida.check("IDASetMaxNumSteps", sys::IDASetMaxNumSteps(ida.mem, max_steps))?;
             if let Some(h) = options.max_step {
                 ida.check("IDASetMaxStep", sys::IDASetMaxStep(ida.mem, h))?;
             }
@@ -328,10 +317,7 @@ impl<S: DaeSystem> Ida<S> {
                     sys::SUNSparseMatrix(n_c, n_c, capacity, csc, ida.ctx),
                     "the sparse matrix",
                 )?;
-                ida.linsol = non_null(
-                    sys::SUNLinSol_KLU(ida.yy, ida.matrix, ida.ctx),
-                    "the KLU linear solver",
-                )?;
+                ida.linsol = non_null(sys::SUNLinSol_KLU(ida.yy, ida.matrix, ida.ctx), "the KLU linear solver")?;
             } else {
                 ida.matrix = non_null(sys::SUNDenseMatrix(n_c, n_c, ida.ctx), "the dense matrix")?;
                 ida.linsol = non_null(
@@ -343,10 +329,7 @@ impl<S: DaeSystem> Ida<S> {
                 "IDASetLinearSolver",
                 sys::IDASetLinearSolver(ida.mem, ida.linsol, ida.matrix),
             )?;
-            ida.check_ls(
-                "IDASetJacFn",
-                sys::IDASetJacFn(ida.mem, Some(jacobian_callback::<S>)),
-            )?;
+            ida.check_ls("IDASetJacFn", sys::IDASetJacFn(ida.mem, Some(jacobian_callback::<S>)))?;
         }
         Ok(ida)
     }
@@ -430,8 +413,7 @@ impl<S: DaeSystem> Ida<S> {
         self.begin_call();
         let mut t = self.t;
         // SAFETY: `mem`, `yy` and `yp` are live and sized as IDA was set up.
-        let flag =
-            unsafe { sys::IDASolve(self.mem, tout, &mut t, self.yy, self.yp, sys::IDA_NORMAL) };
+        let flag = unsafe { sys::IDASolve(self.mem, tout, &mut t, self.yy, self.yp, sys::IDA_NORMAL) };
         self.t = t;
         self.read_segment_stats();
         match flag {
@@ -541,12 +523,7 @@ impl<S: DaeSystem> Ida<S> {
         self.check_with(function, flag, sys::IDAGetLinReturnFlagName)
     }
 
-    fn check_with(
-        &mut self,
-        function: &'static str,
-        flag: c_int,
-        name: FlagNamer,
-    ) -> Result<(), SolverError> {
+    fn check_with(&mut self, function: &'static str, flag: c_int, name: FlagNamer) -> Result<(), SolverError> {
         if flag >= 0 {
             return Ok(());
         }
@@ -667,11 +644,7 @@ fn check_len(what: &str, values: &[f64], n: usize) -> Result<(), SolverError> {
 /// A CSC pattern for an `n x n` matrix: `n + 1` monotone column starts from 0 to
 /// `nnz`, and strictly ascending in-range rows in each column.
 fn check_sparsity(sparsity: &Sparsity, n: usize) -> Result<(), SolverError> {
-    let bad = |why: String| {
-        Err(SolverError::InvalidProblem(format!(
-            "Jacobian sparsity: {why}"
-        )))
-    };
+    let bad = |why: String| Err(SolverError::InvalidProblem(format!("Jacobian sparsity: {why}")));
     let starts = &sparsity.col_start;
     if starts.len() != n + 1 {
         return bad(format!("{} column starts for {n} columns", starts.len()));
@@ -701,8 +674,7 @@ fn check_sparsity(sparsity: &Sparsity, n: usize) -> Result<(), SolverError> {
 
 /// Converts a size to SUNDIALS's index type.
 fn index(size: usize) -> Result<sys::sunindextype, SolverError> {
-    sys::sunindextype::try_from(size)
-        .map_err(|_| SolverError::InvalidProblem(format!("size {size} is too large")))
+    sys::sunindextype::try_from(size).map_err(|_| SolverError::InvalidProblem(format!("size {size} is too large")))
 }
 
 fn non_null<T>(pointer: *mut T, what: &'static str) -> Result<*mut T, SolverError> {
@@ -714,10 +686,7 @@ fn non_null<T>(pointer: *mut T, what: &'static str) -> Result<*mut T, SolverErro
 }
 
 /// Reads one `long` counter of IDA; 0 if the getter fails.
-fn counter(
-    mem: *mut c_void,
-    getter: unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int,
-) -> u64 {
+fn counter(mem: *mut c_void, getter: unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int) -> u64 {
     let mut value: c_long = 0;
     // SAFETY: `mem` is a live IDA memory and `value` a valid out-pointer.
     unsafe { getter(mem, &mut value) };
@@ -729,11 +698,7 @@ fn counter(
 fn argmax_abs(values: impl Iterator<Item = f64>) -> Option<usize> {
     let mut best: Option<(usize, f64)> = None;
     for (i, v) in values.enumerate() {
-        let magnitude = if v.is_finite() {
-            v.abs()
-        } else {
-            f64::INFINITY
-        };
+        let magnitude = if v.is_finite() { v.abs() } else { f64::INFINITY };
         if magnitude > best.map_or(0.0, |(_, m)| m) {
             best = Some((i, magnitude));
         }
@@ -746,11 +711,7 @@ fn argmax_abs(values: impl Iterator<Item = f64>) -> Option<usize> {
 ///
 /// # Safety
 /// `data` must be the `Shared<S>` pointer registered with IDA.
-unsafe fn guarded<S>(
-    data: *mut c_void,
-    what: &str,
-    body: impl FnOnce(&mut Shared<S>) -> c_int,
-) -> c_int {
+unsafe fn guarded<S>(data: *mut c_void, what: &str, body: impl FnOnce(&mut Shared<S>) -> c_int) -> c_int {
     let shared = &mut *data.cast::<Shared<S>>();
     match catch_unwind(AssertUnwindSafe(|| body(&mut *shared))) {
         Ok(flag) => flag,
@@ -760,9 +721,7 @@ unsafe fn guarded<S>(
                 .map(|s| (*s).to_owned())
                 .or_else(|| payload.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".to_owned());
-            shared
-                .panic
-                .get_or_insert(format!("{what} panicked: {text}"));
+            shared.panic.get_or_insert(format!("{what} panicked: {text}"));
             -1
         }
     }

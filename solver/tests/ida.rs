@@ -1,8 +1,6 @@
 //! Integration tests of the IDA wrapper on small DAEs with known solutions.
 
-use ehac_solver::{
-    DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, Sparsity, StepOutcome,
-};
+use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, Sparsity, StepOutcome};
 
 /// CSC pattern from the row lists of each column.
 fn csc(columns: &[&[usize]]) -> Sparsity {
@@ -12,10 +10,7 @@ fn csc(columns: &[&[usize]]) -> Sparsity {
         row_index.extend_from_slice(rows);
         col_start.push(row_index.len());
     }
-    Sparsity {
-        col_start,
-        row_index,
-    }
+    Sparsity { col_start, row_index }
 }
 
 fn options(linear_solver: LinearSolverKind, rtol: f64, atol: f64) -> IdaOptions {
@@ -29,10 +24,7 @@ fn options(linear_solver: LinearSolverKind, rtol: f64, atol: f64) -> IdaOptions 
 
 fn assert_rel(actual: f64, expected: f64, tol: f64) {
     let rel = ((actual - expected) / expected).abs();
-    assert!(
-        rel < tol,
-        "{actual} vs {expected}: relative error {rel:e} >= {tol:e}"
-    );
+    assert!(rel < tol, "{actual} vs {expected}: relative error {rel:e} >= {tol:e}");
 }
 
 /// `y' = -y` written as the residual `y' + y`, optionally misbehaving on purpose.
@@ -97,10 +89,7 @@ fn decay_solver(linear_solver: LinearSolverKind) -> Ida<Decay> {
 fn exponential_decay_dense_and_klu() {
     for kind in [LinearSolverKind::Dense, LinearSolverKind::Klu] {
         let mut ida = decay_solver(kind);
-        assert_eq!(
-            ida.step_to(1.0).expect("solve"),
-            StepOutcome::Reached { t: 1.0 }
-        );
+        assert_eq!(ida.step_to(1.0).expect("solve"), StepOutcome::Reached { t: 1.0 });
         assert_eq!(ida.t(), 1.0);
         assert_rel(ida.y()[0], (-1.0f64).exp(), 1e-7);
         assert_rel(ida.yp()[0], -(-1.0f64).exp(), 1e-5);
@@ -187,10 +176,7 @@ fn robertson_matches_published_values_and_finds_roots() {
             other => panic!("expected the y3 root, got {other:?}"),
         }
 
-        assert_eq!(
-            ida.step_to(0.4).expect("solve"),
-            StepOutcome::Reached { t: 0.4 }
-        );
+        assert_eq!(ida.step_to(0.4).expect("solve"), StepOutcome::Reached { t: 0.4 });
         let y = ida.y();
         assert_rel(y[0], 9.8517e-01, 1e-4);
         assert_rel(y[1], 3.3864e-05, 1e-4);
@@ -221,13 +207,7 @@ const CHAIN: usize = 50;
 impl Chain {
     fn new() -> Self {
         let columns: Vec<Vec<usize>> = (0..CHAIN)
-            .map(|j| {
-                if j + 1 < CHAIN {
-                    vec![j, j + 1]
-                } else {
-                    vec![j]
-                }
-            })
+            .map(|j| if j + 1 < CHAIN { vec![j, j + 1] } else { vec![j] })
             .collect();
         let columns: Vec<&[usize]> = columns.iter().map(Vec::as_slice).collect();
         Chain {
@@ -270,8 +250,7 @@ fn sparse_chain_auto_and_dense_agree_with_the_exact_solution() {
     yp0[0] = -1.0;
     yp0[1] = 1.0;
     for kind in [LinearSolverKind::Auto, LinearSolverKind::Dense] {
-        let mut ida =
-            Ida::new(Chain::new(), 0.0, &y0, &yp0, &options(kind, 1e-9, 1e-14)).expect("setup");
+        let mut ida = Ida::new(Chain::new(), 0.0, &y0, &yp0, &options(kind, 1e-9, 1e-14)).expect("setup");
         ida.step_to(2.0).expect("solve");
         let mut exact = (-2.0f64).exp();
         for (i, &y) in ida.y().iter().enumerate().take(8) {
@@ -327,31 +306,19 @@ fn calc_ic_repairs_an_inconsistent_algebraic_start() {
 fn stop_time_is_hit_exactly_and_only_once() {
     let mut ida = decay_solver(LinearSolverKind::Dense);
     ida.set_stop_time(0.3).expect("stop time");
-    assert_eq!(
-        ida.step_to(1.0).expect("solve"),
-        StepOutcome::StopTime { t: 0.3 }
-    );
+    assert_eq!(ida.step_to(1.0).expect("solve"), StepOutcome::StopTime { t: 0.3 });
     assert_eq!(ida.t(), 0.3);
     assert_rel(ida.y()[0], (-0.3f64).exp(), 1e-7);
 
     // A stop time equal to the output time is still a stop, reported once.
     ida.set_stop_time(0.5).expect("stop time");
-    assert_eq!(
-        ida.step_to(0.5).expect("solve"),
-        StepOutcome::StopTime { t: 0.5 }
-    );
-    assert_eq!(
-        ida.step_to(1.0).expect("solve"),
-        StepOutcome::Reached { t: 1.0 }
-    );
+    assert_eq!(ida.step_to(0.5).expect("solve"), StepOutcome::StopTime { t: 0.5 });
+    assert_eq!(ida.step_to(1.0).expect("solve"), StepOutcome::Reached { t: 1.0 });
 
     // A cleared stop time no longer stops the integration.
     ida.set_stop_time(1.5).expect("stop time");
     ida.clear_stop_time();
-    assert_eq!(
-        ida.step_to(2.0).expect("solve"),
-        StepOutcome::Reached { t: 2.0 }
-    );
+    assert_eq!(ida.step_to(2.0).expect("solve"), StepOutcome::Reached { t: 2.0 });
     assert_rel(ida.y()[0], (-2.0f64).exp(), 1e-7);
 
     assert!(matches!(
@@ -408,10 +375,7 @@ fn persistent_nan_and_panics_become_errors() {
     let mut ida = Ida::new(panicky, 0.0, &[1.0], &[-1.0], &opts).expect("setup");
     match ida.step_to(1.0) {
         Err(SolverError::Failed { message, .. }) => {
-            assert!(
-                message.contains("residual panicked: residual exploded"),
-                "{message}"
-            );
+            assert!(message.contains("residual panicked: residual exploded"), "{message}");
         }
         other => panic!("expected a failure, got {other:?}"),
     }
@@ -461,10 +425,7 @@ fn too_much_work_reports_ida_text_and_the_worst_component() {
             worst_component,
         }) => {
             assert_eq!(code, -1);
-            assert!(
-                message.starts_with("IDA_TOO_MUCH_WORK: IDASolve: "),
-                "{message}"
-            );
+            assert!(message.starts_with("IDA_TOO_MUCH_WORK: IDASolve: "), "{message}");
             assert!(message.contains("mxstep"), "{message}");
             assert!(t > 0.0 && t < 10.0 && ida.t() == t);
             assert_eq!(worst_component, Some(1));
@@ -555,14 +516,9 @@ fn invalid_options_surface_ida_messages() {
         ..IdaOptions::default()
     };
     match Ida::new(Decay::new(), 0.0, &[1.0], &[-1.0], &opts) {
-        Err(SolverError::Call {
-            function, message, ..
-        }) => {
+        Err(SolverError::Call { function, message, .. }) => {
             assert_eq!(function, "IDASStolerances");
-            assert!(
-                message.starts_with("IDA_ILL_INPUT: IDASStolerances: "),
-                "{message}"
-            );
+            assert!(message.starts_with("IDA_ILL_INPUT: IDASStolerances: "), "{message}");
         }
         Err(other) => panic!("unexpected error {other}"),
         Ok(_) => panic!("negative rtol accepted"),

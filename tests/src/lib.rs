@@ -37,7 +37,9 @@ pub fn simulate_with(model: &Model, options: &SimOptions) -> SimResult {
 /// Largest deviation of `name` from `exact(t)` over all output rows, relative to
 /// `scale`, and the time where it happens.
 pub fn max_error(result: &SimResult, name: &str, scale: f64, exact: impl Fn(f64) -> f64) -> (f64, f64) {
-    let values = result.column(name).unwrap_or_else(|| panic!("no output `{name}`; outputs are {:?}", result.names));
+    let values = result
+        .column(name)
+        .unwrap_or_else(|| panic!("no output `{name}`; outputs are {:?}", result.names));
     let mut worst = (0.0, 0.0);
     for (&t, &v) in result.time.iter().zip(&values) {
         let e = (v - exact(t)).abs() / scale;

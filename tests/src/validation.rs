@@ -16,10 +16,19 @@ fn root() -> PathBuf {
 /// recording only `outputs`.
 pub fn simulate_case(case: &str, outputs: &[&str]) -> Table {
     let file = root().join("validation").join(format!("{case}.eham"));
-    let options = CompileOptions { libraries: vec![root().join("validation").join("lib")], model: None };
-    let model = Model::compile_file(&file, &options).unwrap_or_else(|e| panic!("{case}: the model does not compile:\n{}", e.render()));
-    let sim = SimOptions { outputs: outputs.iter().map(|s| s.to_string()).collect(), ..SimOptions::default() };
-    let result = model.simulate(&sim).unwrap_or_else(|e| panic!("{case}: the simulation failed:\n{}", e.render()));
+    let options = CompileOptions {
+        libraries: vec![root().join("validation").join("lib")],
+        model: None,
+    };
+    let model = Model::compile_file(&file, &options)
+        .unwrap_or_else(|e| panic!("{case}: the model does not compile:\n{}", e.render()));
+    let sim = SimOptions {
+        outputs: outputs.iter().map(|s| s.to_string()).collect(),
+        ..SimOptions::default()
+    };
+    let result = model
+        .simulate(&sim)
+        .unwrap_or_else(|e| panic!("{case}: the simulation failed:\n{}", e.render()));
     Table::from_result(&result)
 }
 
@@ -38,7 +47,8 @@ pub fn around(name: &str, offset: f64) -> Signal {
 /// by the band rule (2e-3); prints the report and panics with it if any signal is
 /// outside its band.
 pub fn check_trajectories(case: &str, signals: &[Signal]) -> Report {
-    let reference = Table::read(&root().join("data").join(case).join("reference.csv")).unwrap_or_else(|e| panic!("{e}"));
+    let reference =
+        Table::read(&root().join("data").join(case).join("reference.csv")).unwrap_or_else(|e| panic!("{e}"));
     let names: Vec<&str> = signals.iter().map(|s| s.result.as_str()).collect();
     let simulated = simulate_case(case, &names);
     let report = compare::compare(&simulated, &reference, signals, &Options::default());
@@ -56,9 +66,21 @@ pub fn check_end_values(case: &str, file: &str, abs: f64, rel: f64) -> Report {
         .filter(|l| !l.trim().is_empty())
         .map(|line| {
             let f: Vec<&str> = line.split(',').map(str::trim).collect();
-            let number = |s: &str| s.parse::<f64>().unwrap_or_else(|_| panic!("{}: `{s}` in `{line}` is not a number", path.display()));
-            assert_eq!(f.len(), 4, "{}: expected index,variable,t_end,value in `{line}`", path.display());
-            Point { name: f[1].to_string(), time: number(f[2]), value: number(f[3]) }
+            let number = |s: &str| {
+                s.parse::<f64>()
+                    .unwrap_or_else(|_| panic!("{}: `{s}` in `{line}` is not a number", path.display()))
+            };
+            assert_eq!(
+                f.len(),
+                4,
+                "{}: expected index,variable,t_end,value in `{line}`",
+                path.display()
+            );
+            Point {
+                name: f[1].to_string(),
+                time: number(f[2]),
+                value: number(f[3]),
+            }
         })
         .collect();
     let names: Vec<&str> = points.iter().map(|p| p.name.as_str()).collect();

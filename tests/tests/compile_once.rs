@@ -20,7 +20,13 @@ end
 "#;
 
 fn charging(tau: f64) -> impl Fn(f64) -> f64 {
-    move |t: f64| if t < 1e-3 { 0.0 } else { 5.0 * (1.0 - (-(t - 1e-3) / tau).exp()) }
+    move |t: f64| {
+        if t < 1e-3 {
+            0.0
+        } else {
+            5.0 * (1.0 - (-(t - 1e-3) / tau).exp())
+        }
+    }
 }
 
 #[test]
@@ -39,15 +45,29 @@ fn second_run_with_new_resistance_needs_no_compile() {
     assert!(err < 1e-6, "second run (tau = 2 ms) off by {err:e} at t = {at}");
     // The runs really differ: one time constant after the step the first is at
     // 1 - 1/e, the second only at 1 - 1/sqrt(e).
-    let (a, b) = (first.value_at("c.v", 2e-3).unwrap_or(f64::NAN), second.value_at("c.v", 2e-3).unwrap_or(f64::NAN));
-    assert!((a - 5.0 * (1.0 - (-1.0_f64).exp())).abs() < 1e-6, "first run at 2 ms: {a}");
-    assert!((b - 5.0 * (1.0 - (-0.5_f64).exp())).abs() < 1e-6, "second run at 2 ms: {b}");
+    let (a, b) = (
+        first.value_at("c.v", 2e-3).unwrap_or(f64::NAN),
+        second.value_at("c.v", 2e-3).unwrap_or(f64::NAN),
+    );
+    assert!(
+        (a - 5.0 * (1.0 - (-1.0_f64).exp())).abs() < 1e-6,
+        "first run at 2 ms: {a}"
+    );
+    assert!(
+        (b - 5.0 * (1.0 - (-0.5_f64).exp())).abs() < 1e-6,
+        "second run at 2 ms: {b}"
+    );
 
     // A third run with a new capacitance and a unit-checked text value.
-    model.set_text("c.C", "500 nF").unwrap_or_else(|e| panic!("{}", e.render()));
+    model
+        .set_text("c.C", "500 nF")
+        .unwrap_or_else(|e| panic!("{}", e.render()));
     let third = simulate(&model);
     let (err, at) = max_error(&third, "c.v", 5.0, charging(1e-3));
-    assert!(err < 1e-6, "third run (2 kOhm, 500 nF: tau = 1 ms) off by {err:e} at t = {at}");
+    assert!(
+        err < 1e-6,
+        "third run (2 kOhm, 500 nF: tau = 1 ms) off by {err:e} at t = {at}"
+    );
 
     // Back to the source's values.
     model.reset();

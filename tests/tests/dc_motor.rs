@@ -54,7 +54,11 @@ fn motor_settles_at_the_analytical_speed_and_current() {
     // The damper's flange_a is on the rotor, so phi_rel = -phi and its torque is -d w,
     // equal in size to the motor torque k i.
     let tau = result.final_value("friction.tau").unwrap_or(f64::NAN);
-    assert!((tau + D * w).abs() / (K * i) < 1e-8, "friction torque {tau}, expected {}", -D * w);
+    assert!(
+        (tau + D * w).abs() / (K * i) < 1e-8,
+        "friction torque {tau}, expected {}",
+        -D * w
+    );
 }
 
 #[test]

@@ -45,7 +45,12 @@ fn bouncing_ball_bounces_at_the_analytical_times() {
     // Each bounce reverses and scales the velocity.
     let v = result.column("v").unwrap_or_default();
     let k = result.time.iter().position(|&t| t == seen[0]).unwrap_or_default();
-    assert!((v[k + 1] + e * v[k]).abs() < 1e-9, "v before {} after {}", v[k], v[k + 1]);
+    assert!(
+        (v[k + 1] + e * v[k]).abs() < 1e-9,
+        "v before {} after {}",
+        v[k],
+        v[k + 1]
+    );
 }
 
 const PID: &str = r#"
@@ -73,7 +78,8 @@ end
 
 #[test]
 fn discrete_pid_output_equals_the_hand_computed_recursion() {
-    let model = ehac::Model::compile_str("pid.eham", PID, &Default::default()).unwrap_or_else(|e| panic!("{}", e.render()));
+    let model =
+        ehac::Model::compile_str("pid.eham", PID, &Default::default()).unwrap_or_else(|e| panic!("{}", e.render()));
     let result = simulate(&model);
     let (ts, t_plant): (f64, f64) = (0.5e-3, 5e-3);
     let (kp, ki, kd, n, umax) = (2.0, 300.0, 1e-3, 500.0, 3.0);
@@ -93,9 +99,21 @@ fn discrete_pid_output_equals_the_hand_computed_recursion() {
         let unlimited = kp * e + i + d;
         let u = unlimited.clamp(-umax, umax);
         // The row after the event at t carries the new output.
-        let row = result.time.iter().rposition(|&rt| (rt - t).abs() < 1e-12).expect("a row at each sample");
-        assert!((u_sim[row] - u).abs() < 1e-7, "u at t = {t}: simulated {}, recursion {u}", u_sim[row]);
-        assert!((x_sim[row] - x).abs() < 1e-7, "x at t = {t}: simulated {}, exact {x}", x_sim[row]);
+        let row = result
+            .time
+            .iter()
+            .rposition(|&rt| (rt - t).abs() < 1e-12)
+            .expect("a row at each sample");
+        assert!(
+            (u_sim[row] - u).abs() < 1e-7,
+            "u at t = {t}: simulated {}, recursion {u}",
+            u_sim[row]
+        );
+        assert!(
+            (x_sim[row] - x).abs() < 1e-7,
+            "x at t = {t}: simulated {}, exact {x}",
+            x_sim[row]
+        );
         checked += 1;
         x = u + (x - u) * a;
         e_prev = e;
@@ -209,7 +227,10 @@ experiment
 end
 "#,
     );
-    let err = model.simulate(&Default::default()).err().expect("chattering must be an error");
+    let err = model
+        .simulate(&Default::default())
+        .err()
+        .expect("chattering must be an error");
     let text = err.render();
     assert!(text.contains("chattering"), "{text}");
     assert!(text.contains("test.eham:5:"), "the condition's line is named: {text}");

@@ -26,7 +26,11 @@ end
     );
     let r = simulate(&m);
     let i = r.column("l.i").unwrap_or_default();
-    assert!(i.iter().all(|&x| (x - 3.0).abs() < 1e-9), "current stays at V/R = 3 A: {:?}", &i[..3]);
+    assert!(
+        i.iter().all(|&x| (x - 3.0).abs() < 1e-9),
+        "current stays at V/R = 3 A: {:?}",
+        &i[..3]
+    );
 }
 
 #[test]
@@ -72,7 +76,10 @@ experiment
 end
 "#,
     );
-    let err = m.simulate(&Default::default()).err().expect("over-determined initialization");
+    let err = m
+        .simulate(&Default::default())
+        .err()
+        .expect("over-determined initialization");
     let text = err.render();
     assert!(text.contains("over-determined"), "{text}");
 }

@@ -24,13 +24,29 @@ fn check(text: &str) {
     let yp: Vec<f64> = (0..n).map(|_| next()).collect();
     let t = 0.0123;
     let residual = |y: &[f64], yp: &[f64]| {
-        let inp = Inputs { t, y, yp, p: &p, relations: &relations, d: &d, pre: &d };
+        let inp = Inputs {
+            t,
+            y,
+            yp,
+            p: &p,
+            relations: &relations,
+            d: &d,
+            pre: &d,
+        };
         let mut regs = c.residual.scratch();
         let mut out = vec![0.0; n];
         c.residual.eval(&inp, &mut regs, &mut out);
         out
     };
-    let inp = Inputs { t, y: &y, yp: &yp, p: &p, relations: &relations, d: &d, pre: &d };
+    let inp = Inputs {
+        t,
+        y: &y,
+        yp: &yp,
+        p: &p,
+        relations: &relations,
+        d: &d,
+        pre: &d,
+    };
     let mut regs = c.jacobian.scratch();
     c.jacobian.run(&inp, &mut regs);
     let value = |o: Option<u32>| o.map_or(0.0, |k| regs[c.jacobian.outputs[k as usize] as usize]);

@@ -87,7 +87,10 @@ end
 "#);
     assert_follows(&r, "cap.v", 2.0, 1e-6, |t| 2.0 * (1.0 - (-t / 1e-3).exp()));
     assert_follows(&r, "am.i", 2e-3, 1e-5, |t| 2e-3 * (-t / 1e-3).exp());
-    assert!(col(&r, "am.p.v").iter().zip(col(&r, "am.n.v")).all(|(a, b)| *a == b), "voltage drop across the ammeter");
+    assert!(
+        col(&r, "am.p.v").iter().zip(col(&r, "am.n.v")).all(|(a, b)| *a == b),
+        "voltage drop across the ammeter"
+    );
 }
 
 const DC_MOTOR: &str = r#"
@@ -115,7 +118,13 @@ fn dc_motor_steady_state_under_load() {
     assert_rel("speed", last(&r, "motor.w"), 220.0, 1e-6, 1.0);
     assert_rel("speed sensor", last(&r, "speed.w"), 220.0, 1e-6, 1.0);
     // The supply delivers R i^2 + tau w: 12 V * 2 A = 2 W + 22 W.
-    assert_rel("power balance", 12.0 * last(&r, "motor.i"), 0.5 * 4.0 + 0.1 * 220.0, 1e-6, 1.0);
+    assert_rel(
+        "power balance",
+        12.0 * last(&r, "motor.i"),
+        0.5 * 4.0 + 0.1 * 220.0,
+        1e-6,
+        1.0,
+    );
 }
 
 #[test]
@@ -183,9 +192,20 @@ fn pmsm_steady_state_at_fixed_speed() {
     assert_rel("shaft torque", last(&r, "torque.tau"), -tau, 1e-6, 1.0);
     // Power: 3/2 (vd id + vq iq) = 3/2 Rs (id^2 + iq^2) + tau w.
     let p_in = 1.5 * (vd * id + vq * iq);
-    assert_rel("power balance", p_in, 1.5 * rs * (id * id + iq * iq) + tau * w, 1e-9, 1.0);
-    assert_rel("simulated power balance", 1.5 * (vd * last(&r, "pmsm.id") + vq * last(&r, "pmsm.iq")),
-        1.5 * rs * (last(&r, "pmsm.id").powi(2) + last(&r, "pmsm.iq").powi(2)) + last(&r, "pmsm.tau") * w, 1e-6, 1.0);
+    assert_rel(
+        "power balance",
+        p_in,
+        1.5 * rs * (id * id + iq * iq) + tau * w,
+        1e-9,
+        1.0,
+    );
+    assert_rel(
+        "simulated power balance",
+        1.5 * (vd * last(&r, "pmsm.id") + vq * last(&r, "pmsm.iq")),
+        1.5 * rs * (last(&r, "pmsm.id").powi(2) + last(&r, "pmsm.iq").powi(2)) + last(&r, "pmsm.tau") * w,
+        1e-6,
+        1.0,
+    );
 }
 
 #[test]
@@ -212,9 +232,21 @@ end
     assert_follows(&r, "pmsm.iq", 5.0, 1e-6, |t| 5.0 * (1.0 - (-t / 0.015).exp()));
     assert_rel("id", last(&r, "pmsm.id"), 0.0, 1e-9, 1.0);
     let settled = 1.0 - (-0.2f64 / 0.015).exp();
-    assert_rel("torque", last(&r, "pmsm.tau"), 1.5 * 3.0 * 0.1 * 5.0 * settled, 1e-6, 1.0);
+    assert_rel(
+        "torque",
+        last(&r, "pmsm.tau"),
+        1.5 * 3.0 * 0.1 * 5.0 * settled,
+        1e-6,
+        1.0,
+    );
     // The rotor pushes the lock forward: the torque passed from a (rotor) to b.
-    assert_rel("torque into the lock", last(&r, "torque.tau"), 2.25 * settled, 1e-6, 1.0);
+    assert_rel(
+        "torque into the lock",
+        last(&r, "torque.tau"),
+        2.25 * settled,
+        1e-6,
+        1.0,
+    );
 }
 
 const INVERTER: &str = r#"
@@ -315,7 +347,13 @@ fn current_controller_reaches_its_references() {
     // In steady state the voltages are those of the machine equations.
     let we = 3.0 * 200.0;
     assert_rel("vd", last(&r, "inv.vd"), 0.2 * -5.0 - we * 3e-3 * 12.0, 1e-6, 1.0);
-    assert_rel("vq", last(&r, "inv.vq"), 0.2 * 12.0 + we * (2e-3 * -5.0 + 0.1), 1e-6, 1.0);
+    assert_rel(
+        "vq",
+        last(&r, "inv.vq"),
+        0.2 * 12.0 + we * (2e-3 * -5.0 + 0.1),
+        1e-6,
+        1.0,
+    );
 }
 
 #[test]
@@ -330,14 +368,29 @@ fn current_controller_limits_the_current_vector() {
     assert_rel("limited reference", last(&r, "ctrl.iq_lim"), 120.0 / 13.0, 1e-9, 1.0);
     // Changing references: a d-axis step to -12 A at 0.3 s, all at the limit 4 A.
     let text = CURRENT_LOOP
-        .replace("id_ref = Constant(k = -5)", "id_ref = Step(height = -12, startTime = 0.3 s)")
+        .replace(
+            "id_ref = Constant(k = -5)",
+            "id_ref = Step(height = -12, startTime = 0.3 s)",
+        )
         .replace("stop = 0.3 s", "stop = 0.6 s");
     let mut m = compile(&text);
     set(&mut m, "ctrl.i_max", 4.0);
     let r = simulate(&m);
     assert_rel("iq alone, limited", at(&r, "pmsm.iq", 0.3), 4.0, 1e-6, 1.0);
-    assert_rel("id after the step", last(&r, "pmsm.id"), -12.0 * 4.0 / 12f64.hypot(12.0), 1e-6, 1.0);
-    assert_rel("iq after the step", last(&r, "pmsm.iq"), 12.0 * 4.0 / 12f64.hypot(12.0), 1e-6, 1.0);
+    assert_rel(
+        "id after the step",
+        last(&r, "pmsm.id"),
+        -12.0 * 4.0 / 12f64.hypot(12.0),
+        1e-6,
+        1.0,
+    );
+    assert_rel(
+        "iq after the step",
+        last(&r, "pmsm.iq"),
+        12.0 * 4.0 / 12f64.hypot(12.0),
+        1e-6,
+        1.0,
+    );
 }
 
 #[test]
@@ -350,10 +403,17 @@ fn current_controller_anti_windup_at_the_voltage_limit() {
     let r = simulate(&m);
     let v = (last(&r, "inv.vd").powi(2) + last(&r, "inv.vq").powi(2)).sqrt();
     assert_rel("voltage at the limit", v, 60.0 / 3f64.sqrt(), 1e-9, 1.0);
-    assert!(last(&r, "pmsm.iq") < 11.0, "iq = {} reached its reference without voltage", last(&r, "pmsm.iq"));
+    assert!(
+        last(&r, "pmsm.iq") < 11.0,
+        "iq = {} reached its reference without voltage",
+        last(&r, "pmsm.iq")
+    );
     let xq = col(&r, "ctrl.xq");
     let (mid, end) = (xq[xq.len() / 2], xq[xq.len() - 1]);
-    assert!((end - mid).abs() < 1e-3 * end.abs().max(1.0), "integral part keeps changing: {mid} -> {end}");
+    assert!(
+        (end - mid).abs() < 1e-3 * end.abs().max(1.0),
+        "integral part keeps changing: {mid} -> {end}"
+    );
 }
 
 #[test]

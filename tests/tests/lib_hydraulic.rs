@@ -51,7 +51,13 @@ fn pipe_laminar_pressure_drop() {
     // dp = 32 rho nu L v / d^2 = 351.90 Pa over 2 m.
     let r = run(PIPE);
     let dp = last(&r, "gauge.p");
-    assert_rel("laminar dp vs Darcy-Weisbach", dp, darcy_weisbach(LPM, 2.0, 0.018), 1e-9, 1.0);
+    assert_rel(
+        "laminar dp vs Darcy-Weisbach",
+        dp,
+        darcy_weisbach(LPM, 2.0, 0.018),
+        1e-9,
+        1.0,
+    );
     assert_rel("laminar dp, hand value", dp, 351.90, 1e-4, 1.0);
     assert_rel("Reynolds number", last(&r, "pipe.Re"), 36.84, 1e-3, 1.0);
     assert_rel("velocity", last(&r, "pipe.v"), 0.065494, 1e-4, 1.0);
@@ -65,13 +71,25 @@ fn pipe_turbulent_pressure_drop_and_reverse_flow() {
     set(&mut m, "src.q", 100.0 * LPM);
     let r = simulate(&m);
     let dp = last(&r, "gauge.p");
-    assert_rel("turbulent dp vs Darcy-Weisbach/Blasius", dp, darcy_weisbach(100.0 * LPM, 2.0, 0.018), 1e-9, 1.0);
+    assert_rel(
+        "turbulent dp vs Darcy-Weisbach/Blasius",
+        dp,
+        darcy_weisbach(100.0 * LPM, 2.0, 0.018),
+        1e-9,
+        1.0,
+    );
     assert_rel("turbulent dp, hand value", dp, 82267.0, 1e-4, 1.0);
     assert_rel("Reynolds number", last(&r, "pipe.Re"), 3684.0, 1e-3, 1.0);
     // Reverse flow: the same drop the other way.
     set(&mut m, "src.q", -100.0 * LPM);
     let r = simulate(&m);
-    assert_rel("reverse dp", last(&r, "gauge.p"), -darcy_weisbach(100.0 * LPM, 2.0, 0.018), 1e-9, 1.0);
+    assert_rel(
+        "reverse dp",
+        last(&r, "gauge.p"),
+        -darcy_weisbach(100.0 * LPM, 2.0, 0.018),
+        1e-9,
+        1.0,
+    );
     assert_rel("flow from a to b", last(&r, "pipe.q"), -100.0 * LPM, 1e-12, 1.0);
 }
 
@@ -99,13 +117,28 @@ end
     let (t, q, dp) = (&r.time, col(&r, "pipe.q"), col(&r, "pipe.dp"));
     for k in 0..t.len() {
         if (t[k] - t_switch).abs() > 1e-6 {
-            assert_rel(&format!("dp at {} s", t[k]), dp[k], darcy_weisbach(q[k], 2.0, 0.018), 1e-6, 1.0);
+            assert_rel(
+                &format!("dp at {} s", t[k]),
+                dp[k],
+                darcy_weisbach(q[k], 2.0, 0.018),
+                1e-6,
+                1.0,
+            );
         }
     }
     // Both sides of the jump are recorded at the switching instant.
-    let k = t.iter().position(|&x| (x - t_switch).abs() < 1e-6).expect("a row at the regime change");
+    let k = t
+        .iter()
+        .position(|&x| (x - t_switch).abs() < 1e-6)
+        .expect("a row at the regime change");
     assert_eq!(t[k], t[k + 1]);
-    assert_rel("jump ratio", dp[k + 1] / dp[k], (0.3164 / 2320f64.powf(0.25)) / (64.0 / 2320.0), 1e-5, 1.0);
+    assert_rel(
+        "jump ratio",
+        dp[k + 1] / dp[k],
+        (0.3164 / 2320f64.powf(0.25)) / (64.0 / 2320.0),
+        1e-5,
+        1.0,
+    );
 }
 
 #[test]
@@ -130,7 +163,9 @@ end
     let res = 32.0 * RHO * NU * l / (d * d * a);
     let tau = d * d / (32.0 * NU);
     assert_rel("time constant", tau, 0.31641, 1e-4, 1.0);
-    assert_follows(&r, "pipe.q", 100.0 / res, 1e-6, |t| 100.0 / res * (1.0 - (-t / tau).exp()));
+    assert_follows(&r, "pipe.q", 100.0 / res, 1e-6, |t| {
+        100.0 / res * (1.0 - (-t / tau).exp())
+    });
     assert!(last(&r, "pipe.friction.Re") < 2320.0, "stays laminar");
 }
 
@@ -158,7 +193,8 @@ end
 fn elbow_local_loss() {
     // 20 L/min through an 18 mm bend with r/d = 2 (n = 12), fT = 0.026: K = 0.312,
     // v = 1.310 m/s, dp = K rho/2 v^2 = 227.53 Pa; reverse flow reverses it.
-    let mut m = compile(r#"
+    let mut m = compile(
+        r#"
 model Bend
   src = ConstantFlow(q = 20 L/min)
   elbow = Elbow()
@@ -169,7 +205,8 @@ connections
 experiment
   stop = 0.1 s
 end
-"#);
+"#,
+    );
     let r = simulate(&m);
     let v = 20.0 * LPM / (PI * 0.018 * 0.018 / 4.0);
     assert_rel("K = n fT", param(&m, "elbow.K"), 0.312, 1e-12, 1.0);
@@ -179,7 +216,13 @@ end
     set(&mut m, "elbow.n", 20.0);
     set(&mut m, "src.q", -20.0 * LPM);
     let r = simulate(&m);
-    assert_rel("reverse, r/d = 1", last(&r, "elbow.dp"), -20.0 * 0.026 * RHO / 2.0 * v * v, 1e-9, 1.0);
+    assert_rel(
+        "reverse, r/d = 1",
+        last(&r, "elbow.dp"),
+        -20.0 * 0.026 * RHO / 2.0 * v * v,
+        1e-9,
+        1.0,
+    );
 }
 
 #[test]
@@ -205,7 +248,13 @@ end
     let dp = |t: f64| -5e5 + 1e6 * t;
     assert_follows(&r, "meter.q", 1e-4, 1e-6, |t| orifice(0.6, 2e-6, dp(t), 1e3));
     let q5 = last(&r, "meter.q");
-    assert_rel("turbulent limit at 5 bar", q5, 0.6 * 2e-6 * (2.0 * 5e5 / RHO).sqrt(), 1e-5, 1.0);
+    assert_rel(
+        "turbulent limit at 5 bar",
+        q5,
+        0.6 * 2e-6 * (2.0 * 5e5 / RHO).sqrt(),
+        1e-5,
+        1.0,
+    );
 }
 
 #[test]
@@ -254,8 +303,17 @@ fn check_valve_opens_forward_and_blocks_reverse() {
     // Closed: reverse 5 bar passes only the leakage, about 1e-6 of the open flow.
     let closed = at(&r, "valve.q", 0.0);
     let open = last(&r, "valve.q");
-    assert!(closed < 0.0 && closed.abs() < 2e-6 * open, "closed valve passes {closed} m^3/s (open {open})");
-    assert_rel("fully open at 5 bar", open, 0.7 * a_max * (2.0 * 5e5 / RHO).sqrt(), 1e-4, 1.0);
+    assert!(
+        closed < 0.0 && closed.abs() < 2e-6 * open,
+        "closed valve passes {closed} m^3/s (open {open})"
+    );
+    assert_rel(
+        "fully open at 5 bar",
+        open,
+        0.7 * a_max * (2.0 * 5e5 / RHO).sqrt(),
+        1e-4,
+        1.0,
+    );
     // Half open at dp = 1 bar.
     assert_rel("opening at 1 bar", at(&r, "valve.x", 0.6), 0.5, 1e-9, 1.0);
     // The opening law makes no events: there are as many as with a plain orifice
@@ -268,7 +326,8 @@ fn check_valve_opens_forward_and_blocks_reverse() {
 fn poppet_valve_opening_law() {
     // The generic PoppetValve (cracking 2 bar, full open 6 bar, 4 mm^2): opening
     // x = (dp - 2 bar)/(4 bar) between, leakage only below, A_max above.
-    let mut m = compile(r#"
+    let mut m = compile(
+        r#"
 model Poppet
   src = ConstantPressure(p = 3 bar)
   valve = PoppetValve(p_crack = 2 bar, p_open = 6 bar, A_max = 4 mm^2, Cd = 0.65)
@@ -279,13 +338,20 @@ connections
 experiment
   stop = 0.1 s
 end
-"#);
+"#,
+    );
     for (p, x) in [(1e5, 0.0), (3e5, 0.25), (5e5, 0.75), (8e5, 1.0)] {
         set(&mut m, "src.p", p);
         let r = simulate(&m);
         let area = 4e-12 + (4e-6 - 4e-12) * x;
         assert_rel(&format!("opening at {p} Pa"), last(&r, "valve.x"), x, 1e-12, 1.0);
-        assert_rel(&format!("flow at {p} Pa"), last(&r, "valve.q"), orifice(0.65, area, p, 1e3), 1e-9, 1.0);
+        assert_rel(
+            &format!("flow at {p} Pa"),
+            last(&r, "valve.q"),
+            orifice(0.65, area, p, 1e3),
+            1e-9,
+            1.0,
+        );
     }
 }
 
@@ -308,7 +374,13 @@ experiment
 end
 "#);
     let q = 10.0 * LPM;
-    assert_rel("rise below cracking", at(&r, "vol.p", 0.02), 1.5e9 * q / 1e-3 * 0.02, 1e-5, 1.0);
+    assert_rel(
+        "rise below cracking",
+        at(&r, "vol.p", 0.02),
+        1.5e9 * q / 1e-3 * 0.02,
+        1e-5,
+        1.0,
+    );
     // Steady state: solve q = Cd A(p) p sqrt(2/(rho sqrt(p^2 + p_tr^2))) by bisection.
     let (a_max, a_leak) = (20e-6, 20e-12);
     let flow = |p: f64| {
@@ -324,7 +396,11 @@ end
             hi = mid;
         }
     }
-    println!("relief pressure {:.4} bar, expected {:.4} bar", last(&r, "vol.p") / 1e5, lo / 1e5);
+    println!(
+        "relief pressure {:.4} bar, expected {:.4} bar",
+        last(&r, "vol.p") / 1e5,
+        lo / 1e5
+    );
     assert_rel("regulated pressure", last(&r, "vol.p"), lo, 1e-6, 1.0);
     assert_rel("valve passes the pump flow", last(&r, "relief.q"), q, 1e-6, 1.0);
 }
@@ -358,10 +434,22 @@ fn pump_flow_and_torque() {
     let r = simulate(&m);
     assert_rel("delivered flow", last(&r, "meter.q"), 15.0 * LPM, 1e-9, 1.0);
     assert_rel("q = D w", last(&r, "pump.q"), 10e-6 / (2.0 * PI) * 50.0 * PI, 1e-9, 1.0);
-    assert_rel("shaft torque", last(&r, "torque.tau"), 10e-6 / (2.0 * PI) * 1e7, 1e-9, 1.0);
+    assert_rel(
+        "shaft torque",
+        last(&r, "torque.tau"),
+        10e-6 / (2.0 * PI) * 1e7,
+        1e-9,
+        1.0,
+    );
     assert_rel("shaft torque, hand value", last(&r, "torque.tau"), 15.915, 1e-4, 1.0);
     // Mechanical power in = hydraulic power out.
-    assert_rel("power", last(&r, "torque.tau") * last(&r, "pump.w"), last(&r, "meter.q") * 1e7, 1e-9, 1.0);
+    assert_rel(
+        "power",
+        last(&r, "torque.tau") * last(&r, "pump.w"),
+        last(&r, "meter.q") * 1e7,
+        1e-9,
+        1.0,
+    );
 }
 
 #[test]
@@ -372,8 +460,17 @@ fn pump_runs_as_a_motor_backwards() {
     set(&mut m, "w.k", -100.0);
     let r = simulate(&m);
     assert!(last(&r, "meter.q") < 0.0, "flow from port_b into the machine");
-    assert!(last(&r, "torque.tau") * last(&r, "pump.w") < 0.0, "the shaft receives power");
-    assert_rel("power", last(&r, "torque.tau") * last(&r, "pump.w"), last(&r, "meter.q") * 1e7, 1e-9, 1.0);
+    assert!(
+        last(&r, "torque.tau") * last(&r, "pump.w") < 0.0,
+        "the shaft receives power"
+    );
+    assert_rel(
+        "power",
+        last(&r, "torque.tau") * last(&r, "pump.w"),
+        last(&r, "meter.q") * 1e7,
+        1e-9,
+        1.0,
+    );
 }
 
 #[test]
@@ -397,7 +494,10 @@ experiment
   stop = 20 ms, interval = 0.1 ms, tolerance = 1e-10
 end
 "#);
-    let (a_a, a_b) = (PI * 0.05f64.powi(2) / 4.0, PI * (0.05f64.powi(2) - 0.025f64.powi(2)) / 4.0);
+    let (a_a, a_b) = (
+        PI * 0.05f64.powi(2) / 4.0,
+        PI * (0.05f64.powi(2) - 0.025f64.powi(2)) / 4.0,
+    );
     let (v_a, v_b) = (10e-6, 10e-6 + a_b * 0.2);
     let rate_a = 1.5e9 * 0.1 * LPM / v_a;
     let rate_b = 1.5e9 * 0.2 * LPM / v_b;
@@ -405,7 +505,9 @@ end
     assert_follows(&r, "cyl.p_b", rate_b * 0.02, 1e-8, |t| rate_b * t);
     assert_rel("pressure after 20 ms, hand value", last(&r, "cyl.p_a"), 50e5, 1e-9, 1.0);
     // The rod force, passed from the cylinder (a) to the fixed point (b).
-    assert_follows(&r, "fs.f", rate_a * 0.02 * a_a, 1e-8, |t| rate_a * t * a_a - rate_b * t * a_b);
+    assert_follows(&r, "fs.f", rate_a * 0.02 * a_a, 1e-8, |t| {
+        rate_a * t * a_a - rate_b * t * a_b
+    });
     assert_rel("areas", a_a / a_b, 4.0 / 3.0, 1e-12, 1.0);
 }
 
@@ -435,13 +537,19 @@ fn cylinder_extends_at_flow_over_area() {
     // 10 L/min into chamber A: the rod extends at v = q/A_a = 0.0849 m/s against a
     // damper of 5e4 N s/m, so p_a = d v/A_a = 21.6 bar; chamber B returns A_b v.
     let r = run(EXTEND);
-    let (a_a, a_b) = (PI * 0.05f64.powi(2) / 4.0, PI * (0.05f64.powi(2) - 0.025f64.powi(2)) / 4.0);
+    let (a_a, a_b) = (
+        PI * 0.05f64.powi(2) / 4.0,
+        PI * (0.05f64.powi(2) - 0.025f64.powi(2)) / 4.0,
+    );
     let v = 10.0 * LPM / a_a;
     assert_rel("rod speed", last(&r, "cyl.v"), v, 1e-6, 1.0);
     assert_rel("rod speed, hand value", last(&r, "cyl.v"), 0.084883, 1e-4, 1.0);
     assert_rel("chamber A pressure", last(&r, "cyl.p_a"), 5e4 * v / a_a, 1e-6, 1.0);
     assert_rel("return flow", last(&r, "meter.q"), a_b * v, 1e-6, 1.0);
-    assert!(last(&r, "cyl.x") > 0.0 && last(&r, "cyl.x") < 0.2, "extending within the stroke");
+    assert!(
+        last(&r, "cyl.x") > 0.0 && last(&r, "cyl.x") < 0.2,
+        "extending within the stroke"
+    );
 }
 
 #[test]
@@ -455,7 +563,13 @@ fn double_rod_cylinder_is_symmetric() {
     let v = 10.0 * LPM / a;
     assert_rel("rod speed", last(&r, "cyl.v"), v, 1e-6, 1.0);
     assert_rel("return flow = supply", last(&r, "meter.q"), 10.0 * LPM, 1e-6, 1.0);
-    assert_rel("force", last(&r, "cyl.f"), (last(&r, "cyl.p_a") - last(&r, "cyl.p_b")) * a, 1e-12, 1.0);
+    assert_rel(
+        "force",
+        last(&r, "cyl.f"),
+        (last(&r, "cyl.p_a") - last(&r, "cyl.p_b")) * a,
+        1e-12,
+        1.0,
+    );
     assert_rel("force holds the damper", last(&r, "cyl.f"), 5e4 * v, 1e-6, 1.0);
 }
 

@@ -28,7 +28,12 @@ fn components() -> BTreeMap<String, ComponentDecl> {
         let file = ehac_dsl::parse_file(FileId(0), text).unwrap_or_else(|d| panic!("std/{path} does not parse: {d:?}"));
         for item in file.items {
             if let Item::Component(c) = item {
-                assert_eq!(c.kind, ComponentKind::Component, "std/{path}: `{}` is a model; the library holds components", c.name.name);
+                assert_eq!(
+                    c.kind,
+                    ComponentKind::Component,
+                    "std/{path}: `{}` is a model; the library holds components",
+                    c.name.name
+                );
                 let name = c.name.name.clone();
                 assert!(out.insert(name.clone(), c).is_none(), "`{name}` is declared twice");
             }
@@ -38,7 +43,12 @@ fn components() -> BTreeMap<String, ComponentDecl> {
 }
 
 /// The inputs and the parameters without a value of `name`, through its `extends` chain.
-fn interface(all: &BTreeMap<String, ComponentDecl>, name: &str, inputs: &mut Vec<String>, required: &mut BTreeSet<String>) {
+fn interface(
+    all: &BTreeMap<String, ComponentDecl>,
+    name: &str,
+    inputs: &mut Vec<String>,
+    required: &mut BTreeSet<String>,
+) {
     let decl = &all[name];
     for ext in &decl.extends {
         interface(all, &ext.base.name, inputs, required);
@@ -64,7 +74,10 @@ fn interface(all: &BTreeMap<String, ComponentDecl>, name: &str, inputs: &mut Vec
 fn every_component_has_a_doc_string() {
     for (name, c) in components() {
         let doc = c.doc.unwrap_or_default();
-        assert!(doc.len() >= 10, "`{name}` needs a doc string stating what it does and its sign convention");
+        assert!(
+            doc.len() >= 10,
+            "`{name}` needs a doc string stating what it does and its sign convention"
+        );
     }
 }
 
@@ -111,7 +124,11 @@ fn every_component_flattens_in_a_harness() {
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    assert!(failures.is_empty(), "components that do not flatten:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "components that do not flatten:\n{}",
+        failures.join("\n")
+    );
 }
 
 #[test]
@@ -124,7 +141,11 @@ fn partial_bases_do_not_balance_alone() {
             Ok(_) => panic!("partial base `{base}` compiles on its own; remove it from PARTIAL"),
             Err(e) => e,
         };
-        assert!(e.codes().contains(&"E0401"), "`{base}` fails for another reason:\n{}", e.render());
+        assert!(
+            e.codes().contains(&"E0401"),
+            "`{base}` fails for another reason:\n{}",
+            e.render()
+        );
     }
 }
 

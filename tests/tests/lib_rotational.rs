@@ -87,8 +87,20 @@ end
     assert_rel("input torque", last(&r, "ta.tau"), 1.5, 1e-9, 1.0);
     assert_rel("output torque", last(&r, "tb.tau"), 6.0, 1e-9, 1.0);
     // Lossless: power in equals power out.
-    assert_rel("power", last(&r, "ta.tau") * last(&r, "wa.w"), last(&r, "tb.tau") * last(&r, "load.w"), 1e-9, 1.0);
-    assert_rel("angle ratio", last(&r, "gear.flange_a.phi"), 4.0 * last(&r, "gear.flange_b.phi"), 1e-9, 1.0);
+    assert_rel(
+        "power",
+        last(&r, "ta.tau") * last(&r, "wa.w"),
+        last(&r, "tb.tau") * last(&r, "load.w"),
+        1e-9,
+        1.0,
+    );
+    assert_rel(
+        "angle ratio",
+        last(&r, "gear.flange_a.phi"),
+        4.0 * last(&r, "gear.flange_b.phi"),
+        1e-9,
+        1.0,
+    );
 }
 
 #[test]
@@ -133,7 +145,9 @@ end
     let wf = 4.0 * std::f64::consts::PI;
     assert_follows(&r, "rotor.w", 10.0, 1e-7, |t| 10.0 * (wf * t).sin());
     assert_follows(&r, "src.phi", 10.0 / wf, 1e-7, |t| 10.0 / wf * (1.0 - (wf * t).cos()));
-    assert_follows(&r, "torque.tau", 0.05 * 10.0 * wf, 1e-6, |t| 0.05 * 10.0 * wf * (wf * t).cos());
+    assert_follows(&r, "torque.tau", 0.05 * 10.0 * wf, 1e-6, |t| {
+        0.05 * 10.0 * wf * (wf * t).cos()
+    });
 }
 
 const FRICTION: &str = r#"
@@ -162,8 +176,18 @@ fn friction_torque_law_and_sign() {
         set(&mut m, "w.k", w);
         let r = simulate(&m);
         let exact = (2.0 + (3.0 - 2.0) * (-(w / 0.5).powi(2)).exp()) * (w / 1e-3).tanh() + 0.1 * w;
-        assert_rel(&format!("friction torque at {w} rad/s"), last(&r, "torque.tau"), exact, 1e-9, 1.0);
-        assert_eq!(last(&r, "torque.tau").signum(), w.signum(), "friction must oppose the motion");
+        assert_rel(
+            &format!("friction torque at {w} rad/s"),
+            last(&r, "torque.tau"),
+            exact,
+            1e-9,
+            1.0,
+        );
+        assert_eq!(
+            last(&r, "torque.tau").signum(),
+            w.signum(),
+            "friction must oppose the motion"
+        );
     }
     // Near standstill the breakaway torque tau_s is the peak: at w = 10 w_th it is within 0.1 % of it.
     set(&mut m, "w.k", 1e-2);
@@ -192,7 +216,8 @@ end
 "#);
     assert_rel("creep speed", last(&r, "rotor.w"), 1e-3 * 0.5f64.atanh(), 1e-6, 1e-3);
     // Above tau_c the rotor breaks loose: 2.5 N m accelerates it at (2.5 - 2)/J.
-    let mut m = compile(r#"
+    let mut m = compile(
+        r#"
 model Slip
   fixed = RotationalFixed()
   fr = RotationalFriction(tau_c = 2 N*m, w_th = 1e-3 rad/s)
@@ -205,9 +230,16 @@ connections
 experiment
   stop = 1 s, interval = 10 ms, tolerance = 1e-10
 end
-"#);
+"#,
+    );
     let r = simulate(&m);
-    assert_rel("sliding acceleration", (at(&r, "rotor.w", 1.0) - at(&r, "rotor.w", 0.5)) / 0.5, 0.5 / 0.01, 1e-6, 1.0);
+    assert_rel(
+        "sliding acceleration",
+        (at(&r, "rotor.w", 1.0) - at(&r, "rotor.w", 0.5)) / 0.5,
+        0.5 / 0.01,
+        1e-6,
+        1.0,
+    );
     set(&mut m, "drive.tau", -2.5);
     let r = simulate(&m);
     assert!(last(&r, "rotor.w") < -40.0, "friction does not act symmetrically");
@@ -279,5 +311,7 @@ end
     let w = 2.0 * std::f64::consts::PI;
     assert_follows(&r, "rotor.phi", 0.5, 1e-8, |t| 0.5 * (w * t).sin());
     assert_follows(&r, "rotor.w", 0.5 * w, 1e-7, |t| 0.5 * w * (w * t).cos());
-    assert_follows(&r, "torque.tau", 0.2 * 0.5 * w * w, 1e-6, |t| -0.2 * 0.5 * w * w * (w * t).sin());
+    assert_follows(&r, "torque.tau", 0.2 * 0.5 * w * w, 1e-6, |t| {
+        -0.2 * 0.5 * w * w * (w * t).sin()
+    });
 }

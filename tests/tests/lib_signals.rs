@@ -82,7 +82,11 @@ end
     // uMin defaults to -uMax.
     assert_follows(&r, "sym.y", 1.0, 1e-9, |t| (-2.0 + t).clamp(-0.8, 0.8));
     // Leaving the lower limits (two) and reaching the upper limits (two) are state events.
-    assert!(r.events >= 4, "expected the limits to switch as events, got {} events", r.events);
+    assert!(
+        r.events >= 4,
+        "expected the limits to switch as events, got {} events",
+        r.events
+    );
 }
 
 #[test]
@@ -99,7 +103,13 @@ experiment
 end
 "#);
     let (k, tau) = (2.0, 0.25);
-    assert_follows(&r, "lp.y", k, 1e-6, |t| if t < 0.1 { 0.0 } else { k * (1.0 - (-(t - 0.1) / tau).exp()) });
+    assert_follows(&r, "lp.y", k, 1e-6, |t| {
+        if t < 0.1 {
+            0.0
+        } else {
+            k * (1.0 - (-(t - 0.1) / tau).exp())
+        }
+    });
     // One time constant after the step: 63.2 % of the final value.
     assert_rel("y(T)", at(&r, "lp.y", 0.35), 2.0 * (1.0 - (-1f64).exp()), 1e-6, 1.0);
 }
@@ -134,7 +144,9 @@ experiment
   stop = 2 s, interval = 10 ms, tolerance = 1e-10
 end
 "#);
-    assert_follows(&r, "i.y", 1.0, 1e-6, |t| 1.0 + 4.0 * (0.5 * t + (1.0 - (2.0 * PI * t).cos()) / (2.0 * PI)));
+    assert_follows(&r, "i.y", 1.0, 1e-6, |t| {
+        1.0 + 4.0 * (0.5 * t + (1.0 - (2.0 * PI * t).cos()) / (2.0 * PI))
+    });
 }
 
 #[test]
@@ -185,10 +197,22 @@ experiment
   stop = 6 s, interval = 5 ms, tolerance = 1e-10
 end
 "#);
-    let x = |t: f64| if t < 1.0 { t } else { 1.9 - 0.9 * (-(t - 1.0) / 0.9).exp() };
+    let x = |t: f64| {
+        if t < 1.0 {
+            t
+        } else {
+            1.9 - 0.9 * (-(t - 1.0) / 0.9).exp()
+        }
+    };
     assert_follows(&r, "pi.x", 1.0, 1e-6, x);
     assert_follows(&r, "pi.y", 1.0, 1e-6, |t| (1.0 + x(t)).min(2.0));
-    assert_rel("bounded unlimited output", last(&r, "pi.v"), 2.9 - 0.9 * (-5f64 / 0.9).exp(), 1e-6, 1.0);
+    assert_rel(
+        "bounded unlimited output",
+        last(&r, "pi.v"),
+        2.9 - 0.9 * (-5f64 / 0.9).exp(),
+        1e-6,
+        1.0,
+    );
     // yMin defaults to -yMax: a negative error saturates at -2.
     let mut m = compile(
         r#"
@@ -206,7 +230,13 @@ end
     assert_rel("saturated at yMin = -yMax", last(&r, "pi.y"), -2.0, 1e-12, 1.0);
     set(&mut m, "pi.yMin", -10.0);
     let r = simulate(&m);
-    assert_rel("unsaturated after widening yMin", last(&r, "pi.y"), -3.0 * (1.0 + 1.0), 1e-6, 1.0);
+    assert_rel(
+        "unsaturated after widening yMin",
+        last(&r, "pi.y"),
+        -3.0 * (1.0 + 1.0),
+        1e-6,
+        1.0,
+    );
 }
 
 #[test]
@@ -275,7 +305,10 @@ end
     };
     let r = loop_with(0.9);
     let y = col(&r, "pid.y");
-    assert!(y.iter().all(|&u| (-2.0 - 1e-9..=2.0 + 1e-9).contains(&u)), "controller output leaves [-2, 2]");
+    assert!(
+        y.iter().all(|&u| (-2.0 - 1e-9..=2.0 + 1e-9).contains(&u)),
+        "controller output leaves [-2, 2]"
+    );
     assert_rel("saturated after the step", at(&r, "pid.y", 0.2), 2.0, 1e-12, 1.0);
     assert_rel("plant during saturation", at(&r, "plant.y", 0.3), 2.0 * 0.2, 1e-6, 1.0);
     assert_rel("settled", last(&r, "plant.y"), 1.0, 1e-3, 1.0);
@@ -285,7 +318,10 @@ end
     let peak = |r: &ehac::SimResult| col(r, "plant.y").into_iter().fold(f64::MIN, f64::max) - 1.0;
     let (fast, default, off) = (peak(&loop_with(0.05)), peak(&r), peak(&loop_with(1e6)));
     println!("overshoot: Ni = 0.05: {fast:.4}, Ni = 0.9: {default:.4}, Ni = 1e6: {off:.4}");
-    assert!(fast < default && default < off, "overshoot does not fall with faster tracking: {fast}, {default}, {off}");
+    assert!(
+        fast < default && default < off,
+        "overshoot does not fall with faster tracking: {fast}, {default}, {off}"
+    );
     assert!(fast < 1e-3, "fast tracking still overshoots by {fast}");
 }
 

@@ -129,8 +129,18 @@ fn friction_force_law_and_sign() {
         set(&mut m, "ramp.height", v);
         let r = simulate(&m);
         let exact = (5.0 + 3.0 * (-(v / 0.05).powi(2)).exp()) * (v / 1e-4).tanh() + 20.0 * v;
-        assert_rel(&format!("friction force at {v} m/s"), at(&r, "fs.f", 0.4), exact, 1e-6, 1.0);
-        assert_eq!(at(&r, "fs.f", 0.4).signum(), v.signum(), "friction must oppose the motion");
+        assert_rel(
+            &format!("friction force at {v} m/s"),
+            at(&r, "fs.f", 0.4),
+            exact,
+            1e-6,
+            1.0,
+        );
+        assert_eq!(
+            at(&r, "fs.f", 0.4).signum(),
+            v.signum(),
+            "friction must oppose the motion"
+        );
     }
 }
 
@@ -176,7 +186,13 @@ fn end_stop_free_travel_then_contact() {
     let r = run(STOPS);
     let t_hit = (0.1f64 / 12.5).sqrt();
     for t in [0.02, 0.05, 0.08] {
-        assert_rel(&format!("free travel at {t} s"), at(&r, "mass.s", t), 12.5 * t * t, 1e-6, 1e-3);
+        assert_rel(
+            &format!("free travel at {t} s"),
+            at(&r, "mass.s", t),
+            12.5 * t * t,
+            1e-6,
+            1e-3,
+        );
         assert_eq!(at(&r, "stops.f", t), 0.0, "force in the free range");
     }
     assert!(t_hit < 0.09);
@@ -191,7 +207,13 @@ fn end_stop_lower_side_and_no_pulling() {
     let mut m = compile(STOPS);
     set(&mut m, "push.f", -50.0);
     let r = simulate(&m);
-    assert_rel("resting on the lower stop", last(&r, "mass.s"), -0.05 - 50.0 / 1e6, 1e-6, 1.0);
+    assert_rel(
+        "resting on the lower stop",
+        last(&r, "mass.s"),
+        -0.05 - 50.0 / 1e6,
+        1e-6,
+        1.0,
+    );
     assert_rel("contact force", last(&r, "stops.f"), -50.0, 1e-5, 1.0);
     // A free mass thrown at the upper stop bounces back: the stop only ever pushes
     // (f >= 0 at the upper stop), and the mass leaves with less speed than it came.
@@ -213,9 +235,15 @@ end
     let peak = f.iter().fold(0.0f64, |a, &b| a.max(b));
     let least = f.iter().fold(f64::MAX, |a, &b| a.min(b));
     assert!(peak > 100.0, "no contact force");
-    assert!(least >= -1e-9 * peak, "the upper stop pulled: min force {least} N (peak {peak} N)");
+    assert!(
+        least >= -1e-9 * peak,
+        "the upper stop pulled: min force {least} N (peak {peak} N)"
+    );
     let v_end = last(&r, "mass.v");
-    assert!(v_end < 0.0 && v_end > -1.0, "rebound velocity {v_end} must be negative and smaller than the impact speed");
+    assert!(
+        v_end < 0.0 && v_end > -1.0,
+        "rebound velocity {v_end} must be negative and smaller than the impact speed"
+    );
     // Linear spring-damper contact, released when the force would pull: the rebound
     // speed is below the undamped 1 m/s and above the pure-viscous estimate
     // exp(-zeta pi / sqrt(1 - zeta^2)).

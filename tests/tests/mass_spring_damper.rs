@@ -30,7 +30,9 @@ fn free_oscillation_follows_the_underdamped_solution() {
     let omega = (c / m).sqrt();
     let zeta = d / (2.0 * (c * m).sqrt());
     let omega_d = omega * (1.0 - zeta * zeta).sqrt();
-    let x = |t: f64| (-zeta * omega * t).exp() * (x0 * (omega_d * t).cos() + zeta * omega * x0 / omega_d * (omega_d * t).sin());
+    let x = |t: f64| {
+        (-zeta * omega * t).exp() * (x0 * (omega_d * t).cos() + zeta * omega * x0 / omega_d * (omega_d * t).sin())
+    };
     let v = |t: f64| -(-zeta * omega * t).exp() * omega * omega * x0 / omega_d * (omega_d * t).sin();
 
     // About five periods, decaying to ~5 % of the amplitude: errors in phase and in

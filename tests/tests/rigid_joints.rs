@@ -10,10 +10,24 @@ use ehac_tests::{compile, max_error, simulate};
 /// removes one degree of freedom), leaving one position and one speed as states.
 fn assert_index_reduced(model: &Model, bodies: usize) {
     let r = &model.compiled().report;
-    println!("differentiated {:?}, dummies {:?}, states {:?}", r.differentiated, r.dummy_derivatives, r.states);
-    assert!(r.differentiated.len() >= bodies - 1, "too few equations differentiated; report: {r:?}");
-    assert!(r.dummy_derivatives.len() >= bodies - 1, "too few dummy derivatives; report: {r:?}");
-    assert_eq!(r.states.len(), 2, "rigidly joined bodies have one position and one speed state, found {:?}", r.states);
+    println!(
+        "differentiated {:?}, dummies {:?}, states {:?}",
+        r.differentiated, r.dummy_derivatives, r.states
+    );
+    assert!(
+        r.differentiated.len() >= bodies - 1,
+        "too few equations differentiated; report: {r:?}"
+    );
+    assert!(
+        r.dummy_derivatives.len() >= bodies - 1,
+        "too few dummy derivatives; report: {r:?}"
+    );
+    assert_eq!(
+        r.states.len(),
+        2,
+        "rigidly joined bodies have one position and one speed state, found {:?}",
+        r.states
+    );
 }
 
 const TWO_INERTIAS: &str = r#"
@@ -73,7 +87,9 @@ fn start_values_on_the_second_inertia_are_kept() {
     for j in ["j1", "j2"] {
         let (err, at) = max_error(&result, &format!("{j}.w"), w0 + 2.0 * a, |t| w0 + a * t);
         assert!(err < 1e-8, "{j}.w off by {err:e} at t = {at}");
-        let (err, at) = max_error(&result, &format!("{j}.phi"), phi0 + 2.0 * w0 + 2.0 * a, |t| phi0 + w0 * t + a * t * t / 2.0);
+        let (err, at) = max_error(&result, &format!("{j}.phi"), phi0 + 2.0 * w0 + 2.0 * a, |t| {
+            phi0 + w0 * t + a * t * t / 2.0
+        });
         assert!(err < 1e-8, "{j}.phi off by {err:e} at t = {at}");
     }
 }

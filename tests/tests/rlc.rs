@@ -57,9 +57,16 @@ fn step_response_is_the_underdamped_second_order_solution() {
         assert!(err < 1e-6, "{name} off by {err:e} of the peak current at t = {at}");
     }
     // It overshoots: the first maximum of v_c is V (1 + exp(-alpha pi / wd)).
-    let peak = result.column("c.v").unwrap_or_default().into_iter().fold(f64::MIN, f64::max);
+    let peak = result
+        .column("c.v")
+        .unwrap_or_default()
+        .into_iter()
+        .fold(f64::MIN, f64::max);
     let expected = v * (1.0 + (-alpha * std::f64::consts::PI / wd).exp());
-    assert!((peak - expected).abs() < 1e-3 * v, "overshoot peak {peak}, expected {expected}");
+    assert!(
+        (peak - expected).abs() < 1e-3 * v,
+        "overshoot peak {peak}, expected {expected}"
+    );
     assert_eq!(result.events, 1);
 }
 

@@ -27,8 +27,14 @@ fn a_start_value_on_a_constrained_position_is_kept() {
     let result = simulate(&compile(MASS_DAMPER));
     let s0 = result.column("mass.s").expect("output mass.s")[0];
     let d0 = result.column("damper.s_rel").expect("output damper.s_rel")[0];
-    assert!((s0 + 0.5).abs() < 1e-9, "mass.s starts at {s0}, not at its start value -0.5");
-    assert!((d0 - 1.0).abs() < 1e-9, "damper.s_rel starts at {d0}, not at 1 - (s + L/2) = 1");
+    assert!(
+        (s0 + 0.5).abs() < 1e-9,
+        "mass.s starts at {s0}, not at its start value -0.5"
+    );
+    assert!(
+        (d0 - 1.0).abs() < 1e-9,
+        "damper.s_rel starts at {d0}, not at 1 - (s + L/2) = 1"
+    );
     // m v' = -d v: v = exp(-t), s = -0.5 + 1 - exp(-t).
     let s1 = result.final_value("mass.s").expect("output mass.s");
     assert!((s1 - (0.5 - (-1.0f64).exp())).abs() < 1e-6, "mass.s(1) = {s1}");

@@ -52,7 +52,10 @@ fn reference(t_end: f64) -> Vec<(f64, f64, f64)> {
             let (k2x, k2v) = (v + 0.5 * h * k1v, accel(t + 0.5 * h, v + 0.5 * h * k1v));
             let (k3x, k3v) = (v + 0.5 * h * k2v, accel(t + 0.5 * h, v + 0.5 * h * k2v));
             let (k4x, k4v) = (v + h * k3v, accel(t + h, v + h * k3v));
-            (x + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x), v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v))
+            (
+                x + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
+                v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
+            )
         };
         let (xn, vn) = step(t, x, v, h);
         if vn * dir < 0.0 {
@@ -115,11 +118,19 @@ end
     let mut sticking_rows = 0;
     for (k, &t) in r.time.iter().enumerate() {
         let (_, x_ref, v_ref) = at(t);
-        assert!((s[k] - x_ref).abs() < 2e-3 * peak + 1e-6, "position at t = {t}: {} vs reference {x_ref}", s[k]);
+        assert!(
+            (s[k] - x_ref).abs() < 2e-3 * peak + 1e-6,
+            "position at t = {t}: {} vs reference {x_ref}",
+            s[k]
+        );
         // Sticking exactly while the force is within +-F_C after a stop.
         if stuck[k] > 0.5 {
             sticking_rows += 1;
-            assert!(v[k].abs() < 1e-6, "the mass is at rest while stuck (t = {t}, v = {})", v[k]);
+            assert!(
+                v[k].abs() < 1e-6,
+                "the mass is at rest while stuck (t = {t}, v = {})",
+                v[k]
+            );
             assert!(force(t).abs() <= FC + 1e-6, "stuck only while |F| <= F_C (t = {t})");
         } else if v_ref.abs() > 1e-3 {
             assert!(v[k] * v_ref > 0.0, "slides the same way as the reference at t = {t}");

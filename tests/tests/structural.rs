@@ -77,8 +77,14 @@ end
 "#,
     );
     let warnings = m.warnings();
-    assert!(warnings.contains("W0501") && warnings.contains("is not used"), "{warnings}");
-    assert!(warnings.contains("test.eham:5:") || warnings.contains("test.eham:6:"), "points at a capacitor: {warnings}");
+    assert!(
+        warnings.contains("W0501") && warnings.contains("is not used"),
+        "{warnings}"
+    );
+    assert!(
+        warnings.contains("test.eham:5:") || warnings.contains("test.eham:6:"),
+        "points at a capacitor: {warnings}"
+    );
     // The run still works, from the state's start value: v(t) = 1 - 0.5 exp(-t / (R (C1 + C2))).
     let r = simulate(&m);
     let v = r.value_at("c1.v", 3e-3).unwrap_or_default();

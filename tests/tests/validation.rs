@@ -9,12 +9,24 @@ use ehac_tests::validation::{around, check_end_values, check_trajectories, peak}
 fn translational_sign_convention() {
     let report = check_trajectories(
         "translational_sign_convention",
-        &[peak("mass1.s"), peak("mass1.v"), peak("mass2.s"), peak("mass2.v"), peak("mass3.s"), peak("mass3.v")],
+        &[
+            peak("mass1.s"),
+            peak("mass1.v"),
+            peak("mass2.s"),
+            peak("mass2.v"),
+            peak("mass3.s"),
+            peak("mass3.v"),
+        ],
     );
     // The answer is exact (s = t^2/2): CASE.md reads anything above 1e-6 as a
     // sign or initialization bug, however far inside the band.
     for s in &report.signals {
-        assert!(s.relative() < 1e-6, "{}: {:e} of its peak off the exact answer", s.name, s.relative());
+        assert!(
+            s.relative() < 1e-6,
+            "{}: {:e} of its peak off the exact answer",
+            s.name,
+            s.relative()
+        );
     }
 }
 
@@ -38,19 +50,34 @@ fn translational_oscillator() {
 fn rotational_first() {
     check_trajectories(
         "rotational_first",
-        &[peak("damper.phi_rel"), peak("damper.w_rel"), peak("inertia3.phi"), peak("inertia3.w")],
+        &[
+            peak("damper.phi_rel"),
+            peak("damper.w_rel"),
+            peak("inertia3.phi"),
+            peak("inertia3.w"),
+        ],
     );
 }
 
 #[test]
 fn cauer_low_pass() {
-    check_trajectories("cauer_low_pass", &[peak("C1.v"), peak("C3.v"), peak("C5.v"), peak("L1.i"), peak("L2.i")]);
+    check_trajectories(
+        "cauer_low_pass",
+        &[peak("C1.v"), peak("C3.v"), peak("C5.v"), peak("L1.i"), peak("L2.i")],
+    );
 }
 
 #[test]
 fn dcpm_start() {
     // The standard DCMotor calls the armature inductor `l`, MSL's machine `la`.
-    check_trajectories("dcpm_start", &[peak("dcpm.la.i").from_result("dcpm.l.i"), peak("loadInertia.phi"), peak("loadInertia.w")]);
+    check_trajectories(
+        "dcpm_start",
+        &[
+            peak("dcpm.la.i").from_result("dcpm.l.i"),
+            peak("loadInertia.phi"),
+            peak("loadInertia.w"),
+        ],
+    );
 }
 
 #[test]

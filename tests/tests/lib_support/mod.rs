@@ -13,17 +13,23 @@ pub fn run(text: &str) -> SimResult {
 
 /// `value` of `name` at time `t` (linear interpolation; after an event at `t`).
 pub fn at(result: &SimResult, name: &str, t: f64) -> f64 {
-    result.value_at(name, t).unwrap_or_else(|| panic!("no output `{name}`; outputs are {:?}", result.names))
+    result
+        .value_at(name, t)
+        .unwrap_or_else(|| panic!("no output `{name}`; outputs are {:?}", result.names))
 }
 
 /// The last value of `name`.
 pub fn last(result: &SimResult, name: &str) -> f64 {
-    result.final_value(name).unwrap_or_else(|| panic!("no output `{name}`; outputs are {:?}", result.names))
+    result
+        .final_value(name)
+        .unwrap_or_else(|| panic!("no output `{name}`; outputs are {:?}", result.names))
 }
 
 /// Every value of `name`.
 pub fn col(result: &SimResult, name: &str) -> Vec<f64> {
-    result.column(name).unwrap_or_else(|| panic!("no output `{name}`; outputs are {:?}", result.names))
+    result
+        .column(name)
+        .unwrap_or_else(|| panic!("no output `{name}`; outputs are {:?}", result.names))
 }
 
 /// Asserts `|actual - expected| <= tol * max(|expected|, floor)`.
@@ -31,14 +37,20 @@ pub fn col(result: &SimResult, name: &str) -> Vec<f64> {
 pub fn assert_rel(what: &str, actual: f64, expected: f64, tol: f64, floor: f64) {
     let scale = expected.abs().max(floor);
     let err = (actual - expected).abs() / scale;
-    assert!(err <= tol, "{what}: got {actual:e}, expected {expected:e} (relative error {err:e} > {tol:e})");
+    assert!(
+        err <= tol,
+        "{what}: got {actual:e}, expected {expected:e} (relative error {err:e} > {tol:e})"
+    );
 }
 
 /// Asserts that `name` follows `exact(t)` within `tol` relative to `scale` at every output row.
 #[track_caller]
 pub fn assert_follows(result: &SimResult, name: &str, scale: f64, tol: f64, exact: impl Fn(f64) -> f64) {
     let (err, t) = max_error(result, name, scale, exact);
-    assert!(err <= tol, "`{name}` deviates by {err:e} (relative to {scale:e}) at t = {t}, more than {tol:e}");
+    assert!(
+        err <= tol,
+        "`{name}` deviates by {err:e} (relative to {scale:e}) at t = {t}, more than {tol:e}"
+    );
 }
 
 /// Sets a parameter for the next simulations; panics if there is no such parameter.
