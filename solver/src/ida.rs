@@ -51,11 +51,6 @@ pub struct IdaOptions {
     pub max_step: Option<f64>,
     /// First step size to try; `None` lets IDA estimate it.
     pub initial_step: Option<f64>,
-    /// Leave algebraic components out of the local error test (`IDASetSuppressAlg`).
-    /// Their accuracy follows from the differential ones in an index-1 DAE, and
-    /// their derivatives are unknown after `IDACalcIC`, so testing them can stall
-    /// the first step (SUNDIALS recommends it for index-reduced systems).
-    pub suppress_algebraic: bool,
 }
 
 impl Default for IdaOptions {
@@ -67,7 +62,6 @@ impl Default for IdaOptions {
             max_steps: 100_000,
             max_step: None,
             initial_step: None,
-            suppress_algebraic: false,
         }
     }
 }
@@ -298,9 +292,6 @@ impl<S: DaeSystem> Ida<S> {
             }
             if let Some(h) = options.initial_step {
                 ida.check("IDASetInitStep", sys::IDASetInitStep(ida.mem, h))?;
-            }
-            if options.suppress_algebraic {
-                ida.check("IDASetSuppressAlg", sys::IDASetSuppressAlg(ida.mem, 1))?;
             }
             if root_count > 0 {
                 ida.check(
