@@ -1,11 +1,13 @@
-//! The EHA inertia-load step (examples/eha/inertia.eham): ehac, and the same
-//! equations written by hand in `eha_hand` (when present).
+//! The EHA inertia-load step (examples/eha/inertia.eham): ehac against the same
+//! physics written by hand in `eha_hand`, in two forms: the minimal rigid-body
+//! model (`hand`) and ehac's own DAE with its 8 algebraic unknowns (`hand25`).
 
 use std::path::PathBuf;
 
 use ehac_solver::{DaeSystem, Ida};
 
-use crate::measure::{keep, median, rate, rate_pair, time, vm_kib, Report};
+use crate::eha_hand::Form;
+use crate::measure::{keep, median, rate_pair, time, vm_kib, Report};
 use crate::tapesys::TapeSystem;
 
 pub const T_FIX: f64 = 0.25;
@@ -19,7 +21,10 @@ pub fn library_dir() -> PathBuf {
 }
 
 pub fn compile() -> Result<ehac::Model, String> {
-    let options = ehac::CompileOptions { libraries: vec![library_dir()], ..Default::default() };
+    let options = ehac::CompileOptions {
+        libraries: vec![library_dir()],
+        ..Default::default()
+    };
     ehac::Model::compile_file(&model_path(), &options).map_err(|e| e.render())
 }
 
@@ -27,7 +32,12 @@ pub fn compile() -> Result<ehac::Model, String> {
 /// unknowns and discrete values from the run's outputs, relations evaluated there,
 /// then made consistent by `IDACalcIC`.
 pub fn ehac_fixed_state(model: &ehac::Model) -> Result<Ida<TapeSystem<'_>>, String> {
-    let res = model.simulate(&ehac::SimOptions { stop: Some(T_FIX), ..Default::default() }).map_err(|e| e.render())?;
+    let res = model
+        .simulate(&ehac::SimOptions {
+            stop: Some(T_FIX),
+            ..Default::default()
+        })
+        .map_err(|e| e.render())?;
     let compiled = model.compiled();
     let mut ts = TapeSystem::new(compiled, model.parameter_values());
     let (mut y, yp) = ts.start();
@@ -43,13 +53,16 @@ pub fn ehac_fixed_state(model: &ehac::Model) -> Result<Ida<TapeSystem<'_>>, Stri
         }
     }
     ts.set_relations(T_FIX, &y, &yp);
-    let mut ida = Ida::new(ts, T_FIX, &y, &yp, &crate::rc::ida_options(compiled.experiment.tolerance)).map_err(|e| e.to_string())?;
+    let mut ida = Ida::new(
+        ts,
+        T_FIX,
+        &y,
+        &yp,
+        &crate::rc::ida_options(compiled.experiment.tolerance),
+    )
+    .map_err(|e| e.to_string())?;
     ida.calc_ic(T_FIX + 1e-6).map_err(|e| e.to_string())?;
     Ok(ida)
-}
-
-fn has_hand() -> bool {
-    crate::eha_hand_available()
 }
 
 pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
@@ -72,7 +85,7 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
     r.set("residual_mix", crate::tapesys::op_mix(&compiled.residual));
     r.set("jacobian_mix", crate::tapesys::op_mix(&compiled.jacobian));
 
-    if let (true, Some(table)) = (has_hand(), compiled.pool.tables().first()) {
+    if let Some(table) = compiled.pool.tables().first() {
         let (e, h, diff) = crate::eha_hand::table_timing(table)?;
         r.set("table.ehac_ns", e);
         r.set("table.hand_ns", h);
@@ -85,116 +98,149 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
     let (mut fe, mut je) = (vec![0.0; n], vec![0.0; nnz]);
     let cj = 1e4;
     let se = ida_e.system_mut();
-    if has_hand() {
-        let mut ida_h = crate::eha_hand::fixed_state(T_FIX)?;
-        let (th, yh, yph) = (ida_h.t(), ida_h.y().to_vec(), ida_h.yp().to_vec());
-        let sh = ida_h.system_mut();
-        r.set("hand.unknowns", sh.size());
-        r.set("hand.states", sh.differential().iter().filter(|&&d| d).count());
-        r.set("hand.nnz", sh.jacobian_sparsity().nnz());
-        let (mut fh, mut jh) = (vec![0.0; yh.len()], vec![0.0; sh.jacobian_sparsity().nnz()]);
-        let (a, b, ratio) = rate_pair(
-            || {
-                se.residual(te, &ye, &ype, &mut fe);
-                keep(&fe);
-            },
-            || {
-                sh.residual(th, &yh, &yph, &mut fh);
-                keep(&fh);
-            },
-            0.05,
-            9,
-        );
-        r.set("res.ehac", a);
-        r.set("res.hand", b);
-        r.set("res.ratio", ratio);
-        let (a, b, ratio) = rate_pair(
-            || {
-                se.jacobian(te, &ye, &ype, cj, &mut je);
-                keep(&je);
-            },
-            || {
-                sh.jacobian(th, &yh, &yph, cj, &mut jh);
-                keep(&jh);
-            },
-            0.05,
-            9,
-        );
-        r.set("jac.ehac", a);
-        r.set("jac.hand", b);
-        r.set("jac.ratio", ratio);
-    } else {
+    let mut ida_h = crate::eha_hand::fixed_state(Form::Rigid, T_FIX)?;
+    let mut ida_d = crate::eha_hand::fixed_state(Form::Ehac, T_FIX)?;
+    let (th, yh, yph) = (ida_h.t(), ida_h.y().to_vec(), ida_h.yp().to_vec());
+    let (td, yd, ypd) = (ida_d.t(), ida_d.y().to_vec(), ida_d.yp().to_vec());
+    let (sh, sd) = (ida_h.system_mut(), ida_d.system_mut());
+    for (key, sys) in [("hand", &*sh), ("hand25", &*sd)] {
+        r.set(&format!("{key}.unknowns"), sys.size());
         r.set(
-            "res.ehac",
-            rate(
-                || {
-                    se.residual(te, &ye, &ype, &mut fe);
-                    keep(&fe);
-                },
-                0.05,
-                9,
-            ),
+            &format!("{key}.states"),
+            sys.differential().iter().filter(|&&d| d).count(),
         );
-        r.set(
-            "jac.ehac",
-            rate(
-                || {
-                    se.jacobian(te, &ye, &ype, cj, &mut je);
-                    keep(&je);
-                },
-                0.05,
-                9,
-            ),
-        );
+        r.set(&format!("{key}.nnz"), sys.jacobian_sparsity().nnz());
     }
+    let (mut fh, mut jh) = (vec![0.0; yh.len()], vec![0.0; sh.jacobian_sparsity().nnz()]);
+    let (mut fd, mut jd) = (vec![0.0; yd.len()], vec![0.0; sd.jacobian_sparsity().nnz()]);
+    let (a, b, ratio) = rate_pair(
+        || {
+            se.residual(te, &ye, &ype, &mut fe);
+            keep(&fe);
+        },
+        || {
+            sh.residual(th, &yh, &yph, &mut fh);
+            keep(&fh);
+        },
+        0.05,
+        9,
+    );
+    r.set("res.ehac", a);
+    r.set("res.hand", b);
+    r.set("res.ratio", ratio);
+    let (a, _, ratio) = rate_pair(
+        || {
+            sd.residual(td, &yd, &ypd, &mut fd);
+            keep(&fd);
+        },
+        || {
+            sh.residual(th, &yh, &yph, &mut fh);
+            keep(&fh);
+        },
+        0.05,
+        9,
+    );
+    r.set("res.hand25", a);
+    r.set("res.ratio25", ratio);
+    let (a, b, ratio) = rate_pair(
+        || {
+            se.jacobian(te, &ye, &ype, cj, &mut je);
+            keep(&je);
+        },
+        || {
+            sh.jacobian(th, &yh, &yph, cj, &mut jh);
+            keep(&jh);
+        },
+        0.05,
+        9,
+    );
+    r.set("jac.ehac", a);
+    r.set("jac.hand", b);
+    r.set("jac.ratio", ratio);
+    let (a, _, ratio) = rate_pair(
+        || {
+            sd.jacobian(td, &yd, &ypd, cj, &mut jd);
+            keep(&jd);
+        },
+        || {
+            sh.jacobian(th, &yh, &yph, cj, &mut jh);
+            keep(&jh);
+        },
+        0.05,
+        9,
+    );
+    r.set("jac.hand25", a);
+    r.set("jac.ratio25", ratio);
     drop(ida_e);
+    drop(ida_h);
+    drop(ida_d);
 
-    let options = ehac::SimOptions { outputs: vec!["eha.x".into(), "eha.n".into(), "eha.p_a".into(), "eha.p_b".into()], ..Default::default() };
-    let (mut t_e, mut t_h, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
-    let mut last_e = None;
-    let mut last_h = None;
+    // Whole simulations, the three in turn; ratios per round.
+    let options = ehac::SimOptions {
+        outputs: vec!["eha.x".into(), "eha.n".into(), "eha.p_a".into(), "eha.p_b".into()],
+        ..Default::default()
+    };
+    let (mut t_e, mut t_h, mut t_d, mut ratios, mut ratios_d) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut last_e, mut last_h, mut last_d) = (None, None, None);
     for _ in 0..reps {
         let (a, res) = time(|| model.simulate(&options));
-        let res = res.map_err(|e| e.render())?;
+        last_e = Some(res.map_err(|e| e.render())?);
+        let (b, res) = time(|| crate::eha_hand::simulate(Form::Rigid));
+        last_h = Some(res?);
+        let (c, res) = time(|| crate::eha_hand::simulate(Form::Ehac));
+        last_d = Some(res?);
         t_e.push(a);
-        last_e = Some(res);
-        if has_hand() {
-            let (b, res) = time(crate::eha_hand::simulate);
-            let res = res?;
-            t_h.push(b);
-            ratios.push(a / b);
-            last_h = Some(res);
-        }
+        t_h.push(b);
+        t_d.push(c);
+        ratios.push(a / b);
+        ratios_d.push(a / c);
     }
     r.set("sim.ehac", median(t_e));
-    let res_e = last_e.ok_or("no repetitions")?;
+    r.set("sim.hand", median(t_h));
+    r.set("sim.hand25", median(t_d));
+    r.set("sim.ratio", median(ratios));
+    r.set("sim.ratio25", median(ratios_d));
+    let (res_e, h, d) = (
+        last_e.ok_or("no repetitions")?,
+        last_h.ok_or("no repetitions")?,
+        last_d.ok_or("no repetitions")?,
+    );
     crate::stats_into(r, "ehac", &res_e.stats);
     r.set("ehac.events", res_e.events);
-    if let Some(h) = last_h {
-        r.set("sim.hand", median(t_h));
-        r.set("sim.ratio", median(ratios));
-        crate::stats_into(r, "hand", &h.stats);
-        r.set("hand.events", h.events);
-        r.set("hand.rows", h.rows);
-        let mut text = Vec::new();
-        for (name, value) in &h.finals {
-            let e = res_e.final_value(name).unwrap_or(f64::NAN);
-            text.push(format!("{name} ehac {e:.6e} hand {value:.6e}"));
-        }
-        r.set("agreement", text.join("; "));
-        // Over the whole run: the largest deviation of each signal relative to its
-        // peak, on rows with the same time stamp (both record the same rows).
+    r.set("ehac.rows", res_e.time.len());
+    for (key, run) in [("hand", &h), ("hand25", &d)] {
+        crate::stats_into(r, key, &run.stats);
+        r.set(&format!("{key}.events"), run.events);
+        r.set(&format!("{key}.rows"), run.rows);
+    }
+    let mut text = Vec::new();
+    for (name, value) in &h.finals {
+        let e = res_e.final_value(name).unwrap_or(f64::NAN);
+        text.push(format!("{name} ehac {e:.6e} hand {value:.6e}"));
+    }
+    r.set("agreement", text.join("; "));
+    // Over the whole run: the largest deviation of each signal relative to its peak,
+    // on rows with the same time stamp (all record the same rows).
+    for (key, run) in [("trajectory_deviation", &h), ("trajectory_deviation25", &d)] {
         let mut worst = Vec::new();
-        if res_e.time.len() == h.time.len() {
-            for (j, (name, _)) in h.finals.iter().enumerate() {
+        if res_e.time.len() == run.time.len() {
+            for (j, (name, _)) in run.finals.iter().enumerate() {
                 let Some(col) = res_e.column(name) else { continue };
-                let peak = h.signals.iter().map(|s| s[j].abs()).fold(0.0, f64::max);
-                let dev = col.iter().zip(&h.signals).map(|(e, s)| (e - s[j]).abs()).fold(0.0, f64::max);
+                let peak = run.signals.iter().map(|s| s[j].abs()).fold(0.0, f64::max);
+                let dev = col
+                    .iter()
+                    .zip(&run.signals)
+                    .map(|(e, s)| (e - s[j]).abs())
+                    .fold(0.0, f64::max);
                 worst.push(format!("{name} {:.1e}", dev / peak));
             }
-            r.set("trajectory_deviation", worst.join(", "));
+            r.set(key, worst.join(", "));
         } else {
-            r.set("trajectory_deviation", format!("rows differ: ehac {}, hand {}", res_e.time.len(), h.time.len()));
+            r.set(
+                key,
+                format!("rows differ: ehac {}, hand {}", res_e.time.len(), run.time.len()),
+            );
         }
     }
     Ok(())
@@ -205,13 +251,18 @@ pub fn mem_child(which: &str, r: &mut Report) -> Result<(), String> {
     match which {
         "ehac" => {
             let model = compile()?;
-            let res = model.simulate(&ehac::SimOptions { outputs: vec!["eha.x".into(), "eha.n".into(), "eha.p_a".into(), "eha.p_b".into()], ..Default::default() });
+            let res = model.simulate(&ehac::SimOptions {
+                outputs: vec!["eha.x".into(), "eha.n".into(), "eha.p_a".into(), "eha.p_b".into()],
+                ..Default::default()
+            });
             keep(&res.map_err(|e| e.render())?);
         }
-        "hand" if has_hand() => {
-            keep(&crate::eha_hand::simulate()?.finals);
+        "hand" => {
+            keep(&crate::eha_hand::simulate(Form::Rigid)?.finals);
         }
-        "hand" => return Ok(()),
+        "hand25" => {
+            keep(&crate::eha_hand::simulate(Form::Ehac)?.finals);
+        }
         other => return Err(format!("eha-mem: unknown `{other}`")),
     }
     r.set("hwm_kib", vm_kib("VmHWM"));
@@ -240,8 +291,12 @@ pub fn eval_child(which: &str, kind: &str, iters: usize, _r: &mut Report) -> Res
             let mut ida = ehac_fixed_state(&model)?;
             run(&mut ida, kind, iters);
         }
-        "hand" if has_hand() => {
-            let mut ida = crate::eha_hand::fixed_state(T_FIX)?;
+        "hand" => {
+            let mut ida = crate::eha_hand::fixed_state(Form::Rigid, T_FIX)?;
+            run(&mut ida, kind, iters);
+        }
+        "hand25" => {
+            let mut ida = crate::eha_hand::fixed_state(Form::Ehac, T_FIX)?;
             run(&mut ida, kind, iters);
         }
         other => return Err(format!("eval eha: `{other}` not available")),

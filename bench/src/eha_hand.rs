@@ -21,13 +21,32 @@
 //!  5 phi    rotor angle
 //! ```
 
+// Index loops over the fixed state layout read like the equations; `max(..).min(..)`
+// is kept (not `clamp`) because it is what ehac evaluates for `min(max(..))`.
+#![allow(clippy::needless_range_loop, clippy::manual_clamp)]
+
 use std::f64::consts::PI;
 
-use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverStats, Sparsity, StepOutcome};
+use ehac_solver::{DaeSystem, Ida, IdaOptions, SolverStats, Sparsity, StepOutcome};
 
-pub const AVAILABLE: bool = true;
-
+/// Unknowns of the rigid-body formulation, and of ehac's (17 states + 8 algebraic).
 const N: usize = 17;
+const N_EHAC: usize = 25;
+
+/// Which equations: the minimal ones, or ehac's DAE written natively.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Form {
+    /// Piston and load as one rigid body: 17 states, nothing algebraic.
+    Rigid,
+    /// The DAE ehac solves after index reduction, row for row: piston and load
+    /// as two masses joined through the rod forces, with the 8 algebraic unknowns
+    /// ehac keeps (17 `eha.hc.rod.f`, 18 `eha.rod.f`, 19 `load.a`, 20 `der(load.v)`,
+    /// 21 `der(der(load.s))`, 22 `der(der(eha.rod.s))`, 23 `der(der(eha.hc.piston.s))`,
+    /// 24 `eha.hc.piston.a`); events also compute the algebraic derivatives as
+    /// `ehac::init` does. This separates what the formulation costs from what the
+    /// tapes cost.
+    Ehac,
+}
 const T_END: f64 = 0.5;
 const INTERVAL: f64 = 0.5e-3;
 const RTOL: f64 = 1e-6;
@@ -256,7 +275,11 @@ fn akima_slopes(x: &[f64], y: &[f64], out: &mut [f64]) {
     for i in 0..n {
         let (m0, m1, m2, m3) = (ext[i], ext[i + 1], ext[i + 2], ext[i + 3]);
         let (w1, w2) = ((m3 - m2).abs(), (m1 - m0).abs());
-        out[i] = if w1 + w2 == 0.0 { 0.5 * (m1 + m2) } else { (w1 * m1 + w2 * m2) / (w1 + w2) };
+        out[i] = if w1 + w2 == 0.0 {
+            0.5 * (m1 + m2)
+        } else {
+            (w1 * m1 + w2 * m2) / (w1 + w2)
+        };
     }
 }
 
@@ -292,7 +315,11 @@ impl PumpMap {
             .lines()
             .map(str::trim)
             .filter(|l| !l.is_empty() && !l.starts_with('#'))
-            .map(|l| l.split(',').map(|c| c.trim().parse::<f64>().unwrap_or(f64::NAN)).collect::<Vec<f64>>())
+            .map(|l| {
+                l.split(',')
+                    .map(|c| c.trim().parse::<f64>().unwrap_or(f64::NAN))
+                    .collect::<Vec<f64>>()
+            })
             .filter(|r| r.iter().any(|v| v.is_finite()))
             .collect();
         let (rpm, bar) = (2.0 * PI / 60.0, 1e5);
@@ -376,7 +403,10 @@ pub struct HandEha {
     laminar: [bool; 2],
     sparsity: Sparsity,
     /// Position of `(row, col)` in the CSC values.
-    pos: [[usize; N]; N],
+    pos: [[usize; N_EHAC]; N_EHAC],
+    form: Form,
+    m_piston: f64,
+    m_load: f64,
 }
 
 const PATTERN: &[(usize, &[usize])] = &[
@@ -399,6 +429,19 @@ const PATTERN: &[(usize, &[usize])] = &[
     (16, &[14, 15, 16]),
 ];
 
+/// Row 16 and the extra rows of [`Form::Ehac`] (replacing row 16 of `PATTERN`).
+const PATTERN_EHAC: &[(usize, &[usize])] = &[
+    (16, &[14, 15, 16, 17, 24]),
+    (17, &[17, 18]),
+    (18, &[18, 19]),
+    (19, &[19, 20]),
+    (20, &[20, 21]),
+    (21, &[21, 22]),
+    (22, &[22, 23]),
+    (23, &[16, 23]),
+    (24, &[16, 24]),
+];
+
 /// Intermediate values of the power electronics shared by several rows.
 struct Drive {
     /// Voltage commands before the limit, and their partials by (id, iq, w, xd, xq).
@@ -411,31 +454,50 @@ struct Drive {
 }
 
 impl HandEha {
-    fn new() -> Result<HandEha, String> {
-        let mut cells: Vec<(usize, usize)> = PATTERN.iter().flat_map(|&(r, cols)| cols.iter().map(move |&c| (r, c))).collect();
+    fn new(form: Form) -> Result<HandEha, String> {
+        let n = if form == Form::Rigid { N } else { N_EHAC };
+        let rows: Vec<(usize, &[usize])> = match form {
+            Form::Rigid => PATTERN.to_vec(),
+            Form::Ehac => PATTERN
+                .iter()
+                .filter(|(r, _)| *r != 16)
+                .chain(PATTERN_EHAC)
+                .copied()
+                .collect(),
+        };
+        let mut cells: Vec<(usize, usize)> = rows
+            .iter()
+            .flat_map(|&(r, cols)| cols.iter().map(move |&c| (r, c)))
+            .collect();
         cells.sort_by_key(|&(r, c)| (c, r));
-        let mut col_start = vec![0; N + 1];
-        let mut pos = [[usize::MAX; N]; N];
+        let mut col_start = vec![0; n + 1];
+        let mut pos = [[usize::MAX; N_EHAC]; N_EHAC];
         for (k, &(r, c)) in cells.iter().enumerate() {
             col_start[c + 1] += 1;
             pos[r][c] = k;
         }
-        for c in 0..N {
+        for c in 0..n {
             col_start[c + 1] += col_start[c];
         }
         let row_index = cells.iter().map(|&(r, _)| r).collect();
+        let mut p = P::new();
+        let (m_piston, m_load) = (4.19, 11.83);
+        p.mass = m_piston + m_load;
         Ok(HandEha {
-            p: P::new(),
+            p,
             map: PumpMap::load()?,
             disc: Discrete::default(),
             laminar: [true; 2],
             sparsity: Sparsity { col_start, row_index },
             pos,
+            form,
+            m_piston,
+            m_load,
         })
     }
 
     fn start(&self) -> Vec<f64> {
-        let mut y = vec![0.0; N];
+        let mut y = vec![0.0; self.size()];
         y[11] = 2e5;
         y[12] = 2e5;
         y[13] = self.p.x0;
@@ -451,7 +513,14 @@ impl HandEha {
         let a = p.kp_d * -id + xd - p.ff * p.pp_pe * w * p.lq_pe * iq;
         let b = p.kp_q * (iq_ref - iq) + xq + p.ff * p.pp_pe * w * (p.ld_pe * id + p.psi_pe);
         let scale = 1f64.min(p.v_max / (a * a + b * b + 1e-18).sqrt());
-        Drive { a, b, scale, vd: scale * a, vq: scale * b, iq_ref }
+        Drive {
+            a,
+            b,
+            scale,
+            vd: scale * a,
+            vq: scale * b,
+            iq_ref,
+        }
     }
 
     /// Darcy-Weisbach loss of line `l` at flow `q` and its derivative.
@@ -469,7 +538,10 @@ impl HandEha {
 
     fn elbow(&self, l: usize, q: f64) -> (f64, f64) {
         let vel = q / self.p.bend_area[l];
-        (self.p.bend[l] * vel * vel.abs(), 2.0 * self.p.bend[l] * vel.abs() / self.p.bend_area[l])
+        (
+            self.p.bend[l] * vel * vel.abs(),
+            2.0 * self.p.bend[l] * vel.abs() / self.p.bend_area[l],
+        )
     }
 
     /// Flow through a check valve from the tank into a line at pressure `pl`, and
@@ -479,7 +551,11 @@ impl HandEha {
         let dp = p.p_tank - pl;
         let xr = (dp - p.p_crack) / (p.p_open - p.p_crack);
         let x = xr.max(0.0).min(1.0);
-        let dx = if xr > 0.0 && xr < 1.0 { 1.0 / (p.p_open - p.p_crack) } else { 0.0 };
+        let dx = if xr > 0.0 && xr < 1.0 {
+            1.0 / (p.p_open - p.p_crack)
+        } else {
+            0.0
+        };
         let area = p.a_leak + (p.a_max - p.a_leak) * x;
         let s = (dp * dp + p.p_tr * p.p_tr).sqrt();
         let g = (2.0 / (p.rho_cv * s)).sqrt();
@@ -495,7 +571,10 @@ impl HandEha {
         let level = p.tau_c + (p.tau_s - p.tau_c) * e;
         let th = (w / p.w_th).tanh();
         let d_level = (p.tau_s - p.tau_c) * e * (-2.0 * w / (p.w_s * p.w_s));
-        (level * th + p.d_rot * w, d_level * th + level * (1.0 - th * th) / p.w_th + p.d_rot)
+        (
+            level * th + p.d_rot * w,
+            d_level * th + level * (1.0 - th * th) / p.w_th + p.d_rot,
+        )
     }
 
     fn tr_friction(&self, v: f64) -> (f64, f64) {
@@ -504,7 +583,10 @@ impl HandEha {
         let level = p.f_c + (p.f_s - p.f_c) * e;
         let th = (v / p.v_th).tanh();
         let d_level = (p.f_s - p.f_c) * e * (-2.0 * v / (p.v_s * p.v_s));
-        (level * th + p.d_tr * v, d_level * th + level * (1.0 - th * th) / p.v_th + p.d_tr)
+        (
+            level * th + p.d_tr * v,
+            d_level * th + level * (1.0 - th * th) / p.v_th + p.d_tr,
+        )
     }
 
     /// Root function of line `l`: `Re - Re_crit`.
@@ -523,7 +605,11 @@ impl HandEha {
             let e = x_set / p.error_unit - y[0] / p.error_unit;
             d.e = e;
             d.d = (pre.d + p.kd * p.nd * (e - pre.e)) / (1.0 + p.nd * p.ts);
-            d.i = if (pre.unlimited > p.u_max && e > 0.0) || (pre.unlimited < p.u_min && e < 0.0) { pre.i } else { pre.i + p.ki * p.ts * e };
+            d.i = if (pre.unlimited > p.u_max && e > 0.0) || (pre.unlimited < p.u_min && e < 0.0) {
+                pre.i
+            } else {
+                pre.i + p.ki * p.ts * e
+            };
             d.unlimited = p.kp * e + d.i + d.d;
             d.u = d.unlimited.max(p.u_min).min(p.u_max);
             let e_w = y[1] - y[2];
@@ -561,11 +647,14 @@ fn gaussian(seed: f64, index: f64) -> f64 {
 
 impl DaeSystem for HandEha {
     fn size(&self) -> usize {
-        N
+        match self.form {
+            Form::Rigid => N,
+            Form::Ehac => N_EHAC,
+        }
     }
 
     fn differential(&self) -> Vec<bool> {
-        vec![true; N]
+        (0..self.size()).map(|k| k < N).collect()
     }
 
     fn residual(&mut self, _t: f64, y: &[f64], yp: &[f64], f: &mut [f64]) {
@@ -603,7 +692,21 @@ impl DaeSystem for HandEha {
         f[14] = (p.v0_a + p.area * s) * yp[14] - p.beta * (q_a - p.area * v);
         f[15] = (p.v0_b + p.area * (p.stroke - s)) * yp[15] - p.beta * (q_b + p.area * v);
         let (fr, _) = self.tr_friction(v);
-        f[16] = p.mass * yp[16] - (p_ca * p.area - p_cb * p.area - fr);
+        match self.form {
+            Form::Rigid => f[16] = p.mass * yp[16] - (p_ca * p.area - p_cb * p.area - fr),
+            Form::Ehac => {
+                let (hcf, rf, la, dlv, ddls, ddrs, ddps, ap) = (y[17], y[18], y[19], y[20], y[21], y[22], y[23], y[24]);
+                f[16] = self.m_piston * ap - (p_ca * p.area - p_cb * p.area - fr + hcf);
+                f[17] = -rf + hcf;
+                f[18] = self.m_load * la + rf;
+                f[19] = la - dlv;
+                f[20] = dlv - ddls;
+                f[21] = ddrs - ddls;
+                f[22] = ddrs - ddps;
+                f[23] = yp[16] - ddps;
+                f[24] = ap - yp[16];
+            }
+        }
     }
 
     fn jacobian_sparsity(&self) -> &Sparsity {
@@ -626,12 +729,28 @@ impl DaeSystem for HandEha {
         // The drive: partials of a, b over (xd, xq, id, iq, w) = columns 3, 4, 6, 7, 8.
         let dr = self.drive(y);
         let cols = [3usize, 4, 6, 7, 8];
-        let da = [1.0, 0.0, -p.kp_d, -p.ff * p.pp_pe * w * p.lq_pe, -p.ff * p.pp_pe * p.lq_pe * iq];
-        let db = [0.0, 1.0, p.ff * p.pp_pe * w * p.ld_pe, -p.kp_q, p.ff * p.pp_pe * (p.ld_pe * id + p.psi_pe)];
+        let da = [
+            1.0,
+            0.0,
+            -p.kp_d,
+            -p.ff * p.pp_pe * w * p.lq_pe,
+            -p.ff * p.pp_pe * p.lq_pe * iq,
+        ];
+        let db = [
+            0.0,
+            1.0,
+            p.ff * p.pp_pe * w * p.ld_pe,
+            -p.kp_q,
+            p.ff * p.pp_pe * (p.ld_pe * id + p.psi_pe),
+        ];
         let rho2 = dr.a * dr.a + dr.b * dr.b + 1e-18;
         let rho = rho2.sqrt();
         let limited = p.v_max / rho < 1.0;
-        let (ds_da, ds_db) = if limited { (-p.v_max * dr.a / (rho2 * rho), -p.v_max * dr.b / (rho2 * rho)) } else { (0.0, 0.0) };
+        let (ds_da, ds_db) = if limited {
+            (-p.v_max * dr.a / (rho2 * rho), -p.v_max * dr.b / (rho2 * rho))
+        } else {
+            (0.0, 0.0)
+        };
         let (kd, kq) = (p.ki_c / p.kp_d, p.ki_c / p.kp_q);
         for k in 0..5 {
             let ds = ds_da * da[k] + ds_db * db[k];
@@ -707,9 +826,32 @@ impl DaeSystem for HandEha {
         set(15, 10, -p.beta);
         set(15, 16, -p.beta * p.area);
         let (_, dfv) = self.tr_friction(v);
-        set(16, 16, cj * p.mass + dfv);
         set(16, 14, -p.area);
         set(16, 15, p.area);
+        match self.form {
+            Form::Rigid => set(16, 16, cj * p.mass + dfv),
+            Form::Ehac => {
+                set(16, 16, dfv);
+                set(16, 17, -1.0);
+                set(16, 24, self.m_piston);
+                set(17, 17, 1.0);
+                set(17, 18, -1.0);
+                set(18, 18, 1.0);
+                set(18, 19, self.m_load);
+                set(19, 19, 1.0);
+                set(19, 20, -1.0);
+                set(20, 20, 1.0);
+                set(20, 21, -1.0);
+                set(21, 21, -1.0);
+                set(21, 22, 1.0);
+                set(22, 22, 1.0);
+                set(22, 23, -1.0);
+                set(23, 16, cj);
+                set(23, 23, -1.0);
+                set(24, 16, -cj);
+                set(24, 24, 1.0);
+            }
+        }
     }
 
     fn root_count(&self) -> usize {
@@ -733,7 +875,7 @@ pub struct HandResult {
 }
 
 fn options() -> IdaOptions {
-    IdaOptions { rtol: RTOL, atol: RTOL * 1e-2, linear_solver: LinearSolverKind::Auto, suppress_algebraic: true, ..IdaOptions::default() }
+    crate::rc::ida_options(RTOL)
 }
 
 struct Clock {
@@ -769,7 +911,11 @@ impl Run {
     }
 
     fn next_time_event(&self, after: f64) -> Option<f64> {
-        self.clocks.iter().map(Clock::due).filter(|&t| t > after).fold(None, |acc: Option<f64>, t| Some(acc.map_or(t, |a| a.min(t))))
+        self.clocks
+            .iter()
+            .map(Clock::due)
+            .filter(|&t| t > after)
+            .fold(None, |acc: Option<f64>, t| Some(acc.map_or(t, |a| a.min(t))))
     }
 
     fn arm(&mut self, after: f64, t_end: f64) -> Result<(), String> {
@@ -785,6 +931,30 @@ impl Run {
     fn relations_at(&self, y: &[f64]) -> [bool; 2] {
         let sys = self.ida.system();
         [sys.reynolds_margin(0, y) < 0.0, sys.reynolds_margin(1, y) < 0.0]
+    }
+
+    /// `ehac::init::algebraic_derivatives`: for [`Form::Ehac`], the derivatives of
+    /// the algebraic unknowns by a forward difference of two consistent points.
+    fn algebraic_derivatives(&mut self, t: f64, interval: f64) -> Result<(), String> {
+        if self.ida.system().form == Form::Rigid {
+            return Ok(());
+        }
+        let (y, mut yp) = (self.ida.y().to_vec(), self.ida.yp().to_vec());
+        let delta = 1e-7 * interval.max(1e-9);
+        let ahead: Vec<f64> = y
+            .iter()
+            .zip(&yp)
+            .enumerate()
+            .map(|(k, (v, d))| if k < N { v + delta * d } else { *v })
+            .collect();
+        self.ida.reinit(t + delta, &ahead, &yp).map_err(err)?;
+        if self.ida.calc_ic(t + delta + interval.min(1e-3)).is_ok() {
+            let later = self.ida.y().to_vec();
+            for k in N..y.len() {
+                yp[k] = (later[k] - y[k]) / delta;
+            }
+        }
+        self.ida.reinit(t, &y, &yp).map_err(err)
     }
 
     fn handle_event(&mut self, t: f64, roots: Option<&[i32]>, record_before: bool) -> Result<(), String> {
@@ -812,13 +982,16 @@ impl Run {
         }
         if ticking.iter().any(|&x| x) {
             let y = self.ida.y().to_vec();
-            self.ida.system_mut().tick(t, &y, ticking[0], [ticking[1], ticking[2], ticking[3]]);
+            self.ida
+                .system_mut()
+                .tick(t, &y, ticking[0], [ticking[1], ticking[2], ticking[3]]);
         }
         for _ in 0..20 {
             let (y, yp) = (self.ida.y().to_vec(), self.ida.yp().to_vec());
             self.ida.reinit(t, &y, &yp).map_err(err)?;
             let step = INTERVAL.min(1e-3 * INTERVAL.max(t.abs()).max(1e-9)).max(1e-12);
             self.ida.calc_ic(t + step).map_err(err)?;
+            self.algebraic_derivatives(t, INTERVAL)?;
             let (y, yp) = (self.ida.y().to_vec(), self.ida.yp().to_vec());
             let now = self.relations_at(&y);
             let h = 1e-6 * INTERVAL;
@@ -841,18 +1014,27 @@ impl Run {
     }
 }
 
-fn run(t_end: f64) -> Result<Run, String> {
-    let sys = HandEha::new()?;
+fn run(form: Form, t_end: f64) -> Result<Run, String> {
+    let sys = HandEha::new(form)?;
     let y0 = sys.start();
-    let yp0 = vec![0.0; N];
+    let yp0 = vec![0.0; y0.len()];
     let p = sys.p.clone();
     let mut r = Run {
         ida: Ida::new(sys, 0.0, &y0, &yp0, &options()).map_err(err)?,
         clocks: [
             Clock { period: p.ts, next: 0 },
-            Clock { period: p.noise_ts[0], next: 0 },
-            Clock { period: p.noise_ts[1], next: 0 },
-            Clock { period: p.noise_ts[2], next: 0 },
+            Clock {
+                period: p.noise_ts[0],
+                next: 0,
+            },
+            Clock {
+                period: p.noise_ts[1],
+                next: 0,
+            },
+            Clock {
+                period: p.noise_ts[2],
+                next: 0,
+            },
         ],
         events: 0,
         time: Vec::new(),
@@ -869,6 +1051,7 @@ fn run(t_end: f64) -> Result<Run, String> {
         }
         r.ida.system_mut().laminar = now;
     }
+    r.algebraic_derivatives(0.0, INTERVAL.min(t_end))?;
     // Every clock ticks at the start: an initial event.
     r.handle_event(0.0, None, false)?;
     let steps = (t_end / INTERVAL).round().max(1.0) as usize;
@@ -904,30 +1087,42 @@ fn run(t_end: f64) -> Result<Run, String> {
     Ok(r)
 }
 
-pub fn simulate() -> Result<HandResult, String> {
-    let r = run(T_END)?;
+pub fn simulate(form: Form) -> Result<HandResult, String> {
+    let r = run(form, T_END)?;
     let last = r.rows.last().copied().unwrap_or([f64::NAN; 4]);
-    let finals = ["eha.x", "eha.n", "eha.p_a", "eha.p_b"].iter().zip(last).map(|(n, v)| (n.to_string(), v)).collect();
-    Ok(HandResult { stats: r.ida.stats(), events: r.events, finals, rows: r.rows.len(), time: r.time, signals: r.rows })
+    let finals = ["eha.x", "eha.n", "eha.p_a", "eha.p_b"]
+        .iter()
+        .zip(last)
+        .map(|(n, v)| (n.to_string(), v))
+        .collect();
+    Ok(HandResult {
+        stats: r.ida.stats(),
+        events: r.events,
+        finals,
+        rows: r.rows.len(),
+        time: r.time,
+        signals: r.rows,
+    })
 }
 
 /// The integrator at `t`, after the event there, for evaluation loops.
-pub fn fixed_state(t: f64) -> Result<Ida<HandEha>, String> {
-    Ok(run(t)?.ida)
+pub fn fixed_state(form: Form, t: f64) -> Result<Ida<HandEha>, String> {
+    Ok(run(form, t)?.ida)
 }
 
 /// Largest relative deviation of the analytic Jacobian from central differences
 /// of the residual at the state of `t`, with the (row, col) where it occurs.
-pub fn check_jacobian(t: f64) -> Result<(f64, usize, usize, f64, f64), String> {
-    let mut ida = fixed_state(t)?;
+pub fn check_jacobian(form: Form, t: f64) -> Result<(f64, usize, usize, f64, f64), String> {
+    let mut ida = fixed_state(form, t)?;
+    let n = ida.system().size();
     let (t, y, yp) = (ida.t(), ida.y().to_vec(), ida.yp().to_vec());
     let sys = ida.system_mut();
     let cj = 1e4;
     let mut jac = vec![0.0; sys.sparsity.nnz()];
     sys.jacobian(t, &y, &yp, cj, &mut jac);
     let mut worst = (0.0, 0, 0, 0.0, 0.0);
-    let (mut fp, mut fm) = (vec![0.0; N], vec![0.0; N]);
-    for c in 0..N {
+    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+    for c in 0..n {
         let h = 1e-7 * y[c].abs().max(1e-3);
         let (mut yu, mut ypu) = (y.clone(), yp.clone());
         yu[c] += h;
@@ -936,9 +1131,13 @@ pub fn check_jacobian(t: f64) -> Result<(f64, usize, usize, f64, f64), String> {
         yu[c] -= 2.0 * h;
         ypu[c] -= 2.0 * cj * h;
         sys.residual(t, &yu, &ypu, &mut fm);
-        for r in 0..N {
+        for r in 0..n {
             let fd = (fp[r] - fm[r]) / (2.0 * h);
-            let an = if sys.pos[r][c] == usize::MAX { 0.0 } else { jac[sys.pos[r][c]] };
+            let an = if sys.pos[r][c] == usize::MAX {
+                0.0
+            } else {
+                jac[sys.pos[r][c]]
+            };
             let dev = (fd - an).abs() / (fd.abs().max(an.abs()).max(1e-6));
             let _ = ();
             if dev > worst.0 && (fd - an).abs() > 1e-9 {

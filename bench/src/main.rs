@@ -41,13 +41,25 @@ fn main() {
         return;
     }
     let quick = args.iter().any(|a| a == "--quick");
-    if let Some(t) = args.iter().position(|a| a == "--timeout").and_then(|i| args.get(i + 1)).and_then(|t| t.parse().ok()) {
+    if let Some(t) = args
+        .iter()
+        .position(|a| a == "--timeout")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|t| t.parse().ok())
+    {
         TIMEOUT.store(t, std::sync::atomic::Ordering::Relaxed);
     } else if quick {
         TIMEOUT.store(300, std::sync::atomic::Ordering::Relaxed);
     }
     let sizes: Vec<usize> = match args.iter().position(|a| a == "--sizes") {
-        Some(i) => args.get(i + 1).map(|s| s.split(',').filter_map(|x| x.trim().replace('_', "").parse().ok()).collect()).unwrap_or_default(),
+        Some(i) => args
+            .get(i + 1)
+            .map(|s| {
+                s.split(',')
+                    .filter_map(|x| x.trim().replace('_', "").parse().ok())
+                    .collect()
+            })
+            .unwrap_or_default(),
         None if quick => vec![10, 100, 1000],
         None => vec![10, 100, 1000, 10_000, 100_000],
     };
@@ -77,11 +89,6 @@ fn reps_for(n: usize, quick: bool) -> usize {
     }
 }
 
-/// Whether the hand-written EHA baseline exists.
-pub fn eha_hand_available() -> bool {
-    eha_hand::AVAILABLE
-}
-
 /// Seconds a child may run before it is killed and its measurement reported as
 /// missing (`--timeout`; a compile that grows quadratically must not hang the run).
 static TIMEOUT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1200);
@@ -93,7 +100,12 @@ fn run_child(args: &[String]) -> Report {
     let start = std::time::Instant::now();
     eprint!("  [child] {} ...", args.join(" "));
     let mut r = Report::default();
-    let spawned = Command::new(exe).arg("--child").args(args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn();
+    let spawned = Command::new(exe)
+        .arg("--child")
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn();
     let mut child = match spawned {
         Ok(c) => c,
         Err(e) => {
@@ -128,7 +140,10 @@ fn run_child(args: &[String]) -> Report {
     r = Report::parse(&out);
     match status {
         Some(s) if s.success() => {}
-        Some(s) => r.set("error", format!("child exited with {s}: {}", err.lines().last().unwrap_or(""))),
+        Some(s) => r.set(
+            "error",
+            format!("child exited with {s}: {}", err.lines().last().unwrap_or("")),
+        ),
         None => r.set("error", format!("timed out after {} s (--timeout)", limit.as_secs())),
     }
     eprintln!(" {:.1} s", start.elapsed().as_secs_f64());
@@ -157,8 +172,11 @@ fn callgrind_per_call(args: &[&str], few: usize, many: usize) -> Option<f64> {
 
 fn parent(sizes: &[usize], o: &ParentOptions) {
     println!("ehac-bench: ehac against hand-written DaeSystem code, one run on this machine");
-    println!("  cores: {}, build: release; times are medians of repeated runs (other processes may load the machine)", std::thread::available_parallelism().map_or(0, |n| n.get()));
-    println!("  IDA settings for both: rtol = experiment tolerance, atol = rtol * 1e-2, suppress_algebraic, Auto linear solver (dense <= 40 unknowns, KLU above)");
+    println!(
+        "  cores: {}, build: release; times are medians of repeated runs (other processes may load the machine)",
+        std::thread::available_parallelism().map_or(0, |n| n.get())
+    );
+    println!("  IDA settings for both: rtol = experiment tolerance, atol = rtol * 1e-2, Auto linear solver (dense <= 40 unknowns, KLU above), as ehac::sim passes them");
     if o.rc && !sizes.is_empty() {
         let mut rows: Vec<(usize, Report)> = Vec::new();
         for &n in sizes {
@@ -201,12 +219,27 @@ fn parent(sizes: &[usize], o: &ParentOptions) {
         }
         let me = run_child(&["eha-mem".into(), "ehac".into()]);
         let mh = run_child(&["eha-mem".into(), "hand".into()]);
+        let md = run_child(&["eha-mem".into(), "hand25".into()]);
         r.set("mem.ehac.hwm_kib", me.s("hwm_kib"));
         r.set("mem.ehac.base_kib", me.s("base_kib"));
         r.set("mem.hand.hwm_kib", mh.s("hwm_kib"));
         r.set("mem.hand.base_kib", mh.s("base_kib"));
+        r.set("mem.hand25.hwm_kib", md.s("hwm_kib"));
+        for e in [me.0.get("error"), mh.0.get("error"), md.0.get("error")]
+            .into_iter()
+            .flatten()
+        {
+            r.set("error.mem", e);
+        }
         if o.callgrind {
-            for (which, kind) in [("ehac", "res"), ("hand", "res"), ("ehac", "jac"), ("hand", "jac")] {
+            for (which, kind) in [
+                ("ehac", "res"),
+                ("hand", "res"),
+                ("hand25", "res"),
+                ("ehac", "jac"),
+                ("hand", "jac"),
+                ("hand25", "jac"),
+            ] {
                 if let Some(ir) = callgrind_per_call(&["eval", "eha", which, "0", kind], 1000, 21000) {
                     r.set(&format!("ir.{which}.{kind}"), ir);
                 }
@@ -273,7 +306,10 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
     }
     println!();
     println!("-- system after compilation --");
-    println!("{:>7} {:>9} {:>8} {:>8} {:>7} {:>10} {:>10} {:>7}", "N", "flat eqs", "unknowns", "states", "nnz", "res ops", "jac ops", "solver");
+    println!(
+        "{:>7} {:>9} {:>8} {:>8} {:>7} {:>10} {:>10} {:>7}",
+        "N", "flat eqs", "unknowns", "states", "nnz", "res ops", "jac ops", "solver"
+    );
     for (n, r) in rows {
         println!(
             "{:>7} {:>9} {:>8} {:>8} {:>7} {:>10} {:>10} {:>7}",
@@ -289,7 +325,10 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
     }
     println!();
     println!("-- evaluation on a fixed state (t = STOP/10), calls per second --");
-    println!("{:>7} {:>11} {:>11} {:>6} {:>11} {:>11} {:>6} {:>10} {:>10}", "N", "res ehac", "res hand", "ratio", "jac ehac", "jac hand", "ratio", "ns/unk res", "ns/nnz jac");
+    println!(
+        "{:>7} {:>11} {:>11} {:>6} {:>11} {:>11} {:>6} {:>10} {:>10}",
+        "N", "res ehac", "res hand", "ratio", "jac ehac", "jac hand", "ratio", "ns/unk res", "ns/nnz jac"
+    );
     for (n, r) in rows {
         println!(
             "{:>7} {:>11} {:>11} {:>6.2} {:>11} {:>11} {:>6.2} {:>10.2} {:>10.2}",
@@ -307,7 +346,10 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
     if callgrind {
         println!();
         println!("-- instructions per evaluation (valgrind --tool=callgrind, difference of two call counts) --");
-        println!("{:>7} {:>12} {:>12} {:>6} {:>12} {:>12} {:>6}", "N", "res ehac", "res hand", "ratio", "jac ehac", "jac hand", "ratio");
+        println!(
+            "{:>7} {:>12} {:>12} {:>6} {:>12} {:>12} {:>6}",
+            "N", "res ehac", "res hand", "ratio", "jac ehac", "jac hand", "ratio"
+        );
         for (n, r) in rows.iter().filter(|(_, r)| r.0.contains_key("ir.ehac.res")) {
             println!(
                 "{:>7} {:>12.0} {:>12.0} {:>6.2} {:>12.0} {:>12.0} {:>6.2}",
@@ -323,7 +365,10 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
     }
     println!();
     println!("-- whole simulation (ehac: Model::simulate incl. initialization and output tape; hand: Ida directly) --");
-    println!("{:>7} {:>11} {:>11} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>10}", "N", "ehac [ms]", "hand [ms]", "ratio", "steps", "res", "jac", "steps h", "res h", "jac h", "max |dv|");
+    println!(
+        "{:>7} {:>11} {:>11} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>10}",
+        "N", "ehac [ms]", "hand [ms]", "ratio", "steps", "res", "jac", "steps h", "res h", "jac h", "max |dv|"
+    );
     for (n, r) in rows {
         println!(
             "{:>7} {:>11} {:>11} {:>6.2} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>10.1e}",
@@ -342,7 +387,10 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
     }
     println!();
     println!("-- compile time and memory (peak RSS VmHWM of a child that compiles and simulates once; base: before compiling) --");
-    println!("{:>7} {:>13} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}", "N", "compile [ms]", "ms/stage", "ehac MiB", "ehac base", "hand MiB", "hand base", "KiB/stage");
+    println!(
+        "{:>7} {:>13} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "N", "compile [ms]", "ms/stage", "ehac MiB", "ehac base", "hand MiB", "hand base", "KiB/stage"
+    );
     for (n, r) in rows {
         let net = r.f("mem.ehac.hwm_kib") - r.f("mem.ehac.base_kib");
         println!(
@@ -359,7 +407,10 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
     }
     println!();
     println!("-- compiler stages [ms] (one compilation, library built by the bench: parse = stdlib + model text) --");
-    println!("{:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}", "N", "parse", "flatten", "alias", "structure", "lower", "sum", "Model::");
+    println!(
+        "{:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "N", "parse", "flatten", "alias", "structure", "lower", "sum", "Model::"
+    );
     for (n, r) in rows {
         println!(
             "{:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
@@ -376,15 +427,35 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
     if rows.len() > 1 {
         println!();
         println!("-- growth: log-log slope between neighbouring N (1.00 = linear, > 1.15 flagged super-linear) --");
-        println!("{:>15} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8}", "N", "parse", "flatten", "alias", "structure", "lower", "compile", "sim", "memory");
+        println!(
+            "{:>15} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8}",
+            "N", "parse", "flatten", "alias", "structure", "lower", "compile", "sim", "memory"
+        );
         let mut flagged = Vec::new();
         for w in rows.windows(2) {
             let ((n0, a), (n1, b)) = (&w[0], &w[1]);
-            let keys = ["stage.parse", "stage.flatten", "stage.alias", "stage.structure", "stage.lower", "compile", "sim.ehac"];
+            let keys = [
+                "stage.parse",
+                "stage.flatten",
+                "stage.alias",
+                "stage.structure",
+                "stage.lower",
+                "compile",
+                "sim.ehac",
+            ];
             let mut cells: Vec<String> = keys.iter().map(|k| slope(*n0, a.f(k), *n1, b.f(k))).collect();
             let net = |r: &Report| r.f("mem.ehac.hwm_kib") - r.f("mem.ehac.base_kib");
             cells.push(slope(*n0, net(a), *n1, net(b)));
-            let names = ["parse", "flatten", "alias", "structure", "lower", "compile", "sim", "memory"];
+            let names = [
+                "parse",
+                "flatten",
+                "alias",
+                "structure",
+                "lower",
+                "compile",
+                "sim",
+                "memory",
+            ];
             if *n0 >= 1000 {
                 for (c, name) in cells.iter().zip(names) {
                     if c.parse::<f64>().is_ok_and(|s| s > 1.15) {
@@ -419,15 +490,25 @@ fn print_eha(r: &Report, callgrind: bool) {
     println!();
     println!("== 2. EHA inertia-load step (examples/eha/inertia.eham, 0.5 s, tolerance 1e-6) ==");
     print_errors("EHA", r);
-    let hand = r.0.contains_key("sim.hand");
     println!(
-        "   ehac system: {} unknowns ({} states), {} Jacobian nonzeros, residual tape {} ops, Jacobian tape {} ops; hand-written: {}",
+        "   ehac: {} unknowns ({} states), {} Jacobian nonzeros, residual tape {} ops, Jacobian tape {} ops",
         r.s("unknowns"),
         r.s("states"),
         r.s("nnz"),
         r.s("residual_ops"),
         r.s("jacobian_ops"),
-        if hand { format!("{} unknowns ({} states), {} nonzeros", r.s("hand.unknowns"), r.s("hand.states"), r.s("hand.nnz")) } else { "MISSING".into() }
+    );
+    println!(
+        "   hand: the minimal model, piston and load one rigid body: {} unknowns ({} states), {} nonzeros",
+        r.s("hand.unknowns"),
+        r.s("hand.states"),
+        r.s("hand.nnz")
+    );
+    println!(
+        "   hand25: ehac's DAE row for row in native code (two masses, 8 algebraic unknowns, ehac's event steps): {} unknowns ({} states), {} nonzeros",
+        r.s("hand25.unknowns"),
+        r.s("hand25.states"),
+        r.s("hand25.nnz")
     );
     println!(
         "   compile: {} ms (Model::compile_file, median); stages: parse {} flatten {} alias {} structure {} lower {} ms",
@@ -438,33 +519,110 @@ fn print_eha(r: &Report, callgrind: bool) {
         ms(r.f("stage.structure")),
         ms(r.f("stage.lower"))
     );
-    println!("{:>22} {:>12} {:>12} {:>7}", "", "ehac", "hand", "ratio");
-    let line = |label: &str, a: String, b: String, ratio: f64| {
-        println!("{:>22} {:>12} {:>12} {:>7.2}", label, a, b, ratio);
+    println!(
+        "{:>22} {:>12} {:>12} {:>11} {:>12} {:>12}",
+        "", "ehac", "hand", "ehac/hand", "hand25", "ehac/hand25"
+    );
+    let line = |label: &str, a: String, b: String, ratio: f64, c: String, ratio25: f64| {
+        let r25 = if ratio25.is_finite() {
+            format!("{ratio25:.2}")
+        } else {
+            "-".into()
+        };
+        println!(
+            "{:>22} {:>12} {:>12} {:>11.2} {:>12} {:>12}",
+            label, a, b, ratio, c, r25
+        );
     };
-    line("residual evals/s", rate_text(r.f("res.ehac")), rate_text(r.f("res.hand")), r.f("res.ratio"));
-    line("Jacobian evals/s", rate_text(r.f("jac.ehac")), rate_text(r.f("jac.hand")), r.f("jac.ratio"));
+    // Rates: the pair ratios are per-round medians (ehac / hand, hand25 / hand).
+    let (rr, jr) = (r.f("res.ratio"), r.f("jac.ratio"));
+    line(
+        "residual evals/s",
+        rate_text(r.f("res.ehac")),
+        rate_text(r.f("res.hand")),
+        rr,
+        rate_text(r.f("res.hand25")),
+        rr / r.f("res.ratio25"),
+    );
+    line(
+        "Jacobian evals/s",
+        rate_text(r.f("jac.ehac")),
+        rate_text(r.f("jac.hand")),
+        jr,
+        rate_text(r.f("jac.hand25")),
+        jr / r.f("jac.ratio25"),
+    );
     if callgrind {
-        line("instr./residual", format!("{:.0}", r.f("ir.ehac.res")), format!("{:.0}", r.f("ir.hand.res")), r.f("ir.ehac.res") / r.f("ir.hand.res"));
-        line("instr./Jacobian", format!("{:.0}", r.f("ir.ehac.jac")), format!("{:.0}", r.f("ir.hand.jac")), r.f("ir.ehac.jac") / r.f("ir.hand.jac"));
+        let ir = |w: &str, k: &str| r.f(&format!("ir.{w}.{k}"));
+        for (label, k) in [("instr./residual", "res"), ("instr./Jacobian", "jac")] {
+            line(
+                label,
+                format!("{:.0}", ir("ehac", k)),
+                format!("{:.0}", ir("hand", k)),
+                ir("ehac", k) / ir("hand", k),
+                format!("{:.0}", ir("hand25", k)),
+                ir("ehac", k) / ir("hand25", k),
+            );
+        }
     }
-    line("simulation [ms]", ms(r.f("sim.ehac")), ms(r.f("sim.hand")), r.f("sim.ratio"));
-    for key in ["steps", "residual_evals", "jacobian_evals", "root_evals", "events"] {
-        line(key, r.s(&format!("ehac.{key}")).to_string(), r.s(&format!("hand.{key}")).to_string(), r.f(&format!("ehac.{key}")) / r.f(&format!("hand.{key}")));
+    line(
+        "simulation [ms]",
+        ms(r.f("sim.ehac")),
+        ms(r.f("sim.hand")),
+        r.f("sim.ratio"),
+        ms(r.f("sim.hand25")),
+        r.f("sim.ratio25"),
+    );
+    for key in [
+        "steps",
+        "residual_evals",
+        "jacobian_evals",
+        "root_evals",
+        "events",
+        "rows",
+    ] {
+        let v = |w: &str| r.f(&format!("{w}.{key}"));
+        line(
+            key,
+            r.s(&format!("ehac.{key}")).to_string(),
+            r.s(&format!("hand.{key}")).to_string(),
+            v("ehac") / v("hand"),
+            r.s(&format!("hand25.{key}")).to_string(),
+            v("ehac") / v("hand25"),
+        );
     }
-    line("pump map eval [ns]", format!("{:.0}", r.f("table.ehac_ns")), format!("{:.0}", r.f("table.hand_ns")), r.f("table.ehac_ns") / r.f("table.hand_ns"));
-    line("peak memory [MiB]", mib(r.f("mem.ehac.hwm_kib")), mib(r.f("mem.hand.hwm_kib")), r.f("mem.ehac.hwm_kib") / r.f("mem.hand.hwm_kib"));
-    if hand {
-        println!("   agreement at t = 0.5 s: {}", r.s("agreement"));
-        println!("   largest deviation over the run, relative to the signal's peak: {}", r.s("trajectory_deviation"));
-    }
+    line(
+        "pump map eval [ns]",
+        format!("{:.0}", r.f("table.ehac_ns")),
+        format!("{:.0}", r.f("table.hand_ns")),
+        r.f("table.ehac_ns") / r.f("table.hand_ns"),
+        "".into(),
+        f64::NAN,
+    );
+    let m = |w: &str| r.f(&format!("mem.{w}.hwm_kib"));
+    line(
+        "peak memory [MiB]",
+        mib(m("ehac")),
+        mib(m("hand")),
+        m("ehac") / m("hand"),
+        mib(m("hand25")),
+        m("ehac") / m("hand25"),
+    );
+    println!("   agreement at t = 0.5 s: {}", r.s("agreement"));
+    println!(
+        "   largest deviation over the run, relative to the signal's peak: hand {}; hand25 {}",
+        r.s("trajectory_deviation"),
+        r.s("trajectory_deviation25")
+    );
 }
 
 // ---------------------------------------------------------------------------------
 // Children
 
 fn arg<T: std::str::FromStr>(args: &[String], i: usize) -> Result<T, String> {
-    args.get(i).and_then(|s| s.parse().ok()).ok_or_else(|| format!("argument {i} missing or malformed: {args:?}"))
+    args.get(i)
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| format!("argument {i} missing or malformed: {args:?}"))
 }
 
 fn child(args: &[String], r: &mut Report) -> Result<(), String> {
@@ -486,9 +644,14 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
         Some("eha-mem") => eha::mem_child(args.get(1).map_or("", String::as_str), r),
         Some("eval") => eval_child(args, r),
         Some("eha-check") => {
-            for t in [0.001, 0.0015, 0.002, 0.003, 0.005, 0.01, 0.05, 0.1, 0.25] {
-                let (dev, row, col, fd, an) = eha_hand::check_jacobian(t)?;
-                r.set(&format!("jacobian_fd_deviation_t{t}"), format!("{dev:.2e} at ({row}, {col}): differences {fd:.6e}, analytic {an:.6e}"));
+            for form in [eha_hand::Form::Rigid, eha_hand::Form::Ehac] {
+                for t in [0.001, 0.0015, 0.002, 0.003, 0.005, 0.01, 0.05, 0.1, 0.25] {
+                    let (dev, row, col, fd, an) = eha_hand::check_jacobian(form, t)?;
+                    r.set(
+                        &format!("{form:?}.jacobian_fd_deviation_t{t}"),
+                        format!("{dev:.2e} at ({row}, {col}): differences {fd:.6e}, analytic {an:.6e}"),
+                    );
+                }
             }
             Ok(())
         }
@@ -507,7 +670,14 @@ pub(crate) fn stats_into(r: &mut Report, prefix: &str, s: &SolverStats) {
 
 /// Integrates `sys` from its start to `t_fix` (no event handling) and returns the
 /// integrator holding it, for evaluation loops at a realistic state.
-fn at_fixed_state<S: DaeSystem>(sys: S, y0: &[f64], yp0: &[f64], rtol: f64, t_first: f64, t_fix: f64) -> Result<Ida<S>, String> {
+fn at_fixed_state<S: DaeSystem>(
+    sys: S,
+    y0: &[f64],
+    yp0: &[f64],
+    rtol: f64,
+    t_first: f64,
+    t_fix: f64,
+) -> Result<Ida<S>, String> {
     let mut ida = Ida::new(sys, 0.0, y0, yp0, &rc::ida_options(rtol)).map_err(|e| e.to_string())?;
     ida.calc_ic(t_first).map_err(|e| e.to_string())?;
     ida.step_to(t_fix).map_err(|e| e.to_string())?;
@@ -552,13 +722,24 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
     let ts = TapeSystem::new(compiled, model.parameter_values());
     let (y0, yp0) = ts.start();
     let mut ida_e = at_fixed_state(ts, &y0, &yp0, rc::TOLERANCE, t_first, t_fix)?;
-    let mut ida_h = at_fixed_state(rc::Ladder::new(n), &vec![0.0; n], &vec![0.0; n], rc::TOLERANCE, t_first, t_fix)?;
+    let mut ida_h = at_fixed_state(
+        rc::Ladder::new(n),
+        &vec![0.0; n],
+        &vec![0.0; n],
+        rc::TOLERANCE,
+        t_first,
+        t_fix,
+    )?;
     let (ye, ype) = (ida_e.y().to_vec(), ida_e.yp().to_vec());
     let (yh, yph) = (ida_h.y().to_vec(), ida_h.yp().to_vec());
     // The same physical state: ehac's column `ck.v` against the hand-written v_k.
     let mut state_dev: f64 = 0.0;
     for (k, name) in compiled.column_names.iter().enumerate() {
-        if let Some(j) = name.strip_prefix('c').and_then(|s| s.strip_suffix(".v")).and_then(|s| s.parse::<usize>().ok()) {
+        if let Some(j) = name
+            .strip_prefix('c')
+            .and_then(|s| s.strip_suffix(".v"))
+            .and_then(|s| s.parse::<usize>().ok())
+        {
             state_dev = state_dev.max((ye[k] - yh[j - 1]).abs());
         }
     }
@@ -607,7 +788,10 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
     drop(ida_h);
 
     // Whole simulations, alternating.
-    let options = ehac::SimOptions { outputs: rc_outputs(n), ..Default::default() };
+    let options = ehac::SimOptions {
+        outputs: rc_outputs(n),
+        ..Default::default()
+    };
     let (mut te, mut th, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
     let mut last = None;
     for _ in 0..reps {
@@ -644,7 +828,12 @@ fn rc_mem(which: &str, n: usize, r: &mut Report) -> Result<(), String> {
             let model = rc_compile(&text)?;
             drop(text);
             r.set("after_compile_kib", vm_kib("VmHWM"));
-            let res = model.simulate(&ehac::SimOptions { outputs: rc_outputs(n), ..Default::default() }).map_err(|e| e.render())?;
+            let res = model
+                .simulate(&ehac::SimOptions {
+                    outputs: rc_outputs(n),
+                    ..Default::default()
+                })
+                .map_err(|e| e.render())?;
             keep(&res);
         }
         "hand" => {
@@ -660,7 +849,11 @@ fn rc_mem(which: &str, n: usize, r: &mut Report) -> Result<(), String> {
 /// `eval rc|eha ehac|hand N res|jac ITERS`: exactly ITERS evaluations at the fixed
 /// state, for instruction counting under callgrind.
 fn eval_child(args: &[String], r: &mut Report) -> Result<(), String> {
-    let (problem, which, kind) = (args.get(1).map_or("", String::as_str), args.get(2).map_or("", String::as_str), args.get(4).map_or("", String::as_str));
+    let (problem, which, kind) = (
+        args.get(1).map_or("", String::as_str),
+        args.get(2).map_or("", String::as_str),
+        args.get(4).map_or("", String::as_str),
+    );
     let n: usize = arg(args, 3)?;
     let iters: usize = arg(args, 5)?;
     fn run<S: DaeSystem>(ida: &mut Ida<S>, kind: &str, iters: usize) {
@@ -687,7 +880,14 @@ fn eval_child(args: &[String], r: &mut Report) -> Result<(), String> {
             run(&mut ida, kind, iters);
         }
         ("rc", "hand") => {
-            let mut ida = at_fixed_state(rc::Ladder::new(n), &vec![0.0; n], &vec![0.0; n], rc::TOLERANCE, rc::INTERVAL, rc::STOP / 10.0)?;
+            let mut ida = at_fixed_state(
+                rc::Ladder::new(n),
+                &vec![0.0; n],
+                &vec![0.0; n],
+                rc::TOLERANCE,
+                rc::INTERVAL,
+                rc::STOP / 10.0,
+            )?;
             run(&mut ida, kind, iters);
         }
         ("eha", _) => eha::eval_child(which, kind, iters, r)?,

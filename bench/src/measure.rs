@@ -6,7 +6,9 @@ use std::time::Instant;
 
 /// A value of `/proc/self/status` in KiB (`VmHWM`, `VmRSS`); 0 where unavailable.
 pub fn vm_kib(key: &str) -> u64 {
-    let Ok(status) = std::fs::read_to_string("/proc/self/status") else { return 0 };
+    let Ok(status) = std::fs::read_to_string("/proc/self/status") else {
+        return 0;
+    };
     status
         .lines()
         .find_map(|l| l.strip_prefix(key).and_then(|r| r.strip_prefix(':')))
@@ -35,27 +37,6 @@ pub fn time<T>(f: impl FnOnce() -> T) -> (f64, T) {
     (start.elapsed().as_secs_f64(), out)
 }
 
-/// Calls per second of `f`: a batch is grown until it takes `batch_secs`, then
-/// `reps` batches are timed and the median rate returned.
-pub fn rate(mut f: impl FnMut(), batch_secs: f64, reps: usize) -> f64 {
-    let mut batch = 1usize;
-    loop {
-        let (t, ()) = time(|| (0..batch).for_each(|_| f()));
-        if t >= batch_secs || batch >= 1 << 30 {
-            break;
-        }
-        let grow = if t > 0.0 { (batch_secs / t * 1.2).min(100.0) } else { 100.0 };
-        batch = ((batch as f64 * grow).ceil() as usize).max(batch + 1);
-    }
-    let rates = (0..reps)
-        .map(|_| {
-            let (t, ()) = time(|| (0..batch).for_each(|_| f()));
-            batch as f64 / t
-        })
-        .collect();
-    median(rates)
-}
-
 /// Two rates measured in alternation (A B A B ...), so that load from other
 /// processes hits both alike; returns the median rate of each and the median of
 /// the per-round ratios `a / b` of the times (so `> 1` means `a` is slower).
@@ -67,7 +48,11 @@ pub fn rate_pair(mut a: impl FnMut(), mut b: impl FnMut(), batch_secs: f64, reps
             if t >= batch_secs || batch >= 1 << 30 {
                 return batch;
             }
-            let grow = if t > 0.0 { (batch_secs / t * 1.2).min(100.0) } else { 100.0 };
+            let grow = if t > 0.0 {
+                (batch_secs / t * 1.2).min(100.0)
+            } else {
+                100.0
+            };
             batch = ((batch as f64 * grow).ceil() as usize).max(batch + 1);
         }
     };

@@ -46,7 +46,12 @@ pub fn eham(n: usize) -> String {
         let _ = writeln!(s, "  connect(c{k}.n, gnd.p)");
     }
     let _ = writeln!(s, "experiment");
-    let _ = writeln!(s, "  stop = {} ms, tolerance = {TOLERANCE:e}, interval = {} us", STOP * 1e3, INTERVAL * 1e6);
+    let _ = writeln!(
+        s,
+        "  stop = {} ms, tolerance = {TOLERANCE:e}, interval = {} us",
+        STOP * 1e3,
+        INTERVAL * 1e6
+    );
     let _ = writeln!(s, "end");
     s
 }
@@ -76,7 +81,12 @@ impl Ladder {
             }
             col_start.push(row_index.len());
         }
-        Ladder { v_source: V, g: vec![1.0 / R; n], c: vec![C; n], sparsity: Sparsity { col_start, row_index } }
+        Ladder {
+            v_source: V,
+            g: vec![1.0 / R; n],
+            c: vec![C; n],
+            sparsity: Sparsity { col_start, row_index },
+        }
     }
 }
 
@@ -133,8 +143,17 @@ pub struct HandRun {
     pub rows: Vec<[f64; 2]>,
 }
 
+/// The options `ehac::sim::simulate` passes to IDA (its default linear solver
+/// choice, `Auto`). ehac no longer suppresses algebraic components in the error
+/// test; the hand-written systems are all differential, so that setting would not
+/// change them anyway.
 pub fn ida_options(rtol: f64) -> IdaOptions {
-    IdaOptions { rtol, atol: rtol * 1e-2, linear_solver: LinearSolverKind::Auto, suppress_algebraic: true, ..IdaOptions::default() }
+    IdaOptions {
+        rtol,
+        atol: rtol * 1e-2,
+        linear_solver: LinearSolverKind::Auto,
+        ..IdaOptions::default()
+    }
 }
 
 /// Simulates the hand-written ladder as ehac runs a model: consistent start with
@@ -144,7 +163,11 @@ pub fn simulate_hand(n: usize) -> Result<HandRun, String> {
     let (y0, yp0) = (vec![0.0; n], vec![0.0; n]);
     let mut ida = Ida::new(sys, 0.0, &y0, &yp0, &ida_options(TOLERANCE)).map_err(|e| e.to_string())?;
     ida.calc_ic(INTERVAL.min(STOP)).map_err(|e| e.to_string())?;
-    let mut run = HandRun { stats: SolverStats::default(), time: Vec::new(), rows: Vec::new() };
+    let mut run = HandRun {
+        stats: SolverStats::default(),
+        time: Vec::new(),
+        rows: Vec::new(),
+    };
     let record = |ida: &Ida<Ladder>, run: &mut HandRun| {
         run.time.push(ida.t());
         run.rows.push([ida.y()[0], ida.y()[n - 1]]);

@@ -36,7 +36,9 @@ fn load_tables(file: &mut File, dir: &Path) -> Result<(), String> {
         let Item::Component(c) = item else { continue };
         for element in &mut c.elements {
             let Element::Table(t) = element else { continue };
-            let TableData::File { path, span } = &t.data else { continue };
+            let TableData::File { path, span } = &t.data else {
+                continue;
+            };
             let full = dir.join(path);
             let text = std::fs::read_to_string(&full).map_err(|e| format!("{}: {e}", full.display()))?;
             let rows = text
@@ -77,7 +79,12 @@ pub fn run_text(name: &str, text: &str, lib: Option<&Path>, r: &mut Report) -> R
         let mut sources = SourceMap::new();
         let mut library = Library::new();
         for (path, text) in ehac_stdlib::files() {
-            add(&mut sources, &mut library, PathBuf::from(format!("std/{path}")), text.to_string())?;
+            add(
+                &mut sources,
+                &mut library,
+                PathBuf::from(format!("std/{path}")),
+                text.to_string(),
+            )?;
         }
         if let Some(dir) = lib {
             let mut files = Vec::new();
@@ -88,7 +95,8 @@ pub fn run_text(name: &str, text: &str, lib: Option<&Path>, r: &mut Report) -> R
                 add(&mut sources, &mut library, f, text)?;
             }
         }
-        let model = add(&mut sources, &mut library, PathBuf::from(name), text.to_string())?.ok_or("no model declared")?;
+        let model =
+            add(&mut sources, &mut library, PathBuf::from(name), text.to_string())?.ok_or("no model declared")?;
         Ok((library, model, sources))
     });
     let (library, model, sources) = loaded?;

@@ -53,8 +53,18 @@ impl<'m> TapeSystem<'m> {
     pub fn new(model: &'m CompiledModel, p: Vec<f64>) -> Self {
         let out = |o: Option<u32>| o.map_or(u32::MAX, |k| model.jacobian.outputs[k as usize]);
         let jac_regs = model.jac_entries.iter().map(|e| (out(e.dy), out(e.dyp))).collect();
-        let root_relations = model.relations.iter().enumerate().filter(|(_, r)| r.root.is_some()).map(|(i, _)| i).collect();
-        let d: Vec<f64> = model.discrete.iter().map(|(_, start)| start.map_or(0.0, |e| eval_params(model, e, &p))).collect();
+        let root_relations = model
+            .relations
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.root.is_some())
+            .map(|(i, _)| i)
+            .collect();
+        let d: Vec<f64> = model
+            .discrete
+            .iter()
+            .map(|(_, start)| start.map_or(0.0, |e| eval_params(model, e, &p)))
+            .collect();
         TapeSystem {
             model,
             relations: vec![false; model.relations.len()],
@@ -66,20 +76,39 @@ impl<'m> TapeSystem<'m> {
             root_regs: model.roots.scratch(),
             jac_regs,
             root_relations,
-            sparsity: Sparsity { col_start: model.col_start.clone(), row_index: model.row_index.clone() },
+            sparsity: Sparsity {
+                col_start: model.col_start.clone(),
+                row_index: model.row_index.clone(),
+            },
         }
     }
 
     /// Start values (0 where none) as `y`, zeros as `y'`.
     pub fn start(&self) -> (Vec<f64>, Vec<f64>) {
-        let y: Vec<f64> = self.model.start.iter().map(|(s, _)| s.map_or(0.0, |e| eval_params(self.model, e, &self.p))).collect();
+        let y: Vec<f64> = self
+            .model
+            .start
+            .iter()
+            .map(|(s, _)| s.map_or(0.0, |e| eval_params(self.model, e, &self.p)))
+            .collect();
         let yp = vec![0.0; y.len()];
         (y, yp)
     }
 
     /// Sets every relation to its value at `(t, y, y')`, as ehac does before a run.
     pub fn set_relations(&mut self, t: f64, y: &[f64], yp: &[f64]) {
-        self.model.roots.run(&Inputs { t, y, yp, p: &self.p, relations: &self.relations, d: &self.d, pre: &self.pre }, &mut self.root_regs);
+        self.model.roots.run(
+            &Inputs {
+                t,
+                y,
+                yp,
+                p: &self.p,
+                relations: &self.relations,
+                d: &self.d,
+                pre: &self.pre,
+            },
+            &mut self.root_regs,
+        );
         let model = self.model;
         let values: Vec<bool> = model
             .relations
@@ -114,7 +143,15 @@ impl DaeSystem for TapeSystem<'_> {
     }
 
     fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
-        let inp = Inputs { t, y, yp, p: &self.p, relations: &self.relations, d: &self.d, pre: &self.pre };
+        let inp = Inputs {
+            t,
+            y,
+            yp,
+            p: &self.p,
+            relations: &self.relations,
+            d: &self.d,
+            pre: &self.pre,
+        };
         self.model.residual.eval(&inp, &mut self.residual_regs, out);
     }
 
@@ -123,7 +160,15 @@ impl DaeSystem for TapeSystem<'_> {
     }
 
     fn jacobian(&mut self, t: f64, y: &[f64], yp: &[f64], cj: f64, values: &mut [f64]) {
-        let inp = Inputs { t, y, yp, p: &self.p, relations: &self.relations, d: &self.d, pre: &self.pre };
+        let inp = Inputs {
+            t,
+            y,
+            yp,
+            p: &self.p,
+            relations: &self.relations,
+            d: &self.d,
+            pre: &self.pre,
+        };
         self.model.jacobian.run(&inp, &mut self.jacobian_regs);
         let regs = &self.jacobian_regs;
         for (v, &(a, b)) in values.iter_mut().zip(&self.jac_regs) {
@@ -138,7 +183,15 @@ impl DaeSystem for TapeSystem<'_> {
     }
 
     fn roots(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
-        let inp = Inputs { t, y, yp, p: &self.p, relations: &self.relations, d: &self.d, pre: &self.pre };
+        let inp = Inputs {
+            t,
+            y,
+            yp,
+            p: &self.p,
+            relations: &self.relations,
+            d: &self.d,
+            pre: &self.pre,
+        };
         self.model.roots.run(&inp, &mut self.root_regs);
         for (o, &r) in out.iter_mut().zip(&self.root_relations) {
             let k = self.model.relations[r].root.unwrap_or_default();
