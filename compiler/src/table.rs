@@ -24,6 +24,9 @@ pub struct Table {
     pub values: Vec<f64>,
     /// Node slopes along `u1`: per grid line `j` of `u2`, `slopes[j * u1.len() + i]`.
     slopes: Vec<f64>,
+    /// The values again by grid line of `u2` (`columns[j * u1.len() + i]`), so the
+    /// 2-D evaluation reads each line as one slice.
+    columns: Vec<f64>,
 }
 
 impl Table {
@@ -39,6 +42,7 @@ impl Table {
             u2: Vec::new(),
             values: y,
             slopes,
+            columns: Vec::new(),
         })
     }
 
@@ -54,9 +58,11 @@ impl Table {
             ));
         }
         let mut slopes = Vec::with_capacity(values.len());
+        let mut columns = Vec::with_capacity(values.len());
         for j in 0..u2.len() {
             let column: Vec<f64> = (0..u1.len()).map(|i| values[i * u2.len() + j]).collect();
             slopes.extend(node_slopes(method, &u1, &column));
+            columns.extend(column);
         }
         Ok(Table {
             method,
@@ -64,6 +70,7 @@ impl Table {
             u2,
             values,
             slopes,
+            columns,
         })
     }
 
@@ -80,17 +87,26 @@ impl Table {
             return if deriv == 0 { v } else { d };
         }
         let n2 = self.u2.len();
-        let mut along = Vec::with_capacity(n2);
-        let mut along_d = Vec::with_capacity(n2);
+        // Scratch on the stack for the usual map sizes: this runs in every residual.
+        let mut stack = [0.0f64; 3 * 32];
+        let mut heap = Vec::new();
+        let scratch: &mut [f64] = if 3 * n2 <= stack.len() {
+            &mut stack[..3 * n2]
+        } else {
+            heap.resize(3 * n2, 0.0);
+            &mut heap
+        };
+        let (along, rest) = scratch.split_at_mut(n2);
+        let (along_d, slopes) = rest.split_at_mut(n2);
         for j in 0..n2 {
-            let column: Vec<f64> = (0..n1).map(|i| self.values[i * n2 + j]).collect();
-            let (v, d) = interpolate(self.method, &self.u1, &column, &self.slopes[j * n1..(j + 1) * n1], a);
-            along.push(v);
-            along_d.push(d);
+            let column = &self.columns[j * n1..(j + 1) * n1];
+            let (v, d) = interpolate(self.method, &self.u1, column, &self.slopes[j * n1..(j + 1) * n1], a);
+            along[j] = v;
+            along_d[j] = d;
         }
-        let line = if deriv == 1 { &along_d } else { &along };
-        let slopes = node_slopes(self.method, &self.u2, line);
-        let (v, d) = interpolate(self.method, &self.u2, line, &slopes, b);
+        let line: &[f64] = if deriv == 1 { along_d } else { along };
+        node_slopes_into(self.method, &self.u2, line, slopes);
+        let (v, d) = interpolate(self.method, &self.u2, line, slopes, b);
         if deriv == 2 {
             d
         } else {
@@ -116,31 +132,37 @@ fn check_grid(x: &[f64], what: &str) -> Result<(), String> {
 /// (ends extended by the usual parabolic rule), or the segment slopes for linear
 /// tables (only the end ones are used, for extrapolation).
 fn node_slopes(method: Method, x: &[f64], y: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; x.len()];
+    node_slopes_into(method, x, y, &mut out);
+    out
+}
+
+/// [`node_slopes`] into `out`, without allocating: the 2-D evaluation runs it on
+/// every call.
+fn node_slopes_into(method: Method, x: &[f64], y: &[f64], out: &mut [f64]) {
     let n = x.len();
-    let m: Vec<f64> = (0..n - 1).map(|i| (y[i + 1] - y[i]) / (x[i + 1] - x[i])).collect();
+    let m = |k: usize| (y[k + 1] - y[k]) / (x[k + 1] - x[k]);
     if method == Method::Linear || n == 2 {
-        let mut s = m.clone();
-        s.push(m[n - 2]);
-        return s;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = m(i.min(n - 2));
+        }
+        return;
     }
-    // Segment slopes with two ghost segments at each end: ext[k + 2] = m[k].
-    let mut ext = vec![0.0; n + 3];
-    ext[2..n + 1].copy_from_slice(&m);
-    ext[1] = 2.0 * ext[2] - ext[3];
-    ext[0] = 2.0 * ext[1] - ext[2];
-    ext[n + 1] = 2.0 * ext[n] - ext[n - 1];
-    ext[n + 2] = 2.0 * ext[n + 1] - ext[n];
-    (0..n)
-        .map(|i| {
-            let (m0, m1, m2, m3) = (ext[i], ext[i + 1], ext[i + 2], ext[i + 3]);
-            let (w1, w2) = ((m3 - m2).abs(), (m1 - m0).abs());
-            if w1 + w2 == 0.0 {
-                0.5 * (m1 + m2)
-            } else {
-                (w1 * m1 + w2 * m2) / (w1 + w2)
-            }
-        })
-        .collect()
+    // Segment slopes with two ghost segments at each end: ext(k + 2) = m(k).
+    let ext = |k: usize| -> f64 {
+        match k {
+            0 => 2.0 * (2.0 * m(0) - m(1)) - m(0),
+            1 => 2.0 * m(0) - m(1),
+            k if k == n + 1 => 2.0 * m(n - 2) - m(n - 3),
+            k if k == n + 2 => 2.0 * (2.0 * m(n - 2) - m(n - 3)) - m(n - 2),
+            k => m(k - 2),
+        }
+    };
+    for (i, o) in out.iter_mut().enumerate() {
+        let (m0, m1, m2, m3) = (ext(i), ext(i + 1), ext(i + 2), ext(i + 3));
+        let (w1, w2) = ((m3 - m2).abs(), (m1 - m0).abs());
+        *o = if w1 + w2 == 0.0 { 0.5 * (m1 + m2) } else { (w1 * m1 + w2 * m2) / (w1 + w2) };
+    }
 }
 
 /// Value and derivative at `xq`: piecewise linear or cubic Hermite with the node
