@@ -161,7 +161,11 @@ fn node_slopes_into(method: Method, x: &[f64], y: &[f64], out: &mut [f64]) {
     for (i, o) in out.iter_mut().enumerate() {
         let (m0, m1, m2, m3) = (ext(i), ext(i + 1), ext(i + 2), ext(i + 3));
         let (w1, w2) = ((m3 - m2).abs(), (m1 - m0).abs());
-        *o = if w1 + w2 == 0.0 { 0.5 * (m1 + m2) } else { (w1 * m1 + w2 * m2) / (w1 + w2) };
+        *o = if w1 + w2 == 0.0 {
+            0.5 * (m1 + m2)
+        } else {
+            (w1 * m1 + w2 * m2) / (w1 + w2)
+        };
     }
 }
 
