@@ -584,7 +584,14 @@ fn ignored_starts(s: &Structured) -> Diagnostics {
 fn substitute_solved_everywhere(s: &mut Structured) {
     let flat = &mut s.simplified.flat;
     let mut memo = HashMap::new();
-    let mut sub = |pool: &mut ExprPool, e: ExprId| crate::structure::substitute_solved(pool, &s.solved, &mut memo, e);
+    let (vars, solved) = (&s.vars, &s.solved);
+    // Initial equations may read `der(x)` whose derivative variable was eliminated.
+    let mut map = |_: &mut ExprPool, node: Node| match node {
+        Node::Var(v) | Node::Pre(v) => solved.get(&v).copied(),
+        Node::Der(x) => vars[x.0 as usize].derivative.and_then(|d| solved.get(&d).copied()),
+        _ => None,
+    };
+    let mut sub = |pool: &mut ExprPool, e: ExprId| pool.substitute(e, &mut map, &mut memo);
     for eq in &mut flat.initial_equations {
         eq.residual = sub(&mut flat.pool, eq.residual);
     }

@@ -19,6 +19,10 @@ use crate::graph::{self, Augmenter, Matching, Visited};
 /// Differentiating one equation more often than this means the structure is broken.
 const MAX_DIFFERENTIATIONS: u32 = 8;
 
+/// Implicit blocks up to this size are reduced by symbolic elimination; larger
+/// ones (big linear networks) would fill in.
+const MAX_ELIMINATION_BLOCK: usize = 32;
+
 #[derive(Clone, Debug)]
 pub struct SVar {
     pub name: String,
@@ -575,30 +579,35 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     let comps = graph::tarjan(&succ);
     substitute_explicit_derivatives(pool, vars, equations, &comps, &m, &column_var, &col_of_var);
     // Blocks of one equation solving an algebraic unknown linearly, with a constant
-    // coefficient, are solved explicitly and substituted away: IDA then only sees
-    // states and the unknowns of implicit blocks.
+    // coefficient, are solved explicitly and substituted away; inside small implicit
+    // blocks, unknowns some equation gives linearly are eliminated the same way
+    // (`0 = a - b`, `f = -m a`). IDA then only sees states and what is truly implicit.
+    let mut col_of_row = m.col_of_row.clone();
     let mut solved_rows = vec![false; n];
     let mut raw: Vec<(VarId, ExprId)> = Vec::new();
     for comp in &comps {
-        let [r] = comp[..] else { continue };
-        let c = m.col_of_row[r].unwrap_or_default();
-        let v = column_var[c];
-        if equations[r].link || is_state(&vars[v.0 as usize]) {
-            continue;
+        if let [r] = comp[..] {
+            let v = column_var[col_of_row[r].unwrap_or_default()];
+            if equations[r].link || is_state(&vars[v.0 as usize]) {
+                continue;
+            }
+            if let Some(solution) = linear_solution(pool, equations[r].residual, v) {
+                raw.push((v, solution));
+                solved_rows[r] = true;
+            }
+        } else if comp.len() <= MAX_ELIMINATION_BLOCK {
+            let algebraic = |v: VarId| {
+                col_of_var[v.0 as usize].is_some_and(|c| column_var[c] == v) && !is_state(&vars[v.0 as usize])
+            };
+            let mut eliminated = eliminate_in_block(pool, equations, comp, &mut col_of_row, &column_var, &algebraic);
+            for &(r, _) in &eliminated {
+                solved_rows[r] = true;
+            }
+            // Later eliminations never read earlier ones: resolving them last-first
+            // lets one memo serve every substitution below.
+            eliminated.reverse();
+            raw.extend(eliminated.into_iter().map(|(_, solution)| solution));
         }
-        let residual = equations[r].residual;
-        // The coefficient may be a parameter expression (`R i = v` solves `i = v / R`);
-        // a parameter set to zero there is a degenerate model and fails at run time.
-        let a = pool.diff(residual, Node::Var(v), &mut HashMap::new());
-        if pool.as_const(a).is_some_and(|k| k == 0.0 || !k.is_finite()) || !parameters_only(pool, a) {
-            continue;
-        }
-        let zero = pool.constant(0.0);
-        let mut at_zero = |_: &mut ExprPool, node: Node| (node == Node::Var(v)).then_some(zero);
-        let b = pool.substitute(residual, &mut at_zero, &mut HashMap::new());
-        let minus_b = pool.neg(b);
-        raw.push((v, pool.div(minus_b, a)));
-        solved_rows[r] = true;
     }
     // Resolve solutions in BLT order: each refers only to unknowns solved before it
     // or never solved, so one memo serves every substitution.
@@ -613,12 +622,13 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     let mut blocks = Vec::with_capacity(comps.len());
     let mut new_col = vec![usize::MAX; n];
     for comp in &comps {
-        if comp.len() == 1 && solved_rows[comp[0]] {
+        let kept: Vec<usize> = comp.iter().copied().filter(|&r| !solved_rows[r]).collect();
+        if kept.is_empty() {
             continue;
         }
-        blocks.push(comp.len());
-        for &r in comp {
-            let c = m.col_of_row[r].unwrap_or_default();
+        blocks.push(kept.len());
+        for r in kept {
+            let c = col_of_row[r].unwrap_or_default();
             new_col[c] = columns.len();
             equations[r].residual = substitute_solved(pool, &solved, &mut memo, equations[r].residual);
             rows.push(r);
@@ -731,6 +741,81 @@ fn substitute_explicit_derivatives(
         if !defining[r] {
             eq.residual = substitute_solved(pool, &defined, &mut memo, eq.residual);
         }
+    }
+}
+
+/// `Some(-b / a)` if `residual = a v + b` with `a` a nonzero constant or parameter
+/// expression and `b` free of `v`. A parameter set to zero in `a` is a degenerate
+/// model and fails at run time.
+fn linear_solution(pool: &mut ExprPool, residual: ExprId, v: VarId) -> Option<ExprId> {
+    let a = pool.diff(residual, Node::Var(v), &mut HashMap::new());
+    if pool.as_const(a).is_some_and(|k| k == 0.0 || !k.is_finite()) || !parameters_only(pool, a) {
+        return None;
+    }
+    let zero = pool.constant(0.0);
+    let mut at_zero = |_: &mut ExprPool, node: Node| (node == Node::Var(v)).then_some(zero);
+    let b = pool.substitute(residual, &mut at_zero, &mut HashMap::new());
+    // `v` may still sit in a relation or a `pre`, where the derivative does not see it.
+    if pool.variables(b).iter().any(|&(u, _)| u == v) {
+        return None;
+    }
+    let minus_b = pool.neg(b);
+    Some(pool.div(minus_b, a))
+}
+
+/// Gaussian elimination on the symbolic level inside one implicit block: while some
+/// row gives an algebraic unknown of the block linearly, that row solves it and the
+/// other rows of the block read the solution. The pivot is a nonzero constant or
+/// parameter, so what remains is as regular as the block was. Returns the rows used,
+/// with the unknowns they solve, in elimination order; a later solution never reads
+/// an earlier one. The matching is repaired so every remaining row keeps a column.
+fn eliminate_in_block(
+    pool: &mut ExprPool,
+    equations: &mut [SEquation],
+    comp: &[usize],
+    col_of_row: &mut [Option<usize>],
+    column_var: &[VarId],
+    algebraic: &dyn Fn(VarId) -> bool,
+) -> Vec<(usize, (VarId, ExprId))> {
+    let mut active: Vec<usize> = comp.iter().copied().filter(|&r| !equations[r].link).collect();
+    let mut out = Vec::new();
+    'search: loop {
+        for (i, &r) in active.iter().enumerate() {
+            let residual = equations[r].residual;
+            let candidates: Vec<VarId> = pool
+                .variables(residual)
+                .into_iter()
+                .filter(|&(v, is_der)| !is_der && algebraic(v))
+                .map(|(v, _)| v)
+                .filter(|&v| {
+                    comp.iter()
+                        .any(|&r2| col_of_row[r2].is_some_and(|c| column_var[c] == v))
+                })
+                .collect();
+            for v in candidates {
+                let Some(solution) = linear_solution(pool, residual, v) else {
+                    continue;
+                };
+                active.remove(i);
+                let mut by_solution = |_: &mut ExprPool, node: Node| (node == Node::Var(v)).then_some(solution);
+                let mut memo = HashMap::new();
+                for &r2 in comp.iter().filter(|&&r2| r2 != r && col_of_row[r2].is_some()) {
+                    equations[r2].residual = pool.substitute(equations[r2].residual, &mut by_solution, &mut memo);
+                }
+                // The row that held v's column takes over the column of the row used.
+                let freed = col_of_row[r];
+                if let Some(&holder) = comp
+                    .iter()
+                    .find(|&&r2| col_of_row[r2].is_some_and(|c| column_var[c] == v))
+                {
+                    col_of_row[holder] = freed;
+                }
+                col_of_row[r] = None;
+                out.push((r, (v, solution)));
+                continue 'search;
+            }
+        }
+        return out;
     }
 }
 

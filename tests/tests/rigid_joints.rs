@@ -8,6 +8,9 @@ use ehac_tests::{compile, max_error, simulate};
 /// Index reduction must have happened: equations differentiated and dummy
 /// derivatives chosen, at least one of each per body beyond the first (each joint
 /// removes one degree of freedom), leaving one position and one speed as states.
+/// The joint forces and the dummy accelerations are then eliminated inside their
+/// block, so IDA integrates the two states and nothing else, as a hand-written
+/// model of one body with the summed inertia would.
 fn assert_index_reduced(model: &Model, bodies: usize) {
     let r = &model.compiled().report;
     println!(
@@ -27,6 +30,11 @@ fn assert_index_reduced(model: &Model, bodies: usize) {
         2,
         "rigidly joined bodies have one position and one speed state, found {:?}",
         r.states
+    );
+    assert!(
+        r.algebraic.is_empty(),
+        "joint forces and dummy accelerations should be eliminated, found {:?}",
+        r.algebraic
     );
 }
 
@@ -159,4 +167,41 @@ fn two_rigidly_joined_masses_accelerate_together() {
     }
     let (err, _) = max_error(&result, "m2.flange_a.f", 1.0, |_| 3.0 * a);
     assert!(err < 1e-8, "joint force off by {err:e}");
+}
+
+// The initial equation reads the acceleration of the second mass, a dummy
+// derivative that elimination removes from the DAE: it must still mean that
+// acceleration (here: start in equilibrium, spring force = applied force).
+const MASSES_IN_EQUILIBRIUM: &str = r#"
+model MassesInEquilibrium
+  force = ConstantForce(f = 8 N)
+  m1 = Mass(m = 1 kg, v.start = 0 m/s)
+  m2 = Mass(m = 3 kg)
+  spring = TranslationalSpring(c = 100 N/m, s_rel0 = 0.5 m)
+  wall = TranslationalFixed(s0 = 1 m)
+connections
+  connect(force.flange, m1.flange_a)
+  connect(m1.flange_b, m2.flange_a)
+  connect(m2.flange_b, spring.flange_a)
+  connect(spring.flange_b, wall.flange)
+initial equations
+  der(m2.v) = 0
+experiment
+  stop = 1 s, tolerance = 1e-10, interval = 10 ms
+end
+"#;
+
+#[test]
+fn an_initial_equation_on_an_eliminated_acceleration_holds() {
+    let model = compile(MASSES_IN_EQUILIBRIUM);
+    assert_index_reduced(&model, 2);
+    let result = simulate(&model);
+    // The spring pushes back 8 N when compressed by 8 cm: s_rel = 0.5 - 0.08 m.
+    let s = 1.0 - (0.5 - 0.08);
+    for m in ["m1", "m2"] {
+        let (err, at) = max_error(&result, &format!("{m}.s"), 1.0, |_| s);
+        assert!(err < 1e-8, "{m}.s off by {err:e} at t = {at}");
+        let (err, at) = max_error(&result, &format!("{m}.a"), 1.0, |_| 0.0);
+        assert!(err < 1e-8, "{m}.a off by {err:e} at t = {at}");
+    }
 }
