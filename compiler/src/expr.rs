@@ -50,6 +50,31 @@ pub enum Func2 {
     Gaussian,
 }
 
+impl Func1 {
+    /// Every function once, so native code can name one by its position.
+    pub const ALL: [Func1; 15] = [
+        Func1::Sin,
+        Func1::Cos,
+        Func1::Tan,
+        Func1::Asin,
+        Func1::Acos,
+        Func1::Atan,
+        Func1::Sinh,
+        Func1::Cosh,
+        Func1::Tanh,
+        Func1::Exp,
+        Func1::Log,
+        Func1::Log10,
+        Func1::Sqrt,
+        Func1::Abs,
+        Func1::Sign,
+    ];
+}
+
+impl Func2 {
+    pub const ALL: [Func2; 4] = [Func2::Atan2, Func2::Min, Func2::Max, Func2::Gaussian];
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum CmpOp {
     Lt,

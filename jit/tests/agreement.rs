@@ -1,0 +1,160 @@
+//! Native code must compute exactly what the interpreter computes: random tapes
+//! over every operation, evaluated both ways on random inputs, agree bit for bit
+//! (NaN with NaN), including tapes long enough to be split into chunks.
+
+use ehac_compiler::expr::{CmpOp, Func1, Func2};
+use ehac_compiler::table::{Method, Table};
+use ehac_compiler::tape::{Inputs, Op, Tape};
+use ehac_jit::{NativeTape, CHUNK};
+
+/// A small deterministic generator (SplitMix64), so failures reproduce.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: usize) -> u32 {
+        (self.next() % n as u64) as u32
+    }
+    fn real(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+const CMP: [CmpOp; 6] = [CmpOp::Lt, CmpOp::Le, CmpOp::Gt, CmpOp::Ge, CmpOp::Eq, CmpOp::Ne];
+const N_IN: u32 = 4;
+
+fn tables() -> Vec<Table> {
+    let one = Table::new_1d(
+        Method::Akima,
+        vec![-2.0, -0.5, 0.0, 1.0, 3.0],
+        vec![1.0, -1.0, 0.5, 2.0, 0.0],
+    );
+    let two = Table::new_2d(
+        Method::Linear,
+        vec![-1.0, 0.0, 2.0],
+        vec![-3.0, 1.0],
+        vec![0.0, 1.0, 2.0, -1.0, 4.0, 0.5],
+    );
+    vec![one.expect("1-D table"), two.expect("2-D table")]
+}
+
+fn random_tape(rng: &mut Rng, len: usize, outputs: usize) -> Tape {
+    let mut ops = Vec::with_capacity(len);
+    for i in 0..len {
+        let leaf = i < 8 || rng.below(4) == 0;
+        let mut r = || rng.below(i.max(1));
+        let op = if leaf {
+            match r() % 8 {
+                0 => Op::Y(r() % N_IN),
+                1 => Op::Yp(r() % N_IN),
+                2 => Op::P(r() % N_IN),
+                3 => Op::Time,
+                4 => Op::Rel(r() % N_IN),
+                5 => Op::D(r() % N_IN),
+                6 => Op::Pre(r() % N_IN),
+                _ => Op::Const([0.0, -0.0, 1.5, -2.25, 1e-300, f64::INFINITY][r() as usize % 6]),
+            }
+        } else {
+            let (a, b, c) = (r(), r(), r());
+            match rng.below(17) {
+                0 => Op::Neg(a),
+                1 => Op::Add(a, b),
+                2 => Op::Sub(a, b),
+                3 => Op::Mul(a, b),
+                4 => Op::Div(a, b),
+                5 => Op::Powi(a, [-70, -3, -1, 0, 1, 2, 3, 5, 7, 70][rng.below(10) as usize]),
+                6 => Op::Pow(a, b),
+                7 | 8 => Op::F1(Func1::ALL[rng.below(Func1::ALL.len()) as usize], a),
+                9 => Op::F2(Func2::ALL[rng.below(Func2::ALL.len()) as usize], a, b),
+                10 => Op::Cmp(CMP[rng.below(6) as usize], a, b),
+                11 => Op::And(a, b),
+                12 => Op::Or(a, b),
+                13 => Op::Not(a),
+                14 => Op::Select(a, b, c),
+                _ => Op::Table(rng.below(2), a, b, rng.below(3) as u8),
+            }
+        };
+        ops.push(op);
+    }
+    let outputs = (0..outputs).map(|_| rng.below(len) as u32).collect();
+    Tape {
+        ops,
+        outputs,
+        tables: tables(),
+    }
+}
+
+fn same(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+}
+
+fn check(tape: &Tape, rng: &mut Rng, rounds: usize) {
+    let native = NativeTape::compile(tape).expect("this host has a Cranelift backend");
+    let mut regs = tape.scratch();
+    let mut spill = native.scratch();
+    let n = tape.outputs.len();
+    let (mut expected, mut got) = (vec![0.0; n], vec![0.0; n]);
+    for _ in 0..rounds {
+        let vec4 = |rng: &mut Rng| -> Vec<f64> { (0..N_IN).map(|_| rng.real(-3.0, 3.0)).collect() };
+        let (y, yp, p, d, pre) = (vec4(rng), vec4(rng), vec4(rng), vec4(rng), vec4(rng));
+        let relations: Vec<bool> = (0..N_IN).map(|_| rng.below(2) == 1).collect();
+        let inp = Inputs {
+            t: rng.real(0.0, 2.0),
+            y: &y,
+            yp: &yp,
+            p: &p,
+            relations: &relations,
+            d: &d,
+            pre: &pre,
+        };
+        tape.eval(&inp, &mut regs, &mut expected);
+        native.eval(&inp, &mut spill, &mut got);
+        for (j, (e, g)) in expected.iter().zip(&got).enumerate() {
+            let k = tape.outputs[j] as usize;
+            assert!(
+                same(*e, *g),
+                "output {j} (register {k}, {:?}): interpreter {e:e}, native {g:e}",
+                tape.ops[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn short_tapes_agree_bit_for_bit() {
+    let mut rng = Rng(7);
+    for _ in 0..40 {
+        let tape = random_tape(&mut rng, 200, 30);
+        check(&tape, &mut rng, 20);
+    }
+}
+
+#[test]
+fn tapes_split_into_chunks_agree_bit_for_bit() {
+    let mut rng = Rng(11);
+    let tape = random_tape(&mut rng, 3 * CHUNK + 17, 500);
+    check(&tape, &mut rng, 5);
+}
+
+#[test]
+fn an_empty_tape_evaluates_to_nothing() {
+    let tape = Tape::default();
+    let native = NativeTape::compile(&tape).expect("backend");
+    let inp = Inputs {
+        t: 0.0,
+        y: &[],
+        yp: &[],
+        p: &[],
+        relations: &[],
+        d: &[],
+        pre: &[],
+    };
+    native.eval(&inp, &mut [], &mut []);
+    assert_eq!(native.outputs(), 0);
+}
