@@ -31,6 +31,9 @@ struct Source {
     /// The model to compile; default: the last `model` in the file
     #[arg(long)]
     model: Option<String>,
+    /// Evaluate with the tape interpreter instead of native code (same results, slower)
+    #[arg(long)]
+    interpreter: bool,
 }
 
 #[derive(Subcommand)]
@@ -183,6 +186,7 @@ fn options(source: &Source) -> CompileOptions {
     CompileOptions {
         libraries: source.libraries.clone(),
         model: source.model.clone(),
+        interpreter: source.interpreter,
     }
 }
 
@@ -261,7 +265,10 @@ fn run(command: Command) -> Result<(), Failure> {
             Ok(())
         }
         Command::Doc { filter, libraries } => {
-            let options = CompileOptions { libraries, model: None };
+            let options = CompileOptions {
+                libraries,
+                ..CompileOptions::default()
+            };
             emit(&ehac::library_doc(&options, &filter)?);
             Ok(())
         }

@@ -31,7 +31,7 @@ pub use ehac_compiler::dump;
 pub use ehac_solver::{LinearSolverKind, SolverStats};
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;
-pub use sim::{SimOptions, SimResult};
+pub use sim::{Native, SimOptions, SimResult, System};
 
 static COMPILATIONS: AtomicUsize = AtomicUsize::new(0);
 
@@ -81,12 +81,16 @@ pub struct CompileOptions {
     pub libraries: Vec<PathBuf>,
     /// The model to compile; default: the last `model` declared in the file.
     pub model: Option<String>,
+    /// Evaluate with the tape interpreter instead of generating native code (for
+    /// comparison; both give the same bits).
+    pub interpreter: bool,
 }
 
 /// A compiled model and the parameter values of the next simulation.
 #[derive(Clone)]
 pub struct Model {
     compiled: Arc<CompiledModel>,
+    native: Option<Arc<Native>>,
     sources: Arc<SourceMap>,
     overrides: Vec<Option<f64>>,
 }
@@ -94,21 +98,32 @@ pub struct Model {
 impl Model {
     pub fn compile_file(path: &Path, options: &CompileOptions) -> Result<Model, Error> {
         let (sources, library, name) = loader::load_file(path, options)?;
-        Self::compile_loaded(sources, &library, &name)
+        Self::compile_loaded(sources, &library, &name, options)
     }
 
     /// Compiles model source given as text; `name` is the file name shown in messages.
     pub fn compile_str(name: &str, text: &str, options: &CompileOptions) -> Result<Model, Error> {
         let (sources, library, model) = loader::load_text(name, text, options)?;
-        Self::compile_loaded(sources, &library, &model)
+        Self::compile_loaded(sources, &library, &model, options)
     }
 
-    fn compile_loaded(sources: SourceMap, library: &ehac_compiler::Library, name: &str) -> Result<Model, Error> {
+    fn compile_loaded(
+        sources: SourceMap,
+        library: &ehac_compiler::Library,
+        name: &str,
+        options: &CompileOptions,
+    ) -> Result<Model, Error> {
         COMPILATIONS.fetch_add(1, Ordering::Relaxed);
         let compiled = ehac_compiler::compile(library, name).map_err(|d| Error::new(d, sources.clone()))?;
+        // A host Cranelift cannot generate code for runs on the interpreter instead.
+        let native = (!options.interpreter)
+            .then(|| Native::compile(&compiled).ok())
+            .flatten()
+            .map(Arc::new);
         let overrides = vec![None; compiled.params.len()];
         Ok(Model {
             compiled: Arc::new(compiled),
+            native,
             sources: Arc::new(sources),
             overrides,
         })
@@ -122,6 +137,17 @@ impl Model {
 
     pub fn compiled(&self) -> &CompiledModel {
         &self.compiled
+    }
+
+    /// `true` if the residual, Jacobian and zero crossings run as native code.
+    pub fn is_native(&self) -> bool {
+        self.native.is_some()
+    }
+
+    /// The model as IDA sees it, with the current parameters and every relation
+    /// false: for evaluating residuals and Jacobians outside a simulation.
+    pub fn system(&self) -> System<'_> {
+        System::new(&self.compiled, self.native.as_deref(), self.parameter_values())
     }
 
     pub fn sources(&self) -> &SourceMap {
@@ -205,7 +231,7 @@ impl Model {
 
     pub fn simulate(&self, options: &SimOptions) -> Result<SimResult, Error> {
         let p = self.parameter_values();
-        sim::simulate(&self.compiled, &p, options).map_err(|d| self.error(d))
+        sim::simulate(&self.compiled, self.native.as_deref(), &p, options).map_err(|d| self.error(d))
     }
 
     fn error(&self, d: Diagnostic) -> Error {

@@ -4,9 +4,10 @@
 
 use ehac_compiler::expr::CmpOp;
 use ehac_compiler::lower::BranchTrigger;
-use ehac_compiler::tape::Inputs;
+use ehac_compiler::tape::{Inputs, Tape};
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
+use ehac_jit::NativeTape;
 use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, SolverStats, Sparsity, StepOutcome};
 
 use crate::{init, params};
@@ -106,24 +107,81 @@ impl State {
     }
 }
 
-/// The compiled model seen by IDA, with scratch space so evaluations allocate nothing.
-pub(crate) struct System<'m> {
-    pub model: &'m CompiledModel,
-    pub state: State,
-    residual_regs: Vec<f64>,
-    jacobian_regs: Vec<f64>,
-    root_regs: Vec<f64>,
-    /// Registers of `dF/dy` and `dF/dy'` per nonzero (`u32::MAX`: absent).
-    jac_regs: Vec<(u32, u32)>,
+/// Native code for the programs IDA calls at every step (residual, Jacobian, zero
+/// crossings), generated once per compilation and shared by every run.
+pub struct Native {
+    residual: NativeTape,
+    jacobian: NativeTape,
+    roots: NativeTape,
+}
+
+impl Native {
+    pub fn compile(model: &CompiledModel) -> Result<Native, String> {
+        let mut tapes = NativeTape::compile_all(&[&model.residual, &model.jacobian, &model.roots])?.into_iter();
+        let mut next = || tapes.next().ok_or("native code for three tapes");
+        Ok(Native {
+            residual: next()?,
+            jacobian: next()?,
+            roots: next()?,
+        })
+    }
+}
+
+/// One program with its scratch space: native code where it was generated, the
+/// tape interpreter otherwise. Both compute the same bits.
+struct Program<'m> {
+    tape: &'m Tape,
+    native: Option<&'m NativeTape>,
+    scratch: Vec<f64>,
+    out: Vec<f64>,
+}
+
+impl<'m> Program<'m> {
+    fn new(tape: &'m Tape, native: Option<&'m NativeTape>) -> Self {
+        Program {
+            tape,
+            native,
+            scratch: native.map_or_else(|| tape.scratch(), NativeTape::scratch),
+            out: vec![0.0; tape.outputs.len()],
+        }
+    }
+
+    fn eval_into(&mut self, inp: &Inputs, out: &mut [f64]) {
+        match self.native {
+            Some(code) => code.eval(inp, &mut self.scratch, out),
+            None => self.tape.eval(inp, &mut self.scratch, out),
+        }
+    }
+
+    /// The outputs, in the program's own buffer.
+    fn eval(&mut self, inp: &Inputs) -> &[f64] {
+        match self.native {
+            Some(code) => code.eval(inp, &mut self.scratch, &mut self.out),
+            None => self.tape.eval(inp, &mut self.scratch, &mut self.out),
+        }
+        &self.out
+    }
+}
+
+/// The compiled model as IDA sees it, with scratch space so evaluations allocate
+/// nothing.
+pub struct System<'m> {
+    pub(crate) model: &'m CompiledModel,
+    pub(crate) state: State,
+    residual: Program<'m>,
+    jacobian: Program<'m>,
+    roots: Program<'m>,
+    /// Jacobian program outputs of `dF/dy` and `dF/dy'` per nonzero (`u32::MAX`: absent).
+    jac_parts: Vec<(u32, u32)>,
     /// The relation behind each root function.
     root_relations: Vec<usize>,
     sparsity: Sparsity,
 }
 
 impl<'m> System<'m> {
-    pub fn new(model: &'m CompiledModel, p: Vec<f64>) -> Self {
-        let out = |o: Option<u32>| o.map_or(u32::MAX, |k| model.jacobian.outputs[k as usize]);
-        let jac_regs = model.jac_entries.iter().map(|e| (out(e.dy), out(e.dyp))).collect();
+    pub(crate) fn new(model: &'m CompiledModel, native: Option<&'m Native>, p: Vec<f64>) -> Self {
+        let part = |o: Option<u32>| o.unwrap_or(u32::MAX);
+        let jac_parts = model.jac_entries.iter().map(|e| (part(e.dy), part(e.dyp))).collect();
         let root_relations = model
             .relations
             .iter()
@@ -144,10 +202,10 @@ impl<'m> System<'m> {
                 d,
                 p,
             },
-            residual_regs: model.residual.scratch(),
-            jacobian_regs: model.jacobian.scratch(),
-            root_regs: model.roots.scratch(),
-            jac_regs,
+            residual: Program::new(&model.residual, native.map(|n| &n.residual)),
+            jacobian: Program::new(&model.jacobian, native.map(|n| &n.jacobian)),
+            roots: Program::new(&model.roots, native.map(|n| &n.roots)),
+            jac_parts,
             root_relations,
             sparsity: Sparsity {
                 col_start: model.col_start.clone(),
@@ -156,39 +214,54 @@ impl<'m> System<'m> {
         }
     }
 
-    pub fn inputs<'a>(&'a self, t: f64, y: &'a [f64], yp: &'a [f64]) -> Inputs<'a> {
+    pub(crate) fn inputs<'a>(&'a self, t: f64, y: &'a [f64], yp: &'a [f64]) -> Inputs<'a> {
         self.state.inputs(t, y, yp)
     }
 
+    /// Start values (0 where none) as `y`, zeros as `y'`: a state to evaluate at.
+    pub fn start(&self) -> (Vec<f64>, Vec<f64>) {
+        let y: Vec<f64> = self
+            .model
+            .start
+            .iter()
+            .map(|(s, _)| s.map_or(0.0, |e| params::eval(self.model, e, &self.state.p)))
+            .collect();
+        let yp = vec![0.0; y.len()];
+        (y, yp)
+    }
+
+    /// Sets the discrete variables (and their values before the event) to `values`,
+    /// in the order of [`CompiledModel::discrete`].
+    pub fn set_discrete(&mut self, values: &[f64]) {
+        self.state.d.copy_from_slice(values);
+        self.state.pre.copy_from_slice(values);
+    }
+
+    /// Sets every relation to its value at `(t, y, y')`, as a run does at its start.
+    pub fn set_relations(&mut self, t: f64, y: &[f64], yp: &[f64]) {
+        self.state.relations = self.evaluate_relations(t, y, yp);
+    }
+
     /// `dF/dy` (with `cj = 0`) and `dF/dy'` values per nonzero, for initialization.
-    pub fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
-        self.model
-            .jacobian
-            .run(&self.state.inputs(t, y, yp), &mut self.jacobian_regs);
-        for (k, &(a, b)) in self.jac_regs.iter().enumerate() {
-            dy[k] = if a == u32::MAX {
-                0.0
-            } else {
-                self.jacobian_regs[a as usize]
-            };
-            dyp[k] = if b == u32::MAX {
-                0.0
-            } else {
-                self.jacobian_regs[b as usize]
-            };
+    pub(crate) fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
+        let out = self.jacobian.eval(&self.state.inputs(t, y, yp));
+        let get = |k: u32| if k == u32::MAX { 0.0 } else { out[k as usize] };
+        for (k, &(a, b)) in self.jac_parts.iter().enumerate() {
+            dy[k] = get(a);
+            dyp[k] = get(b);
         }
     }
 
     /// The value each relation has at this point, from its zero-crossing function
     /// (state events) or the clock (time events).
-    pub fn evaluate_relations(&mut self, t: f64, y: &[f64], yp: &[f64]) -> Vec<bool> {
-        self.model.roots.run(&self.state.inputs(t, y, yp), &mut self.root_regs);
+    pub(crate) fn evaluate_relations(&mut self, t: f64, y: &[f64], yp: &[f64]) -> Vec<bool> {
+        let g = self.roots.eval(&self.state.inputs(t, y, yp));
         self.model
             .relations
             .iter()
             .map(|rel| {
                 let g = match (rel.root, rel.time_event) {
-                    (Some(k), _) => self.root_regs[self.model.roots.outputs[k] as usize],
+                    (Some(k), _) => g[k],
                     (None, Some((at, rising))) => {
                         let t_event = params::eval(self.model, at, &self.state.p);
                         if rising {
@@ -219,9 +292,7 @@ impl DaeSystem for System<'_> {
     }
 
     fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
-        self.model
-            .residual
-            .eval(&self.state.inputs(t, y, yp), &mut self.residual_regs, out);
+        self.residual.eval_into(&self.state.inputs(t, y, yp), out);
     }
 
     fn jacobian_sparsity(&self) -> &Sparsity {
@@ -229,14 +300,10 @@ impl DaeSystem for System<'_> {
     }
 
     fn jacobian(&mut self, t: f64, y: &[f64], yp: &[f64], cj: f64, values: &mut [f64]) {
-        self.model
-            .jacobian
-            .run(&self.state.inputs(t, y, yp), &mut self.jacobian_regs);
-        let regs = &self.jacobian_regs;
-        for (v, &(a, b)) in values.iter_mut().zip(&self.jac_regs) {
-            let dy = if a == u32::MAX { 0.0 } else { regs[a as usize] };
-            let dyp = if b == u32::MAX { 0.0 } else { regs[b as usize] };
-            *v = dy + cj * dyp;
+        let out = self.jacobian.eval(&self.state.inputs(t, y, yp));
+        let get = |k: u32| if k == u32::MAX { 0.0 } else { out[k as usize] };
+        for (v, &(a, b)) in values.iter_mut().zip(&self.jac_parts) {
+            *v = get(a) + cj * get(b);
         }
     }
 
@@ -245,10 +312,9 @@ impl DaeSystem for System<'_> {
     }
 
     fn roots(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
-        self.model.roots.run(&self.state.inputs(t, y, yp), &mut self.root_regs);
+        let g = self.roots.eval(&self.state.inputs(t, y, yp));
         for (o, &r) in out.iter_mut().zip(&self.root_relations) {
-            let k = self.model.relations[r].root.unwrap_or_default();
-            *o = self.root_regs[self.model.roots.outputs[k] as usize];
+            *o = g[self.model.relations[r].root.unwrap_or_default()];
         }
     }
 }
@@ -408,7 +474,12 @@ impl Events {
     }
 }
 
-pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Result<SimResult, Diagnostic> {
+pub fn simulate(
+    model: &CompiledModel,
+    native: Option<&Native>,
+    p: &[f64],
+    options: &SimOptions,
+) -> Result<SimResult, Diagnostic> {
     let exp = &model.experiment;
     let t0 = options.start.unwrap_or(exp.start);
     let t_end = options.stop.unwrap_or(exp.stop);
@@ -433,7 +504,7 @@ pub fn simulate(model: &CompiledModel, p: &[f64], options: &SimOptions) -> Resul
         );
     }
     let mut events = Events::new(model, p, t0)?;
-    let mut sys = System::new(model, p.to_vec());
+    let mut sys = System::new(model, native, p.to_vec());
     let (y0, yp0) = init::initial_guess(&mut sys, t0)?;
     let ida_options = IdaOptions {
         rtol,

@@ -8,9 +8,9 @@
 //!
 //! Long tapes are cut into functions of [`CHUNK`] operations, so code generation
 //! stays linear in the tape length; a value one chunk hands to a later one goes
-//! through a spill slot. Elementary functions other than `sqrt` and `abs`, `min`,
-//! `max`, `pow`, and table lookups are calls back into the same Rust functions the interpreter
-//! uses.
+//! through a spill slot. Elementary functions but `sqrt` and `abs` (`min` and
+//! `max` included), `pow` and table lookups are calls into the same Rust functions
+//! the interpreter uses.
 //!
 //! This crate and the solver's IDA wrapper are the only places with `unsafe`:
 //! here, to call the generated code and to read the inputs through raw pointers.
@@ -109,11 +109,11 @@ impl std::fmt::Debug for NativeTape {
 impl NativeTape {
     /// Generates native code for `tape`; `Err` if this host has no Cranelift backend.
     pub fn compile(tape: &Tape) -> Result<NativeTape, String> {
-        Self::compile_all(std::slice::from_ref(tape)).map(|mut v| v.remove(0))
+        Self::compile_all(&[tape]).map(|mut v| v.remove(0))
     }
 
     /// Generates native code for several tapes into one block of executable memory.
-    pub fn compile_all(tapes: &[Tape]) -> Result<Vec<NativeTape>, String> {
+    pub fn compile_all(tapes: &[&Tape]) -> Result<Vec<NativeTape>, String> {
         let mut flags = settings::builder();
         let set = |flags: &mut settings::Builder, k: &str, v: &str| flags.set(k, v).map_err(|e| e.to_string());
         set(&mut flags, "use_colocated_libcalls", "false")?;
@@ -383,8 +383,8 @@ impl<'m> Generator<'m> {
                 }
                 Op::F2(f, a, c) => {
                     let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    // `min`/`max` too: which zero `f64::min` returns for ±0 is up to
-                    // its lowering, and the bits must agree.
+                    // `min` and `max` too: which zero `f64::min` returns for ±0 is
+                    // up to its lowering, and the bits must agree.
                     let code = b.ins().iconst(types::I32, code_of(&Func2::ALL, f));
                     call(&mut b, f2_ref, &[code, a, c])
                 }

@@ -414,6 +414,7 @@ impl Study {
             compile: CompileOptions {
                 libraries: raw.libraries.iter().map(|l| dir.join(l)).collect(),
                 model: raw.model_name.clone(),
+                ..CompileOptions::default()
             },
             output: dir.join(raw.output.clone().unwrap_or_else(|| format!("{stem}-results"))),
             sim: SimOptions {

@@ -18,7 +18,7 @@ pub fn simulate_case(case: &str, outputs: &[&str]) -> Table {
     let file = root().join("validation").join(format!("{case}.eham"));
     let options = CompileOptions {
         libraries: vec![root().join("validation").join("lib")],
-        model: None,
+        ..CompileOptions::default()
     };
     let model = Model::compile_file(&file, &options)
         .unwrap_or_else(|e| panic!("{case}: the model does not compile:\n{}", e.render()));
