@@ -1,16 +1,18 @@
-//! The EHA inertia-load step (examples/eha/inertia.eham): ehac against the same
-//! physics written by hand in `eha_hand`, in two forms: the minimal rigid-body
-//! model (`hand`) and ehac's own DAE with its 8 algebraic unknowns (`hand25`).
+//! The EHA inertia-load step (examples/eha/inertia.eham): ehac, on native code and
+//! on the tape interpreter (`interp`), against the same physics written by hand in
+//! `eha_hand` (`hand`). All three reach IDA as 17 states with 57 Jacobian nonzeros.
 
 use std::path::PathBuf;
 
 use ehac_solver::{DaeSystem, Ida};
 
-use crate::eha_hand::Form;
+use crate::compiled::{compare_runs, compile_both, report_sizes};
 use crate::measure::{keep, median, rate_pair, time, vm_kib, Report};
-use crate::tapesys::TapeSystem;
 
 pub const T_FIX: f64 = 0.25;
+
+/// The signals every run records and compares.
+const OUTPUTS: [&str; 4] = ["eha.x", "eha.n", "eha.p_a", "eha.p_b"];
 
 pub fn model_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/eha/inertia.eham")
@@ -20,18 +22,27 @@ pub fn library_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/eha/lib")
 }
 
-pub fn compile() -> Result<ehac::Model, String> {
+/// The model with native code, or for the tape interpreter.
+pub fn compile(interpreter: bool) -> Result<ehac::Model, String> {
     let options = ehac::CompileOptions {
         libraries: vec![library_dir()],
+        interpreter,
         ..Default::default()
     };
     ehac::Model::compile_file(&model_path(), &options).map_err(|e| e.render())
 }
 
-/// ehac's tapes at the solution of an ehac run at `T_FIX`: states, algebraic
+fn sim_options() -> ehac::SimOptions {
+    ehac::SimOptions {
+        outputs: OUTPUTS.iter().map(|s| s.to_string()).collect(),
+        ..Default::default()
+    }
+}
+
+/// ehac's system at the solution of an ehac run at `T_FIX`: states, algebraic
 /// unknowns and discrete values from the run's outputs, relations evaluated there,
 /// then made consistent by `IDACalcIC`.
-pub fn ehac_fixed_state(model: &ehac::Model) -> Result<Ida<TapeSystem<'_>>, String> {
+pub fn ehac_fixed_state(model: &ehac::Model) -> Result<Ida<ehac::System<'_>>, String> {
     let res = model
         .simulate(&ehac::SimOptions {
             stop: Some(T_FIX),
@@ -39,22 +50,25 @@ pub fn ehac_fixed_state(model: &ehac::Model) -> Result<Ida<TapeSystem<'_>>, Stri
         })
         .map_err(|e| e.render())?;
     let compiled = model.compiled();
-    let mut ts = TapeSystem::new(compiled, model.parameter_values());
-    let (mut y, yp) = ts.start();
+    let mut sys = model.system();
+    let (mut y, yp) = sys.start();
     for (k, name) in compiled.column_names.iter().enumerate() {
         if let Some(v) = res.final_value(name) {
             y[k] = v;
         }
     }
-    for (k, (name, _)) in compiled.discrete.iter().enumerate() {
-        if let Some(v) = res.final_value(name) {
-            ts.d[k] = v;
-            ts.pre[k] = v;
-        }
-    }
-    ts.set_relations(T_FIX, &y, &yp);
+    let discrete = compiled
+        .discrete
+        .iter()
+        .map(|(name, _)| {
+            res.final_value(name)
+                .ok_or_else(|| format!("discrete `{name}` is not among the outputs"))
+        })
+        .collect::<Result<Vec<f64>, String>>()?;
+    sys.set_discrete(&discrete);
+    sys.set_relations(T_FIX, &y, &yp);
     let mut ida = Ida::new(
-        ts,
+        sys,
         T_FIX,
         &y,
         &yp,
@@ -65,54 +79,25 @@ pub fn ehac_fixed_state(model: &ehac::Model) -> Result<Ida<TapeSystem<'_>>, Stri
     Ok(ida)
 }
 
-pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
-    let mut compile_times = Vec::new();
-    let mut model = None;
-    for _ in 0..reps.max(5) {
-        drop(model.take());
-        let (t, m) = time(compile);
-        compile_times.push(t);
-        model = Some(m?);
-    }
-    let model = model.ok_or("no repetitions")?;
-    r.set("compile", median(compile_times));
-    let compiled = model.compiled();
-    r.set("unknowns", compiled.size());
-    r.set("states", compiled.differential.iter().filter(|&&d| d).count());
-    r.set("nnz", compiled.jac_entries.len());
-    r.set("residual_ops", compiled.residual.ops.len());
-    r.set("jacobian_ops", compiled.jacobian.ops.len());
-    r.set("residual_mix", crate::tapesys::op_mix(&compiled.residual));
-    r.set("jacobian_mix", crate::tapesys::op_mix(&compiled.jacobian));
-
-    if let Some(table) = compiled.pool.tables().first() {
-        let (e, h, diff) = crate::eha_hand::table_timing(table)?;
-        r.set("table.ehac_ns", e);
-        r.set("table.hand_ns", h);
-        r.set("table.difference", diff);
-    }
-    let mut ida_e = ehac_fixed_state(&model)?;
+/// Evaluation rates of the three at their fixed states, each timed in alternation
+/// with `hand`: `res.ehac`, `res.hand`, `res.ratio` (ehac / hand), `res.interp`,
+/// `res.ratio.interp` (interp / hand), the same for `jac`.
+fn rates(model: &ehac::Model, interp: &ehac::Model, r: &mut Report) -> Result<(), String> {
+    let mut ida_e = ehac_fixed_state(model)?;
+    let mut ida_i = ehac_fixed_state(interp)?;
+    let mut ida_h = crate::eha_hand::fixed_state(T_FIX)?;
     let (te, ye, ype) = (ida_e.t(), ida_e.y().to_vec(), ida_e.yp().to_vec());
-    let n = ye.len();
-    let nnz = compiled.jac_entries.len();
-    let (mut fe, mut je) = (vec![0.0; n], vec![0.0; nnz]);
-    let cj = 1e4;
-    let se = ida_e.system_mut();
-    let mut ida_h = crate::eha_hand::fixed_state(Form::Rigid, T_FIX)?;
-    let mut ida_d = crate::eha_hand::fixed_state(Form::Ehac, T_FIX)?;
+    let (ti, yi, ypi) = (ida_i.t(), ida_i.y().to_vec(), ida_i.yp().to_vec());
     let (th, yh, yph) = (ida_h.t(), ida_h.y().to_vec(), ida_h.yp().to_vec());
-    let (td, yd, ypd) = (ida_d.t(), ida_d.y().to_vec(), ida_d.yp().to_vec());
-    let (sh, sd) = (ida_h.system_mut(), ida_d.system_mut());
-    for (key, sys) in [("hand", &*sh), ("hand25", &*sd)] {
-        r.set(&format!("{key}.unknowns"), sys.size());
-        r.set(
-            &format!("{key}.states"),
-            sys.differential().iter().filter(|&&d| d).count(),
-        );
-        r.set(&format!("{key}.nnz"), sys.jacobian_sparsity().nnz());
-    }
+    let (se, si, sh) = (ida_e.system_mut(), ida_i.system_mut(), ida_h.system_mut());
+    r.set("hand.unknowns", sh.size());
+    r.set("hand.states", sh.differential().iter().filter(|&&d| d).count());
+    r.set("hand.nnz", sh.jacobian_sparsity().nnz());
+    let nnz = model.compiled().jac_entries.len();
+    let (mut fe, mut je) = (vec![0.0; ye.len()], vec![0.0; nnz]);
+    let (mut fi, mut ji) = (vec![0.0; yi.len()], vec![0.0; nnz]);
     let (mut fh, mut jh) = (vec![0.0; yh.len()], vec![0.0; sh.jacobian_sparsity().nnz()]);
-    let (mut fd, mut jd) = (vec![0.0; yd.len()], vec![0.0; sd.jacobian_sparsity().nnz()]);
+    let cj = 1e4;
     let (a, b, ratio) = rate_pair(
         || {
             se.residual(te, &ye, &ype, &mut fe);
@@ -130,8 +115,8 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
     r.set("res.ratio", ratio);
     let (a, _, ratio) = rate_pair(
         || {
-            sd.residual(td, &yd, &ypd, &mut fd);
-            keep(&fd);
+            si.residual(ti, &yi, &ypi, &mut fi);
+            keep(&fi);
         },
         || {
             sh.residual(th, &yh, &yph, &mut fh);
@@ -140,8 +125,8 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
         0.05,
         9,
     );
-    r.set("res.hand25", a);
-    r.set("res.ratio25", ratio);
+    r.set("res.interp", a);
+    r.set("res.ratio.interp", ratio);
     let (a, b, ratio) = rate_pair(
         || {
             se.jacobian(te, &ye, &ype, cj, &mut je);
@@ -159,8 +144,8 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
     r.set("jac.ratio", ratio);
     let (a, _, ratio) = rate_pair(
         || {
-            sd.jacobian(td, &yd, &ypd, cj, &mut jd);
-            keep(&jd);
+            si.jacobian(ti, &yi, &ypi, cj, &mut ji);
+            keep(&ji);
         },
         || {
             sh.jacobian(th, &yh, &yph, cj, &mut jh);
@@ -169,51 +154,56 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
         0.05,
         9,
     );
-    r.set("jac.hand25", a);
-    r.set("jac.ratio25", ratio);
-    drop(ida_e);
-    drop(ida_h);
-    drop(ida_d);
+    r.set("jac.interp", a);
+    r.set("jac.ratio.interp", ratio);
+    Ok(())
+}
 
-    // Whole simulations, the three in turn; ratios per round.
-    let options = ehac::SimOptions {
-        outputs: vec!["eha.x".into(), "eha.n".into(), "eha.p_a".into(), "eha.p_b".into()],
-        ..Default::default()
-    };
-    let (mut t_e, mut t_h, mut t_d, mut ratios, mut ratios_d) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut last_e, mut last_h, mut last_d) = (None, None, None);
+pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
+    let (model, interp) = compile_both(reps.max(5), compile, r)?;
+    report_sizes(&model, r);
+    if let Some(table) = model.compiled().pool.tables().first() {
+        let (e, h, diff) = crate::eha_hand::table_timing(table)?;
+        r.set("table.ehac_ns", e);
+        r.set("table.hand_ns", h);
+        r.set("table.difference", diff);
+    }
+    rates(&model, &interp, r)?;
+
+    // Whole simulations, the three in turn; ratios to hand per round.
+    let options = sim_options();
+    let (mut t_e, mut t_i, mut t_h) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut ratios, mut ratios_i) = (Vec::new(), Vec::new());
+    let mut last = None;
     for _ in 0..reps {
-        let (a, res) = time(|| model.simulate(&options));
-        last_e = Some(res.map_err(|e| e.render())?);
-        let (b, res) = time(|| crate::eha_hand::simulate(Form::Rigid));
-        last_h = Some(res?);
-        let (c, res) = time(|| crate::eha_hand::simulate(Form::Ehac));
-        last_d = Some(res?);
+        let (a, res_e) = time(|| model.simulate(&options));
+        let res_e = res_e.map_err(|e| e.render())?;
+        let (b, res_i) = time(|| interp.simulate(&options));
+        let res_i = res_i.map_err(|e| e.render())?;
+        let (c, res_h) = time(crate::eha_hand::simulate);
+        let res_h = res_h?;
         t_e.push(a);
-        t_h.push(b);
-        t_d.push(c);
-        ratios.push(a / b);
-        ratios_d.push(a / c);
+        t_i.push(b);
+        t_h.push(c);
+        ratios.push(a / c);
+        ratios_i.push(b / c);
+        last = Some((res_e, res_i, res_h));
     }
     r.set("sim.ehac", median(t_e));
+    r.set("sim.interp", median(t_i));
     r.set("sim.hand", median(t_h));
-    r.set("sim.hand25", median(t_d));
     r.set("sim.ratio", median(ratios));
-    r.set("sim.ratio25", median(ratios_d));
-    let (res_e, h, d) = (
-        last_e.ok_or("no repetitions")?,
-        last_h.ok_or("no repetitions")?,
-        last_d.ok_or("no repetitions")?,
-    );
-    crate::stats_into(r, "ehac", &res_e.stats);
-    r.set("ehac.events", res_e.events);
-    r.set("ehac.rows", res_e.time.len());
-    for (key, run) in [("hand", &h), ("hand25", &d)] {
-        crate::stats_into(r, key, &run.stats);
-        r.set(&format!("{key}.events"), run.events);
-        r.set(&format!("{key}.rows"), run.rows);
+    r.set("sim.ratio.interp", median(ratios_i));
+    let (res_e, res_i, h) = last.ok_or("no repetitions")?;
+    compare_runs(&res_e, &res_i, r);
+    for (key, res) in [("ehac", &res_e), ("interp", &res_i)] {
+        crate::stats_into(r, key, &res.stats);
+        r.set(&format!("{key}.events"), res.events);
+        r.set(&format!("{key}.rows"), res.time.len());
     }
+    crate::stats_into(r, "hand", &h.stats);
+    r.set("hand.events", h.events);
+    r.set("hand.rows", h.rows);
     let mut text = Vec::new();
     for (name, value) in &h.finals {
         let e = res_e.final_value(name).unwrap_or(f64::NAN);
@@ -221,47 +211,39 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
     }
     r.set("agreement", text.join("; "));
     // Over the whole run: the largest deviation of each signal relative to its peak,
-    // on rows with the same time stamp (all record the same rows).
-    for (key, run) in [("trajectory_deviation", &h), ("trajectory_deviation25", &d)] {
+    // on rows with the same time stamp (both record the same rows).
+    if res_e.time.len() == h.time.len() {
         let mut worst = Vec::new();
-        if res_e.time.len() == run.time.len() {
-            for (j, (name, _)) in run.finals.iter().enumerate() {
-                let Some(col) = res_e.column(name) else { continue };
-                let peak = run.signals.iter().map(|s| s[j].abs()).fold(0.0, f64::max);
-                let dev = col
-                    .iter()
-                    .zip(&run.signals)
-                    .map(|(e, s)| (e - s[j]).abs())
-                    .fold(0.0, f64::max);
-                worst.push(format!("{name} {:.1e}", dev / peak));
-            }
-            r.set(key, worst.join(", "));
-        } else {
-            r.set(
-                key,
-                format!("rows differ: ehac {}, hand {}", res_e.time.len(), run.time.len()),
-            );
+        for (j, (name, _)) in h.finals.iter().enumerate() {
+            let Some(col) = res_e.column(name) else { continue };
+            let peak = h.signals.iter().map(|s| s[j].abs()).fold(0.0, f64::max);
+            let dev = col
+                .iter()
+                .zip(&h.signals)
+                .map(|(e, s)| (e - s[j]).abs())
+                .fold(0.0, f64::max);
+            worst.push(format!("{name} {:.1e}", dev / peak));
         }
+        r.set("trajectory_deviation", worst.join(", "));
+    } else {
+        r.set(
+            "trajectory_deviation",
+            format!("rows differ: ehac {}, hand {}", res_e.time.len(), h.time.len()),
+        );
     }
     Ok(())
 }
 
+/// `eha-mem ehac|interp|hand`: one compilation (for ehac) and one simulation.
 pub fn mem_child(which: &str, r: &mut Report) -> Result<(), String> {
     r.set("base_kib", vm_kib("VmHWM"));
     match which {
-        "ehac" => {
-            let model = compile()?;
-            let res = model.simulate(&ehac::SimOptions {
-                outputs: vec!["eha.x".into(), "eha.n".into(), "eha.p_a".into(), "eha.p_b".into()],
-                ..Default::default()
-            });
-            keep(&res.map_err(|e| e.render())?);
+        "ehac" | "interp" => {
+            let model = compile(which == "interp")?;
+            keep(&model.simulate(&sim_options()).map_err(|e| e.render())?);
         }
         "hand" => {
-            keep(&crate::eha_hand::simulate(Form::Rigid)?.finals);
-        }
-        "hand25" => {
-            keep(&crate::eha_hand::simulate(Form::Ehac)?.finals);
+            keep(&crate::eha_hand::simulate()?.finals);
         }
         other => return Err(format!("eha-mem: unknown `{other}`")),
     }
@@ -269,36 +251,14 @@ pub fn mem_child(which: &str, r: &mut Report) -> Result<(), String> {
     Ok(())
 }
 
-pub fn eval_child(which: &str, kind: &str, iters: usize, _r: &mut Report) -> Result<(), String> {
-    fn run<S: DaeSystem>(ida: &mut Ida<S>, kind: &str, iters: usize) {
-        let (t, y, yp) = (ida.t(), ida.y().to_vec(), ida.yp().to_vec());
-        let sys = ida.system_mut();
-        let mut f = vec![0.0; y.len()];
-        let mut j = vec![0.0; sys.jacobian_sparsity().nnz()];
-        for _ in 0..iters {
-            if kind == "jac" {
-                sys.jacobian(t, &y, &yp, 1e4, &mut j);
-                keep(&j);
-            } else {
-                sys.residual(t, &y, &yp, &mut f);
-                keep(&f);
-            }
-        }
-    }
+/// `eval eha ehac|interp|hand`: `iters` evaluations at the fixed state.
+pub fn eval_child(which: &str, kind: &str, iters: usize) -> Result<(), String> {
     match which {
-        "ehac" => {
-            let model = compile()?;
-            let mut ida = ehac_fixed_state(&model)?;
-            run(&mut ida, kind, iters);
+        "ehac" | "interp" => {
+            let model = compile(which == "interp")?;
+            crate::eval_loop(&mut ehac_fixed_state(&model)?, kind, 1e4, iters);
         }
-        "hand" => {
-            let mut ida = crate::eha_hand::fixed_state(Form::Rigid, T_FIX)?;
-            run(&mut ida, kind, iters);
-        }
-        "hand25" => {
-            let mut ida = crate::eha_hand::fixed_state(Form::Ehac, T_FIX)?;
-            run(&mut ida, kind, iters);
-        }
+        "hand" => crate::eval_loop(&mut crate::eha_hand::fixed_state(T_FIX)?, kind, 1e4, iters),
         other => return Err(format!("eval eha: `{other}` not available")),
     }
     Ok(())

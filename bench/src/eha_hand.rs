@@ -6,11 +6,12 @@
 //! event loop (clock ticks as IDA stop times, laminar/turbulent switches of the two
 //! lines as root functions, `IDAReInit` + `IDACalcIC` after each event).
 //!
-//! Differences in formulation, on purpose: the piston and the load are one rigid
-//! body (`(m_piston + m_load) v' = F`), so the system is the 17 states alone, with
-//! no algebraic unknowns (ehac keeps 8 from index reduction of the two masses);
-//! derived parameters are computed once; the 2-D Akima pump map is evaluated
-//! without allocation, value and both partial derivatives in one pass.
+//! The piston and the load are one rigid body (`(m_piston + m_load) v' = F`), so
+//! the system is the 17 states alone, with no algebraic unknowns; ehac reaches the
+//! same structure (17 states, 57 Jacobian nonzeros) by eliminating the algebraic
+//! unknowns of the two masses. What remains different, on purpose: derived
+//! parameters are computed once, and the Jacobian evaluates the 2-D Akima pump map
+//! once for its value and both partial derivatives.
 //!
 //! Unknowns (all differential):
 //! ```text
@@ -29,24 +30,8 @@ use std::f64::consts::PI;
 
 use ehac_solver::{DaeSystem, Ida, IdaOptions, SolverStats, Sparsity, StepOutcome};
 
-/// Unknowns of the rigid-body formulation, and of ehac's (17 states + 8 algebraic).
+/// Unknowns, all of them states.
 const N: usize = 17;
-const N_EHAC: usize = 25;
-
-/// Which equations: the minimal ones, or ehac's DAE written natively.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Form {
-    /// Piston and load as one rigid body: 17 states, nothing algebraic.
-    Rigid,
-    /// The DAE ehac solves after index reduction, row for row: piston and load
-    /// as two masses joined through the rod forces, with the 8 algebraic unknowns
-    /// ehac keeps (17 `eha.hc.rod.f`, 18 `eha.rod.f`, 19 `load.a`, 20 `der(load.v)`,
-    /// 21 `der(der(load.s))`, 22 `der(der(eha.rod.s))`, 23 `der(der(eha.hc.piston.s))`,
-    /// 24 `eha.hc.piston.a`); events also compute the algebraic derivatives as
-    /// `ehac::init` does. This separates what the formulation costs from what the
-    /// tapes cost.
-    Ehac,
-}
 const T_END: f64 = 0.5;
 const INTERVAL: f64 = 0.5e-3;
 const RTOL: f64 = 1e-6;
@@ -403,10 +388,7 @@ pub struct HandEha {
     laminar: [bool; 2],
     sparsity: Sparsity,
     /// Position of `(row, col)` in the CSC values.
-    pos: [[usize; N_EHAC]; N_EHAC],
-    form: Form,
-    m_piston: f64,
-    m_load: f64,
+    pos: [[usize; N]; N],
 }
 
 const PATTERN: &[(usize, &[usize])] = &[
@@ -429,19 +411,6 @@ const PATTERN: &[(usize, &[usize])] = &[
     (16, &[14, 15, 16]),
 ];
 
-/// Row 16 and the extra rows of [`Form::Ehac`] (replacing row 16 of `PATTERN`).
-const PATTERN_EHAC: &[(usize, &[usize])] = &[
-    (16, &[14, 15, 16, 17, 24]),
-    (17, &[17, 18]),
-    (18, &[18, 19]),
-    (19, &[19, 20]),
-    (20, &[20, 21]),
-    (21, &[21, 22]),
-    (22, &[22, 23]),
-    (23, &[16, 23]),
-    (24, &[16, 24]),
-];
-
 /// Intermediate values of the power electronics shared by several rows.
 struct Drive {
     /// Voltage commands before the limit, and their partials by (id, iq, w, xd, xq).
@@ -454,45 +423,29 @@ struct Drive {
 }
 
 impl HandEha {
-    fn new(form: Form) -> Result<HandEha, String> {
-        let n = if form == Form::Rigid { N } else { N_EHAC };
-        let rows: Vec<(usize, &[usize])> = match form {
-            Form::Rigid => PATTERN.to_vec(),
-            Form::Ehac => PATTERN
-                .iter()
-                .filter(|(r, _)| *r != 16)
-                .chain(PATTERN_EHAC)
-                .copied()
-                .collect(),
-        };
-        let mut cells: Vec<(usize, usize)> = rows
+    fn new() -> Result<HandEha, String> {
+        let mut cells: Vec<(usize, usize)> = PATTERN
             .iter()
             .flat_map(|&(r, cols)| cols.iter().map(move |&c| (r, c)))
             .collect();
         cells.sort_by_key(|&(r, c)| (c, r));
-        let mut col_start = vec![0; n + 1];
-        let mut pos = [[usize::MAX; N_EHAC]; N_EHAC];
+        let mut col_start = vec![0; N + 1];
+        let mut pos = [[usize::MAX; N]; N];
         for (k, &(r, c)) in cells.iter().enumerate() {
             col_start[c + 1] += 1;
             pos[r][c] = k;
         }
-        for c in 0..n {
+        for c in 0..N {
             col_start[c + 1] += col_start[c];
         }
         let row_index = cells.iter().map(|&(r, _)| r).collect();
-        let mut p = P::new();
-        let (m_piston, m_load) = (4.19, 11.83);
-        p.mass = m_piston + m_load;
         Ok(HandEha {
-            p,
+            p: P::new(),
             map: PumpMap::load()?,
             disc: Discrete::default(),
             laminar: [true; 2],
             sparsity: Sparsity { col_start, row_index },
             pos,
-            form,
-            m_piston,
-            m_load,
         })
     }
 
@@ -647,21 +600,17 @@ fn gaussian(seed: f64, index: f64) -> f64 {
 
 impl DaeSystem for HandEha {
     fn size(&self) -> usize {
-        match self.form {
-            Form::Rigid => N,
-            Form::Ehac => N_EHAC,
-        }
+        N
     }
 
     fn differential(&self) -> Vec<bool> {
-        (0..self.size()).map(|k| k < N).collect()
+        vec![true; N]
     }
 
     fn residual(&mut self, _t: f64, y: &[f64], yp: &[f64], f: &mut [f64]) {
         let p = &self.p;
         let dc = &self.disc;
-        let (x_f, w_set_f, w_f, xd_, xq_) = (y[0], y[1], y[2], y[3], y[4]);
-        let _ = (xd_, xq_);
+        let (x_f, w_set_f, w_f) = (y[0], y[1], y[2]);
         let (id, iq, w) = (y[6], y[7], y[8]);
         let (q_a, q_b, p_va, p_vb) = (y[9], y[10], y[11], y[12]);
         let (s, p_ca, p_cb, v) = (y[13], y[14], y[15], y[16]);
@@ -692,21 +641,7 @@ impl DaeSystem for HandEha {
         f[14] = (p.v0_a + p.area * s) * yp[14] - p.beta * (q_a - p.area * v);
         f[15] = (p.v0_b + p.area * (p.stroke - s)) * yp[15] - p.beta * (q_b + p.area * v);
         let (fr, _) = self.tr_friction(v);
-        match self.form {
-            Form::Rigid => f[16] = p.mass * yp[16] - (p_ca * p.area - p_cb * p.area - fr),
-            Form::Ehac => {
-                let (hcf, rf, la, dlv, ddls, ddrs, ddps, ap) = (y[17], y[18], y[19], y[20], y[21], y[22], y[23], y[24]);
-                f[16] = self.m_piston * ap - (p_ca * p.area - p_cb * p.area - fr + hcf);
-                f[17] = -rf + hcf;
-                f[18] = self.m_load * la + rf;
-                f[19] = la - dlv;
-                f[20] = dlv - ddls;
-                f[21] = ddrs - ddls;
-                f[22] = ddrs - ddps;
-                f[23] = yp[16] - ddps;
-                f[24] = ap - yp[16];
-            }
-        }
+        f[16] = p.mass * yp[16] - (p_ca * p.area - p_cb * p.area - fr);
     }
 
     fn jacobian_sparsity(&self) -> &Sparsity {
@@ -828,30 +763,7 @@ impl DaeSystem for HandEha {
         let (_, dfv) = self.tr_friction(v);
         set(16, 14, -p.area);
         set(16, 15, p.area);
-        match self.form {
-            Form::Rigid => set(16, 16, cj * p.mass + dfv),
-            Form::Ehac => {
-                set(16, 16, dfv);
-                set(16, 17, -1.0);
-                set(16, 24, self.m_piston);
-                set(17, 17, 1.0);
-                set(17, 18, -1.0);
-                set(18, 18, 1.0);
-                set(18, 19, self.m_load);
-                set(19, 19, 1.0);
-                set(19, 20, -1.0);
-                set(20, 20, 1.0);
-                set(20, 21, -1.0);
-                set(21, 21, -1.0);
-                set(21, 22, 1.0);
-                set(22, 22, 1.0);
-                set(22, 23, -1.0);
-                set(23, 16, cj);
-                set(23, 23, -1.0);
-                set(24, 16, -cj);
-                set(24, 24, 1.0);
-            }
-        }
+        set(16, 16, cj * p.mass + dfv);
     }
 
     fn root_count(&self) -> usize {
@@ -933,30 +845,6 @@ impl Run {
         [sys.reynolds_margin(0, y) < 0.0, sys.reynolds_margin(1, y) < 0.0]
     }
 
-    /// `ehac::init::algebraic_derivatives`: for [`Form::Ehac`], the derivatives of
-    /// the algebraic unknowns by a forward difference of two consistent points.
-    fn algebraic_derivatives(&mut self, t: f64, interval: f64) -> Result<(), String> {
-        if self.ida.system().form == Form::Rigid {
-            return Ok(());
-        }
-        let (y, mut yp) = (self.ida.y().to_vec(), self.ida.yp().to_vec());
-        let delta = 1e-7 * interval.max(1e-9);
-        let ahead: Vec<f64> = y
-            .iter()
-            .zip(&yp)
-            .enumerate()
-            .map(|(k, (v, d))| if k < N { v + delta * d } else { *v })
-            .collect();
-        self.ida.reinit(t + delta, &ahead, &yp).map_err(err)?;
-        if self.ida.calc_ic(t + delta + interval.min(1e-3)).is_ok() {
-            let later = self.ida.y().to_vec();
-            for k in N..y.len() {
-                yp[k] = (later[k] - y[k]) / delta;
-            }
-        }
-        self.ida.reinit(t, &y, &yp).map_err(err)
-    }
-
     fn handle_event(&mut self, t: f64, roots: Option<&[i32]>, record_before: bool) -> Result<(), String> {
         if record_before {
             self.record();
@@ -991,7 +879,6 @@ impl Run {
             self.ida.reinit(t, &y, &yp).map_err(err)?;
             let step = INTERVAL.min(1e-3 * INTERVAL.max(t.abs()).max(1e-9)).max(1e-12);
             self.ida.calc_ic(t + step).map_err(err)?;
-            self.algebraic_derivatives(t, INTERVAL)?;
             let (y, yp) = (self.ida.y().to_vec(), self.ida.yp().to_vec());
             let now = self.relations_at(&y);
             let h = 1e-6 * INTERVAL;
@@ -1014,8 +901,8 @@ impl Run {
     }
 }
 
-fn run(form: Form, t_end: f64) -> Result<Run, String> {
-    let sys = HandEha::new(form)?;
+fn run(t_end: f64) -> Result<Run, String> {
+    let sys = HandEha::new()?;
     let y0 = sys.start();
     let yp0 = vec![0.0; y0.len()];
     let p = sys.p.clone();
@@ -1051,7 +938,6 @@ fn run(form: Form, t_end: f64) -> Result<Run, String> {
         }
         r.ida.system_mut().laminar = now;
     }
-    r.algebraic_derivatives(0.0, INTERVAL.min(t_end))?;
     // Every clock ticks at the start: an initial event.
     r.handle_event(0.0, None, false)?;
     let steps = (t_end / INTERVAL).round().max(1.0) as usize;
@@ -1087,8 +973,8 @@ fn run(form: Form, t_end: f64) -> Result<Run, String> {
     Ok(r)
 }
 
-pub fn simulate(form: Form) -> Result<HandResult, String> {
-    let r = run(form, T_END)?;
+pub fn simulate() -> Result<HandResult, String> {
+    let r = run(T_END)?;
     let last = r.rows.last().copied().unwrap_or([f64::NAN; 4]);
     let finals = ["eha.x", "eha.n", "eha.p_a", "eha.p_b"]
         .iter()
@@ -1106,14 +992,14 @@ pub fn simulate(form: Form) -> Result<HandResult, String> {
 }
 
 /// The integrator at `t`, after the event there, for evaluation loops.
-pub fn fixed_state(form: Form, t: f64) -> Result<Ida<HandEha>, String> {
-    Ok(run(form, t)?.ida)
+pub fn fixed_state(t: f64) -> Result<Ida<HandEha>, String> {
+    Ok(run(t)?.ida)
 }
 
 /// Largest relative deviation of the analytic Jacobian from central differences
 /// of the residual at the state of `t`, with the (row, col) where it occurs.
-pub fn check_jacobian(form: Form, t: f64) -> Result<(f64, usize, usize, f64, f64), String> {
-    let mut ida = fixed_state(form, t)?;
+pub fn check_jacobian(t: f64) -> Result<(f64, usize, usize, f64, f64), String> {
+    let mut ida = fixed_state(t)?;
     let n = ida.system().size();
     let (t, y, yp) = (ida.t(), ida.y().to_vec(), ida.yp().to_vec());
     let sys = ida.system_mut();
@@ -1139,7 +1025,6 @@ pub fn check_jacobian(form: Form, t: f64) -> Result<(f64, usize, usize, f64, f64
                 jac[sys.pos[r][c]]
             };
             let dev = (fd - an).abs() / (fd.abs().max(an.abs()).max(1e-6));
-            let _ = ();
             if dev > worst.0 && (fd - an).abs() > 1e-9 {
                 worst = (dev, r, c, fd, an);
             }

@@ -8,23 +8,24 @@
 //! ```
 //! Every measurement of one size runs in child processes of this binary (the same
 //! executable with `--child ...`), so peak memory (`VmHWM`) is per size and per
-//! implementation. ehac and the hand-written code are timed in alternation inside
-//! one child, so load from other processes hits both alike; figures are medians.
-//! See docs/performance.md.
+//! implementation. Three implementations: `ehac` (the default, native code),
+//! `interp` (ehac compiled with `CompileOptions::interpreter`, the tape
+//! interpreter) and `hand` (the hand-written `DaeSystem`); each of ehac's is timed
+//! in alternation with `hand` inside one child, so load from other processes hits
+//! both alike; figures are medians. See docs/performance.md.
 
+mod compiled;
 mod eha;
 mod eha_hand;
 mod measure;
 mod rc;
 mod stages;
-mod tapesys;
 
 use std::process::Command;
 
 use ehac_solver::{DaeSystem, Ida, SolverStats};
 
 use measure::{keep, median, rate_pair, time, vm_kib, Report};
-use tapesys::TapeSystem;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -170,13 +171,16 @@ fn callgrind_per_call(args: &[&str], few: usize, many: usize) -> Option<f64> {
     Some((b - a) / (many - few) as f64)
 }
 
+/// The implementations every figure is measured for, as the children name them.
+const IMPLEMENTATIONS: [&str; 3] = ["ehac", "interp", "hand"];
+
 fn parent(sizes: &[usize], o: &ParentOptions) {
     println!("ehac-bench: ehac against hand-written DaeSystem code, one run on this machine");
     println!(
         "  cores: {}, build: release; times are medians of repeated runs (other processes may load the machine)",
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
-    println!("  IDA settings for both: rtol = experiment tolerance, atol = rtol * 1e-2, Auto linear solver (dense <= 40 unknowns, KLU above), as ehac::sim passes them");
+    println!("  IDA settings for all: rtol = experiment tolerance, atol = rtol * 1e-2, Auto linear solver (dense <= 40 unknowns, KLU above), as ehac::sim passes them");
     if o.rc && !sizes.is_empty() {
         let mut rows: Vec<(usize, Report)> = Vec::new();
         for &n in sizes {
@@ -188,20 +192,20 @@ fn parent(sizes: &[usize], o: &ParentOptions) {
             for (k, v) in stages.0 {
                 r.set(&format!("stage.{k}"), v);
             }
-            let me = run_child(&["rc-mem".into(), "ehac".into(), ns.clone()]);
-            let mh = run_child(&["rc-mem".into(), "hand".into(), ns.clone()]);
-            r.set("mem.ehac.hwm_kib", me.s("hwm_kib"));
-            r.set("mem.ehac.base_kib", me.s("base_kib"));
-            r.set("mem.hand.hwm_kib", mh.s("hwm_kib"));
-            r.set("mem.hand.base_kib", mh.s("base_kib"));
-            for e in [me.0.get("error"), mh.0.get("error")].into_iter().flatten() {
-                r.set("error.mem", e);
+            for which in IMPLEMENTATIONS {
+                let m = run_child(&["rc-mem".into(), which.into(), ns.clone()]);
+                r.set(&format!("mem.{which}.hwm_kib"), m.s("hwm_kib"));
+                r.set(&format!("mem.{which}.base_kib"), m.s("base_kib"));
+                if let Some(e) = m.0.get("error") {
+                    r.set(&format!("error.mem.{which}"), e);
+                }
             }
             if o.callgrind && n <= 1000 {
-                let iters = if n <= 1000 { (200, 2200) } else { (20, 220) };
-                for (which, kind) in [("ehac", "res"), ("hand", "res"), ("ehac", "jac"), ("hand", "jac")] {
-                    if let Some(ir) = callgrind_per_call(&["eval", "rc", which, &ns, kind], iters.0, iters.1) {
-                        r.set(&format!("ir.{which}.{kind}"), ir);
+                for which in IMPLEMENTATIONS {
+                    for kind in ["res", "jac"] {
+                        if let Some(ir) = callgrind_per_call(&["eval", "rc", which, &ns, kind], 200, 2200) {
+                            r.set(&format!("ir.{which}.{kind}"), ir);
+                        }
                     }
                 }
             }
@@ -217,31 +221,19 @@ fn parent(sizes: &[usize], o: &ParentOptions) {
         for (k, v) in stages.0 {
             r.set(&format!("stage.{k}"), v);
         }
-        let me = run_child(&["eha-mem".into(), "ehac".into()]);
-        let mh = run_child(&["eha-mem".into(), "hand".into()]);
-        let md = run_child(&["eha-mem".into(), "hand25".into()]);
-        r.set("mem.ehac.hwm_kib", me.s("hwm_kib"));
-        r.set("mem.ehac.base_kib", me.s("base_kib"));
-        r.set("mem.hand.hwm_kib", mh.s("hwm_kib"));
-        r.set("mem.hand.base_kib", mh.s("base_kib"));
-        r.set("mem.hand25.hwm_kib", md.s("hwm_kib"));
-        for e in [me.0.get("error"), mh.0.get("error"), md.0.get("error")]
-            .into_iter()
-            .flatten()
-        {
-            r.set("error.mem", e);
+        for which in IMPLEMENTATIONS {
+            let m = run_child(&["eha-mem".into(), which.into()]);
+            r.set(&format!("mem.{which}.hwm_kib"), m.s("hwm_kib"));
+            if let Some(e) = m.0.get("error") {
+                r.set(&format!("error.mem.{which}"), e);
+            }
         }
         if o.callgrind {
-            for (which, kind) in [
-                ("ehac", "res"),
-                ("hand", "res"),
-                ("hand25", "res"),
-                ("ehac", "jac"),
-                ("hand", "jac"),
-                ("hand25", "jac"),
-            ] {
-                if let Some(ir) = callgrind_per_call(&["eval", "eha", which, "0", kind], 1000, 21000) {
-                    r.set(&format!("ir.{which}.{kind}"), ir);
+            for which in IMPLEMENTATIONS {
+                for kind in ["res", "jac"] {
+                    if let Some(ir) = callgrind_per_call(&["eval", "eha", which, "0", kind], 1000, 21000) {
+                        r.set(&format!("ir.{which}.{kind}"), ir);
+                    }
                 }
             }
         }
@@ -299,7 +291,7 @@ fn print_errors(label: &str, r: &Report) {
 
 fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
     println!();
-    println!("== 1. RC ladder: ehac vs hand-written (ratio = ehac / hand; > 1: ehac slower) ==");
+    println!("== 1. RC ladder: ehac (native code) and interp (ehac on the tape interpreter) vs hand-written (ratio = ehac / hand, ratio i = interp / hand; > 1: slower than hand) ==");
     println!("   model: ConstantVoltage 1 V, N x (Resistor 1 kOhm, Capacitor 1 uF); stop {} ms, interval {} us, tolerance {:e}", rc::STOP * 1e3, rc::INTERVAL * 1e6, rc::TOLERANCE);
     for (n, r) in rows {
         print_errors(&format!("N = {n}"), r);
@@ -324,21 +316,37 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
         );
     }
     println!();
-    println!("-- evaluation on a fixed state (t = STOP/10), calls per second --");
+    println!("-- evaluation on a fixed state (t = STOP/10), calls per second; ns/unk, ns/nnz: ehac --");
     println!(
-        "{:>7} {:>11} {:>11} {:>6} {:>11} {:>11} {:>6} {:>10} {:>10}",
-        "N", "res ehac", "res hand", "ratio", "jac ehac", "jac hand", "ratio", "ns/unk res", "ns/nnz jac"
+        "{:>7} {:>10} {:>10} {:>10} {:>6} {:>7} {:>10} {:>10} {:>10} {:>6} {:>7} {:>7} {:>7}",
+        "N",
+        "res ehac",
+        "res interp",
+        "res hand",
+        "ratio",
+        "ratio i",
+        "jac ehac",
+        "jac interp",
+        "jac hand",
+        "ratio",
+        "ratio i",
+        "ns/unk",
+        "ns/nnz"
     );
     for (n, r) in rows {
         println!(
-            "{:>7} {:>11} {:>11} {:>6.2} {:>11} {:>11} {:>6.2} {:>10.2} {:>10.2}",
+            "{:>7} {:>10} {:>10} {:>10} {:>6.2} {:>7.2} {:>10} {:>10} {:>10} {:>6.2} {:>7.2} {:>7.2} {:>7.2}",
             n,
             rate_text(r.f("res.ehac")),
+            rate_text(r.f("res.interp")),
             rate_text(r.f("res.hand")),
             r.f("res.ratio"),
+            r.f("res.ratio.interp"),
             rate_text(r.f("jac.ehac")),
+            rate_text(r.f("jac.interp")),
             rate_text(r.f("jac.hand")),
             r.f("jac.ratio"),
+            r.f("jac.ratio.interp"),
             1e9 / r.f("res.ehac") / *n as f64,
             1e9 / r.f("jac.ehac") / r.f("nnz"),
         );
@@ -347,35 +355,64 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
         println!();
         println!("-- instructions per evaluation (valgrind --tool=callgrind, difference of two call counts) --");
         println!(
-            "{:>7} {:>12} {:>12} {:>6} {:>12} {:>12} {:>6}",
-            "N", "res ehac", "res hand", "ratio", "jac ehac", "jac hand", "ratio"
+            "{:>7} {:>10} {:>10} {:>10} {:>6} {:>7} {:>10} {:>10} {:>10} {:>6} {:>7}",
+            "N",
+            "res ehac",
+            "res interp",
+            "res hand",
+            "ratio",
+            "ratio i",
+            "jac ehac",
+            "jac interp",
+            "jac hand",
+            "ratio",
+            "ratio i"
         );
         for (n, r) in rows.iter().filter(|(_, r)| r.0.contains_key("ir.ehac.res")) {
+            let ir = |w: &str, k: &str| r.f(&format!("ir.{w}.{k}"));
             println!(
-                "{:>7} {:>12.0} {:>12.0} {:>6.2} {:>12.0} {:>12.0} {:>6.2}",
+                "{:>7} {:>10.0} {:>10.0} {:>10.0} {:>6.2} {:>7.2} {:>10.0} {:>10.0} {:>10.0} {:>6.2} {:>7.2}",
                 n,
-                r.f("ir.ehac.res"),
-                r.f("ir.hand.res"),
-                r.f("ir.ehac.res") / r.f("ir.hand.res"),
-                r.f("ir.ehac.jac"),
-                r.f("ir.hand.jac"),
-                r.f("ir.ehac.jac") / r.f("ir.hand.jac"),
+                ir("ehac", "res"),
+                ir("interp", "res"),
+                ir("hand", "res"),
+                ir("ehac", "res") / ir("hand", "res"),
+                ir("interp", "res") / ir("hand", "res"),
+                ir("ehac", "jac"),
+                ir("interp", "jac"),
+                ir("hand", "jac"),
+                ir("ehac", "jac") / ir("hand", "jac"),
+                ir("interp", "jac") / ir("hand", "jac"),
             );
         }
     }
     println!();
-    println!("-- whole simulation (ehac: Model::simulate incl. initialization and output tape; hand: Ida directly) --");
+    println!("-- whole simulation (ehac, interp: Model::simulate incl. initialization and output tape; hand: Ida directly) --");
     println!(
-        "{:>7} {:>11} {:>11} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>10}",
-        "N", "ehac [ms]", "hand [ms]", "ratio", "steps", "res", "jac", "steps h", "res h", "jac h", "max |dv|"
+        "{:>7} {:>10} {:>11} {:>10} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>10}",
+        "N",
+        "ehac [ms]",
+        "interp [ms]",
+        "hand [ms]",
+        "ratio",
+        "ratio i",
+        "steps",
+        "res",
+        "jac",
+        "steps h",
+        "res h",
+        "jac h",
+        "max |dv|"
     );
     for (n, r) in rows {
         println!(
-            "{:>7} {:>11} {:>11} {:>6.2} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>10.1e}",
+            "{:>7} {:>10} {:>11} {:>10} {:>6.2} {:>7.2} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>10.1e}",
             n,
             ms(r.f("sim.ehac")),
+            ms(r.f("sim.interp")),
             ms(r.f("sim.hand")),
             r.f("sim.ratio"),
+            r.f("sim.ratio.interp"),
             r.s("ehac.steps"),
             r.s("ehac.residual_evals"),
             r.s("ehac.jacobian_evals"),
@@ -385,28 +422,45 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
             r.f("final_deviation"),
         );
     }
-    println!();
-    println!("-- compile time and memory (peak RSS VmHWM of a child that compiles and simulates once; base: before compiling) --");
     println!(
-        "{:>7} {:>13} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
-        "N", "compile [ms]", "ms/stage", "ehac MiB", "ehac base", "hand MiB", "hand base", "KiB/stage"
+        "   {}",
+        identical_text(rows.iter().map(|(n, r)| (format!("N = {n}"), r)))
+    );
+    println!();
+    println!("-- compile time (Model::compile_str with native code and for the interpreter; JIT = the difference, median per round) and memory (peak RSS VmHWM of a child that compiles and simulates once; base: before compiling) --");
+    println!(
+        "{:>7} {:>13} {:>11} {:>9} {:>9} {:>9} {:>9} {:>10} {:>9} {:>9} {:>9}",
+        "N",
+        "compile [ms]",
+        "interp [ms]",
+        "JIT [ms]",
+        "ms/stage",
+        "ehac MiB",
+        "ehac base",
+        "interp MiB",
+        "hand MiB",
+        "hand base",
+        "KiB/stage"
     );
     for (n, r) in rows {
         let net = r.f("mem.ehac.hwm_kib") - r.f("mem.ehac.base_kib");
         println!(
-            "{:>7} {:>13} {:>10.4} {:>10} {:>10} {:>10} {:>10} {:>10.2}",
+            "{:>7} {:>13} {:>11} {:>9} {:>9.4} {:>9} {:>9} {:>10} {:>9} {:>9} {:>9.2}",
             n,
             ms(r.f("compile")),
+            ms(r.f("compile.interp")),
+            ms(r.f("jit")),
             r.f("compile") * 1e3 / *n as f64,
             mib(r.f("mem.ehac.hwm_kib")),
             mib(r.f("mem.ehac.base_kib")),
+            mib(r.f("mem.interp.hwm_kib")),
             mib(r.f("mem.hand.hwm_kib")),
             mib(r.f("mem.hand.base_kib")),
             net / *n as f64,
         );
     }
     println!();
-    println!("-- compiler stages [ms] (one compilation, library built by the bench: parse = stdlib + model text) --");
+    println!("-- compiler stages [ms] (one compilation, library built by the bench: parse = stdlib + model text; Model:: = compile for the interpreter, no JIT) --");
     println!(
         "{:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
         "N", "parse", "flatten", "alias", "structure", "lower", "sum", "Model::"
@@ -421,67 +475,84 @@ fn print_rc(rows: &[(usize, Report)], callgrind: bool) {
             ms(r.f("stage.structure")),
             ms(r.f("stage.lower")),
             ms(r.f("stage.total")),
-            ms(r.f("compile")),
+            ms(r.f("compile.interp")),
         );
     }
     if rows.len() > 1 {
-        println!();
-        println!("-- growth: log-log slope between neighbouring N (1.00 = linear, > 1.15 flagged super-linear) --");
-        println!(
-            "{:>15} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8}",
-            "N", "parse", "flatten", "alias", "structure", "lower", "compile", "sim", "memory"
-        );
-        let mut flagged = Vec::new();
-        for w in rows.windows(2) {
-            let ((n0, a), (n1, b)) = (&w[0], &w[1]);
-            let keys = [
-                "stage.parse",
-                "stage.flatten",
-                "stage.alias",
-                "stage.structure",
-                "stage.lower",
-                "compile",
-                "sim.ehac",
-            ];
-            let mut cells: Vec<String> = keys.iter().map(|k| slope(*n0, a.f(k), *n1, b.f(k))).collect();
-            let net = |r: &Report| r.f("mem.ehac.hwm_kib") - r.f("mem.ehac.base_kib");
-            cells.push(slope(*n0, net(a), *n1, net(b)));
-            let names = [
-                "parse",
-                "flatten",
-                "alias",
-                "structure",
-                "lower",
-                "compile",
-                "sim",
-                "memory",
-            ];
-            if *n0 >= 1000 {
-                for (c, name) in cells.iter().zip(names) {
-                    if c.parse::<f64>().is_ok_and(|s| s > 1.15) {
-                        flagged.push(format!("{name} between N = {n0} and {n1} (slope {c})"));
-                    }
+        print_growth(rows);
+    }
+}
+
+/// Whether every interpreter run matched its native run (`compiled::compare_runs`).
+fn identical_text<'a>(runs: impl IntoIterator<Item = (String, &'a Report)>) -> String {
+    let differ: Vec<String> = runs
+        .into_iter()
+        .filter(|(_, r)| r.s("interp.identical") != "true")
+        .map(|(label, r)| format!("{label} ({})", r.s("interp.identical")))
+        .collect();
+    if differ.is_empty() {
+        "interp: the same steps, calls and output bits as ehac".into()
+    } else {
+        format!(
+            "INTERP DIFFERS from ehac (steps, calls or output bits): {}",
+            differ.join(", ")
+        )
+    }
+}
+
+fn print_growth(rows: &[(usize, Report)]) {
+    println!();
+    println!("-- growth: log-log slope between neighbouring N (1.00 = linear, > 1.15 flagged super-linear) --");
+    let names = [
+        "parse",
+        "flatten",
+        "alias",
+        "structure",
+        "lower",
+        "compile",
+        "jit",
+        "sim",
+        "memory",
+    ];
+    let keys = [
+        "stage.parse",
+        "stage.flatten",
+        "stage.alias",
+        "stage.structure",
+        "stage.lower",
+        "compile",
+        "jit",
+        "sim.ehac",
+    ];
+    let mut header = format!("{:>15}", "N");
+    for name in names {
+        header.push_str(&format!(" {name:>9}"));
+    }
+    println!("{header}");
+    let mut flagged = Vec::new();
+    for w in rows.windows(2) {
+        let ((n0, a), (n1, b)) = (&w[0], &w[1]);
+        let mut cells: Vec<String> = keys.iter().map(|k| slope(*n0, a.f(k), *n1, b.f(k))).collect();
+        let net = |r: &Report| r.f("mem.ehac.hwm_kib") - r.f("mem.ehac.base_kib");
+        cells.push(slope(*n0, net(a), *n1, net(b)));
+        if *n0 >= 1000 {
+            for (c, name) in cells.iter().zip(names) {
+                if c.parse::<f64>().is_ok_and(|s| s > 1.15) {
+                    flagged.push(format!("{name} between N = {n0} and {n1} (slope {c})"));
                 }
             }
-            println!(
-                "{:>15} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8}",
-                format!("{n0}->{n1}"),
-                cells[0],
-                cells[1],
-                cells[2],
-                cells[3],
-                cells[4],
-                cells[5],
-                cells[6],
-                cells[7]
-            );
         }
-        if flagged.is_empty() {
-            println!("   no super-linear growth from N = 1000 on");
-        } else {
-            for f in flagged {
-                println!("   SUPER-LINEAR: {f}");
-            }
+        let mut line = format!("{:>15}", format!("{n0}->{n1}"));
+        for c in &cells {
+            line.push_str(&format!(" {c:>9}"));
+        }
+        println!("{line}");
+    }
+    if flagged.is_empty() {
+        println!("   no super-linear growth from N = 1000 on");
+    } else {
+        for f in flagged {
+            println!("   SUPER-LINEAR: {f}");
         }
     }
 }
@@ -491,28 +562,25 @@ fn print_eha(r: &Report, callgrind: bool) {
     println!("== 2. EHA inertia-load step (examples/eha/inertia.eham, 0.5 s, tolerance 1e-6) ==");
     print_errors("EHA", r);
     println!(
-        "   ehac: {} unknowns ({} states), {} Jacobian nonzeros, residual tape {} ops, Jacobian tape {} ops",
+        "   ehac: {} unknowns ({} states), {} Jacobian nonzeros, residual tape {} ops, Jacobian tape {} ops, native code",
         r.s("unknowns"),
         r.s("states"),
         r.s("nnz"),
         r.s("residual_ops"),
         r.s("jacobian_ops"),
     );
+    println!("   interp: the same compiled model on the tape interpreter (CompileOptions::interpreter)");
     println!(
-        "   hand: the minimal model, piston and load one rigid body: {} unknowns ({} states), {} nonzeros",
+        "   hand: the same physics by hand, piston and load one rigid body, derived parameters computed once, pump map value and both partials in one pass: {} unknowns ({} states), {} nonzeros",
         r.s("hand.unknowns"),
         r.s("hand.states"),
         r.s("hand.nnz")
     );
     println!(
-        "   hand25: ehac's DAE row for row in native code (two masses, 8 algebraic unknowns, ehac's event steps): {} unknowns ({} states), {} nonzeros",
-        r.s("hand25.unknowns"),
-        r.s("hand25.states"),
-        r.s("hand25.nnz")
-    );
-    println!(
-        "   compile: {} ms (Model::compile_file, median); stages: parse {} flatten {} alias {} structure {} lower {} ms",
+        "   compile: {} ms with native code, {} ms for the interpreter, JIT {} ms (Model::compile_file, medians); stages: parse {} flatten {} alias {} structure {} lower {} ms",
         ms(r.f("compile")),
+        ms(r.f("compile.interp")),
+        ms(r.f("jit")),
         ms(r.f("stage.parse")),
         ms(r.f("stage.flatten")),
         ms(r.f("stage.alias")),
@@ -521,37 +589,28 @@ fn print_eha(r: &Report, callgrind: bool) {
     );
     println!(
         "{:>22} {:>12} {:>12} {:>11} {:>12} {:>12}",
-        "", "ehac", "hand", "ehac/hand", "hand25", "ehac/hand25"
+        "", "ehac", "hand", "ehac/hand", "interp", "interp/hand"
     );
-    let line = |label: &str, a: String, b: String, ratio: f64, c: String, ratio25: f64| {
-        let r25 = if ratio25.is_finite() {
-            format!("{ratio25:.2}")
+    let line = |label: &str, a: String, b: String, ratio: f64, c: String, ratio_i: f64| {
+        let ri = if ratio_i.is_finite() {
+            format!("{ratio_i:.2}")
         } else {
             "-".into()
         };
-        println!(
-            "{:>22} {:>12} {:>12} {:>11.2} {:>12} {:>12}",
-            label, a, b, ratio, c, r25
-        );
+        println!("{label:>22} {a:>12} {b:>12} {ratio:>11.2} {c:>12} {ri:>12}");
     };
-    // Rates: the pair ratios are per-round medians (ehac / hand, hand25 / hand).
-    let (rr, jr) = (r.f("res.ratio"), r.f("jac.ratio"));
-    line(
-        "residual evals/s",
-        rate_text(r.f("res.ehac")),
-        rate_text(r.f("res.hand")),
-        rr,
-        rate_text(r.f("res.hand25")),
-        rr / r.f("res.ratio25"),
-    );
-    line(
-        "Jacobian evals/s",
-        rate_text(r.f("jac.ehac")),
-        rate_text(r.f("jac.hand")),
-        jr,
-        rate_text(r.f("jac.hand25")),
-        jr / r.f("jac.ratio25"),
-    );
+    // Rates: the ratios are per-round medians of each timed in alternation with hand.
+    for (label, k) in [("residual evals/s", "res"), ("Jacobian evals/s", "jac")] {
+        let v = |w: &str| r.f(&format!("{k}.{w}"));
+        line(
+            label,
+            rate_text(v("ehac")),
+            rate_text(v("hand")),
+            v("ratio"),
+            rate_text(v("interp")),
+            v("ratio.interp"),
+        );
+    }
     if callgrind {
         let ir = |w: &str, k: &str| r.f(&format!("ir.{w}.{k}"));
         for (label, k) in [("instr./residual", "res"), ("instr./Jacobian", "jac")] {
@@ -560,8 +619,8 @@ fn print_eha(r: &Report, callgrind: bool) {
                 format!("{:.0}", ir("ehac", k)),
                 format!("{:.0}", ir("hand", k)),
                 ir("ehac", k) / ir("hand", k),
-                format!("{:.0}", ir("hand25", k)),
-                ir("ehac", k) / ir("hand25", k),
+                format!("{:.0}", ir("interp", k)),
+                ir("interp", k) / ir("hand", k),
             );
         }
     }
@@ -570,8 +629,8 @@ fn print_eha(r: &Report, callgrind: bool) {
         ms(r.f("sim.ehac")),
         ms(r.f("sim.hand")),
         r.f("sim.ratio"),
-        ms(r.f("sim.hand25")),
-        r.f("sim.ratio25"),
+        ms(r.f("sim.interp")),
+        r.f("sim.ratio.interp"),
     );
     for key in [
         "steps",
@@ -587,8 +646,8 @@ fn print_eha(r: &Report, callgrind: bool) {
             r.s(&format!("ehac.{key}")).to_string(),
             r.s(&format!("hand.{key}")).to_string(),
             v("ehac") / v("hand"),
-            r.s(&format!("hand25.{key}")).to_string(),
-            v("ehac") / v("hand25"),
+            r.s(&format!("interp.{key}")).to_string(),
+            v("interp") / v("hand"),
         );
     }
     line(
@@ -605,15 +664,15 @@ fn print_eha(r: &Report, callgrind: bool) {
         mib(m("ehac")),
         mib(m("hand")),
         m("ehac") / m("hand"),
-        mib(m("hand25")),
-        m("ehac") / m("hand25"),
+        mib(m("interp")),
+        m("interp") / m("hand"),
     );
     println!("   agreement at t = 0.5 s: {}", r.s("agreement"));
     println!(
-        "   largest deviation over the run, relative to the signal's peak: hand {}; hand25 {}",
-        r.s("trajectory_deviation"),
-        r.s("trajectory_deviation25")
+        "   largest deviation from hand over the run, relative to the signal's peak: {}",
+        r.s("trajectory_deviation")
     );
+    println!("   {}", identical_text([("EHA".to_string(), r)]));
 }
 
 // ---------------------------------------------------------------------------------
@@ -644,14 +703,12 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
         Some("eha-mem") => eha::mem_child(args.get(1).map_or("", String::as_str), r),
         Some("eval") => eval_child(args, r),
         Some("eha-check") => {
-            for form in [eha_hand::Form::Rigid, eha_hand::Form::Ehac] {
-                for t in [0.001, 0.0015, 0.002, 0.003, 0.005, 0.01, 0.05, 0.1, 0.25] {
-                    let (dev, row, col, fd, an) = eha_hand::check_jacobian(form, t)?;
-                    r.set(
-                        &format!("{form:?}.jacobian_fd_deviation_t{t}"),
-                        format!("{dev:.2e} at ({row}, {col}): differences {fd:.6e}, analytic {an:.6e}"),
-                    );
-                }
+            for t in [0.001, 0.0015, 0.002, 0.003, 0.005, 0.01, 0.05, 0.1, 0.25] {
+                let (dev, row, col, fd, an) = eha_hand::check_jacobian(t)?;
+                r.set(
+                    &format!("jacobian_fd_deviation_t{t}"),
+                    format!("{dev:.2e} at ({row}, {col}): differences {fd:.6e}, analytic {an:.6e}"),
+                );
             }
             Ok(())
         }
@@ -688,48 +745,45 @@ fn rc_outputs(n: usize) -> Vec<String> {
     vec!["c1.v".into(), format!("c{n}.v")]
 }
 
-fn rc_compile(text: &str) -> Result<ehac::Model, String> {
-    ehac::Model::compile_str("rc.eham", text, &ehac::CompileOptions::default()).map_err(|e| e.render())
+fn rc_compile(text: &str, interpreter: bool) -> Result<ehac::Model, String> {
+    let options = ehac::CompileOptions {
+        interpreter,
+        ..Default::default()
+    };
+    ehac::Model::compile_str("rc.eham", text, &options).map_err(|e| e.render())
 }
 
-fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
-    let text = rc::eham(n);
-    let mut compile_times = Vec::new();
-    let mut model = None;
-    // A single compile for the largest sizes: it is the slowest part of the run.
-    let compile_reps = if n >= 100_000 { 1 } else { reps };
-    for _ in 0..compile_reps {
-        drop(model.take());
-        let (t, m) = time(|| rc_compile(&text));
-        compile_times.push(t);
-        model = Some(m?);
-    }
-    let model = model.ok_or("no repetitions")?;
-    r.set("compile", median(compile_times));
-    let compiled = model.compiled();
-    r.set("unknowns", compiled.size());
-    r.set("states", compiled.differential.iter().filter(|&&d| d).count());
-    r.set("nnz", compiled.jac_entries.len());
-    r.set("residual_ops", compiled.residual.ops.len());
-    r.set("jacobian_ops", compiled.jacobian.ops.len());
-    r.set("residual_mix", crate::tapesys::op_mix(&compiled.residual));
-    r.set("jacobian_mix", crate::tapesys::op_mix(&compiled.jacobian));
-    r.set("output_ops", compiled.output_tape.ops.len());
+/// ehac's system integrated from its start to `t_fix`.
+fn rc_fixed_state(model: &ehac::Model, t_first: f64, t_fix: f64) -> Result<Ida<ehac::System<'_>>, String> {
+    let sys = model.system();
+    let (y0, yp0) = sys.start();
+    at_fixed_state(sys, &y0, &yp0, rc::TOLERANCE, t_first, t_fix)
+}
 
-    // Both at the state of t = STOP / 10.
-    let t_fix = rc::STOP / 10.0;
-    let t_first = rc::INTERVAL.min(rc::STOP);
-    let ts = TapeSystem::new(compiled, model.parameter_values());
-    let (y0, yp0) = ts.start();
-    let mut ida_e = at_fixed_state(ts, &y0, &yp0, rc::TOLERANCE, t_first, t_fix)?;
-    let mut ida_h = at_fixed_state(
+fn rc_hand_fixed_state(n: usize, t_first: f64, t_fix: f64) -> Result<Ida<rc::Ladder>, String> {
+    at_fixed_state(
         rc::Ladder::new(n),
         &vec![0.0; n],
         &vec![0.0; n],
         rc::TOLERANCE,
         t_first,
         t_fix,
-    )?;
+    )
+}
+
+fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
+    let text = rc::eham(n);
+    // A single compile each way for the largest sizes: it is the slowest part of the run.
+    let compile_reps = if n >= 100_000 { 1 } else { reps };
+    let (model, interp) = compiled::compile_both(compile_reps, |i| rc_compile(&text, i), r)?;
+    compiled::report_sizes(&model, r);
+    let compiled = model.compiled();
+
+    // All at the state of t = STOP / 10; the interpreter at ehac's (the same bits).
+    let t_fix = rc::STOP / 10.0;
+    let t_first = rc::INTERVAL.min(rc::STOP);
+    let mut ida_e = rc_fixed_state(&model, t_first, t_fix)?;
+    let mut ida_h = rc_hand_fixed_state(n, t_first, t_fix)?;
     let (ye, ype) = (ida_e.y().to_vec(), ida_e.yp().to_vec());
     let (yh, yph) = (ida_h.y().to_vec(), ida_h.yp().to_vec());
     // The same physical state: ehac's column `ck.v` against the hand-written v_k.
@@ -746,12 +800,13 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
     r.set("state_deviation", state_dev);
     let nnz_e = compiled.jac_entries.len();
     let nnz_h = ida_h.system().jacobian_sparsity().nnz();
-    let (mut fe, mut fh) = (vec![0.0; n], vec![0.0; n]);
-    let (mut je, mut jh) = (vec![0.0; nnz_e], vec![0.0; nnz_h]);
+    let (mut fe, mut fi, mut fh) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut je, mut ji, mut jh) = (vec![0.0; nnz_e], vec![0.0; nnz_e], vec![0.0; nnz_h]);
     let cj = 1.0 / 1e-5;
     let batch = 0.05;
     let rounds = 9;
     {
+        let mut si = interp.system();
         let (se, sh) = (ida_e.system_mut(), ida_h.system_mut());
         let (a, b, ratio) = rate_pair(
             || {
@@ -768,6 +823,20 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
         r.set("res.ehac", a);
         r.set("res.hand", b);
         r.set("res.ratio", ratio);
+        let (a, _, ratio) = rate_pair(
+            || {
+                si.residual(t_fix, &ye, &ype, &mut fi);
+                keep(&fi);
+            },
+            || {
+                sh.residual(t_fix, &yh, &yph, &mut fh);
+                keep(&fh);
+            },
+            batch,
+            rounds,
+        );
+        r.set("res.interp", a);
+        r.set("res.ratio.interp", ratio);
         let (a, b, ratio) = rate_pair(
             || {
                 se.jacobian(t_fix, &ye, &ype, cj, &mut je);
@@ -783,31 +852,53 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
         r.set("jac.ehac", a);
         r.set("jac.hand", b);
         r.set("jac.ratio", ratio);
+        let (a, _, ratio) = rate_pair(
+            || {
+                si.jacobian(t_fix, &ye, &ype, cj, &mut ji);
+                keep(&ji);
+            },
+            || {
+                sh.jacobian(t_fix, &yh, &yph, cj, &mut jh);
+                keep(&jh);
+            },
+            batch,
+            rounds,
+        );
+        r.set("jac.interp", a);
+        r.set("jac.ratio.interp", ratio);
     }
     drop(ida_e);
     drop(ida_h);
 
-    // Whole simulations, alternating.
+    // Whole simulations, the three in turn; ratios to hand per round.
     let options = ehac::SimOptions {
         outputs: rc_outputs(n),
         ..Default::default()
     };
-    let (mut te, mut th, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut te, mut ti, mut th) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut ratios, mut ratios_i) = (Vec::new(), Vec::new());
     let mut last = None;
     for _ in 0..reps {
         let (a, res_e) = time(|| model.simulate(&options));
         let res_e = res_e.map_err(|e| e.render())?;
-        let (b, res_h) = time(|| rc::simulate_hand(n));
+        let (b, res_i) = time(|| interp.simulate(&options));
+        let res_i = res_i.map_err(|e| e.render())?;
+        let (c, res_h) = time(|| rc::simulate_hand(n));
         let res_h = res_h?;
         te.push(a);
-        th.push(b);
-        ratios.push(a / b);
-        last = Some((res_e, res_h));
+        ti.push(b);
+        th.push(c);
+        ratios.push(a / c);
+        ratios_i.push(b / c);
+        last = Some((res_e, res_i, res_h));
     }
     r.set("sim.ehac", median(te));
+    r.set("sim.interp", median(ti));
     r.set("sim.hand", median(th));
     r.set("sim.ratio", median(ratios));
-    let (res_e, res_h) = last.ok_or("no repetitions")?;
+    r.set("sim.ratio.interp", median(ratios_i));
+    let (res_e, res_i, res_h) = last.ok_or("no repetitions")?;
+    compiled::compare_runs(&res_e, &res_i, r);
     stats_into(r, "ehac", &res_e.stats);
     r.set("ehac.events", res_e.events);
     stats_into(r, "hand", &res_h.stats);
@@ -820,12 +911,13 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
     Ok(())
 }
 
+/// `rc-mem ehac|interp|hand N`: one compilation (for ehac) and one simulation.
 fn rc_mem(which: &str, n: usize, r: &mut Report) -> Result<(), String> {
     r.set("base_kib", vm_kib("VmHWM"));
     match which {
-        "ehac" => {
+        "ehac" | "interp" => {
             let text = rc::eham(n);
-            let model = rc_compile(&text)?;
+            let model = rc_compile(&text, which == "interp")?;
             drop(text);
             r.set("after_compile_kib", vm_kib("VmHWM"));
             let res = model
@@ -846,8 +938,26 @@ fn rc_mem(which: &str, n: usize, r: &mut Report) -> Result<(), String> {
     Ok(())
 }
 
-/// `eval rc|eha ehac|hand N res|jac ITERS`: exactly ITERS evaluations at the fixed
-/// state, for instruction counting under callgrind.
+/// `iters` residual (`kind` = `res`) or Jacobian (`jac`) evaluations at the
+/// integrator's current state.
+pub(crate) fn eval_loop<S: DaeSystem>(ida: &mut Ida<S>, kind: &str, cj: f64, iters: usize) {
+    let (t, y, yp) = (ida.t(), ida.y().to_vec(), ida.yp().to_vec());
+    let sys = ida.system_mut();
+    let mut f = vec![0.0; y.len()];
+    let mut j = vec![0.0; sys.jacobian_sparsity().nnz()];
+    for _ in 0..iters {
+        if kind == "jac" {
+            sys.jacobian(t, &y, &yp, cj, &mut j);
+            keep(&j);
+        } else {
+            sys.residual(t, &y, &yp, &mut f);
+            keep(&f);
+        }
+    }
+}
+
+/// `eval rc|eha ehac|interp|hand N res|jac ITERS`: exactly ITERS evaluations at
+/// the fixed state, for instruction counting under callgrind.
 fn eval_child(args: &[String], r: &mut Report) -> Result<(), String> {
     let (problem, which, kind) = (
         args.get(1).map_or("", String::as_str),
@@ -856,41 +966,14 @@ fn eval_child(args: &[String], r: &mut Report) -> Result<(), String> {
     );
     let n: usize = arg(args, 3)?;
     let iters: usize = arg(args, 5)?;
-    fn run<S: DaeSystem>(ida: &mut Ida<S>, kind: &str, iters: usize) {
-        let (t, y, yp) = (ida.t(), ida.y().to_vec(), ida.yp().to_vec());
-        let sys = ida.system_mut();
-        let mut f = vec![0.0; y.len()];
-        let mut j = vec![0.0; sys.jacobian_sparsity().nnz()];
-        for _ in 0..iters {
-            if kind == "jac" {
-                sys.jacobian(t, &y, &yp, 1e5, &mut j);
-                keep(&j);
-            } else {
-                sys.residual(t, &y, &yp, &mut f);
-                keep(&f);
-            }
-        }
-    }
+    let (t_first, t_fix) = (rc::INTERVAL, rc::STOP / 10.0);
     match (problem, which) {
-        ("rc", "ehac") => {
-            let model = rc_compile(&rc::eham(n))?;
-            let ts = TapeSystem::new(model.compiled(), model.parameter_values());
-            let (y0, yp0) = ts.start();
-            let mut ida = at_fixed_state(ts, &y0, &yp0, rc::TOLERANCE, rc::INTERVAL, rc::STOP / 10.0)?;
-            run(&mut ida, kind, iters);
+        ("rc", "ehac" | "interp") => {
+            let model = rc_compile(&rc::eham(n), which == "interp")?;
+            eval_loop(&mut rc_fixed_state(&model, t_first, t_fix)?, kind, 1e5, iters);
         }
-        ("rc", "hand") => {
-            let mut ida = at_fixed_state(
-                rc::Ladder::new(n),
-                &vec![0.0; n],
-                &vec![0.0; n],
-                rc::TOLERANCE,
-                rc::INTERVAL,
-                rc::STOP / 10.0,
-            )?;
-            run(&mut ida, kind, iters);
-        }
-        ("eha", _) => eha::eval_child(which, kind, iters, r)?,
+        ("rc", "hand") => eval_loop(&mut rc_hand_fixed_state(n, t_first, t_fix)?, kind, 1e5, iters),
+        ("eha", _) => eha::eval_child(which, kind, iters)?,
         _ => return Err(format!("eval: unknown {problem} {which}")),
     }
     r.set("iters", iters);
