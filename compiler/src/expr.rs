@@ -286,8 +286,13 @@ impl ExprPool {
             (Some(x), Some(y)) => self.constant(x + y),
             (Some(x), _) if x == 0.0 => b,
             (_, Some(y)) if y == 0.0 => a,
-            _ => match self.node(b) {
-                Node::Neg(nb) => self.sub(a, nb),
+            _ => match (self.node(a), self.node(b)) {
+                (Node::Neg(na), Node::Neg(nb)) => {
+                    let sum = self.add(na, nb);
+                    self.neg(sum)
+                }
+                (_, Node::Neg(nb)) => self.sub(a, nb),
+                (Node::Neg(na), _) => self.sub(b, na),
                 _ => self.intern(Node::Add(a, b)),
             },
         }
@@ -301,8 +306,13 @@ impl ExprPool {
             (Some(x), Some(y)) => self.constant(x - y),
             (Some(x), _) if x == 0.0 => self.neg(b),
             (_, Some(y)) if y == 0.0 => a,
-            _ => match self.node(b) {
-                Node::Neg(nb) => self.add(a, nb),
+            _ => match (self.node(a), self.node(b)) {
+                (Node::Neg(na), Node::Neg(nb)) => self.sub(nb, na),
+                (_, Node::Neg(nb)) => self.add(a, nb),
+                (Node::Neg(na), _) => {
+                    let sum = self.add(na, b);
+                    self.neg(sum)
+                }
                 _ => self.intern(Node::Sub(a, b)),
             },
         }
@@ -317,7 +327,33 @@ impl ExprPool {
             (_, Some(y)) if y == 1.0 => a,
             (Some(x), _) if x == -1.0 => self.neg(b),
             (_, Some(y)) if y == -1.0 => self.neg(a),
-            _ => self.intern(Node::Mul(a, b)),
+            _ => match self.signs(a, b) {
+                Some((a, b, negate)) => {
+                    let product = self.mul(a, b);
+                    self.negate_if(negate, product)
+                }
+                None => self.intern(Node::Mul(a, b)),
+            },
+        }
+    }
+
+    /// Operands with their negations taken off, and whether the product or quotient
+    /// then needs one (`-a * -b = a * b`, `-a / b = -(a / b)`): negations move out
+    /// to where `+` and `-` absorb them. `None` if neither operand is negated.
+    fn signs(&self, a: ExprId, b: ExprId) -> Option<(ExprId, ExprId, bool)> {
+        match (self.node(a), self.node(b)) {
+            (Node::Neg(x), Node::Neg(y)) => Some((x, y, false)),
+            (Node::Neg(x), _) => Some((x, b, true)),
+            (_, Node::Neg(y)) => Some((a, y, true)),
+            _ => None,
+        }
+    }
+
+    fn negate_if(&mut self, negate: bool, e: ExprId) -> ExprId {
+        if negate {
+            self.neg(e)
+        } else {
+            e
         }
     }
 
@@ -327,7 +363,13 @@ impl ExprPool {
             (Some(x), _) if x == 0.0 => a,
             (_, Some(y)) if y == 1.0 => a,
             (_, Some(y)) if y == -1.0 => self.neg(a),
-            _ => self.intern(Node::Div(a, b)),
+            _ => match self.signs(a, b) {
+                Some((a, b, negate)) => {
+                    let quotient = self.div(a, b);
+                    self.negate_if(negate, quotient)
+                }
+                None => self.intern(Node::Div(a, b)),
+            },
         }
     }
 
@@ -909,5 +951,33 @@ impl Children {
 impl Default for ExprId {
     fn default() -> Self {
         ExprId(0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn negations_fold_into_sums_and_out_of_products() {
+        let mut pool = ExprPool::new();
+        let (a, b) = (pool.var(VarId(0)), pool.param(ParamId(0)));
+        let (na, nb) = (pool.neg(a), pool.neg(b));
+        // The connection convention's `-(-(x) / -R)` is `-(x / R)`: one negation left.
+        let quotient = pool.div(na, nb);
+        let flipped = pool.neg(quotient);
+        let plain = pool.div(a, b);
+        let expected = pool.neg(plain);
+        assert_eq!(flipped, expected);
+        // ... which a sum absorbs: `c + -(x / R)` is `c - x / R`.
+        let c = pool.var(VarId(1));
+        let sum = pool.add(c, flipped);
+        assert_eq!(pool.node(sum), Node::Sub(c, plain));
+        let product = pool.mul(na, nb);
+        assert_eq!(pool.node(product), Node::Mul(a, b));
+        let difference = pool.add(na, b);
+        assert_eq!(pool.node(difference), Node::Sub(b, a));
+        let both = pool.sub(na, nb);
+        assert_eq!(pool.node(both), Node::Sub(b, a));
     }
 }
