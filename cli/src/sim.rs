@@ -7,7 +7,7 @@ use ehac_compiler::lower::BranchTrigger;
 use ehac_compiler::tape::{Inputs, Tape};
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
-use ehac_jit::NativeTape;
+use ehac_jit::{NativeTape, Source};
 use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, SolverStats, Sparsity, StepOutcome};
 
 use crate::{init, params};
@@ -117,7 +117,13 @@ pub struct Native {
 
 impl Native {
     pub fn compile(model: &CompiledModel) -> Result<Native, String> {
-        let mut tapes = NativeTape::compile_all(&[&model.residual, &model.jacobian, &model.roots])?.into_iter();
+        let nonzeros: Vec<(Option<u32>, Option<u32>)> = model.jac_entries.iter().map(|e| (e.dy, e.dyp)).collect();
+        let jacobian = Source {
+            tape: &model.jacobian,
+            nonzeros: &nonzeros,
+        };
+        let sources = [(&model.residual).into(), jacobian, (&model.roots).into()];
+        let mut tapes = NativeTape::compile_all(&sources)?.into_iter();
         let mut next = || tapes.next().ok_or("native code for three tapes");
         Ok(Native {
             residual: next()?,
@@ -300,7 +306,13 @@ impl DaeSystem for System<'_> {
     }
 
     fn jacobian(&mut self, t: f64, y: &[f64], yp: &[f64], cj: f64, values: &mut [f64]) {
-        let out = self.jacobian.eval(&self.state.inputs(t, y, yp));
+        let inp = self.state.inputs(t, y, yp);
+        let program = &mut self.jacobian;
+        if let Some(code) = program.native {
+            // Native code assembles the nonzeros itself, exactly as below.
+            return code.eval_jacobian(&inp, cj, &mut program.scratch, &mut program.out, values);
+        }
+        let out = program.eval(&inp);
         let get = |k: u32| if k == u32::MAX { 0.0 } else { out[k as usize] };
         for (v, &(a, b)) in values.iter_mut().zip(&self.jac_parts) {
             *v = get(a) + cj * get(b);

@@ -81,12 +81,32 @@ impl Table {
     /// The table's value (`deriv = 0`) or its partial derivative with respect to the
     /// first (`1`) or second (`2`) input.
     pub fn eval(&self, a: f64, b: f64, deriv: u8) -> f64 {
-        let n1 = self.u1.len();
         if !self.is_2d() {
             let (v, d) = interpolate(self.method, &self.u1, &self.values, &self.slopes, a);
             return if deriv == 0 { v } else { d };
         }
-        let n2 = self.u2.len();
+        self.with_lines(a, |along, along_d, slopes| {
+            let line = if deriv == 1 { along_d } else { along };
+            self.across(line, slopes, b, deriv == 2)
+        })
+    }
+
+    /// Both partial derivatives of a 2-D table, bit for bit `eval(a, b, 1)` and
+    /// `eval(a, b, 2)`, from one interpolation along every grid line instead of two:
+    /// a Jacobian needs both at the same point.
+    pub fn partials(&self, a: f64, b: f64) -> (f64, f64) {
+        self.with_lines(a, |along, along_d, slopes| {
+            (
+                self.across(along_d, slopes, b, false),
+                self.across(along, slopes, b, true),
+            )
+        })
+    }
+
+    /// Interpolates every grid line of a 2-D table at `a` (values and derivatives
+    /// along the first input) and hands them to `f` with scratch for node slopes.
+    fn with_lines<R>(&self, a: f64, f: impl FnOnce(&[f64], &[f64], &mut [f64]) -> R) -> R {
+        let (n1, n2) = (self.u1.len(), self.u2.len());
         // Scratch on the stack for the usual map sizes: this runs in every residual.
         let mut stack = [0.0f64; 3 * 32];
         let mut heap = Vec::new();
@@ -104,10 +124,14 @@ impl Table {
             along[j] = v;
             along_d[j] = d;
         }
-        let line: &[f64] = if deriv == 1 { along_d } else { along };
+        f(along, along_d, slopes)
+    }
+
+    /// Interpolation across the grid lines at `b`: the value, or the derivative.
+    fn across(&self, line: &[f64], slopes: &mut [f64], b: f64, derivative: bool) -> f64 {
         node_slopes_into(self.method, &self.u2, line, slopes);
         let (v, d) = interpolate(self.method, &self.u2, line, slopes, b);
-        if deriv == 2 {
+        if derivative {
             d
         } else {
             v
@@ -260,6 +284,19 @@ mod tests {
         assert!((t.eval(1.5, 4.0, 0) - f(1.5, 4.0)).abs() < 1e-12);
         assert!((t.eval(1.5, 4.0, 1) - (2.0 + 4.0)).abs() < 1e-12);
         assert!((t.eval(1.5, 4.0, 2) - (3.0 + 1.5)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn partials_in_one_pass_equal_the_separate_ones() {
+        let u1 = vec![-2.0, -0.5, 0.0, 1.0, 3.0];
+        let u2 = vec![-1.0, 0.0, 0.5, 2.0];
+        let values = (0..20).map(|k| ((k * 7) % 11) as f64 - 4.0).collect();
+        let t = Table::new_2d(Method::Akima, u1, u2, values).unwrap();
+        for (a, b) in [(-3.0, 0.2), (0.3, -2.0), (0.7, 0.7), (2.5, 3.0), (1.0, 0.5)] {
+            let (d1, d2) = t.partials(a, b);
+            assert_eq!(d1.to_bits(), t.eval(a, b, 1).to_bits());
+            assert_eq!(d2.to_bits(), t.eval(a, b, 2).to_bits());
+        }
     }
 
     #[test]

@@ -20,7 +20,9 @@ use std::mem::offset_of;
 use std::sync::Arc;
 
 use cranelift_codegen::ir::condcodes::FloatCC;
-use cranelift_codegen::ir::{types, AbiParam, InstBuilder, MemFlagsData, Signature, UserFuncName, Value};
+use cranelift_codegen::ir::{
+    types, AbiParam, InstBuilder, MemFlagsData, Signature, StackSlotData, StackSlotKind, UserFuncName, Value,
+};
 use cranelift_codegen::settings::{self, Configurable};
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
 use cranelift_jit::{JITBuilder, JITModule};
@@ -43,6 +45,9 @@ struct Frame {
     d: *const f64,
     pre: *const f64,
     tables: *const Table,
+    /// For Jacobians: IDA's `cj`, and where the assembled nonzeros go.
+    cj: f64,
+    values: *mut f64,
 }
 
 type ChunkFn = unsafe extern "C" fn(frame: *const Frame, spill: *mut f64, out: *mut f64);
@@ -70,6 +75,14 @@ unsafe extern "C" fn call_table(tables: *const Table, index: u32, a: f64, b: f64
     (*tables.add(index as usize)).eval(a, b, deriv as u8)
 }
 
+/// # Safety
+/// As [`call_table`], and `out` points to two writable `f64`s.
+unsafe extern "C" fn call_table_partials(tables: *const Table, index: u32, a: f64, b: f64, out: *mut f64) {
+    let (da, db) = (*tables.add(index as usize)).partials(a, b);
+    *out = da;
+    *out.add(1) = db;
+}
+
 /// The JIT memory, kept alive while any tape compiled into it exists.
 struct Code(Option<JITModule>);
 
@@ -91,10 +104,30 @@ impl Drop for Code {
 /// A tape in native code; evaluate with [`NativeTape::eval`].
 pub struct NativeTape {
     chunks: Vec<ChunkFn>,
+    /// Assembly of Jacobian nonzeros from the outputs (empty for other tapes).
+    assembly: Vec<ChunkFn>,
+    nonzeros: usize,
     tables: Vec<Table>,
     spill: usize,
     outputs: usize,
+    /// One more than the largest index read of y, y', p, relations, d and pre.
+    reads: [usize; 6],
     _code: Arc<Code>,
+}
+
+/// A tape to compile and, for a Jacobian, how its nonzeros come out of the
+/// outputs: `dF/dy + cj dF/dy'` from a pair of outputs (`None`: zero), computed as
+/// the interpreter's caller computes it.
+#[derive(Clone, Copy)]
+pub struct Source<'a> {
+    pub tape: &'a Tape,
+    pub nonzeros: &'a [(Option<u32>, Option<u32>)],
+}
+
+impl<'a> From<&'a Tape> for Source<'a> {
+    fn from(tape: &'a Tape) -> Self {
+        Source { tape, nonzeros: &[] }
+    }
 }
 
 impl std::fmt::Debug for NativeTape {
@@ -109,11 +142,11 @@ impl std::fmt::Debug for NativeTape {
 impl NativeTape {
     /// Generates native code for `tape`; `Err` if this host has no Cranelift backend.
     pub fn compile(tape: &Tape) -> Result<NativeTape, String> {
-        Self::compile_all(&[tape]).map(|mut v| v.remove(0))
+        Self::compile_all(&[tape.into()]).map(|mut v| v.remove(0))
     }
 
     /// Generates native code for several tapes into one block of executable memory.
-    pub fn compile_all(tapes: &[&Tape]) -> Result<Vec<NativeTape>, String> {
+    pub fn compile_all(sources: &[Source]) -> Result<Vec<NativeTape>, String> {
         let mut flags = settings::builder();
         let set = |flags: &mut settings::Builder, k: &str, v: &str| flags.set(k, v).map_err(|e| e.to_string());
         set(&mut flags, "use_colocated_libcalls", "false")?;
@@ -129,32 +162,44 @@ impl NativeTape {
         builder.symbol("ehac_pow", call_pow as *const u8);
         builder.symbol("ehac_powi", call_powi as *const u8);
         builder.symbol("ehac_table", call_table as *const u8);
+        builder.symbol("ehac_table_partials", call_table_partials as *const u8);
         let mut module = JITModule::new(builder);
         let mut gen = Generator::new(&mut module)?;
-        let ids: Vec<Vec<FuncId>> = tapes.iter().map(|tape| gen.tape(tape)).collect::<Result<_, _>>()?;
+        let ids: Vec<(Vec<FuncId>, Vec<FuncId>)> = sources
+            .iter()
+            .map(|source| Ok((gen.tape(source.tape)?, gen.assembly(source.nonzeros)?)))
+            .collect::<Result<_, String>>()?;
         drop(gen);
         module.finalize_definitions().map_err(|e| e.to_string())?;
-        let chunks: Vec<Vec<ChunkFn>> = ids
+        let resolve = |ids: &[FuncId]| -> Vec<ChunkFn> {
+            ids.iter()
+                .map(|&id| {
+                    let ptr = module.get_finalized_function(id);
+                    // SAFETY: the function was generated with `ChunkFn`'s signature.
+                    unsafe { std::mem::transmute::<*const u8, ChunkFn>(ptr) }
+                })
+                .collect()
+        };
+        let functions: Vec<(Vec<ChunkFn>, Vec<ChunkFn>)> = ids
             .iter()
-            .map(|ids| {
-                ids.iter()
-                    .map(|&id| {
-                        let ptr = module.get_finalized_function(id);
-                        // SAFETY: the function was generated with `ChunkFn`'s signature.
-                        unsafe { std::mem::transmute::<*const u8, ChunkFn>(ptr) }
-                    })
-                    .collect()
-            })
+            .map(|(tape, assembly)| (resolve(tape), resolve(assembly)))
             .collect();
         let code = Arc::new(Code(Some(module)));
-        Ok(tapes
+        Ok(sources
             .iter()
-            .zip(chunks)
-            .map(|(tape, chunks)| NativeTape {
+            .zip(functions)
+            .map(|(source, (chunks, assembly))| NativeTape {
                 chunks,
-                tables: tape.tables.clone(),
-                spill: if tape.ops.len() > CHUNK { tape.ops.len() } else { 0 },
-                outputs: tape.outputs.len(),
+                assembly,
+                nonzeros: source.nonzeros.len(),
+                tables: source.tape.tables.clone(),
+                spill: if source.tape.ops.len() > CHUNK {
+                    source.tape.ops.len()
+                } else {
+                    0
+                },
+                outputs: source.tape.outputs.len(),
+                reads: reads(source.tape),
                 _code: code.clone(),
             })
             .collect())
@@ -175,8 +220,36 @@ impl NativeTape {
     /// shorter than [`NativeTape::scratch`] and [`NativeTape::outputs`]: the
     /// generated code does not check bounds, so this does it once per call.
     pub fn eval(&self, inp: &Inputs, spill: &mut [f64], out: &mut [f64]) {
-        assert!(spill.len() >= self.spill && out.len() >= self.outputs);
-        let frame = Frame {
+        let frame = self.frame(inp, spill, out, 0.0, std::ptr::null_mut());
+        self.run(&self.chunks, &frame, spill, out);
+    }
+
+    /// Evaluates a Jacobian tape and assembles its nonzeros into `values`
+    /// (`dF/dy + cj dF/dy'`, see [`Source::nonzeros`]); `out` receives the outputs
+    /// on the way. Panics as [`NativeTape::eval`] does, or if `values` is short.
+    pub fn eval_jacobian(&self, inp: &Inputs, cj: f64, spill: &mut [f64], out: &mut [f64], values: &mut [f64]) {
+        assert!(values.len() >= self.nonzeros);
+        let frame = self.frame(inp, spill, out, cj, values.as_mut_ptr());
+        self.run(&self.chunks, &frame, spill, out);
+        self.run(&self.assembly, &frame, spill, out);
+    }
+
+    fn frame(&self, inp: &Inputs, spill: &[f64], out: &[f64], cj: f64, values: *mut f64) -> Frame {
+        let lengths = [
+            inp.y.len(),
+            inp.yp.len(),
+            inp.p.len(),
+            inp.relations.len(),
+            inp.d.len(),
+            inp.pre.len(),
+        ];
+        assert!(
+            spill.len() >= self.spill
+                && out.len() >= self.outputs
+                && lengths.iter().zip(&self.reads).all(|(have, need)| have >= need),
+            "native tape: input or scratch slices shorter than the tape reads"
+        );
+        Frame {
             t: inp.t,
             y: inp.y.as_ptr(),
             yp: inp.yp.as_ptr(),
@@ -185,13 +258,35 @@ impl NativeTape {
             d: inp.d.as_ptr(),
             pre: inp.pre.as_ptr(),
             tables: self.tables.as_ptr(),
-        };
-        for chunk in &self.chunks {
-            // SAFETY: the code reads only input indices the tape holds; the caller's
-            // slices are those the interpreter would index (and panic on if short).
-            unsafe { chunk(&frame, spill.as_mut_ptr(), out.as_mut_ptr()) };
+            cj,
+            values,
         }
     }
+
+    fn run(&self, functions: &[ChunkFn], frame: &Frame, spill: &mut [f64], out: &mut [f64]) {
+        for f in functions {
+            // SAFETY: `frame` checked the slices against what the code reads and writes.
+            unsafe { f(frame, spill.as_mut_ptr(), out.as_mut_ptr()) };
+        }
+    }
+}
+
+/// One more than the largest index each input kind is read at.
+fn reads(tape: &Tape) -> [usize; 6] {
+    let mut reads = [0usize; 6];
+    for op in &tape.ops {
+        let (kind, k) = match *op {
+            Op::Y(k) => (0, k),
+            Op::Yp(k) => (1, k),
+            Op::P(k) => (2, k),
+            Op::Rel(k) => (3, k),
+            Op::D(k) => (4, k),
+            Op::Pre(k) => (5, k),
+            _ => continue,
+        };
+        reads[kind] = reads[kind].max(k as usize + 1);
+    }
+    reads
 }
 
 struct Imports {
@@ -200,6 +295,7 @@ struct Imports {
     pow: FuncId,
     powi: FuncId,
     table: FuncId,
+    table_partials: FuncId,
 }
 
 struct Generator<'m> {
@@ -235,6 +331,13 @@ impl<'m> Generator<'m> {
             pow: import(module, "ehac_pow", &[f64t, f64t])?,
             powi: import(module, "ehac_powi", &[f64t, i32t])?,
             table: import(module, "ehac_table", &[ptr, i32t, f64t, f64t, i32t])?,
+            table_partials: {
+                let mut s = sig(module, &[ptr, i32t, f64t, f64t, ptr], false);
+                s.returns.clear();
+                module
+                    .declare_function("ehac_table_partials", Linkage::Import, &s)
+                    .map_err(|e| e.to_string())?
+            },
         };
         let chunk_sig = sig(module, &[ptr, ptr, ptr], false);
         Ok(Generator {
@@ -261,22 +364,69 @@ impl<'m> Generator<'m> {
         for (j, &r) in tape.outputs.iter().enumerate() {
             outputs_of[r as usize].push(j as u32);
         }
+        // Both partials of a 2-D table at the same point (a Jacobian's two entries of
+        // one lookup) come from one call: partner[i] is the other one's index.
+        let mut first: std::collections::HashMap<(u32, u32, u32), usize> = std::collections::HashMap::new();
+        let mut partner = vec![usize::MAX; n];
+        for (i, op) in tape.ops.iter().enumerate() {
+            if let Op::Table(k, a, c, deriv @ (1 | 2)) = *op {
+                if !tape.tables[k as usize].is_2d() {
+                    continue;
+                }
+                let other = Op::Table(k, a, c, 3 - deriv);
+                match first.get(&(k, a, c)) {
+                    Some(&j) if tape.ops[j] == other && j / CHUNK == i / CHUNK && partner[j] == usize::MAX => {
+                        partner[i] = j;
+                        partner[j] = i;
+                    }
+                    Some(_) => {}
+                    None => {
+                        first.insert((k, a, c), i);
+                    }
+                }
+            }
+        }
         let mut ids = Vec::new();
         for start in (0..n.max(1)).step_by(CHUNK) {
             let end = (start + CHUNK).min(n);
-            let id = self.chunk(tape, start..end, &last_use, &outputs_of)?;
+            let id = self.chunk(tape, start..end, &last_use, &outputs_of, &partner)?;
             ids.push(id);
         }
         Ok(ids)
     }
 
-    fn chunk(
-        &mut self,
-        tape: &Tape,
-        range: std::ops::Range<usize>,
-        last_use: &[usize],
-        outputs_of: &[Vec<u32>],
-    ) -> Result<FuncId, String> {
+    /// Functions that assemble Jacobian nonzeros from the outputs, `CHUNK` at a time.
+    fn assembly(&mut self, nonzeros: &[(Option<u32>, Option<u32>)]) -> Result<Vec<FuncId>, String> {
+        let mut ids = Vec::new();
+        for (c, part) in nonzeros.chunks(CHUNK).enumerate() {
+            let id = self.declare()?;
+            let ptr = self.module.target_config().pointer_type();
+            let mut b = FunctionBuilder::new(&mut self.ctx.func, &mut self.fctx);
+            let [frame, _, out] = entry(&mut b)?;
+            let mem = MemFlagsData::trusted();
+            let cj = b.ins().load(types::F64, mem, frame, offset_of!(Frame, cj) as i32);
+            let values = b.ins().load(ptr, mem, frame, offset_of!(Frame, values) as i32);
+            let zero = b.ins().f64const(0.0);
+            for (k, &(dy, dyp)) in part.iter().enumerate() {
+                let get = |b: &mut FunctionBuilder, o: Option<u32>| match o {
+                    Some(o) => b.ins().load(types::F64, mem, out, (o * 8) as i32),
+                    None => zero,
+                };
+                let (dy, dyp) = (get(&mut b, dy), get(&mut b, dyp));
+                let scaled = b.ins().fmul(cj, dyp);
+                let value = b.ins().fadd(dy, scaled);
+                b.ins().store(mem, value, values, ((c * CHUNK + k) * 8) as i32);
+            }
+            b.ins().return_(&[]);
+            b.finalize(self.module.target_config());
+            self.define(id)?;
+            ids.push(id);
+        }
+        Ok(ids)
+    }
+
+    /// Declares the next function with the chunk signature and prepares the context.
+    fn declare(&mut self) -> Result<FuncId, String> {
         let name = format!("chunk{}", self.next);
         self.next += 1;
         let id = self
@@ -285,6 +435,26 @@ impl<'m> Generator<'m> {
             .map_err(|e| e.to_string())?;
         self.ctx.func.signature = self.chunk_sig.clone();
         self.ctx.func.name = UserFuncName::user(0, id.as_u32());
+        Ok(id)
+    }
+
+    fn define(&mut self, id: FuncId) -> Result<(), String> {
+        self.module
+            .define_function(id, &mut self.ctx)
+            .map_err(|e| format!("{e:?}"))?;
+        self.module.clear_context(&mut self.ctx);
+        Ok(())
+    }
+
+    fn chunk(
+        &mut self,
+        tape: &Tape,
+        range: std::ops::Range<usize>,
+        last_use: &[usize],
+        outputs_of: &[Vec<u32>],
+        partner: &[usize],
+    ) -> Result<FuncId, String> {
+        let id = self.declare()?;
         let ptr = self.module.target_config().pointer_type();
         let mut b = FunctionBuilder::new(&mut self.ctx.func, &mut self.fctx);
         let imports = [
@@ -293,16 +463,13 @@ impl<'m> Generator<'m> {
             self.imports.pow,
             self.imports.powi,
             self.imports.table,
+            self.imports.table_partials,
         ]
         .map(|f| self.module.declare_func_in_func(f, b.func));
-        let [f1_ref, f2_ref, pow_ref, powi_ref, table_ref] = imports;
-        let block = b.create_block();
-        b.append_block_params_for_function_params(block);
-        b.switch_to_block(block);
-        b.seal_block(block);
-        let &[frame, spill, out] = b.block_params(block) else {
-            return Err("chunk signature".into());
-        };
+        let [f1_ref, f2_ref, pow_ref, powi_ref, table_ref, partials_ref] = imports;
+        let [frame, spill, out] = entry(&mut b)?;
+        let pair_slot = b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, 16, 3));
+        let mut paired: std::collections::HashMap<usize, Value> = std::collections::HashMap::new();
         let mem = MemFlagsData::trusted();
         let field = |b: &mut FunctionBuilder, offset: usize| b.ins().load(ptr, mem, frame, offset as i32);
         let (y, yp, p, rel, d, pre, tables) = (
@@ -422,6 +589,18 @@ impl<'m> Generator<'m> {
                     let flag = b.ins().fcmp(FloatCC::NotEqual, c, zero);
                     b.ins().select(flag, a, e)
                 }
+                Op::Table(..) if paired.contains_key(&i) => paired.remove(&i).unwrap_or(zero),
+                Op::Table(k, a, c, deriv) if partner[i] != usize::MAX => {
+                    let (a, c) = (r(&mut b, a), r(&mut b, c));
+                    let k = b.ins().iconst(types::I32, i64::from(k));
+                    let at = b.ins().stack_addr(ptr, pair_slot, 0);
+                    b.ins().call(partials_ref, &[tables, k, a, c, at]);
+                    let da = b.ins().stack_load(ptr, types::F64, pair_slot, 0);
+                    let db = b.ins().stack_load(ptr, types::F64, pair_slot, 8);
+                    let (mine, theirs) = if deriv == 1 { (da, db) } else { (db, da) };
+                    paired.insert(partner[i], theirs);
+                    mine
+                }
                 Op::Table(k, a, c, deriv) => {
                     let (a, c) = (r(&mut b, a), r(&mut b, c));
                     let k = b.ins().iconst(types::I32, i64::from(k));
@@ -439,11 +618,20 @@ impl<'m> Generator<'m> {
         }
         b.ins().return_(&[]);
         b.finalize(self.module.target_config());
-        self.module
-            .define_function(id, &mut self.ctx)
-            .map_err(|e| format!("{e:?}"))?;
-        self.module.clear_context(&mut self.ctx);
+        self.define(id)?;
         Ok(id)
+    }
+}
+
+/// Opens the function's one block and returns its parameters `(frame, spill, out)`.
+fn entry(b: &mut FunctionBuilder) -> Result<[Value; 3], String> {
+    let block = b.create_block();
+    b.append_block_params_for_function_params(block);
+    b.switch_to_block(block);
+    b.seal_block(block);
+    match *b.block_params(block) {
+        [frame, spill, out] => Ok([frame, spill, out]),
+        _ => Err("chunk signature".into()),
     }
 }
 

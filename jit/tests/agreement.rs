@@ -5,7 +5,7 @@
 use ehac_compiler::expr::{CmpOp, Func1, Func2};
 use ehac_compiler::table::{Method, Table};
 use ehac_compiler::tape::{Inputs, Op, Tape};
-use ehac_jit::{NativeTape, CHUNK};
+use ehac_jit::{NativeTape, Source, CHUNK};
 
 /// A small deterministic generator (SplitMix64), so failures reproduce.
 struct Rng(u64);
@@ -157,4 +157,74 @@ fn an_empty_tape_evaluates_to_nothing() {
     };
     native.eval(&inp, &mut [], &mut []);
     assert_eq!(native.outputs(), 0);
+}
+
+#[test]
+fn jacobian_assembly_and_paired_table_partials_agree_bit_for_bit() {
+    // A 2-D lookup differentiated both ways at one point, as a Jacobian tape has it
+    // (computed natively by one call), plus a value and a lone partial elsewhere.
+    let mut rng = Rng(3);
+    let mut tape = random_tape(&mut rng, 60, 0);
+    let (a, b) = (20u32, 41u32);
+    let base = tape.ops.len() as u32;
+    tape.ops.extend([
+        Op::Table(1, a, b, 1),
+        Op::Mul(base, 7),
+        Op::Table(1, a, b, 2),
+        Op::Table(1, b, a, 2),
+        Op::Table(1, a, b, 0),
+    ]);
+    tape.outputs = (0..30)
+        .map(|_| rng.below(tape.ops.len()) as u32)
+        .chain(base..base + 5)
+        .collect();
+    let outputs = tape.outputs.len() as u32;
+    let nonzeros: Vec<(Option<u32>, Option<u32>)> = (0..40)
+        .map(|k| match k % 4 {
+            0 => (Some(rng.below(outputs as usize)), None),
+            1 => (None, Some(rng.below(outputs as usize))),
+            _ => (Some(rng.below(outputs as usize)), Some(rng.below(outputs as usize))),
+        })
+        .collect();
+    let native = NativeTape::compile_all(&[Source {
+        tape: &tape,
+        nonzeros: &nonzeros,
+    }])
+    .expect("backend")
+    .remove(0);
+    let (y, yp, p, d) = (
+        [0.3, -1.2, 2.0, 0.1],
+        [1.0, 0.5, -0.25, 2.0],
+        [1.5, -0.5, 0.75, 3.0],
+        [0.2; 4],
+    );
+    let relations = [true, false, true, false];
+    let mut regs = tape.scratch();
+    let mut spill = native.scratch();
+    let (mut expected, mut got) = (vec![0.0; tape.outputs.len()], vec![0.0; tape.outputs.len()]);
+    let (mut values, mut reference) = (vec![0.0; nonzeros.len()], vec![0.0; nonzeros.len()]);
+    for t in [0.0, 0.7, 1.9] {
+        let inp = Inputs {
+            t,
+            y: &y,
+            yp: &yp,
+            p: &p,
+            relations: &relations,
+            d: &d,
+            pre: &d,
+        };
+        let cj = 1e4 * (t + 0.1);
+        tape.eval(&inp, &mut regs, &mut expected);
+        let get = |o: Option<u32>| o.map_or(0.0, |o| expected[o as usize]);
+        for (v, &(dy, dyp)) in reference.iter_mut().zip(&nonzeros) {
+            *v = get(dy) + cj * get(dyp);
+        }
+        native.eval_jacobian(&inp, cj, &mut spill, &mut got, &mut values);
+        for (j, (e, g)) in expected.iter().zip(&got).enumerate() {
+            assert!(same(*e, *g), "output {j}: interpreter {e:e}, native {g:e}");
+        }
+        for (k, (e, g)) in reference.iter().zip(&values).enumerate() {
+            assert!(same(*e, *g), "nonzero {k}: interpreter {e:e}, native {g:e}");
+        }
+    }
 }
