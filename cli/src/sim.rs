@@ -206,7 +206,7 @@ impl<'m> System<'m> {
                 relations: vec![false; model.relations.len()],
                 pre: d.clone(),
                 d,
-                p,
+                p: model.tape_parameters(&p),
             },
             residual: Program::new(&model.residual, native.map(|n| &n.residual)),
             jacobian: Program::new(&model.jacobian, native.map(|n| &n.jacobian)),

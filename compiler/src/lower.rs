@@ -11,7 +11,7 @@ use crate::alias::Alias;
 use crate::expr::{CmpOp, ExprId, ExprPool, Node, ParamId, RelationId, VarId};
 use crate::flat::Experiment;
 use crate::structure::{Slot, Structured};
-use crate::tape::{Leaves, Op, Tape, TapeBuilder};
+use crate::tape::{Hoisted, Inputs, Leaves, Op, Tape, TapeBuilder};
 
 #[derive(Clone, Debug)]
 pub struct ParamInfo {
@@ -80,6 +80,9 @@ pub struct CompiledModel {
     pub differential: Vec<bool>,
     /// Start value expression (over parameters) and `fixed` attribute per column.
     pub start: Vec<(Option<ExprId>, Option<bool>)>,
+    /// Parameter-only subexpressions of the residual, Jacobian and root tapes, over
+    /// the parameters: see [`CompiledModel::tape_parameters`].
+    pub derived: Tape,
     pub residual: Tape,
     pub row_spans: Vec<Span>,
     pub jacobian: Tape,
@@ -139,6 +142,26 @@ pub struct Branch {
 impl CompiledModel {
     pub fn size(&self) -> usize {
         self.column_names.len()
+    }
+
+    /// The parameter slots the tapes read: the parameter values `p`, then the
+    /// parameter-only subexpressions lifted out of the residual, Jacobian and root
+    /// tapes, computed from `p`.
+    pub fn tape_parameters(&self, p: &[f64]) -> Vec<f64> {
+        let inp = Inputs {
+            t: 0.0,
+            y: &[],
+            yp: &[],
+            p,
+            relations: &[],
+            d: &[],
+            pre: &[],
+        };
+        let mut out = p.to_vec();
+        out.resize(p.len() + self.derived.outputs.len(), 0.0);
+        self.derived
+            .eval(&inp, &mut self.derived.scratch(), &mut out[p.len()..]);
+        out
     }
 
     pub fn param_index(&self, name: &str) -> Option<ParamId> {
@@ -245,8 +268,16 @@ fn jacobian_parts(pool: &mut ExprPool, residuals: &[ExprId], slots: &Slots) -> P
     parts
 }
 
-fn jacobian_tape(pool: &ExprPool, leaves: &Slots, parts: &Parts) -> (Tape, Vec<JacEntry>) {
-    let mut b = TapeBuilder::new(pool, leaves);
+fn jacobian_tape(
+    pool: &ExprPool,
+    leaves: &Slots,
+    parts: &Parts,
+    hoisted: Option<&mut Hoisted>,
+) -> (Tape, Vec<JacEntry>) {
+    let mut b = match hoisted {
+        Some(h) => TapeBuilder::hoisting(pool, leaves, h),
+        None => TapeBuilder::new(pool, leaves),
+    };
     let entries = parts
         .iter()
         .map(|&(row, col, dy, dyp)| JacEntry {
@@ -326,13 +357,16 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         relation: &relation_ids,
     };
 
-    let mut b = TapeBuilder::new(pool, &leaves);
+    // The tapes IDA runs at every step read parameter-only subexpressions from
+    // slots filled once per run.
+    let mut hoisted = Hoisted::new(s.simplified.flat.params.len() as u32);
+    let mut b = TapeBuilder::hoisting(pool, &leaves, &mut hoisted);
     for &r in &residuals {
         b.output(r);
     }
     let residual = b.finish();
 
-    let (jacobian, jac_entries) = jacobian_tape(pool, &leaves, &parts);
+    let (jacobian, jac_entries) = jacobian_tape(pool, &leaves, &parts, Some(&mut hoisted));
     let mut col_start = vec![0usize; n + 1];
     for e in &jac_entries {
         col_start[e.col as usize + 1] += 1;
@@ -342,7 +376,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     }
     let row_index = jac_entries.iter().map(|e| e.row as usize).collect();
 
-    let mut b = TapeBuilder::new(pool, &leaves);
+    let mut b = TapeBuilder::hoisting(pool, &leaves, &mut hoisted);
     let relations = relation_roots
         .iter()
         .map(|&(op, time_event, g)| RelationInfo {
@@ -352,6 +386,11 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         })
         .collect();
     let roots = b.finish();
+    let mut b = TapeBuilder::new(pool, &leaves);
+    for &r in &hoisted.roots {
+        b.output(r);
+    }
+    let derived = b.finish();
 
     let mut b = TapeBuilder::new(pool, &leaves);
     for &r in &output_roots {
@@ -374,7 +413,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         b.output(r);
     }
     let initial = b.finish();
-    let (initial_jac_tape, initial_jac) = jacobian_tape(pool, &leaves, &initial_parts);
+    let (initial_jac_tape, initial_jac) = jacobian_tape(pool, &leaves, &initial_parts, None);
 
     let mut clocks: Vec<Clock> = Vec::new();
     let mut b = TapeBuilder::new(pool, &leaves);
@@ -478,6 +517,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         column_names,
         differential: s.differential.clone(),
         start,
+        derived,
         residual,
         row_spans,
         jacobian,

@@ -132,6 +132,36 @@ pub trait Leaves {
     fn leaf(&self, node: Node) -> Op;
 }
 
+/// Parameter-only subexpressions lifted out of the tapes that run at every step
+/// (`1 / R`, `Ki / Kp`): computed once per run, from the current parameters, into
+/// parameter slots after the model's own (see `CompiledModel::tape_parameters`).
+#[derive(Clone, Debug, Default)]
+pub struct Hoisted {
+    /// The first slot after the model's parameters.
+    pub base: u32,
+    /// The lifted expressions, slot `base + k` holding `roots[k]`.
+    pub roots: Vec<ExprId>,
+    index: HashMap<ExprId, u32>,
+}
+
+impl Hoisted {
+    pub fn new(base: u32) -> Self {
+        Hoisted {
+            base,
+            ..Hoisted::default()
+        }
+    }
+
+    fn slot(&mut self, e: ExprId) -> u32 {
+        let next = self.base + self.roots.len() as u32;
+        let slot = *self.index.entry(e).or_insert(next);
+        if slot == next {
+            self.roots.push(e);
+        }
+        slot
+    }
+}
+
 /// Lowers arena expressions to one tape; shared subexpressions become one register.
 pub struct TapeBuilder<'a> {
     pool: &'a ExprPool,
@@ -140,6 +170,10 @@ pub struct TapeBuilder<'a> {
     reg: HashMap<ExprId, u32>,
     /// Pool table index to tape table index.
     table_index: HashMap<u32, u32>,
+    /// Where parameter-only subexpressions go instead of this tape, if anywhere.
+    hoisted: Option<&'a mut Hoisted>,
+    /// Nodes found parameter-only, emitted only when a step-dependent node reads them.
+    params_only: std::collections::HashSet<ExprId>,
 }
 
 impl<'a> TapeBuilder<'a> {
@@ -150,6 +184,16 @@ impl<'a> TapeBuilder<'a> {
             tape: Tape::default(),
             reg: HashMap::new(),
             table_index: HashMap::new(),
+            hoisted: None,
+            params_only: std::collections::HashSet::new(),
+        }
+    }
+
+    /// A builder that lifts parameter-only subexpressions into `hoisted`.
+    pub fn hoisting(pool: &'a ExprPool, leaves: &'a dyn Leaves, hoisted: &'a mut Hoisted) -> Self {
+        TapeBuilder {
+            hoisted: Some(hoisted),
+            ..TapeBuilder::new(pool, leaves)
         }
     }
 
@@ -158,45 +202,92 @@ impl<'a> TapeBuilder<'a> {
         let mut order = Vec::new();
         self.pool.postorder(&[root], |id| order.push(id));
         for id in order {
-            if self.reg.contains_key(&id) {
+            if self.reg.contains_key(&id) || self.params_only.contains(&id) {
                 continue;
             }
-            let node = self.pool.node(id);
-            let g = |e: ExprId| self.reg.get(&e).copied().unwrap_or(0);
-            let op = match node {
-                Node::Const(bits) => Op::Const(f64::from_bits(bits)),
-                Node::Param(_) | Node::Var(_) | Node::Der(_) | Node::Pre(_) | Node::Time | Node::Relation(_) => {
-                    self.leaves.leaf(node)
-                }
-                Node::Neg(a) => Op::Neg(g(a)),
-                Node::Add(a, b) => Op::Add(g(a), g(b)),
-                Node::Sub(a, b) => Op::Sub(g(a), g(b)),
-                Node::Mul(a, b) => Op::Mul(g(a), g(b)),
-                Node::Div(a, b) => Op::Div(g(a), g(b)),
-                Node::Powi(a, n) => Op::Powi(g(a), n),
-                Node::Pow(a, b) => Op::Pow(g(a), g(b)),
-                Node::F1(f, a) => Op::F1(f, g(a)),
-                Node::F2(f, a, b) => Op::F2(f, g(a), g(b)),
-                Node::Cmp(op, a, b) => Op::Cmp(op, g(a), g(b)),
-                Node::And(a, b) => Op::And(g(a), g(b)),
-                Node::Or(a, b) => Op::Or(g(a), g(b)),
-                Node::Not(a) => Op::Not(g(a)),
-                Node::Select(c, a, b) => Op::Select(g(c), g(a), g(b)),
-                Node::Table { table, a, b, deriv } => {
-                    let next = self.tape.tables.len() as u32;
-                    let local = *self.table_index.entry(table).or_insert(next);
-                    if local == next {
-                        self.tape.tables.push(self.pool.tables()[table as usize].clone());
-                    }
-                    Op::Table(local, g(a), g(b), deriv)
-                }
-            };
-            self.reg.insert(id, self.tape.ops.len() as u32);
-            self.tape.ops.push(op);
+            if self.hoisted.is_some() && self.is_parameter_only(id) {
+                self.params_only.insert(id);
+                continue;
+            }
+            for &c in self.pool.children(id).as_slice() {
+                self.materialize(c);
+            }
+            self.emit(id);
         }
-        let r = self.reg.get(&root).copied().unwrap_or(0);
+        let r = self.materialize(root);
         self.tape.outputs.push(r);
         self.tape.outputs.len() - 1
+    }
+
+    /// A parameter, a constant, or an operation on nodes already found parameter-only.
+    fn is_parameter_only(&self, id: ExprId) -> bool {
+        match self.pool.node(id) {
+            Node::Param(_) | Node::Const(_) => true,
+            Node::Var(_) | Node::Der(_) | Node::Pre(_) | Node::Time | Node::Relation(_) => false,
+            _ => self
+                .pool
+                .children(id)
+                .as_slice()
+                .iter()
+                .all(|c| self.params_only.contains(c)),
+        }
+    }
+
+    /// The register of `e`, emitting it now if it was held back as parameter-only:
+    /// leaves as themselves, anything larger as a read of its lifted slot.
+    fn materialize(&mut self, e: ExprId) -> u32 {
+        if let Some(&r) = self.reg.get(&e) {
+            return r;
+        }
+        match (self.pool.node(e), self.hoisted.as_deref_mut()) {
+            (Node::Param(_) | Node::Const(_), _) | (_, None) => self.emit(e),
+            (_, Some(hoisted)) => {
+                let slot = hoisted.slot(e);
+                self.push(e, Op::P(slot))
+            }
+        }
+    }
+
+    /// Emits `id`, whose operands all have registers.
+    fn emit(&mut self, id: ExprId) -> u32 {
+        let node = self.pool.node(id);
+        let g = |e: ExprId| self.reg.get(&e).copied().unwrap_or(0);
+        let op = match node {
+            Node::Const(bits) => Op::Const(f64::from_bits(bits)),
+            Node::Param(_) | Node::Var(_) | Node::Der(_) | Node::Pre(_) | Node::Time | Node::Relation(_) => {
+                self.leaves.leaf(node)
+            }
+            Node::Neg(a) => Op::Neg(g(a)),
+            Node::Add(a, b) => Op::Add(g(a), g(b)),
+            Node::Sub(a, b) => Op::Sub(g(a), g(b)),
+            Node::Mul(a, b) => Op::Mul(g(a), g(b)),
+            Node::Div(a, b) => Op::Div(g(a), g(b)),
+            Node::Powi(a, n) => Op::Powi(g(a), n),
+            Node::Pow(a, b) => Op::Pow(g(a), g(b)),
+            Node::F1(f, a) => Op::F1(f, g(a)),
+            Node::F2(f, a, b) => Op::F2(f, g(a), g(b)),
+            Node::Cmp(op, a, b) => Op::Cmp(op, g(a), g(b)),
+            Node::And(a, b) => Op::And(g(a), g(b)),
+            Node::Or(a, b) => Op::Or(g(a), g(b)),
+            Node::Not(a) => Op::Not(g(a)),
+            Node::Select(c, a, b) => Op::Select(g(c), g(a), g(b)),
+            Node::Table { table, a, b, deriv } => {
+                let next = self.tape.tables.len() as u32;
+                let local = *self.table_index.entry(table).or_insert(next);
+                if local == next {
+                    self.tape.tables.push(self.pool.tables()[table as usize].clone());
+                }
+                Op::Table(local, g(a), g(b), deriv)
+            }
+        };
+        self.push(id, op)
+    }
+
+    fn push(&mut self, id: ExprId, op: Op) -> u32 {
+        let r = self.tape.ops.len() as u32;
+        self.reg.insert(id, r);
+        self.tape.ops.push(op);
+        r
     }
 
     pub fn finish(self) -> Tape {
@@ -248,5 +339,22 @@ mod tests {
         let expected = (1.3 * 0.7f64.sin()).powi(3) - 2.0;
         assert_eq!(out[0], expected);
         assert_eq!(apply(Node::Add(root, root), |_| 1.0), 2.0);
+    }
+
+    #[test]
+    fn parameter_only_subexpressions_are_lifted_into_slots() {
+        let mut pool = ExprPool::new();
+        let x = pool.var(VarId(0));
+        let (ki, kp) = (pool.param(ParamId(0)), pool.param(ParamId(1)));
+        let ratio = pool.div(ki, kp);
+        let root = pool.mul(ratio, x);
+        let mut hoisted = Hoisted::new(2);
+        let mut b = TapeBuilder::hoisting(&pool, &Direct, &mut hoisted);
+        b.output(root);
+        b.output(kp);
+        let tape = b.finish();
+        // `Ki / Kp` became slot 2; the tape multiplies it with x and reads Kp itself.
+        assert_eq!(hoisted.roots, vec![ratio]);
+        assert_eq!(tape.ops, vec![Op::Y(0), Op::P(2), Op::Mul(1, 0), Op::P(1)]);
     }
 }

@@ -10,7 +10,7 @@ fn check(text: &str) {
     let model = compile(text);
     let c = model.compiled();
     let n = c.size();
-    let p = model.parameter_values();
+    let p = c.tape_parameters(&model.parameter_values());
     let relations = vec![false; c.relations.len()];
     let d = vec![0.0; c.discrete.len()];
     let mut state = 0x2545_f491_4f6c_dd1du64;
