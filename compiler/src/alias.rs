@@ -3,7 +3,7 @@
 //! rewritten in terms of a representative, so the DAE handed to the structural stage
 //! is several times smaller than the flat model.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use crate::expr::{ExprId, ExprPool, Node, VarId};
 use crate::flat::{FlatEquation, FlatModel};
@@ -105,7 +105,7 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
             },
         };
     }
-    let mut memo = HashMap::new();
+    let mut memo = HashMap::default();
     let zero = flat.pool.constant(0.0);
     let mut rewrite = |pool: &mut ExprPool, node: Node| -> Option<ExprId> {
         match node {
@@ -205,7 +205,7 @@ fn fold_structural(flat: &mut FlatModel) {
             })
             .collect()
     };
-    let mut memo = HashMap::new();
+    let mut memo = HashMap::default();
     let mut fold = |pool: &mut ExprPool, node: Node| match node {
         Node::Param(p) => values[p.0 as usize].map(|v| pool.constant(v)),
         _ => None,

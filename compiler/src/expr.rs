@@ -3,7 +3,7 @@
 //! elimination for free), simplifying constructors, symbolic differentiation with
 //! respect to a variable or to time, and a reference evaluator.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 /// A continuous or discrete unknown of the flat model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -498,7 +498,7 @@ impl ExprPool {
     pub fn postorder(&self, roots: &[ExprId], mut visit: impl FnMut(ExprId)) {
         // A set of the nodes seen, not a flag per arena node: traversals of one
         // equation must cost what the equation is, not what the whole model is.
-        let mut seen: std::collections::HashSet<ExprId> = std::collections::HashSet::new();
+        let mut seen: rustc_hash::FxHashSet<ExprId> = rustc_hash::FxHashSet::default();
         let mut stack: Vec<(ExprId, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
         while let Some((id, expanded)) = stack.pop() {
             if expanded {
@@ -655,7 +655,7 @@ impl ExprPool {
         self.postorder(&[root], |id| order.push(id));
         let zero = self.constant(0.0);
         let one = self.constant(1.0);
-        let mut memo: HashMap<ExprId, ExprId> = HashMap::new();
+        let mut memo: HashMap<ExprId, ExprId> = HashMap::default();
         for id in order {
             let node = self.node(id);
             let result = match node {
@@ -821,7 +821,7 @@ impl ExprPool {
     /// Evaluates an expression directly; used for parameters, start values and checks,
     /// never on the simulation's hot path.
     pub fn eval(&self, root: ExprId, ctx: &dyn EvalContext) -> f64 {
-        let mut values: HashMap<ExprId, f64> = HashMap::new();
+        let mut values: HashMap<ExprId, f64> = HashMap::default();
         self.postorder(&[root], |id| {
             let get = |e: ExprId| values.get(&e).copied().unwrap_or(f64::NAN);
             let v = match self.node(id) {

@@ -6,7 +6,7 @@
 //! that the second can lower expressions that refer to anything in scope, declared
 //! before or after.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use ehac_dsl::ast::{
     BinaryOp, ComponentDecl, Connect, Element, Equation, EquationKind, Expr, ExprKind, Modifier, Path, TypeRef, UnaryOp,
@@ -230,7 +230,7 @@ impl<'a> Flattener<'a> {
             nodes: Vec::new(),
             table_fns: Vec::new(),
             unconnected_inputs: Vec::new(),
-            table_by_span: HashMap::new(),
+            table_by_span: HashMap::default(),
             jobs: Vec::new(),
             connects: Vec::new(),
             diags: Diagnostics::new(),
@@ -305,7 +305,7 @@ impl<'a> Flattener<'a> {
             decl,
             parent,
             span,
-            members: HashMap::new(),
+            members: HashMap::default(),
             order: Vec::new(),
             equations: 0,
         });
@@ -1839,7 +1839,7 @@ impl UnionFind {
     /// The sets of the elements `used` marks, each in first-seen order, the sets in
     /// the order of their first element: deterministic, whatever the hashing.
     fn groups(&mut self, used: impl Iterator<Item = bool>) -> Vec<Vec<usize>> {
-        let mut index: HashMap<usize, usize> = HashMap::new();
+        let mut index: HashMap<usize, usize> = HashMap::default();
         let mut out: Vec<Vec<usize>> = Vec::new();
         for (k, used) in used.enumerate() {
             if used {

@@ -1,7 +1,7 @@
 //! The set of parsed files one compilation can see, indexed by declaration name.
 //! The standard library and user libraries are all just files added here.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use ehac_dsl::ast::{ComponentDecl, DomainDecl, File, Item};
 use ehac_dsl::{Diagnostic, Diagnostics, Span};

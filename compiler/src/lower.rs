@@ -2,7 +2,7 @@
 //! zero-crossing and output tapes over parameter slots, the parameter table with its
 //! derived expressions, start values, and the initial-equation system.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use ehac_dsl::units::Dim;
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
@@ -241,7 +241,7 @@ fn jacobian_parts(pool: &mut ExprPool, residuals: &[ExprId], slots: &Slots) -> P
                 continue;
             };
             let leaf = if is_der { Node::Der(v) } else { Node::Var(v) };
-            let d = pool.diff(residual, leaf, &mut HashMap::new());
+            let d = pool.diff(residual, leaf, &mut HashMap::default());
             if pool.as_const(d) == Some(0.0) {
                 continue;
             }
@@ -297,7 +297,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     // Every flat variable is an output, computed from what IDA keeps.
     let output_roots: Vec<ExprId> = {
         let pool = &mut s.simplified.flat.pool;
-        let mut memo = HashMap::new();
+        let mut memo = HashMap::default();
         let alias = &s.simplified.alias;
         let solved = &s.solved;
         (0..alias.len())
@@ -623,7 +623,7 @@ fn ignored_starts(s: &Structured) -> Diagnostics {
 /// Rewrites initial equations and `when` branches in terms of the unknowns IDA keeps.
 fn substitute_solved_everywhere(s: &mut Structured) {
     let flat = &mut s.simplified.flat;
-    let mut memo = HashMap::new();
+    let mut memo = HashMap::default();
     let (vars, solved) = (&s.vars, &s.solved);
     // Initial equations may read `der(x)` whose derivative variable was eliminated.
     let mut map = |_: &mut ExprPool, node: Node| match node {
@@ -651,7 +651,7 @@ fn substitute_solved_everywhere(s: &mut Structured) {
 /// other relations, numbered densely.
 fn reachable_relations(s: &Structured, outputs: &[ExprId]) -> Vec<RelationId> {
     let pool = s.pool();
-    let mut seen: HashMap<RelationId, ()> = HashMap::new();
+    let mut seen: HashMap<RelationId, ()> = HashMap::default();
     let mut list = Vec::new();
     let mut pending: Vec<ExprId> = s.rows.iter().map(|&r| s.equations[r].residual).collect();
     pending.extend_from_slice(outputs);
@@ -722,7 +722,7 @@ fn when_branches(
         let mut branches = Vec::new();
         for b in &when.branches {
             let mut pending: Vec<(VarId, ExprId, Span)> = b.assignments.clone();
-            let mut done: HashMap<VarId, ExprId> = HashMap::new();
+            let mut done: HashMap<VarId, ExprId> = HashMap::default();
             let mut ordered = Vec::new();
             while !pending.is_empty() {
                 let assigned: Vec<VarId> = pending.iter().map(|a| a.0).collect();
@@ -745,7 +745,7 @@ fn when_branches(
                     Node::Var(u) => done.get(&u).copied(),
                     _ => None,
                 };
-                let value = pool.substitute(value, &mut map, &mut HashMap::new());
+                let value = pool.substitute(value, &mut map, &mut HashMap::default());
                 done.insert(v, value);
                 ordered.push((v, value));
             }

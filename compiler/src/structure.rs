@@ -8,7 +8,7 @@
 //! is then an ordinary algebraic unknown. A variable with an intact link to its
 //! derivative is a state: IDA integrates it, and its derivative is IDA's `y'`.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
@@ -89,7 +89,7 @@ impl Structured {
 
     /// Equations Pantelides' algorithm differentiated, with how often.
     pub fn differentiated(&self) -> Vec<(usize, u32)> {
-        let mut times: HashMap<usize, u32> = HashMap::new();
+        let mut times: HashMap<usize, u32> = HashMap::default();
         for eq in &self.equations {
             if let Some(mut src) = eq.derived_from {
                 while let Some(up) = self.equations[src].derived_from {
@@ -122,7 +122,7 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
         })
         .collect();
     let mut equations: Vec<SEquation> = Vec::with_capacity(flat.equations.len());
-    let mut memo = HashMap::new();
+    let mut memo = HashMap::default();
     for eq in &flat.equations {
         let mut to_var = |pool: &mut ExprPool, node: Node| match node {
             Node::Der(v) if vars[v.0 as usize].discrete => Some(pool.constant(0.0)),
@@ -611,8 +611,8 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     }
     // Resolve solutions in BLT order: each refers only to unknowns solved before it
     // or never solved, so one memo serves every substitution.
-    let mut solved: HashMap<VarId, ExprId> = HashMap::new();
-    let mut memo = HashMap::new();
+    let mut solved: HashMap<VarId, ExprId> = HashMap::default();
+    let mut memo = HashMap::default();
     for (v, expr) in raw {
         let resolved = substitute_solved(pool, &solved, &mut memo, expr);
         solved.insert(v, resolved);
@@ -703,7 +703,7 @@ fn substitute_explicit_derivatives(
     col_of_var: &[Option<usize>],
 ) {
     let pure_derivative = |v: usize| vars[v].integral.is_some() && !vars[v].dummy && col_of_var[v].is_none();
-    let mut defined: HashMap<VarId, ExprId> = HashMap::new();
+    let mut defined: HashMap<VarId, ExprId> = HashMap::default();
     let mut defining = vec![false; equations.len()];
     for comp in comps {
         let [r] = comp[..] else { continue };
@@ -715,13 +715,13 @@ fn substitute_explicit_derivatives(
             continue;
         }
         let residual = equations[r].residual;
-        let a = pool.diff(residual, Node::Var(dx), &mut HashMap::new());
+        let a = pool.diff(residual, Node::Var(dx), &mut HashMap::default());
         if pool.as_const(a).is_some_and(|k| k == 0.0 || !k.is_finite()) || !parameters_only(pool, a) {
             continue;
         }
         let zero = pool.constant(0.0);
         let mut at_zero = |_: &mut ExprPool, node: Node| (node == Node::Var(dx)).then_some(zero);
-        let b = pool.substitute(residual, &mut at_zero, &mut HashMap::new());
+        let b = pool.substitute(residual, &mut at_zero, &mut HashMap::default());
         let reads_derivatives = pool
             .variables(b)
             .iter()
@@ -736,7 +736,7 @@ fn substitute_explicit_derivatives(
     if defined.is_empty() {
         return;
     }
-    let mut memo = HashMap::new();
+    let mut memo = HashMap::default();
     for (r, eq) in equations.iter_mut().enumerate() {
         if !defining[r] {
             eq.residual = substitute_solved(pool, &defined, &mut memo, eq.residual);
@@ -748,13 +748,13 @@ fn substitute_explicit_derivatives(
 /// expression and `b` free of `v`. A parameter set to zero in `a` is a degenerate
 /// model and fails at run time.
 fn linear_solution(pool: &mut ExprPool, residual: ExprId, v: VarId) -> Option<ExprId> {
-    let a = pool.diff(residual, Node::Var(v), &mut HashMap::new());
+    let a = pool.diff(residual, Node::Var(v), &mut HashMap::default());
     if pool.as_const(a).is_some_and(|k| k == 0.0 || !k.is_finite()) || !parameters_only(pool, a) {
         return None;
     }
     let zero = pool.constant(0.0);
     let mut at_zero = |_: &mut ExprPool, node: Node| (node == Node::Var(v)).then_some(zero);
-    let b = pool.substitute(residual, &mut at_zero, &mut HashMap::new());
+    let b = pool.substitute(residual, &mut at_zero, &mut HashMap::default());
     // `v` may still sit in a relation or a `pre`, where the derivative does not see it.
     if pool.variables(b).iter().any(|&(u, _)| u == v) {
         return None;
@@ -798,7 +798,7 @@ fn eliminate_in_block(
                 };
                 active.remove(i);
                 let mut by_solution = |_: &mut ExprPool, node: Node| (node == Node::Var(v)).then_some(solution);
-                let mut memo = HashMap::new();
+                let mut memo = HashMap::default();
                 for &r2 in comp.iter().filter(|&&r2| r2 != r && col_of_row[r2].is_some()) {
                     equations[r2].residual = pool.substitute(equations[r2].residual, &mut by_solution, &mut memo);
                 }

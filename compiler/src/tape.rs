@@ -2,7 +2,7 @@
 //! register per instruction. Parameters are read from slots at run time, never
 //! folded in, so a compiled model runs with new parameter values unchanged.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use crate::expr::{CmpOp, ExprId, ExprPool, Func1, Func2, Node};
 
@@ -173,7 +173,7 @@ pub struct TapeBuilder<'a> {
     /// Where parameter-only subexpressions go instead of this tape, if anywhere.
     hoisted: Option<&'a mut Hoisted>,
     /// Nodes found parameter-only, emitted only when a step-dependent node reads them.
-    params_only: std::collections::HashSet<ExprId>,
+    params_only: rustc_hash::FxHashSet<ExprId>,
 }
 
 impl<'a> TapeBuilder<'a> {
@@ -182,10 +182,10 @@ impl<'a> TapeBuilder<'a> {
             pool,
             leaves,
             tape: Tape::default(),
-            reg: HashMap::new(),
-            table_index: HashMap::new(),
+            reg: HashMap::default(),
+            table_index: HashMap::default(),
             hoisted: None,
-            params_only: std::collections::HashSet::new(),
+            params_only: rustc_hash::FxHashSet::default(),
         }
     }
 

@@ -152,6 +152,8 @@ impl NativeTape {
         set(&mut flags, "use_colocated_libcalls", "false")?;
         set(&mut flags, "is_pic", "false")?;
         set(&mut flags, "opt_level", "speed")?;
+        // The generator emits only well-formed code (the agreement tests check it).
+        set(&mut flags, "enable_verifier", "false")?;
         let isa = cranelift_native::builder()
             .map_err(|e| e.to_string())?
             .finish(settings::Flags::new(flags))
