@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use ehac_solver::{DaeSystem, Ida};
 
 use crate::compiled::{compare_runs, compile_both, report_sizes};
-use crate::measure::{keep, median, rate_pair, time, vm_kib, Report};
+use crate::measure::{evaluation_rates, keep, median, time, vm_kib, AtPoint, Report};
 
 pub const T_FIX: f64 = 0.25;
 
@@ -93,69 +93,38 @@ fn rates(model: &ehac::Model, interp: &ehac::Model, r: &mut Report) -> Result<()
     r.set("hand.unknowns", sh.size());
     r.set("hand.states", sh.differential().iter().filter(|&&d| d).count());
     r.set("hand.nnz", sh.jacobian_sparsity().nnz());
-    let nnz = model.compiled().jac_entries.len();
-    let (mut fe, mut je) = (vec![0.0; ye.len()], vec![0.0; nnz]);
-    let (mut fi, mut ji) = (vec![0.0; yi.len()], vec![0.0; nnz]);
-    let (mut fh, mut jh) = (vec![0.0; yh.len()], vec![0.0; sh.jacobian_sparsity().nnz()]);
-    let cj = 1e4;
-    let (a, b, ratio) = rate_pair(
-        || {
-            se.residual(te, &ye, &ype, &mut fe);
-            keep(&fe);
+    evaluation_rates(
+        r,
+        vec![
+            (
+                "ehac",
+                AtPoint {
+                    sys: se,
+                    t: te,
+                    y: &ye,
+                    yp: &ype,
+                },
+            ),
+            (
+                "interp",
+                AtPoint {
+                    sys: si,
+                    t: ti,
+                    y: &yi,
+                    yp: &ypi,
+                },
+            ),
+        ],
+        AtPoint {
+            sys: sh,
+            t: th,
+            y: &yh,
+            yp: &yph,
         },
-        || {
-            sh.residual(th, &yh, &yph, &mut fh);
-            keep(&fh);
-        },
+        1e4,
         0.05,
         9,
     );
-    r.set("res.ehac", a);
-    r.set("res.hand", b);
-    r.set("res.ratio", ratio);
-    let (a, _, ratio) = rate_pair(
-        || {
-            si.residual(ti, &yi, &ypi, &mut fi);
-            keep(&fi);
-        },
-        || {
-            sh.residual(th, &yh, &yph, &mut fh);
-            keep(&fh);
-        },
-        0.05,
-        9,
-    );
-    r.set("res.interp", a);
-    r.set("res.ratio.interp", ratio);
-    let (a, b, ratio) = rate_pair(
-        || {
-            se.jacobian(te, &ye, &ype, cj, &mut je);
-            keep(&je);
-        },
-        || {
-            sh.jacobian(th, &yh, &yph, cj, &mut jh);
-            keep(&jh);
-        },
-        0.05,
-        9,
-    );
-    r.set("jac.ehac", a);
-    r.set("jac.hand", b);
-    r.set("jac.ratio", ratio);
-    let (a, _, ratio) = rate_pair(
-        || {
-            si.jacobian(ti, &yi, &ypi, cj, &mut ji);
-            keep(&ji);
-        },
-        || {
-            sh.jacobian(th, &yh, &yph, cj, &mut jh);
-            keep(&jh);
-        },
-        0.05,
-        9,
-    );
-    r.set("jac.interp", a);
-    r.set("jac.ratio.interp", ratio);
     Ok(())
 }
 

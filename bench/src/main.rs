@@ -25,7 +25,7 @@ use std::process::Command;
 
 use ehac_solver::{DaeSystem, Ida, SolverStats};
 
-use measure::{keep, median, rate_pair, time, vm_kib, Report};
+use measure::{evaluation_rates, keep, median, time, vm_kib, AtPoint, Report};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -798,74 +798,41 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
         }
     }
     r.set("state_deviation", state_dev);
-    let nnz_e = compiled.jac_entries.len();
-    let nnz_h = ida_h.system().jacobian_sparsity().nnz();
-    let (mut fe, mut fi, mut fh) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let (mut je, mut ji, mut jh) = (vec![0.0; nnz_e], vec![0.0; nnz_e], vec![0.0; nnz_h]);
-    let cj = 1.0 / 1e-5;
-    let batch = 0.05;
-    let rounds = 9;
     {
         let mut si = interp.system();
         let (se, sh) = (ida_e.system_mut(), ida_h.system_mut());
-        let (a, b, ratio) = rate_pair(
-            || {
-                se.residual(t_fix, &ye, &ype, &mut fe);
-                keep(&fe);
+        evaluation_rates(
+            r,
+            vec![
+                (
+                    "ehac",
+                    AtPoint {
+                        sys: se,
+                        t: t_fix,
+                        y: &ye,
+                        yp: &ype,
+                    },
+                ),
+                (
+                    "interp",
+                    AtPoint {
+                        sys: &mut si,
+                        t: t_fix,
+                        y: &ye,
+                        yp: &ype,
+                    },
+                ),
+            ],
+            AtPoint {
+                sys: sh,
+                t: t_fix,
+                y: &yh,
+                yp: &yph,
             },
-            || {
-                sh.residual(t_fix, &yh, &yph, &mut fh);
-                keep(&fh);
-            },
-            batch,
-            rounds,
+            1.0 / 1e-5,
+            0.05,
+            9,
         );
-        r.set("res.ehac", a);
-        r.set("res.hand", b);
-        r.set("res.ratio", ratio);
-        let (a, _, ratio) = rate_pair(
-            || {
-                si.residual(t_fix, &ye, &ype, &mut fi);
-                keep(&fi);
-            },
-            || {
-                sh.residual(t_fix, &yh, &yph, &mut fh);
-                keep(&fh);
-            },
-            batch,
-            rounds,
-        );
-        r.set("res.interp", a);
-        r.set("res.ratio.interp", ratio);
-        let (a, b, ratio) = rate_pair(
-            || {
-                se.jacobian(t_fix, &ye, &ype, cj, &mut je);
-                keep(&je);
-            },
-            || {
-                sh.jacobian(t_fix, &yh, &yph, cj, &mut jh);
-                keep(&jh);
-            },
-            batch,
-            rounds,
-        );
-        r.set("jac.ehac", a);
-        r.set("jac.hand", b);
-        r.set("jac.ratio", ratio);
-        let (a, _, ratio) = rate_pair(
-            || {
-                si.jacobian(t_fix, &ye, &ype, cj, &mut ji);
-                keep(&ji);
-            },
-            || {
-                sh.jacobian(t_fix, &yh, &yph, cj, &mut jh);
-                keep(&jh);
-            },
-            batch,
-            rounds,
-        );
-        r.set("jac.interp", a);
-        r.set("jac.ratio.interp", ratio);
     }
     drop(ida_e);
     drop(ida_h);

@@ -4,6 +4,8 @@ use std::collections::BTreeMap;
 use std::hint::black_box;
 use std::time::Instant;
 
+use ehac_solver::DaeSystem;
+
 /// A value of `/proc/self/status` in KiB (`VmHWM`, `VmRSS`); 0 where unavailable.
 pub fn vm_kib(key: &str) -> u64 {
     let Ok(status) = std::fs::read_to_string("/proc/self/status") else {
@@ -104,5 +106,63 @@ impl Report {
 
     pub fn s(&self, key: &str) -> &str {
         self.0.get(key).map_or("?", String::as_str)
+    }
+}
+
+/// A system and the point it is evaluated at.
+pub struct AtPoint<'a> {
+    pub sys: &'a mut dyn DaeSystem,
+    pub t: f64,
+    pub y: &'a [f64],
+    pub yp: &'a [f64],
+}
+
+/// Residual and Jacobian evaluations per second of each of `ours` (by key: `ehac`,
+/// `interp`), each timed in alternation with `hand`: sets `res.{key}`, `res.hand`
+/// (from the `ehac` pair), the ratio to hand `res.ratio` for `ehac` and
+/// `res.ratio.{key}` for the others, and the same for `jac`.
+pub fn evaluation_rates(r: &mut Report, ours: Vec<(&str, AtPoint)>, hand: AtPoint, cj: f64, batch: f64, rounds: usize) {
+    let mut fh = vec![0.0; hand.y.len()];
+    let mut jh = vec![0.0; hand.sys.jacobian_sparsity().nnz()];
+    for (key, at) in ours {
+        let mut f = vec![0.0; at.y.len()];
+        let mut j = vec![0.0; at.sys.jacobian_sparsity().nnz()];
+        let ratio_key = |kind: &str| match key {
+            "ehac" => format!("{kind}.ratio"),
+            other => format!("{kind}.ratio.{other}"),
+        };
+        let (a, b, ratio) = rate_pair(
+            || {
+                at.sys.residual(at.t, at.y, at.yp, &mut f);
+                keep(&f);
+            },
+            || {
+                hand.sys.residual(hand.t, hand.y, hand.yp, &mut fh);
+                keep(&fh);
+            },
+            batch,
+            rounds,
+        );
+        r.set(&format!("res.{key}"), a);
+        r.set(&ratio_key("res"), ratio);
+        let hand_res = b;
+        let (a, b, ratio) = rate_pair(
+            || {
+                at.sys.jacobian(at.t, at.y, at.yp, cj, &mut j);
+                keep(&j);
+            },
+            || {
+                hand.sys.jacobian(hand.t, hand.y, hand.yp, cj, &mut jh);
+                keep(&jh);
+            },
+            batch,
+            rounds,
+        );
+        r.set(&format!("jac.{key}"), a);
+        r.set(&ratio_key("jac"), ratio);
+        if key == "ehac" {
+            r.set("res.hand", hand_res);
+            r.set("jac.hand", b);
+        }
     }
 }

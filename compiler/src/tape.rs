@@ -36,6 +36,30 @@ pub enum Op {
     Table(u32, u32, u32, u8),
 }
 
+impl Op {
+    /// The registers this instruction reads.
+    pub fn operands(&self) -> impl Iterator<Item = u32> {
+        let (regs, n) = match *self {
+            Op::Y(_) | Op::Yp(_) | Op::P(_) | Op::Time | Op::Const(_) | Op::Rel(_) | Op::D(_) | Op::Pre(_) => {
+                ([0; 3], 0)
+            }
+            Op::Neg(a) | Op::Powi(a, _) | Op::F1(_, a) | Op::Not(a) => ([a, 0, 0], 1),
+            Op::Add(a, b)
+            | Op::Sub(a, b)
+            | Op::Mul(a, b)
+            | Op::Div(a, b)
+            | Op::Pow(a, b)
+            | Op::F2(_, a, b)
+            | Op::Cmp(_, a, b)
+            | Op::And(a, b)
+            | Op::Or(a, b)
+            | Op::Table(_, a, b, _) => ([a, b, 0], 2),
+            Op::Select(c, a, b) => ([c, a, b], 3),
+        };
+        regs.into_iter().take(n)
+    }
+}
+
 /// What a tape reads.
 #[derive(Clone, Copy)]
 pub struct Inputs<'a> {

@@ -358,7 +358,7 @@ impl<'m> Generator<'m> {
         // The last chunk reading each register: values read beyond their own chunk spill.
         let mut last_use = vec![0usize; n];
         for (i, op) in tape.ops.iter().enumerate() {
-            for a in operands(op) {
+            for a in op.operands() {
                 last_use[a as usize] = last_use[a as usize].max(i / CHUNK);
             }
         }
@@ -675,23 +675,5 @@ fn powi(b: &mut FunctionBuilder, x: Value, n: i32, powi_ref: cranelift_codegen::
         b.ins().fdiv(one, r)
     } else {
         r
-    }
-}
-
-fn operands(op: &Op) -> Vec<u32> {
-    match *op {
-        Op::Y(_) | Op::Yp(_) | Op::P(_) | Op::Time | Op::Const(_) | Op::Rel(_) | Op::D(_) | Op::Pre(_) => vec![],
-        Op::Neg(a) | Op::Powi(a, _) | Op::F1(_, a) | Op::Not(a) => vec![a],
-        Op::Add(a, b)
-        | Op::Sub(a, b)
-        | Op::Mul(a, b)
-        | Op::Div(a, b)
-        | Op::Pow(a, b)
-        | Op::F2(_, a, b)
-        | Op::Cmp(_, a, b)
-        | Op::And(a, b)
-        | Op::Or(a, b)
-        | Op::Table(_, a, b, _) => vec![a, b],
-        Op::Select(c, a, b) => vec![c, a, b],
     }
 }
