@@ -34,6 +34,12 @@ use ehac_compiler::tape::{Inputs, Op, Tape};
 /// Operations per generated function.
 pub const CHUNK: usize = 4096;
 
+/// Jacobians with more nonzeros than this assemble them in a loop: as straight-line
+/// code the assembly alone would outgrow the instruction cache, and every call
+/// would stream it from memory (an RC ladder of 100 000 stages ran its Jacobian at
+/// half the interpreter's rate that way).
+pub const ASSEMBLY_LIMIT: usize = CHUNK;
+
 /// What the generated code reads, laid out for it: the pointers of [`Inputs`].
 #[repr(C)]
 struct Frame {
@@ -107,6 +113,8 @@ pub struct NativeTape {
     /// Assembly of Jacobian nonzeros from the outputs (empty for other tapes).
     assembly: Vec<ChunkFn>,
     nonzeros: usize,
+    /// The nonzeros of a Jacobian above [`ASSEMBLY_LIMIT`], assembled in a loop.
+    looped: Vec<(Option<u32>, Option<u32>)>,
     tables: Vec<Table>,
     spill: usize,
     outputs: usize,
@@ -169,7 +177,14 @@ impl NativeTape {
         let mut gen = Generator::new(&mut module)?;
         let ids: Vec<(Vec<FuncId>, Vec<FuncId>)> = sources
             .iter()
-            .map(|source| Ok((gen.tape(source.tape)?, gen.assembly(source.nonzeros)?)))
+            .map(|source| {
+                let assembled = if source.nonzeros.len() <= ASSEMBLY_LIMIT {
+                    gen.assembly(source.nonzeros)?
+                } else {
+                    Vec::new()
+                };
+                Ok((gen.tape(source.tape)?, assembled))
+            })
             .collect::<Result<_, String>>()?;
         drop(gen);
         module.finalize_definitions().map_err(|e| e.to_string())?;
@@ -194,6 +209,11 @@ impl NativeTape {
                 chunks,
                 assembly,
                 nonzeros: source.nonzeros.len(),
+                looped: if source.nonzeros.len() > ASSEMBLY_LIMIT {
+                    source.nonzeros.to_vec()
+                } else {
+                    Vec::new()
+                },
                 tables: source.tape.tables.clone(),
                 spill: if source.tape.ops.len() > CHUNK {
                     source.tape.ops.len()
@@ -234,6 +254,10 @@ impl NativeTape {
         let frame = self.frame(inp, spill, out, cj, values.as_mut_ptr());
         self.run(&self.chunks, &frame, spill, out);
         self.run(&self.assembly, &frame, spill, out);
+        let get = |k: Option<u32>| k.map_or(0.0, |k| out[k as usize]);
+        for (v, &(dy, dyp)) in values.iter_mut().zip(&self.looped) {
+            *v = get(dy) + cj * get(dyp);
+        }
     }
 
     fn frame(&self, inp: &Inputs, spill: &[f64], out: &[f64], cj: f64, values: *mut f64) -> Frame {

@@ -5,7 +5,7 @@
 use ehac_compiler::expr::{CmpOp, Func1, Func2};
 use ehac_compiler::table::{Method, Table};
 use ehac_compiler::tape::{Inputs, Op, Tape};
-use ehac_jit::{NativeTape, Source, CHUNK};
+use ehac_jit::{NativeTape, Source, ASSEMBLY_LIMIT, CHUNK};
 
 /// A small deterministic generator (SplitMix64), so failures reproduce.
 struct Rng(u64);
@@ -161,6 +161,13 @@ fn an_empty_tape_evaluates_to_nothing() {
 
 #[test]
 fn jacobian_assembly_and_paired_table_partials_agree_bit_for_bit() {
+    // Assembled in native code, and (above the limit) in a loop.
+    for count in [40, ASSEMBLY_LIMIT + 10] {
+        jacobian_agrees(count);
+    }
+}
+
+fn jacobian_agrees(count: usize) {
     // A 2-D lookup differentiated both ways at one point, as a Jacobian tape has it
     // (computed natively by one call), plus a value and a lone partial elsewhere.
     let mut rng = Rng(3);
@@ -179,7 +186,7 @@ fn jacobian_assembly_and_paired_table_partials_agree_bit_for_bit() {
         .chain(base..base + 5)
         .collect();
     let outputs = tape.outputs.len() as u32;
-    let nonzeros: Vec<(Option<u32>, Option<u32>)> = (0..40)
+    let nonzeros: Vec<(Option<u32>, Option<u32>)> = (0..count)
         .map(|k| match k % 4 {
             0 => (Some(rng.below(outputs as usize)), None),
             1 => (None, Some(rng.below(outputs as usize))),
