@@ -82,7 +82,7 @@ fn random_tape(rng: &mut Rng, len: usize, outputs: usize) -> Tape {
         };
         ops.push(op);
     }
-    let outputs = (0..outputs).map(|_| rng.below(len) as u32).collect();
+    let outputs = (0..outputs).map(|_| rng.below(len)).collect();
     Tape {
         ops,
         outputs,
@@ -182,7 +182,7 @@ fn jacobian_agrees(count: usize) {
         Op::Table(1, a, b, 0),
     ]);
     tape.outputs = (0..30)
-        .map(|_| rng.below(tape.ops.len()) as u32)
+        .map(|_| rng.below(tape.ops.len()))
         .chain(base..base + 5)
         .collect();
     let outputs = tape.outputs.len() as u32;

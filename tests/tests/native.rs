@@ -3,7 +3,7 @@
 //! statistics. Checked on models that exercise tables, events, clocks, noise and
 //! index reduction.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use ehac::{CompileOptions, Model, SimOptions};
 
@@ -11,7 +11,7 @@ fn examples() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples")
 }
 
-fn both(path: &PathBuf, options: &SimOptions) {
+fn both(path: &Path, options: &SimOptions) {
     let compile = |interpreter| {
         let options = CompileOptions {
             interpreter,
