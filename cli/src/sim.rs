@@ -117,7 +117,7 @@ pub struct Native {
 
 impl Native {
     pub fn compile(model: &CompiledModel) -> Result<Native, String> {
-        let nonzeros: Vec<(Option<u32>, Option<u32>)> = model.jac_entries.iter().map(|e| (e.dy, e.dyp)).collect();
+        let nonzeros = model.nonzero_parts();
         let jacobian = Source {
             tape: &model.jacobian,
             nonzeros: &nonzeros,
@@ -177,8 +177,8 @@ pub struct System<'m> {
     residual: Program<'m>,
     jacobian: Program<'m>,
     roots: Program<'m>,
-    /// Jacobian program outputs of `dF/dy` and `dF/dy'` per nonzero (`u32::MAX`: absent).
-    jac_parts: Vec<(u32, u32)>,
+    /// Jacobian program outputs of `dF/dy` and `dF/dy'` per nonzero (`None`: zero).
+    jac_parts: Vec<(Option<u32>, Option<u32>)>,
     /// The relation behind each root function.
     root_relations: Vec<usize>,
     sparsity: Sparsity,
@@ -186,8 +186,7 @@ pub struct System<'m> {
 
 impl<'m> System<'m> {
     pub(crate) fn new(model: &'m CompiledModel, native: Option<&'m Native>, p: Vec<f64>) -> Self {
-        let part = |o: Option<u32>| o.unwrap_or(u32::MAX);
-        let jac_parts = model.jac_entries.iter().map(|e| (part(e.dy), part(e.dyp))).collect();
+        let jac_parts = model.nonzero_parts();
         let root_relations = model
             .relations
             .iter()
@@ -251,7 +250,7 @@ impl<'m> System<'m> {
     /// `dF/dy` (with `cj = 0`) and `dF/dy'` values per nonzero, for initialization.
     pub(crate) fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
         let out = self.jacobian.eval(&self.state.inputs(t, y, yp));
-        let get = |k: u32| if k == u32::MAX { 0.0 } else { out[k as usize] };
+        let get = |k: Option<u32>| k.map_or(0.0, |k| out[k as usize]);
         for (k, &(a, b)) in self.jac_parts.iter().enumerate() {
             dy[k] = get(a);
             dyp[k] = get(b);
@@ -313,7 +312,7 @@ impl DaeSystem for System<'_> {
             return code.eval_jacobian(&inp, cj, &mut program.scratch, &mut program.out, values);
         }
         let out = program.eval(&inp);
-        let get = |k: u32| if k == u32::MAX { 0.0 } else { out[k as usize] };
+        let get = |k: Option<u32>| k.map_or(0.0, |k| out[k as usize]);
         for (v, &(a, b)) in values.iter_mut().zip(&self.jac_parts) {
             *v = get(a) + cj * get(b);
         }

@@ -144,6 +144,12 @@ impl CompiledModel {
         self.column_names.len()
     }
 
+    /// Per Jacobian nonzero, the outputs of the Jacobian tape holding `dF/dy` and
+    /// `dF/dy'` (`None`: zero); the value IDA gets is `dF/dy + cj dF/dy'`.
+    pub fn nonzero_parts(&self) -> Vec<(Option<u32>, Option<u32>)> {
+        self.jac_entries.iter().map(|e| (e.dy, e.dyp)).collect()
+    }
+
     /// The parameter slots the tapes read: the parameter values `p`, then the
     /// parameter-only subexpressions lifted out of the residual, Jacobian and root
     /// tapes, computed from `p`.

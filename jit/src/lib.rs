@@ -345,25 +345,19 @@ impl<'m> Generator<'m> {
             s
         };
         let (f64t, i32t) = (types::F64, types::I32);
-        let import = |module: &mut JITModule, name: &str, params: &[types::Type]| {
-            let s = sig(module, params, true);
+        let import = |module: &mut JITModule, name: &str, params: &[types::Type], ret: bool| {
+            let s = sig(module, params, ret);
             module
                 .declare_function(name, Linkage::Import, &s)
                 .map_err(|e| e.to_string())
         };
         let imports = Imports {
-            f1: import(module, "ehac_f1", &[i32t, f64t])?,
-            f2: import(module, "ehac_f2", &[i32t, f64t, f64t])?,
-            pow: import(module, "ehac_pow", &[f64t, f64t])?,
-            powi: import(module, "ehac_powi", &[f64t, i32t])?,
-            table: import(module, "ehac_table", &[ptr, i32t, f64t, f64t, i32t])?,
-            table_partials: {
-                let mut s = sig(module, &[ptr, i32t, f64t, f64t, ptr], false);
-                s.returns.clear();
-                module
-                    .declare_function("ehac_table_partials", Linkage::Import, &s)
-                    .map_err(|e| e.to_string())?
-            },
+            f1: import(module, "ehac_f1", &[i32t, f64t], true)?,
+            f2: import(module, "ehac_f2", &[i32t, f64t, f64t], true)?,
+            pow: import(module, "ehac_pow", &[f64t, f64t], true)?,
+            powi: import(module, "ehac_powi", &[f64t, i32t], true)?,
+            table: import(module, "ehac_table", &[ptr, i32t, f64t, f64t, i32t], true)?,
+            table_partials: import(module, "ehac_table_partials", &[ptr, i32t, f64t, f64t, ptr], false)?,
         };
         let chunk_sig = sig(module, &[ptr, ptr, ptr], false);
         Ok(Generator {
