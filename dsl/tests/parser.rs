@@ -496,6 +496,41 @@ fn parameter_list_with_default_is_an_error() {
 // ------------------------------------------------------------------ expressions
 
 #[test]
+fn words_that_start_with_a_keyword_are_identifiers() {
+    // Every reserved word as the prefix of a name, including the pairs where one
+    // keyword is a prefix of another (`else`/`elseif`/`elsewhen`, `connect`/`connections`).
+    let cases = [
+        ("elsewhere + iffy", "(+ elsewhere iffy)"),
+        ("connector * endpoint", "(* connector endpoint)"),
+        ("tables - notes", "(- tables notes)"),
+        ("orbit / android", "(/ orbit android)"),
+        (
+            "modelled + nodes + inputs + truer + falsehood",
+            "(+ (+ (+ (+ modelled nodes) inputs) truer) falsehood)",
+        ),
+        (
+            "if elseiffy then thenceforth else elsewhen2",
+            "(if elseiffy thenceforth else elsewhen2)",
+        ),
+    ];
+    for (src, expected) in cases {
+        assert_eq!(sexpr(&rhs(src)), expected, "{src}");
+    }
+    for kw in [
+        "else",
+        "elseif",
+        "elsewhen",
+        "connect",
+        "connections",
+        "end",
+        "table",
+        "or",
+    ] {
+        errors(&wrap(&format!("equations\nx = {kw}")));
+    }
+}
+
+#[test]
 fn precedence() {
     let cases = [
         ("a + b * c ^ 2", "(+ a (* b (^ c 2)))"),
