@@ -498,7 +498,7 @@ impl ExprPool {
     pub fn postorder(&self, roots: &[ExprId], mut visit: impl FnMut(ExprId)) {
         // A set of the nodes seen, not a flag per arena node: traversals of one
         // equation must cost what the equation is, not what the whole model is.
-        let mut seen: rustc_hash::FxHashSet<ExprId> = rustc_hash::FxHashSet::default();
+        let mut seen = Seen::default();
         let mut stack: Vec<(ExprId, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
         while let Some((id, expanded)) = stack.pop() {
             if expanded {
@@ -510,7 +510,7 @@ impl ExprPool {
             }
             stack.push((id, true));
             for &c in self.children(id).as_slice().iter().rev() {
-                if !seen.contains(&c) {
+                if !seen.contains(c) {
                     stack.push((c, false));
                 }
             }
@@ -912,6 +912,41 @@ pub fn eval_f2(f: Func2, x: f64, y: f64) -> f64 {
         Func2::Min => x.min(y),
         Func2::Max => x.max(y),
         Func2::Gaussian => gaussian(x, y),
+    }
+}
+
+/// The nodes one traversal has seen: a short list searched linearly while the
+/// expression is small, as most equations are, and a hash set beyond that.
+#[derive(Default)]
+struct Seen {
+    few: Vec<ExprId>,
+    many: rustc_hash::FxHashSet<ExprId>,
+}
+
+impl Seen {
+    const FEW: usize = 32;
+
+    /// `true` if `id` was not seen before.
+    fn insert(&mut self, id: ExprId) -> bool {
+        if self.many.is_empty() {
+            if self.few.contains(&id) {
+                return false;
+            }
+            if self.few.len() < Self::FEW {
+                self.few.push(id);
+                return true;
+            }
+            self.many.extend(self.few.drain(..));
+        }
+        self.many.insert(id)
+    }
+
+    fn contains(&self, id: ExprId) -> bool {
+        if self.many.is_empty() {
+            self.few.contains(&id)
+        } else {
+            self.many.contains(&id)
+        }
     }
 }
 
