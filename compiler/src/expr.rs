@@ -576,6 +576,9 @@ impl ExprPool {
                         new
                     }
                 }
+                // A node none of whose operands changed is itself: no rebuild, no
+                // hash-consing lookup (most of an equation, in most substitutions).
+                _ if self.children(id).as_slice().iter().all(|&c| get(memo, c) == c) => id,
                 _ => self.rebuild(node, |e| get(memo, e)),
             };
             memo.insert(id, new);
