@@ -179,6 +179,9 @@ pub struct System<'m> {
     roots: Program<'m>,
     /// Jacobian program outputs of `dF/dy` and `dF/dy'` per nonzero (`None`: zero).
     jac_parts: Vec<(Option<u32>, Option<u32>)>,
+    /// `dF/dy` and `dF/dy'` per nonzero when they are all parameter expressions:
+    /// read once per run, and each call only combines them with `cj`.
+    constant_jacobian: Option<(Vec<f64>, Vec<f64>)>,
     /// The relation behind each root function.
     root_relations: Vec<usize>,
     sparsity: Sparsity,
@@ -199,13 +202,15 @@ impl<'m> System<'m> {
             .iter()
             .map(|(_, start)| start.map_or(0.0, |e| params::eval(model, e, &p)))
             .collect();
+        let p = model.tape_parameters(&p);
         System {
             model,
+            constant_jacobian: model.constant_jacobian(&p),
             state: State {
                 relations: vec![false; model.relations.len()],
                 pre: d.clone(),
                 d,
-                p: model.tape_parameters(&p),
+                p,
             },
             residual: Program::new(&model.residual, native.map(|n| &n.residual)),
             jacobian: Program::new(&model.jacobian, native.map(|n| &n.jacobian)),
@@ -305,6 +310,13 @@ impl DaeSystem for System<'_> {
     }
 
     fn jacobian(&mut self, t: f64, y: &[f64], yp: &[f64], cj: f64, values: &mut [f64]) {
+        if let Some((dy, dyp)) = &self.constant_jacobian {
+            // The same sums the programs below form, from values read once.
+            for ((v, a), b) in values.iter_mut().zip(dy).zip(dyp) {
+                *v = a + cj * b;
+            }
+            return;
+        }
         let inp = self.state.inputs(t, y, yp);
         let program = &mut self.jacobian;
         if let Some(code) = program.native {

@@ -150,6 +150,26 @@ impl CompiledModel {
         self.jac_entries.iter().map(|e| (e.dy, e.dyp)).collect()
     }
 
+    /// The Jacobian's `dF/dy` and `dF/dy'` per nonzero if every one of them is a
+    /// parameter expression, as in a linear circuit: then they are constant during
+    /// a run and can be read once. `p` are the tape parameters
+    /// ([`CompiledModel::tape_parameters`]).
+    pub fn constant_jacobian(&self, p: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+        let value = |o: Option<u32>| -> Option<f64> {
+            let Some(o) = o else { return Some(0.0) };
+            match self.jacobian.ops[self.jacobian.outputs[o as usize] as usize] {
+                Op::P(k) => p.get(k as usize).copied(),
+                Op::Const(c) => Some(c),
+                _ => None,
+            }
+        };
+        self.jac_entries
+            .iter()
+            .map(|e| Some((value(e.dy)?, value(e.dyp)?)))
+            .collect::<Option<Vec<_>>>()
+            .map(|parts| parts.into_iter().unzip())
+    }
+
     /// The parameter slots the tapes read: the parameter values `p`, then the
     /// parameter-only subexpressions lifted out of the residual, Jacobian and root
     /// tapes, computed from `p`.

@@ -122,3 +122,71 @@ end
 "#,
     );
 }
+
+/// The Jacobian tape's `dF/dy` and `dF/dy'` per nonzero at `p`, the way a run sees them.
+fn tape_parts(model: &ehac::Model) -> (Vec<f64>, Vec<f64>) {
+    let c = model.compiled();
+    let p = c.tape_parameters(&model.parameter_values());
+    let (y, yp) = (vec![0.3; c.size()], vec![-0.7; c.size()]);
+    let (relations, d) = (vec![false; c.relations.len()], vec![0.0; c.discrete.len()]);
+    let inp = Inputs {
+        t: 0.5,
+        y: &y,
+        yp: &yp,
+        p: &p,
+        relations: &relations,
+        d: &d,
+        pre: &d,
+    };
+    let mut out = vec![0.0; c.jacobian.outputs.len()];
+    c.jacobian.eval(&inp, &mut c.jacobian.scratch(), &mut out);
+    let get = |o: Option<u32>| o.map_or(0.0, |o| out[o as usize]);
+    c.nonzero_parts().into_iter().map(|(a, b)| (get(a), get(b))).unzip()
+}
+
+#[test]
+fn a_linear_circuit_has_a_constant_jacobian_and_a_nonlinear_one_not() {
+    // An RC ladder: every partial is a parameter expression (1/R, C), read once per
+    // run; the values are the tape's, bit for bit, and follow a parameter change.
+    let mut model = compile(
+        r#"
+model Ladder
+  source = ConstantVoltage(V = 1 V)
+  r1 = Resistor(R = 1 kOhm)
+  c1 = Capacitor(C = 1 uF, v.start = 0 V)
+  r2 = Resistor(R = 2 kOhm)
+  c2 = Capacitor(C = 3 uF, v.start = 0 V)
+  gnd = Ground()
+connections
+  connect(source.p, r1.p)
+  connect(r1.n, c1.p, r2.p)
+  connect(r2.n, c2.p)
+  connect(c1.n, c2.n, source.n, gnd.p)
+end
+"#,
+    );
+    for r2 in [2e3, 5e3] {
+        model.set("r2.R", r2).expect("r2.R is a parameter");
+        let c = model.compiled();
+        let p = c.tape_parameters(&model.parameter_values());
+        let constant = c.constant_jacobian(&p).expect("an RC ladder's Jacobian is constant");
+        assert_eq!(constant, tape_parts(&model));
+        assert!(
+            constant.0.iter().any(|&g| (g.abs() - 1.0 / r2).abs() < 1e-15),
+            "1/R2 among {constant:?}"
+        );
+    }
+    let pendulum = compile(
+        r#"
+model Nonlinear
+  variable x: Real(start = 1)
+equations
+  der(x) * 1 s = -sin(x)
+end
+"#,
+    );
+    let c = pendulum.compiled();
+    assert!(c
+        .constant_jacobian(&c.tape_parameters(&pendulum.parameter_values()))
+        .is_none());
+}
