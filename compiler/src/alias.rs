@@ -5,7 +5,7 @@
 
 use rustc_hash::FxHashMap as HashMap;
 
-use crate::expr::{ExprId, ExprPool, Node, VarId};
+use crate::expr::{DenseMemo, ExprId, ExprPool, Node, VarId};
 use crate::flat::{FlatEquation, FlatModel};
 
 /// How a flat variable is computed after alias elimination.
@@ -105,7 +105,7 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
             },
         };
     }
-    let mut memo = HashMap::default();
+    let mut memo = DenseMemo::new(&flat.pool);
     let zero = flat.pool.constant(0.0);
     let mut rewrite = |pool: &mut ExprPool, node: Node| -> Option<ExprId> {
         match node {

@@ -547,16 +547,16 @@ impl ExprPool {
         &mut self,
         root: ExprId,
         map: &mut dyn FnMut(&mut ExprPool, Node) -> Option<ExprId>,
-        memo: &mut HashMap<ExprId, ExprId>,
+        memo: &mut impl Memo,
     ) -> ExprId {
         let mut order = Vec::new();
         self.postorder(&[root], |id| order.push(id));
         for id in order {
-            if memo.contains_key(&id) {
+            if memo.lookup(id).is_some() {
                 continue;
             }
             let node = self.node(id);
-            let get = |memo: &HashMap<ExprId, ExprId>, e: ExprId| memo.get(&e).copied().unwrap_or(e);
+            let get = |memo: &_, e: ExprId| Memo::lookup(memo, e).unwrap_or(e);
             let new = match node {
                 Node::Var(_) | Node::Der(_) | Node::Pre(_) | Node::Param(_) => map(self, node).unwrap_or(id),
                 Node::Relation(rel) => {
@@ -581,9 +581,9 @@ impl ExprPool {
                 _ if self.children(id).as_slice().iter().all(|&c| get(memo, c) == c) => id,
                 _ => self.rebuild(node, |e| get(memo, e)),
             };
-            memo.insert(id, new);
+            memo.remember(id, new);
         }
-        memo.get(&root).copied().unwrap_or(root)
+        memo.lookup(root).unwrap_or(root)
     }
 
     /// Re-creates `node` with its operands mapped, through the simplifying constructors.
@@ -915,6 +915,54 @@ pub fn eval_f2(f: Func2, x: f64, y: f64) -> f64 {
         Func2::Min => x.min(y),
         Func2::Max => x.max(y),
         Func2::Gaussian => gaussian(x, y),
+    }
+}
+
+/// What [`ExprPool::substitute`] remembers of the nodes it has rewritten: a hash
+/// map for a few expressions, a [`DenseMemo`] for a pass over a whole model.
+pub trait Memo {
+    fn lookup(&self, id: ExprId) -> Option<ExprId>;
+    fn remember(&mut self, id: ExprId, new: ExprId);
+}
+
+impl Memo for HashMap<ExprId, ExprId> {
+    fn lookup(&self, id: ExprId) -> Option<ExprId> {
+        self.get(&id).copied()
+    }
+
+    fn remember(&mut self, id: ExprId, new: ExprId) {
+        self.insert(id, new);
+    }
+}
+
+/// A memo indexed by node, for substitutions over every equation of a model: a
+/// hash map of millions of entries misses the cache at every lookup. Create one
+/// per whole-model pass, never per expression (it is as large as the arena).
+pub struct DenseMemo(Vec<u32>);
+
+impl DenseMemo {
+    const ABSENT: u32 = u32::MAX;
+
+    pub fn new(pool: &ExprPool) -> Self {
+        DenseMemo(vec![Self::ABSENT; pool.len()])
+    }
+}
+
+impl Memo for DenseMemo {
+    fn lookup(&self, id: ExprId) -> Option<ExprId> {
+        self.0
+            .get(id.0 as usize)
+            .copied()
+            .filter(|&v| v != Self::ABSENT)
+            .map(ExprId)
+    }
+
+    fn remember(&mut self, id: ExprId, new: ExprId) {
+        let i = id.0 as usize;
+        if i >= self.0.len() {
+            self.0.resize(i + 1, Self::ABSENT);
+        }
+        self.0[i] = new.0;
     }
 }
 

@@ -8,7 +8,7 @@ use ehac_dsl::units::Dim;
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
 use crate::alias::Alias;
-use crate::expr::{CmpOp, ExprId, ExprPool, Node, ParamId, RelationId, VarId};
+use crate::expr::{CmpOp, DenseMemo, ExprId, ExprPool, Node, ParamId, RelationId, VarId};
 use crate::flat::Experiment;
 use crate::structure::{Slot, Structured};
 use crate::tape::{Hoisted, Inputs, Leaves, Op, Tape, TapeBuilder};
@@ -323,7 +323,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     // Every flat variable is an output, computed from what IDA keeps.
     let output_roots: Vec<ExprId> = {
         let pool = &mut s.simplified.flat.pool;
-        let mut memo = HashMap::default();
+        let mut memo = DenseMemo::new(pool);
         let alias = &s.simplified.alias;
         let solved = &s.solved;
         (0..alias.len())
@@ -649,7 +649,7 @@ fn ignored_starts(s: &Structured) -> Diagnostics {
 /// Rewrites initial equations and `when` branches in terms of the unknowns IDA keeps.
 fn substitute_solved_everywhere(s: &mut Structured) {
     let flat = &mut s.simplified.flat;
-    let mut memo = HashMap::default();
+    let mut memo: HashMap<ExprId, ExprId> = HashMap::default();
     let (vars, solved) = (&s.vars, &s.solved);
     // Initial equations may read `der(x)` whose derivative variable was eliminated.
     let mut map = |_: &mut ExprPool, node: Node| match node {

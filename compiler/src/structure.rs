@@ -13,7 +13,7 @@ use rustc_hash::FxHashMap as HashMap;
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
 use crate::alias::{Alias, Simplified};
-use crate::expr::{ExprId, ExprPool, Node, VarId};
+use crate::expr::{DenseMemo, ExprId, ExprPool, Memo, Node, VarId};
 use crate::graph::{self, Augmenter, Matching, Visited};
 
 /// Differentiating one equation more often than this means the structure is broken.
@@ -122,7 +122,7 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
         })
         .collect();
     let mut equations: Vec<SEquation> = Vec::with_capacity(flat.equations.len());
-    let mut memo = HashMap::default();
+    let mut memo = DenseMemo::new(&flat.pool);
     for eq in &flat.equations {
         let mut to_var = |pool: &mut ExprPool, node: Node| match node {
             Node::Der(v) if vars[v.0 as usize].discrete => Some(pool.constant(0.0)),
@@ -612,7 +612,7 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     // Resolve solutions in BLT order: each refers only to unknowns solved before it
     // or never solved, so one memo serves every substitution.
     let mut solved: HashMap<VarId, ExprId> = HashMap::default();
-    let mut memo = HashMap::default();
+    let mut memo = DenseMemo::new(pool);
     for (v, expr) in raw {
         let resolved = substitute_solved(pool, &solved, &mut memo, expr);
         solved.insert(v, resolved);
@@ -736,7 +736,7 @@ fn substitute_explicit_derivatives(
     if defined.is_empty() {
         return;
     }
-    let mut memo = HashMap::default();
+    let mut memo = DenseMemo::new(pool);
     for (r, eq) in equations.iter_mut().enumerate() {
         if !defining[r] {
             eq.residual = substitute_solved(pool, &defined, &mut memo, eq.residual);
@@ -837,7 +837,7 @@ fn parameters_only(pool: &ExprPool, e: ExprId) -> bool {
 pub fn substitute_solved(
     pool: &mut ExprPool,
     solved: &HashMap<VarId, ExprId>,
-    memo: &mut HashMap<ExprId, ExprId>,
+    memo: &mut impl Memo,
     e: ExprId,
 ) -> ExprId {
     if solved.is_empty() {
