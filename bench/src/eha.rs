@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use ehac_solver::{DaeSystem, Ida};
 
 use crate::compiled::{compare_runs, compile_both, report_sizes};
-use crate::measure::{evaluation_rates, keep, median, time, vm_kib, AtPoint, Report};
+use crate::measure::{evaluation_rates, keep, simulation_rounds, vm_kib, AtPoint, Report};
 
 pub const T_FIX: f64 = 0.25;
 
@@ -141,29 +141,7 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
 
     // Whole simulations, the three in turn; ratios to hand per round.
     let options = sim_options();
-    let (mut t_e, mut t_i, mut t_h) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut ratios, mut ratios_i) = (Vec::new(), Vec::new());
-    let mut last = None;
-    for _ in 0..reps {
-        let (a, res_e) = time(|| model.simulate(&options));
-        let res_e = res_e.map_err(|e| e.render())?;
-        let (b, res_i) = time(|| interp.simulate(&options));
-        let res_i = res_i.map_err(|e| e.render())?;
-        let (c, res_h) = time(crate::eha_hand::simulate);
-        let res_h = res_h?;
-        t_e.push(a);
-        t_i.push(b);
-        t_h.push(c);
-        ratios.push(a / c);
-        ratios_i.push(b / c);
-        last = Some((res_e, res_i, res_h));
-    }
-    r.set("sim.ehac", median(t_e));
-    r.set("sim.interp", median(t_i));
-    r.set("sim.hand", median(t_h));
-    r.set("sim.ratio", median(ratios));
-    r.set("sim.ratio.interp", median(ratios_i));
-    let (res_e, res_i, h) = last.ok_or("no repetitions")?;
+    let (res_e, res_i, h) = simulation_rounds(r, reps, &model, &interp, &options, crate::eha_hand::simulate)?;
     compare_runs(&res_e, &res_i, r);
     for (key, res) in [("ehac", &res_e), ("interp", &res_i)] {
         crate::stats_into(r, key, &res.stats);

@@ -25,7 +25,7 @@ use std::process::Command;
 
 use ehac_solver::{DaeSystem, Ida, SolverStats};
 
-use measure::{evaluation_rates, keep, median, time, vm_kib, AtPoint, Report};
+use measure::{evaluation_rates, keep, simulation_rounds, time, vm_kib, AtPoint, Report};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -842,29 +842,7 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
         outputs: rc_outputs(n),
         ..Default::default()
     };
-    let (mut te, mut ti, mut th) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut ratios, mut ratios_i) = (Vec::new(), Vec::new());
-    let mut last = None;
-    for _ in 0..reps {
-        let (a, res_e) = time(|| model.simulate(&options));
-        let res_e = res_e.map_err(|e| e.render())?;
-        let (b, res_i) = time(|| interp.simulate(&options));
-        let res_i = res_i.map_err(|e| e.render())?;
-        let (c, res_h) = time(|| rc::simulate_hand(n));
-        let res_h = res_h?;
-        te.push(a);
-        ti.push(b);
-        th.push(c);
-        ratios.push(a / c);
-        ratios_i.push(b / c);
-        last = Some((res_e, res_i, res_h));
-    }
-    r.set("sim.ehac", median(te));
-    r.set("sim.interp", median(ti));
-    r.set("sim.hand", median(th));
-    r.set("sim.ratio", median(ratios));
-    r.set("sim.ratio.interp", median(ratios_i));
-    let (res_e, res_i, res_h) = last.ok_or("no repetitions")?;
+    let (res_e, res_i, res_h) = simulation_rounds(r, reps, &model, &interp, &options, || rc::simulate_hand(n))?;
     compiled::compare_runs(&res_e, &res_i, r);
     stats_into(r, "ehac", &res_e.stats);
     r.set("ehac.events", res_e.events);

@@ -166,3 +166,40 @@ pub fn evaluation_rates(r: &mut Report, ours: Vec<(&str, AtPoint)>, hand: AtPoin
         }
     }
 }
+
+/// Whole simulations of ehac (native code), interp and the hand-written code in
+/// turn, `reps` rounds: sets the medians `sim.ehac`, `sim.interp`, `sim.hand` and
+/// the medians of the per-round ratios to hand `sim.ratio`, `sim.ratio.interp`.
+/// Returns the last round's three results.
+pub fn simulation_rounds<H>(
+    r: &mut Report,
+    reps: usize,
+    model: &ehac::Model,
+    interp: &ehac::Model,
+    options: &ehac::SimOptions,
+    mut hand: impl FnMut() -> Result<H, String>,
+) -> Result<(ehac::SimResult, ehac::SimResult, H), String> {
+    let (mut t_e, mut t_i, mut t_h) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut ratios, mut ratios_i) = (Vec::new(), Vec::new());
+    let mut last = None;
+    for _ in 0..reps {
+        let (a, res_e) = time(|| model.simulate(options));
+        let res_e = res_e.map_err(|e| e.render())?;
+        let (b, res_i) = time(|| interp.simulate(options));
+        let res_i = res_i.map_err(|e| e.render())?;
+        let (c, res_h) = time(&mut hand);
+        let res_h = res_h?;
+        t_e.push(a);
+        t_i.push(b);
+        t_h.push(c);
+        ratios.push(a / c);
+        ratios_i.push(b / c);
+        last = Some((res_e, res_i, res_h));
+    }
+    r.set("sim.ehac", median(t_e));
+    r.set("sim.interp", median(t_i));
+    r.set("sim.hand", median(t_h));
+    r.set("sim.ratio", median(ratios));
+    r.set("sim.ratio.interp", median(ratios_i));
+    last.ok_or_else(|| "no repetitions".to_string())
+}
