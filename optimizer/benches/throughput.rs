@@ -2,7 +2,7 @@
 //! loops), on 1 and 2 threads, and the wall time of the paper's study on the EHA.
 //!
 //! ```text
-//! cargo bench -p ehac-optimize                   # PID loop, and the reduced EHA studies (25 x 5)
+//! cargo bench -p ehac-optimize                   # examples/pid_loop.toml, and the reduced EHA studies (25 x 5)
 //! cargo bench -p ehac-optimize -- --full         # + the paper's study on both EHA loads (125 x 10)
 //! ```
 //! Output directories are temporary. Every study runs with the same seed on both
@@ -17,9 +17,9 @@ fn main() {
     let full = std::env::args().any(|a| a == "--full");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = std::env::temp_dir().join(format!("ehac-optimize-bench-{}", std::process::id()));
-    let pid = pid_loop_study(&root, &dir);
+    let pid = load_study(&root.join("examples/pid_loop.toml"));
     let eha = root.join("examples/eha");
-    let mut cases: Vec<(String, Study, Vec<usize>)> = vec![("PID loop, 64 x 10".into(), pid, vec![1, 2])];
+    let mut cases: Vec<(String, Study, Vec<usize>)> = vec![("PID loop, 125 x 10".into(), pid, vec![1, 2])];
     for load in ["inertia", "spring"] {
         let reduced = load_study(&eha.join(format!("study-{load}-reduced.toml")));
         cases.push((format!("EHA {load}, 25 x 5"), reduced, vec![1, 2]));
@@ -74,35 +74,4 @@ fn timed_run(study: &Study, threads: usize, output: PathBuf) -> (usize, f64, Str
 
 fn load_study(path: &Path) -> Study {
     Study::load(path).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn pid_loop_study(root: &Path, dir: &Path) -> Study {
-    let model = root.join("examples/pid_loop.eham");
-    let text = format!(
-        r#"
-model = "{}"
-stop = 20.0
-[step]
-time = 1.0
-to = 1.0
-[signals]
-output = "y"
-setpoint = "r"
-control = "u"
-[[parameter]]
-name = "Kp"
-role = "kp"
-[[parameter]]
-name = "Ki"
-role = "ki"
-[[parameter]]
-name = "Kd"
-role = "kd"
-[pso]
-population = 64
-generations = 10
-"#,
-        model.display()
-    );
-    Study::parse(&dir.join("bench.toml"), text).unwrap_or_else(|e| panic!("{e}"))
 }
