@@ -6,9 +6,12 @@
 //! machine registers where it can. Parameters stay inputs read from their slots,
 //! so a compiled model still runs with new parameter values unchanged.
 //!
-//! Long tapes are cut into functions of [`CHUNK`] operations, so code generation
-//! stays linear in the tape length; a value one chunk hands to a later one goes
-//! through a spill slot. Elementary functions but `sqrt` and `abs` (`min` and
+//! Stretches of a tape that repeat one pattern (many instances of a component)
+//! become loops over the repetitions (module `rolled`), so the code stays small
+//! however large the model; the rest is cut into functions of [`CHUNK`]
+//! operations, so code generation stays linear in the tape length. A value one
+//! function hands to a later one goes through a spill slot; a loop hands values
+//! from one repetition to the next in registers. Elementary functions but `sqrt` and `abs` (`min` and
 //! `max` included), `pow` and table lookups are calls into the same Rust functions
 //! the interpreter uses.
 //!
@@ -19,9 +22,10 @@
 use std::mem::offset_of;
 use std::sync::Arc;
 
-use cranelift_codegen::ir::condcodes::FloatCC;
+use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{
-    types, AbiParam, InstBuilder, MemFlagsData, Signature, StackSlotData, StackSlotKind, UserFuncName, Value,
+    types, AbiParam, BlockArg, FuncRef, InstBuilder, MemFlagsData, Signature, StackSlotData, StackSlotKind,
+    UserFuncName, Value,
 };
 use cranelift_codegen::settings::{self, Configurable};
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
@@ -30,6 +34,10 @@ use cranelift_module::{default_libcall_names, FuncId, Linkage, Module};
 use ehac_compiler::expr::{eval_f1, eval_f2, CmpOp, Func1, Func2};
 use ehac_compiler::table::Table;
 use ehac_compiler::tape::{Inputs, Op, Tape};
+use rolled::{input_index, Advance, Origin, Run, Values, INPUT};
+use rustc_hash::FxHashMap as HashMap;
+
+mod rolled;
 
 /// Operations per generated function.
 pub const CHUNK: usize = 4096;
@@ -113,6 +121,8 @@ pub struct NativeTape {
     /// Assembly of Jacobian nonzeros from the outputs (empty for other tapes).
     assembly: Vec<ChunkFn>,
     nonzeros: usize,
+    /// How many of `chunks` are loops over a repeated stretch of the tape.
+    loops: usize,
     /// The nonzeros of a Jacobian above [`ASSEMBLY_LIMIT`], assembled in a loop.
     looped: Vec<(Option<u32>, Option<u32>)>,
     tables: Vec<Table>,
@@ -175,7 +185,7 @@ impl NativeTape {
         builder.symbol("ehac_table_partials", call_table_partials as *const u8);
         let mut module = JITModule::new(builder);
         let mut gen = Generator::new(&mut module)?;
-        let ids: Vec<(Vec<FuncId>, Vec<FuncId>)> = sources
+        let ids: Vec<(Generated, Vec<FuncId>)> = sources
             .iter()
             .map(|source| {
                 let assembled = if source.nonzeros.len() <= ASSEMBLY_LIMIT {
@@ -197,17 +207,18 @@ impl NativeTape {
                 })
                 .collect()
         };
-        let functions: Vec<(Vec<ChunkFn>, Vec<ChunkFn>)> = ids
+        let functions: Vec<(Vec<ChunkFn>, &Generated, Vec<ChunkFn>)> = ids
             .iter()
-            .map(|(tape, assembly)| (resolve(tape), resolve(assembly)))
+            .map(|(tape, assembly)| (resolve(&tape.functions), tape, resolve(assembly)))
             .collect();
         let code = Arc::new(Code(Some(module)));
         Ok(sources
             .iter()
             .zip(functions)
-            .map(|(source, (chunks, assembly))| NativeTape {
+            .map(|(source, (chunks, generated, assembly))| NativeTape {
                 chunks,
                 assembly,
+                loops: generated.loops,
                 nonzeros: source.nonzeros.len(),
                 looped: if source.nonzeros.len() > ASSEMBLY_LIMIT {
                     source.nonzeros.to_vec()
@@ -215,11 +226,7 @@ impl NativeTape {
                     Vec::new()
                 },
                 tables: source.tape.tables.clone(),
-                spill: if source.tape.ops.len() > CHUNK {
-                    source.tape.ops.len()
-                } else {
-                    0
-                },
+                spill: generated.spill,
                 outputs: source.tape.outputs.len(),
                 reads: reads(source.tape),
                 _code: code.clone(),
@@ -234,6 +241,11 @@ impl NativeTape {
 
     pub fn outputs(&self) -> usize {
         self.outputs
+    }
+
+    /// How many repeated stretches of the tape run as loops (see the `rolled` module).
+    pub fn loops(&self) -> usize {
+        self.loops
     }
 
     /// Evaluates the tape's outputs into `out`, as [`Tape::eval`] does.
@@ -370,51 +382,6 @@ impl<'m> Generator<'m> {
         })
     }
 
-    /// Declares and defines the chunks of one tape.
-    fn tape(&mut self, tape: &Tape) -> Result<Vec<FuncId>, String> {
-        let n = tape.ops.len();
-        // The last chunk reading each register: values read beyond their own chunk spill.
-        let mut last_use = vec![0usize; n];
-        for (i, op) in tape.ops.iter().enumerate() {
-            for a in op.operands() {
-                last_use[a as usize] = last_use[a as usize].max(i / CHUNK);
-            }
-        }
-        let mut outputs_of: Vec<Vec<u32>> = vec![Vec::new(); n];
-        for (j, &r) in tape.outputs.iter().enumerate() {
-            outputs_of[r as usize].push(j as u32);
-        }
-        // Both partials of a 2-D table at the same point (a Jacobian's two entries of
-        // one lookup) come from one call: partner[i] is the other one's index.
-        let mut first: std::collections::HashMap<(u32, u32, u32), usize> = std::collections::HashMap::new();
-        let mut partner = vec![usize::MAX; n];
-        for (i, op) in tape.ops.iter().enumerate() {
-            if let Op::Table(k, a, c, deriv @ (1 | 2)) = *op {
-                if !tape.tables[k as usize].is_2d() {
-                    continue;
-                }
-                let other = Op::Table(k, a, c, 3 - deriv);
-                match first.get(&(k, a, c)) {
-                    Some(&j) if tape.ops[j] == other && j / CHUNK == i / CHUNK && partner[j] == usize::MAX => {
-                        partner[i] = j;
-                        partner[j] = i;
-                    }
-                    Some(_) => {}
-                    None => {
-                        first.insert((k, a, c), i);
-                    }
-                }
-            }
-        }
-        let mut ids = Vec::new();
-        for start in (0..n.max(1)).step_by(CHUNK) {
-            let end = (start + CHUNK).min(n);
-            let id = self.chunk(tape, start..end, &last_use, &outputs_of, &partner)?;
-            ids.push(id);
-        }
-        Ok(ids)
-    }
-
     /// Functions that assemble Jacobian nonzeros from the outputs, `CHUNK` at a time.
     fn assembly(&mut self, nonzeros: &[(Option<u32>, Option<u32>)]) -> Result<Vec<FuncId>, String> {
         let mut ids = Vec::new();
@@ -466,18 +433,50 @@ impl<'m> Generator<'m> {
         Ok(())
     }
 
-    fn chunk(
-        &mut self,
-        tape: &Tape,
-        range: std::ops::Range<usize>,
-        last_use: &[usize],
-        outputs_of: &[Vec<u32>],
-        partner: &[usize],
-    ) -> Result<FuncId, String> {
+    /// Declares and defines the functions of one tape, in the order they run: loops
+    /// over its repeated stretches, straight-line chunks of the rest. Returns them
+    /// and the number of spill slots they need.
+    fn tape(&mut self, tape: &Tape) -> Result<Generated, String> {
+        let values = Values::new(tape);
+        let runs = rolled::runs(tape, &values);
+        let mut pieces = Vec::new();
+        let straight = |from: usize, to: usize, pieces: &mut Vec<Piece>| {
+            for start in (from..to).step_by(CHUNK) {
+                pieces.push(Piece::Straight(start..(start + CHUNK).min(to)));
+            }
+        };
+        let mut at = 0;
+        for run in &runs {
+            straight(at, run.start, &mut pieces);
+            pieces.push(Piece::Loop(run));
+            at = run.end();
+        }
+        straight(at, values.len(), &mut pieces);
+        let spilled = spilled(tape, &values, &pieces);
+        let spill = if spilled.contains(&true) { values.len() } else { 0 };
+        let mut ids = Vec::new();
+        for piece in &pieces {
+            ids.push(match piece {
+                Piece::Straight(range) => self.straight(tape, &values, range.clone(), &spilled)?,
+                Piece::Loop(run) => self.rolled(tape, &values, run, &spilled)?,
+            });
+        }
+        if ids.is_empty() {
+            ids.push(self.straight(tape, &values, 0..0, &spilled)?);
+        }
+        Ok(Generated {
+            functions: ids,
+            spill,
+            loops: runs.len(),
+        })
+    }
+
+    /// Opens a function with the chunk signature: its entry block, the imports and
+    /// the input pointers.
+    fn open<'b>(&'b mut self) -> Result<(FuncId, FunctionBuilder<'b>, [Value; 3], Context), String> {
         let id = self.declare()?;
-        let ptr = self.module.target_config().pointer_type();
         let mut b = FunctionBuilder::new(&mut self.ctx.func, &mut self.fctx);
-        let imports = [
+        let calls = [
             self.imports.f1,
             self.imports.f2,
             self.imports.pow,
@@ -486,160 +485,423 @@ impl<'m> Generator<'m> {
             self.imports.table_partials,
         ]
         .map(|f| self.module.declare_func_in_func(f, b.func));
-        let [f1_ref, f2_ref, pow_ref, powi_ref, table_ref, partials_ref] = imports;
-        let [frame, spill, out] = entry(&mut b)?;
-        let pair_slot = b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, 16, 3));
-        let mut paired: std::collections::HashMap<usize, Value> = std::collections::HashMap::new();
-        let mem = MemFlagsData::trusted();
-        let field = |b: &mut FunctionBuilder, offset: usize| b.ins().load(ptr, mem, frame, offset as i32);
-        let (y, yp, p, rel, d, pre, tables) = (
-            field(&mut b, offset_of!(Frame, y)),
-            field(&mut b, offset_of!(Frame, yp)),
-            field(&mut b, offset_of!(Frame, p)),
-            field(&mut b, offset_of!(Frame, relations)),
-            field(&mut b, offset_of!(Frame, d)),
-            field(&mut b, offset_of!(Frame, pre)),
-            field(&mut b, offset_of!(Frame, tables)),
-        );
-        let t = b.ins().load(types::F64, mem, frame, offset_of!(Frame, t) as i32);
-        let chunk = range.start / CHUNK;
+        let ptr = self.module.target_config().pointer_type();
+        let params = entry(&mut b)?;
+        let cx = Context::new(&mut b, params[0], ptr, calls);
+        Ok((id, b, params, cx))
+    }
+
+    fn close(&mut self, id: FuncId) -> Result<FuncId, String> {
+        self.define(id)?;
+        Ok(id)
+    }
+
+    /// Straight-line code for the values `range`.
+    fn straight(
+        &mut self,
+        tape: &Tape,
+        values: &Values,
+        range: std::ops::Range<usize>,
+        spilled: &[bool],
+    ) -> Result<FuncId, String> {
+        let target = self.module.target_config();
+        let (id, mut b, [_, spill, out], cx) = self.open()?;
+        let partner = partners(tape, values, range.clone());
+        let mut paired: HashMap<usize, Value> = HashMap::default();
         let mut local: Vec<Value> = Vec::with_capacity(range.len());
-        let mut reloaded: std::collections::HashMap<u32, Value> = std::collections::HashMap::new();
-        let load = |b: &mut FunctionBuilder, base: Value, k: u32| b.ins().load(types::F64, mem, base, (k * 8) as i32);
-        let zero = b.ins().f64const(0.0);
-        let one = b.ins().f64const(1.0);
-        let as_f64 = |b: &mut FunctionBuilder, c: Value| b.ins().select(c, one, zero);
-        for i in range.clone() {
-            let mut r = |b: &mut FunctionBuilder, k: u32| -> Value {
-                if (k as usize) >= range.start {
-                    local[k as usize - range.start]
+        let mut reloaded: HashMap<u32, Value> = HashMap::default();
+        let mut inputs: HashMap<u32, Value> = HashMap::default();
+        for c in range.clone() {
+            let r = values.regs[c];
+            let op = &tape.ops[r as usize];
+            let mut arg = |b: &mut FunctionBuilder, a: u32| -> Value {
+                let v = values.index[a as usize];
+                if v == INPUT {
+                    *inputs
+                        .entry(a)
+                        .or_insert_with(|| cx.read(b, &tape.ops[a as usize], None))
+                } else if v as usize >= range.start {
+                    local[v as usize - range.start]
                 } else {
-                    *reloaded.entry(k).or_insert_with(|| load(b, spill, k))
+                    *reloaded.entry(v).or_insert_with(|| load(b, spill, v))
                 }
             };
-            let value = match tape.ops[i] {
-                Op::Y(k) => load(&mut b, y, k),
-                Op::Yp(k) => load(&mut b, yp, k),
-                Op::P(k) => load(&mut b, p, k),
-                Op::D(k) => load(&mut b, d, k),
-                Op::Pre(k) => load(&mut b, pre, k),
-                Op::Time => t,
-                Op::Const(c) => b.ins().f64const(c),
-                Op::Rel(k) => {
-                    let byte = b.ins().load(types::I8, mem, rel, k as i32);
-                    as_f64(&mut b, byte)
-                }
-                Op::Neg(a) => {
-                    let a = r(&mut b, a);
-                    b.ins().fneg(a)
-                }
-                Op::Add(a, c) => {
-                    let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    b.ins().fadd(a, c)
-                }
-                Op::Sub(a, c) => {
-                    let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    b.ins().fsub(a, c)
-                }
-                Op::Mul(a, c) => {
-                    let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    b.ins().fmul(a, c)
-                }
-                Op::Div(a, c) => {
-                    let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    b.ins().fdiv(a, c)
-                }
-                Op::Powi(a, n) => {
-                    let a = r(&mut b, a);
-                    powi(&mut b, a, n, powi_ref)
-                }
-                Op::Pow(a, c) => {
-                    let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    call(&mut b, pow_ref, &[a, c])
-                }
-                Op::F1(f, a) => {
-                    let a = r(&mut b, a);
-                    match f {
-                        Func1::Sqrt => b.ins().sqrt(a),
-                        Func1::Abs => b.ins().fabs(a),
-                        _ => {
-                            let code = b.ins().iconst(types::I32, code_of(&Func1::ALL, f));
-                            call(&mut b, f1_ref, &[code, a])
-                        }
-                    }
-                }
-                Op::F2(f, a, c) => {
-                    let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    // `min` and `max` too: which zero `f64::min` returns for ±0 is
-                    // up to its lowering, and the bits must agree.
-                    let code = b.ins().iconst(types::I32, code_of(&Func2::ALL, f));
-                    call(&mut b, f2_ref, &[code, a, c])
-                }
-                Op::Cmp(op, a, c) => {
-                    let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    let cc = match op {
-                        CmpOp::Lt => FloatCC::LessThan,
-                        CmpOp::Le => FloatCC::LessThanOrEqual,
-                        CmpOp::Gt => FloatCC::GreaterThan,
-                        CmpOp::Ge => FloatCC::GreaterThanOrEqual,
-                        CmpOp::Eq => FloatCC::Equal,
-                        CmpOp::Ne => FloatCC::NotEqual,
-                    };
-                    let flag = b.ins().fcmp(cc, a, c);
-                    as_f64(&mut b, flag)
-                }
-                Op::And(a, c) | Op::Or(a, c) => {
-                    let (x, z) = (r(&mut b, a), r(&mut b, c));
-                    let fx = b.ins().fcmp(FloatCC::NotEqual, x, zero);
-                    let fz = b.ins().fcmp(FloatCC::NotEqual, z, zero);
-                    let flag = if matches!(tape.ops[i], Op::And(..)) {
-                        b.ins().band(fx, fz)
-                    } else {
-                        b.ins().bor(fx, fz)
-                    };
-                    as_f64(&mut b, flag)
-                }
-                Op::Not(a) => {
-                    let a = r(&mut b, a);
-                    let flag = b.ins().fcmp(FloatCC::Equal, a, zero);
-                    as_f64(&mut b, flag)
-                }
-                Op::Select(c, a, e) => {
-                    let (c, a, e) = (r(&mut b, c), r(&mut b, a), r(&mut b, e));
-                    let flag = b.ins().fcmp(FloatCC::NotEqual, c, zero);
-                    b.ins().select(flag, a, e)
-                }
-                Op::Table(..) if paired.contains_key(&i) => paired.remove(&i).unwrap_or(zero),
-                Op::Table(k, a, c, deriv) if partner[i] != usize::MAX => {
-                    let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    let k = b.ins().iconst(types::I32, i64::from(k));
-                    let at = b.ins().stack_addr(ptr, pair_slot, 0);
-                    b.ins().call(partials_ref, &[tables, k, a, c, at]);
-                    let da = b.ins().stack_load(ptr, types::F64, pair_slot, 0);
-                    let db = b.ins().stack_load(ptr, types::F64, pair_slot, 8);
+            let value = match *op {
+                _ if input_index(op).is_some() => cx.read(&mut b, op, None),
+                Op::Table(..) if paired.contains_key(&c) => paired.remove(&c).unwrap_or(cx.zero),
+                Op::Table(k, x, z, deriv) if partner[c - range.start] != usize::MAX => {
+                    let (x, z) = (arg(&mut b, x), arg(&mut b, z));
+                    let (da, db) = cx.partials(&mut b, k, x, z);
                     let (mine, theirs) = if deriv == 1 { (da, db) } else { (db, da) };
-                    paired.insert(partner[i], theirs);
+                    paired.insert(partner[c - range.start], theirs);
                     mine
                 }
-                Op::Table(k, a, c, deriv) => {
-                    let (a, c) = (r(&mut b, a), r(&mut b, c));
-                    let k = b.ins().iconst(types::I32, i64::from(k));
-                    let deriv = b.ins().iconst(types::I32, i64::from(deriv));
-                    call(&mut b, table_ref, &[tables, k, a, c, deriv])
+                _ => {
+                    let mut args = [cx.zero; 3];
+                    for (slot, a) in op.operands().enumerate() {
+                        args[slot] = arg(&mut b, a);
+                    }
+                    cx.operation(&mut b, op, args)
                 }
             };
             local.push(value);
-            if last_use[i] > chunk {
-                b.ins().store(mem, value, spill, (i * 8) as i32);
+            if spilled[c] {
+                b.ins().store(MEM, value, spill, (c * 8) as i32);
             }
-            for &j in &outputs_of[i] {
-                b.ins().store(mem, value, out, (j * 8) as i32);
+            for &j in values.outputs_of(r) {
+                b.ins().store(MEM, value, out, (j * 8) as i32);
             }
         }
         b.ins().return_(&[]);
-        b.finalize(self.module.target_config());
-        self.define(id)?;
-        Ok(id)
+        b.finalize(target);
+        self.close(id)
+    }
+
+    /// A loop over the repetitions of `run`, its body the pattern: repetition `s`
+    /// reads the inputs at the pattern's indices advanced `s` times by their steps.
+    fn rolled(&mut self, tape: &Tape, values: &Values, run: &Run, spilled: &[bool]) -> Result<FuncId, String> {
+        let target = self.module.target_config();
+        let (id, mut b, [_, spill, out], cx) = self.open()?;
+        let operand = |a: u32| values.index[a as usize] as usize;
+        let op_at = |j: usize| &tape.ops[values.regs[run.start + j] as usize];
+        // Values of the repetition before, passed on in block parameters instead of
+        // through memory; the first repetition gets those before the run.
+        let mut carried: Vec<usize> = Vec::new();
+        for (j, step) in run.steps.iter().enumerate() {
+            for (a, advance) in op_at(j).operands().zip(step.operands) {
+                if let (Advance::Moves, Origin::Before(from)) = (advance, run.origin(operand(a))) {
+                    if !carried.contains(&from) {
+                        carried.push(from);
+                    }
+                }
+            }
+        }
+        let body = b.create_block();
+        let exit = b.create_block();
+        let s = b.append_block_param(body, types::I64);
+        let mut entry_args: Vec<BlockArg> = vec![b.ins().iconst(types::I64, 0).into()];
+        for &from in &carried {
+            b.append_block_param(body, types::F64);
+            entry_args.push(load(&mut b, spill, (run.start + from - run.period) as u32).into());
+        }
+        let dummy = b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, 8, 3));
+        b.ins().jump(body, &entry_args);
+        b.switch_to_block(body);
+        let before: Vec<Value> = b.block_params(body)[1..].to_vec();
+        let moved = |b: &mut FunctionBuilder, base: Value, bytes: i64| {
+            let offset = b.ins().imul_imm_s(s, bytes);
+            b.ins().iadd(base, offset)
+        };
+        // The spill slots of this repetition's values.
+        let spill_here = moved(&mut b, spill, (run.period * 8) as i64);
+        let mut local: Vec<Value> = Vec::with_capacity(run.period);
+        let mut inputs: HashMap<(u32, i64), Value> = HashMap::default();
+        let mut at_exit: Vec<(Value, usize)> = Vec::new();
+        for (j, step) in run.steps.iter().enumerate() {
+            let c = run.start + j;
+            let r = values.regs[c];
+            let op = op_at(j);
+            let value = match step.operands[0] {
+                Advance::By(stride) if input_index(op).is_some() => cx.read(&mut b, op, Some((s, stride))),
+                _ => {
+                    let mut args = [cx.zero; 3];
+                    for (slot, a) in op.operands().enumerate() {
+                        let v = operand(a);
+                        args[slot] = match step.operands[slot] {
+                            Advance::By(stride) => *inputs
+                                .entry((a, stride))
+                                .or_insert_with(|| cx.read(&mut b, &tape.ops[a as usize], Some((s, stride)))),
+                            Advance::Moves => match run.origin(v) {
+                                Origin::Here(from) => local[from],
+                                Origin::Before(from) => before[carried.iter().position(|&f| f == from).unwrap_or(0)],
+                                Origin::Earlier => load(&mut b, spill_here, v as u32),
+                            },
+                            Advance::Fixed => load(&mut b, spill, v as u32),
+                        };
+                    }
+                    cx.operation(&mut b, op, args)
+                }
+            };
+            local.push(value);
+            // Stored from the first repetition a later one or function reads. Most
+            // values read after a run are of its last repetition only: those leave
+            // the loop as arguments of the exit block, which stores them once; others
+            // are stored before that to a slot nobody reads.
+            match (0..run.count).position(|k| spilled[c + k * run.period]) {
+                Some(last) if last + 1 == run.count && last > 0 => {
+                    b.append_block_param(exit, types::F64);
+                    at_exit.push((value, c + last * run.period));
+                }
+                Some(first) => {
+                    let slot = b.ins().iadd_imm_s(spill_here, (c * 8) as i64);
+                    let at = if first == 0 {
+                        slot
+                    } else {
+                        let nowhere = b.ins().stack_addr(cx.ptr, dummy, 0);
+                        let needed = b.ins().icmp_imm_s(IntCC::SignedGreaterThanOrEqual, s, first as i64);
+                        b.ins().select(needed, slot, nowhere)
+                    };
+                    b.ins().store(MEM, value, at, 0);
+                }
+                None => {}
+            }
+            for (&o, &stride) in values.outputs_of(r).iter().zip(&step.outputs) {
+                let base = moved(&mut b, out, stride * 8);
+                b.ins().store(MEM, value, base, (o * 8) as i32);
+            }
+        }
+        let next = b.ins().iadd_imm_s(s, 1);
+        let mut next_args: Vec<BlockArg> = vec![next.into()];
+        next_args.extend(carried.iter().map(|&from| BlockArg::from(local[from])));
+        let exit_args: Vec<BlockArg> = at_exit.iter().map(|&(v, _)| v.into()).collect();
+        let more = b.ins().icmp_imm_s(IntCC::SignedLessThan, next, run.count as i64);
+        b.ins().brif(more, body, &next_args, exit, &exit_args);
+        b.seal_block(body);
+        b.seal_block(exit);
+        b.switch_to_block(exit);
+        let last: Vec<Value> = b.block_params(exit).to_vec();
+        for (&value, &(_, v)) in last.iter().zip(&at_exit) {
+            b.ins().store(MEM, value, spill, (v * 8) as i32);
+        }
+        b.ins().return_(&[]);
+        b.finalize(target);
+        self.close(id)
+    }
+}
+
+/// The functions generated for one tape.
+struct Generated {
+    functions: Vec<FuncId>,
+    spill: usize,
+    loops: usize,
+}
+
+/// A generated function's share of a tape.
+enum Piece<'r> {
+    Straight(std::ops::Range<usize>),
+    Loop(&'r Run),
+}
+
+/// The values some later function or repetition reads: they go through spill slots.
+fn spilled(tape: &Tape, values: &Values, pieces: &[Piece]) -> Vec<bool> {
+    let mut spilled = vec![false; values.len()];
+    for piece in pieces {
+        match piece {
+            Piece::Straight(range) => {
+                for c in range.clone() {
+                    for a in tape.ops[values.regs[c] as usize].operands() {
+                        let v = values.index[a as usize];
+                        if v != INPUT && (v as usize) < range.start {
+                            spilled[v as usize] = true;
+                        }
+                    }
+                }
+            }
+            Piece::Loop(run) => {
+                for (j, step) in run.steps.iter().enumerate() {
+                    let op = &tape.ops[values.regs[run.start + j] as usize];
+                    if input_index(op).is_some() {
+                        continue;
+                    }
+                    for (a, advance) in op.operands().zip(step.operands) {
+                        let v = values.index[a as usize] as usize;
+                        match (advance, run.origin(v)) {
+                            (Advance::Moves, Origin::Earlier) => {
+                                for k in 0..run.count {
+                                    spilled[v + k * run.period] = true;
+                                }
+                            }
+                            (Advance::Moves, Origin::Before(_)) | (Advance::Fixed, _) => spilled[v] = true,
+                            (Advance::Moves, Origin::Here(_)) | (Advance::By(_), _) => {}
+                        }
+                    }
+                }
+            }
+        }
+    }
+    spilled
+}
+
+/// Both partials of a 2-D table at the same point (a Jacobian's two entries of one
+/// lookup) come from one call when both are in `range`: the partner of each, as an
+/// index into `range`, or `usize::MAX`.
+fn partners(tape: &Tape, values: &Values, range: std::ops::Range<usize>) -> Vec<usize> {
+    let mut first: HashMap<(u32, u32, u32), usize> = HashMap::default();
+    let mut partner = vec![usize::MAX; range.len()];
+    for c in range.clone() {
+        let i = c - range.start;
+        if let Op::Table(k, a, z, deriv @ (1 | 2)) = tape.ops[values.regs[c] as usize] {
+            if !tape.tables[k as usize].is_2d() {
+                continue;
+            }
+            let other = Op::Table(k, a, z, 3 - deriv);
+            match first.get(&(k, a, z)) {
+                Some(&j) if tape.ops[values.regs[range.start + j] as usize] == other && partner[j] == usize::MAX => {
+                    partner[i] = j;
+                    partner[j] = i;
+                }
+                Some(_) => {}
+                None => {
+                    first.insert((k, a, z), i);
+                }
+            }
+        }
+    }
+    partner
+}
+
+const MEM: MemFlagsData = MemFlagsData::trusted();
+
+fn load(b: &mut FunctionBuilder, base: Value, slot: u32) -> Value {
+    b.ins().load(types::F64, MEM, base, (slot * 8) as i32)
+}
+
+/// What the code of one function reads: the input pointers, loaded once at its
+/// entry, and the functions it calls.
+struct Context {
+    t: Value,
+    /// y, y', p, relations, d, pre.
+    inputs: [Value; 6],
+    tables: Value,
+    zero: Value,
+    one: Value,
+    ptr: types::Type,
+    pair_slot: cranelift_codegen::ir::StackSlot,
+    calls: [FuncRef; 6],
+}
+
+impl Context {
+    fn new(b: &mut FunctionBuilder, frame: Value, ptr: types::Type, calls: [FuncRef; 6]) -> Context {
+        let mut field = |offset: usize| b.ins().load(ptr, MEM, frame, offset as i32);
+        let inputs = [
+            field(offset_of!(Frame, y)),
+            field(offset_of!(Frame, yp)),
+            field(offset_of!(Frame, p)),
+            field(offset_of!(Frame, relations)),
+            field(offset_of!(Frame, d)),
+            field(offset_of!(Frame, pre)),
+        ];
+        let tables = field(offset_of!(Frame, tables));
+        let t = b.ins().load(types::F64, MEM, frame, offset_of!(Frame, t) as i32);
+        let pair_slot = b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, 16, 3));
+        Context {
+            t,
+            inputs,
+            tables,
+            zero: b.ins().f64const(0.0),
+            one: b.ins().f64const(1.0),
+            ptr,
+            pair_slot,
+            calls,
+        }
+    }
+
+    fn flag(&self, b: &mut FunctionBuilder, c: Value) -> Value {
+        b.ins().select(c, self.one, self.zero)
+    }
+
+    /// An input read; in a loop, `(s, stride)` advances its index `s` times by `stride`.
+    fn read(&self, b: &mut FunctionBuilder, op: &Op, moved: Option<(Value, i64)>) -> Value {
+        let (kind, k) = match *op {
+            Op::Time => return self.t,
+            Op::Const(c) => return b.ins().f64const(c),
+            Op::Y(k) => (0, k),
+            Op::Yp(k) => (1, k),
+            Op::P(k) => (2, k),
+            Op::Rel(k) => (3, k),
+            Op::D(k) => (4, k),
+            Op::Pre(k) => (5, k),
+            _ => unreachable!("not an input read: {op:?}"),
+        };
+        let size = if kind == 3 { 1 } else { 8 };
+        let base = match moved {
+            Some((s, stride)) if stride != 0 => {
+                let offset = b.ins().imul_imm_s(s, stride * size);
+                b.ins().iadd(self.inputs[kind], offset)
+            }
+            _ => self.inputs[kind],
+        };
+        if kind == 3 {
+            let byte = b.ins().load(types::I8, MEM, base, k as i32);
+            self.flag(b, byte)
+        } else {
+            b.ins().load(types::F64, MEM, base, (k * 8) as i32)
+        }
+    }
+
+    /// Both partials of 2-D table `k` at `(a, c)`, from one call.
+    fn partials(&self, b: &mut FunctionBuilder, k: u32, a: Value, c: Value) -> (Value, Value) {
+        let k = b.ins().iconst(types::I32, i64::from(k));
+        let at = b.ins().stack_addr(self.ptr, self.pair_slot, 0);
+        b.ins().call(self.calls[5], &[self.tables, k, a, c, at]);
+        let da = b.ins().stack_load(self.ptr, types::F64, self.pair_slot, 0);
+        let db = b.ins().stack_load(self.ptr, types::F64, self.pair_slot, 8);
+        (da, db)
+    }
+
+    /// An operation other than an input read, on its operands' values.
+    fn operation(&self, b: &mut FunctionBuilder, op: &Op, args: [Value; 3]) -> Value {
+        let [f1_ref, f2_ref, pow_ref, powi_ref, table_ref, _] = self.calls;
+        let [a, c, e] = args;
+        match *op {
+            Op::Neg(_) => b.ins().fneg(a),
+            Op::Add(..) => b.ins().fadd(a, c),
+            Op::Sub(..) => b.ins().fsub(a, c),
+            Op::Mul(..) => b.ins().fmul(a, c),
+            Op::Div(..) => b.ins().fdiv(a, c),
+            Op::Powi(_, n) => powi(b, a, n, powi_ref),
+            Op::Pow(..) => call(b, pow_ref, &[a, c]),
+            Op::F1(Func1::Sqrt, _) => b.ins().sqrt(a),
+            Op::F1(Func1::Abs, _) => b.ins().fabs(a),
+            Op::F1(f, _) => {
+                let code = b.ins().iconst(types::I32, code_of(&Func1::ALL, f));
+                call(b, f1_ref, &[code, a])
+            }
+            Op::F2(f, ..) => {
+                // `min` and `max` too: which zero `f64::min` returns for ±0 is up to
+                // its lowering, and the bits must agree.
+                let code = b.ins().iconst(types::I32, code_of(&Func2::ALL, f));
+                call(b, f2_ref, &[code, a, c])
+            }
+            Op::Cmp(cmp, ..) => {
+                let cc = match cmp {
+                    CmpOp::Lt => FloatCC::LessThan,
+                    CmpOp::Le => FloatCC::LessThanOrEqual,
+                    CmpOp::Gt => FloatCC::GreaterThan,
+                    CmpOp::Ge => FloatCC::GreaterThanOrEqual,
+                    CmpOp::Eq => FloatCC::Equal,
+                    CmpOp::Ne => FloatCC::NotEqual,
+                };
+                let flag = b.ins().fcmp(cc, a, c);
+                self.flag(b, flag)
+            }
+            Op::And(..) | Op::Or(..) => {
+                let fa = b.ins().fcmp(FloatCC::NotEqual, a, self.zero);
+                let fc = b.ins().fcmp(FloatCC::NotEqual, c, self.zero);
+                let flag = if matches!(op, Op::And(..)) {
+                    b.ins().band(fa, fc)
+                } else {
+                    b.ins().bor(fa, fc)
+                };
+                self.flag(b, flag)
+            }
+            Op::Not(_) => {
+                let flag = b.ins().fcmp(FloatCC::Equal, a, self.zero);
+                self.flag(b, flag)
+            }
+            Op::Select(..) => {
+                let flag = b.ins().fcmp(FloatCC::NotEqual, a, self.zero);
+                b.ins().select(flag, c, e)
+            }
+            Op::Table(k, _, _, deriv) => {
+                let k = b.ins().iconst(types::I32, i64::from(k));
+                let deriv = b.ins().iconst(types::I32, i64::from(deriv));
+                call(b, table_ref, &[self.tables, k, a, c, deriv])
+            }
+            Op::Y(_) | Op::Yp(_) | Op::P(_) | Op::Time | Op::Const(_) | Op::Rel(_) | Op::D(_) | Op::Pre(_) => {
+                unreachable!("an input read: {op:?}")
+            }
+        }
     }
 }
 

@@ -94,16 +94,21 @@ fn same(a: f64, b: f64) -> bool {
     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
 }
 
-fn check(tape: &Tape, rng: &mut Rng, rounds: usize) {
+fn check(tape: &Tape, rng: &mut Rng, rounds: usize) -> NativeTape {
+    check_inputs(tape, rng, rounds, N_IN)
+}
+
+/// As [`check`], with `inputs` values of each kind.
+fn check_inputs(tape: &Tape, rng: &mut Rng, rounds: usize, inputs: u32) -> NativeTape {
     let native = NativeTape::compile(tape).expect("this host has a Cranelift backend");
     let mut regs = tape.scratch();
     let mut spill = native.scratch();
     let n = tape.outputs.len();
     let (mut expected, mut got) = (vec![0.0; n], vec![0.0; n]);
     for _ in 0..rounds {
-        let vec4 = |rng: &mut Rng| -> Vec<f64> { (0..N_IN).map(|_| rng.real(-3.0, 3.0)).collect() };
+        let vec4 = |rng: &mut Rng| -> Vec<f64> { (0..inputs).map(|_| rng.real(-3.0, 3.0)).collect() };
         let (y, yp, p, d, pre) = (vec4(rng), vec4(rng), vec4(rng), vec4(rng), vec4(rng));
-        let relations: Vec<bool> = (0..N_IN).map(|_| rng.below(2) == 1).collect();
+        let relations: Vec<bool> = (0..inputs).map(|_| rng.below(2) == 1).collect();
         let inp = Inputs {
             t: rng.real(0.0, 2.0),
             y: &y,
@@ -124,6 +129,7 @@ fn check(tape: &Tape, rng: &mut Rng, rounds: usize) {
             );
         }
     }
+    native
 }
 
 #[test]
@@ -140,6 +146,118 @@ fn tapes_split_into_chunks_agree_bit_for_bit() {
     let mut rng = Rng(11);
     let tape = random_tape(&mut rng, 3 * CHUNK + 17, 500);
     check(&tape, &mut rng, 5);
+}
+
+/// A tape as many instances of one component lower to: a random prefix, then one
+/// random pattern of `period` operations repeated `count` times, each repetition
+/// reading inputs `stride` further on, values of its own, of the repetition
+/// before and of the prefix, and writing outputs; then a random suffix reading any
+/// of it.
+fn repeated_tape(rng: &mut Rng, period: usize, count: usize) -> (Tape, u32) {
+    let prefix = 40;
+    let mut tape = random_tape(rng, prefix, 0);
+    // Each pattern position: an input read (kind, first index, stride), or an
+    // operation whose operands are positions back from it (in this repetition,
+    // the one before or the one before that) or fixed prefix registers.
+    enum Operand {
+        Back(usize),
+        Prefix(u32),
+    }
+    let mut pattern: Vec<(Op, Vec<Operand>)> = Vec::with_capacity(period);
+    let mut strides = Vec::with_capacity(period);
+    for j in 0..period {
+        let stride = rng.below(3);
+        strides.push(stride);
+        if j < 3 || rng.below(3) == 0 {
+            let k = rng.below(N_IN as usize);
+            let read = [
+                Op::Y(k),
+                Op::Yp(k),
+                Op::P(k),
+                Op::Rel(k),
+                Op::D(k),
+                Op::Pre(k),
+                Op::Const(0.5),
+            ];
+            pattern.push((read[rng.below(read.len()) as usize], Vec::new()));
+            continue;
+        }
+        let op = match rng.below(8) {
+            0 => Op::Add(0, 0),
+            1 => Op::Sub(0, 0),
+            2 => Op::Mul(0, 0),
+            3 => Op::Div(0, 0),
+            4 => Op::F1(Func1::Tanh, 0),
+            5 => Op::Select(0, 0, 0),
+            6 => Op::Cmp(CmpOp::Lt, 0, 0),
+            _ => Op::Table(1, 0, 0, rng.below(3) as u8),
+        };
+        let operands = op
+            .operands()
+            .map(|_| match rng.below(7) {
+                0 => Operand::Prefix(rng.below(prefix)),
+                1 => Operand::Back(j + 1 + rng.below(period - 1) as usize),
+                2 => Operand::Back(j + period + 1 + rng.below(period - 1) as usize),
+                _ => Operand::Back(1 + rng.below(j) as usize),
+            })
+            .collect();
+        pattern.push((op, operands));
+    }
+    let mut outputs = Vec::new();
+    for s in 0..count {
+        for (j, (op, operands)) in pattern.iter().enumerate() {
+            let here = tape.ops.len() as u32;
+            let advance = |k: u32| k + s as u32 * strides[j];
+            let mut regs = operands.iter().map(|o| match *o {
+                Operand::Back(d) => here.saturating_sub(d as u32),
+                Operand::Prefix(r) => r,
+            });
+            let mut reg = || regs.next().unwrap_or(0);
+            tape.ops.push(match *op {
+                Op::Y(k) => Op::Y(advance(k)),
+                Op::Yp(k) => Op::Yp(advance(k)),
+                Op::P(k) => Op::P(advance(k)),
+                Op::Rel(k) => Op::Rel(advance(k)),
+                Op::D(k) => Op::D(advance(k)),
+                Op::Pre(k) => Op::Pre(advance(k)),
+                Op::Add(..) => Op::Add(reg(), reg()),
+                Op::Sub(..) => Op::Sub(reg(), reg()),
+                Op::Mul(..) => Op::Mul(reg(), reg()),
+                Op::Div(..) => Op::Div(reg(), reg()),
+                Op::F1(f, _) => Op::F1(f, reg()),
+                Op::Select(..) => Op::Select(reg(), reg(), reg()),
+                Op::Cmp(c, ..) => Op::Cmp(c, reg(), reg()),
+                Op::Table(t, _, _, d) => Op::Table(t, reg(), reg(), d),
+                other => other,
+            });
+            if j % 3 == 0 {
+                outputs.push(here);
+            }
+        }
+    }
+    // The suffix reads anything, and mostly the last repetition, as the boundary
+    // of a chain of components does.
+    let len = tape.ops.len() as u32;
+    for _ in 0..30 {
+        let last = len - 1 - rng.below(period);
+        tape.ops.push(Op::Add(last, rng.below(len as usize)));
+    }
+    outputs.extend(len..len + 30);
+    tape.outputs = outputs;
+    (tape, N_IN + 2 * count as u32)
+}
+
+#[test]
+fn repeated_stretches_run_as_loops_and_agree_bit_for_bit() {
+    let mut rng = Rng(5);
+    for (period, count) in [(9, 400), (23, 200), (64, 80)] {
+        let (tape, inputs) = repeated_tape(&mut rng, period, count);
+        let native = check_inputs(&tape, &mut rng, 5, inputs);
+        assert_eq!(native.loops(), 1, "period {period}, {count} repetitions: one loop");
+    }
+    // Random tapes repeat nothing long enough to be worth a loop.
+    let tape = random_tape(&mut rng, 3 * CHUNK, 100);
+    assert_eq!(check(&tape, &mut rng, 2).loops(), 0);
 }
 
 #[test]
