@@ -414,7 +414,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
     let roots = b.finish();
     let mut b = TapeBuilder::new(pool, &leaves);
     for &r in &hoisted.roots {
-        b.output(r);
+        b.output_lifted(r);
     }
     let derived = b.finish();
 

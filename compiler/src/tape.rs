@@ -164,8 +164,19 @@ pub struct Hoisted {
     /// The first slot after the model's parameters.
     pub base: u32,
     /// The lifted expressions, slot `base + k` holding `roots[k]`.
-    pub roots: Vec<ExprId>,
-    index: HashMap<ExprId, u32>,
+    pub roots: Vec<Lifted>,
+    index: HashMap<Lifted, u32>,
+}
+
+/// What a lifted slot holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Lifted {
+    Value(ExprId),
+    /// `1 / e`: a division by a parameter expression becomes a multiplication by
+    /// its reciprocal, as a hand-written model keeps conductances instead of
+    /// resistances (within a rounding of the quotient; a division costs several
+    /// multiplications).
+    Reciprocal(ExprId),
 }
 
 impl Hoisted {
@@ -176,7 +187,7 @@ impl Hoisted {
         }
     }
 
-    fn slot(&mut self, e: ExprId) -> u32 {
+    fn slot(&mut self, e: Lifted) -> u32 {
         let next = self.base + self.roots.len() as u32;
         let slot = *self.index.entry(e).or_insert(next);
         if slot == next {
@@ -198,6 +209,8 @@ pub struct TapeBuilder<'a> {
     hoisted: Option<&'a mut Hoisted>,
     /// Nodes found parameter-only, emitted only when a step-dependent node reads them.
     params_only: rustc_hash::FxHashSet<ExprId>,
+    /// Registers of lifted reciprocals, by divisor.
+    reciprocal: HashMap<ExprId, u32>,
 }
 
 impl<'a> TapeBuilder<'a> {
@@ -210,6 +223,7 @@ impl<'a> TapeBuilder<'a> {
             table_index: HashMap::default(),
             hoisted: None,
             params_only: rustc_hash::FxHashSet::default(),
+            reciprocal: HashMap::default(),
         }
     }
 
@@ -223,6 +237,28 @@ impl<'a> TapeBuilder<'a> {
 
     /// Adds `root` as the next output and returns its output index.
     pub fn output(&mut self, root: ExprId) -> usize {
+        let r = self.lower(root);
+        self.tape.outputs.push(r);
+        self.tape.outputs.len() - 1
+    }
+
+    /// Adds what a lifted slot holds as the next output.
+    pub fn output_lifted(&mut self, lifted: Lifted) -> usize {
+        let r = match lifted {
+            Lifted::Value(e) => self.lower(e),
+            Lifted::Reciprocal(e) => {
+                let divisor = self.lower(e);
+                let one = self.tape.ops.len() as u32;
+                self.tape.ops.extend([Op::Const(1.0), Op::Div(one, divisor)]);
+                one + 1
+            }
+        };
+        self.tape.outputs.push(r);
+        self.tape.outputs.len() - 1
+    }
+
+    /// Emits `root` and what it reads, returning its register.
+    fn lower(&mut self, root: ExprId) -> u32 {
         let mut order = Vec::new();
         self.pool.postorder(&[root], |id| order.push(id));
         for id in order {
@@ -233,14 +269,21 @@ impl<'a> TapeBuilder<'a> {
                 self.params_only.insert(id);
                 continue;
             }
-            for &c in self.pool.children(id).as_slice() {
-                self.materialize(c);
+            match self.pool.node(id) {
+                Node::Div(a, b) if self.params_only.contains(&b) => {
+                    let a = self.materialize(a);
+                    let inverse = self.reciprocal(b);
+                    self.push(id, Op::Mul(a, inverse));
+                }
+                _ => {
+                    for &c in self.pool.children(id).as_slice() {
+                        self.materialize(c);
+                    }
+                    self.emit(id);
+                }
             }
-            self.emit(id);
         }
-        let r = self.materialize(root);
-        self.tape.outputs.push(r);
-        self.tape.outputs.len() - 1
+        self.materialize(root)
     }
 
     /// A parameter, a constant, or an operation on nodes already found parameter-only.
@@ -266,10 +309,25 @@ impl<'a> TapeBuilder<'a> {
         match (self.pool.node(e), self.hoisted.as_deref_mut()) {
             (Node::Param(_) | Node::Const(_), _) | (_, None) => self.emit(e),
             (_, Some(hoisted)) => {
-                let slot = hoisted.slot(e);
+                let slot = hoisted.slot(Lifted::Value(e));
                 self.push(e, Op::P(slot))
             }
         }
+    }
+
+    /// The register of the lifted `1 / e`, `e` parameter-only.
+    fn reciprocal(&mut self, e: ExprId) -> u32 {
+        if let Some(&r) = self.reciprocal.get(&e) {
+            return r;
+        }
+        let slot = match self.hoisted.as_deref_mut() {
+            Some(hoisted) => hoisted.slot(Lifted::Reciprocal(e)),
+            None => unreachable!("only a hoisting builder finds nodes parameter-only"),
+        };
+        let r = self.tape.ops.len() as u32;
+        self.tape.ops.push(Op::P(slot));
+        self.reciprocal.insert(e, r);
+        r
     }
 
     /// Emits `id`, whose operands all have registers.
@@ -378,7 +436,50 @@ mod tests {
         b.output(kp);
         let tape = b.finish();
         // `Ki / Kp` became slot 2; the tape multiplies it with x and reads Kp itself.
-        assert_eq!(hoisted.roots, vec![ratio]);
+        assert_eq!(hoisted.roots, vec![Lifted::Value(ratio)]);
         assert_eq!(tape.ops, vec![Op::Y(0), Op::P(2), Op::Mul(1, 0), Op::P(1)]);
+    }
+
+    #[test]
+    fn divisions_by_parameter_expressions_multiply_by_a_lifted_reciprocal() {
+        let mut pool = ExprPool::new();
+        let (x, y) = (pool.var(VarId(0)), pool.var(VarId(1)));
+        let (r, c) = (pool.param(ParamId(0)), pool.param(ParamId(1)));
+        let rc = pool.mul(r, c);
+        let (i, tau) = (pool.div(x, r), pool.div(y, rc));
+        let root = pool.add(i, tau);
+        let mut hoisted = Hoisted::new(2);
+        let mut b = TapeBuilder::hoisting(&pool, &Direct, &mut hoisted);
+        b.output(root);
+        let tape = b.finish();
+        assert_eq!(hoisted.roots, vec![Lifted::Reciprocal(r), Lifted::Reciprocal(rc)]);
+        assert!(!tape.ops.iter().any(|op| matches!(op, Op::Div(..))), "{:?}", tape.ops);
+        // The slots hold 1 / R and 1 / (R C), from the parameters.
+        let mut d = TapeBuilder::new(&pool, &Direct);
+        for &l in &hoisted.roots {
+            d.output_lifted(l);
+        }
+        let derived = d.finish();
+        let p = [250.0, 4e-3];
+        let no_state = Inputs {
+            t: 0.0,
+            y: &[],
+            yp: &[],
+            p: &p,
+            relations: &[],
+            d: &[],
+            pre: &[],
+        };
+        let mut slots = [p[0], p[1], 0.0, 0.0];
+        derived.eval(&no_state, &mut derived.scratch(), &mut slots[2..]);
+        assert_eq!(slots[2..], [1.0 / 250.0, 1.0 / (250.0 * 4e-3)]);
+        let inp = Inputs {
+            y: &[2.0, 3.0],
+            p: &slots,
+            ..no_state
+        };
+        let mut out = [0.0];
+        tape.eval(&inp, &mut tape.scratch(), &mut out);
+        assert!((out[0] - (2.0 / 250.0 + 3.0 / 1.0)).abs() < 1e-15);
     }
 }
