@@ -787,7 +787,11 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
     let (ye, ype) = (ida_e.y().to_vec(), ida_e.yp().to_vec());
     let (yh, yph) = (ida_h.y().to_vec(), ida_h.yp().to_vec());
     // The same physical state: ehac's column `ck.v` against the hand-written v_k.
+    // The hand-written code is timed at ehac's state, so both compute on the same
+    // numbers: far down the ladder the voltages are subnormal, where arithmetic is
+    // a hundred times slower, and the two runs' states differ there in how many.
     let mut state_dev: f64 = 0.0;
+    let (mut yh_at, mut yph_at) = (yh.clone(), yph.clone());
     for (k, name) in compiled.column_names.iter().enumerate() {
         if let Some(j) = name
             .strip_prefix('c')
@@ -795,6 +799,8 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
             .and_then(|s| s.parse::<usize>().ok())
         {
             state_dev = state_dev.max((ye[k] - yh[j - 1]).abs());
+            yh_at[j - 1] = ye[k];
+            yph_at[j - 1] = ype[k];
         }
     }
     r.set("state_deviation", state_dev);
@@ -826,8 +832,8 @@ fn rc_time(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
             AtPoint {
                 sys: sh,
                 t: t_fix,
-                y: &yh,
-                yp: &yph,
+                y: &yh_at,
+                yp: &yph_at,
             },
             1.0 / 1e-5,
             0.05,
