@@ -27,6 +27,10 @@ use ehac_solver::{DaeSystem, Ida, SolverStats};
 
 use measure::{evaluation_rates, keep, simulation_rounds, time, vm_kib, AtPoint, Report};
 
+/// The allocator of the `ehac` command line, so compile times are what it sees.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.first().map(String::as_str) == Some("--child") {

@@ -10,6 +10,12 @@ use clap::{Parser, Subcommand};
 use ehac::{CompileOptions, Error, Model, SimOptions};
 use ehac_dsl::Diagnostic;
 
+/// The compiler allocates millions of small nodes and vectors for a large model:
+/// mimalloc serves them faster than the system allocator (a 100 000-stage ladder
+/// compiles in about two thirds of the time).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(
     name = "ehac",
