@@ -224,12 +224,11 @@ impl ExprPool {
     }
 
     fn intern(&mut self, node: Node) -> ExprId {
-        if let Some(&id) = self.index.get(&node) {
-            return id;
+        let next = ExprId(self.nodes.len() as u32);
+        let id = *self.index.entry(node).or_insert(next);
+        if id == next {
+            self.nodes.push(node);
         }
-        let id = ExprId(self.nodes.len() as u32);
-        self.nodes.push(node);
-        self.index.insert(node, id);
         id
     }
 
