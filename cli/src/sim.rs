@@ -3,7 +3,7 @@
 //! and the sampled results.
 
 use ehac_compiler::expr::CmpOp;
-use ehac_compiler::lower::{BranchTrigger, ConstantJacobian};
+use ehac_compiler::lower::BranchTrigger;
 use ehac_compiler::tape::{Inputs, Tape};
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
@@ -181,7 +181,7 @@ pub struct System<'m> {
     jac_parts: Vec<(Option<u32>, Option<u32>)>,
     /// `dF/dy` and `dF/dy'` per nonzero when they are all parameter expressions:
     /// read once per run, and each call only combines them with `cj`.
-    constant_jacobian: Option<ConstantJacobian>,
+    constant_jacobian: Option<(Vec<f64>, Vec<f64>)>,
     /// The relation behind each root function.
     root_relations: Vec<usize>,
     sparsity: Sparsity,
@@ -310,9 +310,12 @@ impl DaeSystem for System<'_> {
     }
 
     fn jacobian(&mut self, t: f64, y: &[f64], yp: &[f64], cj: f64, values: &mut [f64]) {
-        if let Some(constant) = &self.constant_jacobian {
+        if let Some((dy, dyp)) = &self.constant_jacobian {
             // The same sums the programs below form, from values read once.
-            return constant.assemble(cj, values);
+            for ((v, a), b) in values.iter_mut().zip(dy).zip(dyp) {
+                *v = a + cj * b;
+            }
+            return;
         }
         let inp = self.state.inputs(t, y, yp);
         let program = &mut self.jacobian;

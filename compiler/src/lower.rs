@@ -139,31 +139,6 @@ pub struct Branch {
     pub span: Span,
 }
 
-/// A Jacobian whose partials are all parameter expressions, read once per run.
-/// Most nonzeros of a circuit have no `dF/dy'` part (only the states' own rows
-/// do), so those parts are kept for the nonzeros that have one: a call reads the
-/// `dF/dy` array and the few `dF/dy'` instead of two full arrays.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ConstantJacobian {
-    /// `dF/dy` per nonzero.
-    dy: Vec<f64>,
-    /// The nonzeros with a `dF/dy'` part, and that part.
-    dyp_at: Vec<u32>,
-    dyp: Vec<f64>,
-}
-
-impl ConstantJacobian {
-    /// `dF/dy + cj dF/dy'` per nonzero into `values`: for `cj > 0`, as IDA passes
-    /// it, the bits the Jacobian tape's outputs give.
-    pub fn assemble(&self, cj: f64, values: &mut [f64]) {
-        values.copy_from_slice(&self.dy);
-        for (&k, &b) in self.dyp_at.iter().zip(&self.dyp) {
-            let k = k as usize;
-            values[k] = self.dy[k] + cj * b;
-        }
-    }
-}
-
 impl CompiledModel {
     pub fn size(&self) -> usize {
         self.column_names.len()
@@ -175,32 +150,24 @@ impl CompiledModel {
         self.jac_entries.iter().map(|e| (e.dy, e.dyp)).collect()
     }
 
-    /// The Jacobian's partials if every `dF/dy` and `dF/dy'` is a parameter
-    /// expression, as in a linear circuit: then they are constant during a run and
-    /// can be read once. `p` are the tape parameters
+    /// The Jacobian's `dF/dy` and `dF/dy'` per nonzero if every one of them is a
+    /// parameter expression, as in a linear circuit: then they are constant during
+    /// a run and can be read once. `p` are the tape parameters
     /// ([`CompiledModel::tape_parameters`]).
-    pub fn constant_jacobian(&self, p: &[f64]) -> Option<ConstantJacobian> {
-        let value = |o: u32| -> Option<f64> {
+    pub fn constant_jacobian(&self, p: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+        let value = |o: Option<u32>| -> Option<f64> {
+            let Some(o) = o else { return Some(0.0) };
             match self.jacobian.ops[self.jacobian.outputs[o as usize] as usize] {
                 Op::P(k) => p.get(k as usize).copied(),
                 Op::Const(c) => Some(c),
                 _ => None,
             }
         };
-        let mut constant = ConstantJacobian::default();
-        for (k, e) in self.jac_entries.iter().enumerate() {
-            let dy = e.dy.map_or(Some(0.0), value)?;
-            match e.dyp {
-                Some(o) => {
-                    constant.dy.push(dy);
-                    constant.dyp_at.push(k as u32);
-                    constant.dyp.push(value(o)?);
-                }
-                // `dy + cj * 0` for IDA's positive `cj`: a -0 partial becomes +0.
-                None => constant.dy.push(dy + 0.0),
-            }
-        }
-        Some(constant)
+        self.jac_entries
+            .iter()
+            .map(|e| Some((value(e.dy)?, value(e.dyp)?)))
+            .collect::<Option<Vec<_>>>()
+            .map(|parts| parts.into_iter().unzip())
     }
 
     /// The parameter slots the tapes read: the parameter values `p`, then the

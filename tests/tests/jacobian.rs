@@ -170,16 +170,10 @@ end
         let c = model.compiled();
         let p = c.tape_parameters(&model.parameter_values());
         let constant = c.constant_jacobian(&p).expect("an RC ladder's Jacobian is constant");
-        let (dy, dyp) = tape_parts(&model);
-        for cj in [1e3, 2.5e5] {
-            let mut values = vec![f64::NAN; dy.len()];
-            constant.assemble(cj, &mut values);
-            let from_tape = dy.iter().zip(&dyp).map(|(a, b)| (a + cj * b).to_bits());
-            assert!(values.iter().map(|v| v.to_bits()).eq(from_tape), "cj = {cj}");
-        }
+        assert_eq!(constant, tape_parts(&model));
         assert!(
-            dy.iter().any(|&g| (g.abs() - 1.0 / r2).abs() < 1e-15),
-            "1/R2 among {dy:?}"
+            constant.0.iter().any(|&g| (g.abs() - 1.0 / r2).abs() < 1e-15),
+            "1/R2 among {constant:?}"
         );
     }
     let pendulum = compile(
