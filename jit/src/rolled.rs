@@ -201,13 +201,21 @@ pub fn runs(tape: &Tape, values: &Values) -> Vec<Run> {
     while c + MIN_ROLLED <= n {
         let mut candidate = next[c];
         let mut found = None;
+        // A pattern that repeats, but not long enough, repeats no longer from any
+        // later start before the end of its match: the search goes on from there
+        // (not looking for patterns of other lengths starting in between), so a
+        // stretch of short repetitions is scanned once, not once per start.
+        let mut reached = c + 1;
         for _ in 0..TRIES {
             if candidate == usize::MAX {
                 break;
             }
-            found = run_at(tape, values, c, candidate - c);
-            if found.is_some() {
-                break;
+            match run_at(tape, values, c, candidate - c) {
+                Ok(run) => {
+                    found = Some(run);
+                    break;
+                }
+                Err(end) => reached = reached.max(end),
             }
             candidate = next[candidate];
         }
@@ -216,15 +224,15 @@ pub fn runs(tape: &Tape, values: &Values) -> Vec<Run> {
                 c = run.end();
                 runs.push(run);
             }
-            None => c += 1,
+            None => c = reached,
         }
     }
     runs
 }
 
 /// The longest run of the pattern `start .. start + period` from `start`, if long
-/// enough to roll.
-fn run_at(tape: &Tape, values: &Values, start: usize, period: usize) -> Option<Run> {
+/// enough to roll; otherwise where its repetition ends.
+fn run_at(tape: &Tape, values: &Values, start: usize, period: usize) -> Result<Run, usize> {
     let n = values.len();
     let mut steps: Vec<Step> = Vec::with_capacity(period);
     let mut k = start;
@@ -242,12 +250,16 @@ fn run_at(tape: &Tape, values: &Values, start: usize, period: usize) -> Option<R
     }
     // Repetition s is whole when each of its values matched the one a period before.
     let count = (k - start) / period + 1;
-    (count >= MIN_COUNT && count * period >= MIN_ROLLED).then_some(Run {
-        start,
-        period,
-        count,
-        steps,
-    })
+    if count >= MIN_COUNT && count * period >= MIN_ROLLED {
+        Ok(Run {
+            start,
+            period,
+            count,
+            steps,
+        })
+    } else {
+        Err(k)
+    }
 }
 
 /// How value `a` becomes value `b`, one period on; `None` if they differ in kind.

@@ -255,7 +255,10 @@ fn repeated_stretches_run_as_loops_and_agree_bit_for_bit() {
         let native = check_inputs(&tape, &mut rng, 5, inputs);
         assert_eq!(native.loops(), 1, "period {period}, {count} repetitions: one loop");
     }
-    // Random tapes repeat nothing long enough to be worth a loop.
+    // Too few repetitions for a loop stay straight-line code, and so do random
+    // tapes, which repeat nothing long enough.
+    let (tape, inputs) = repeated_tape(&mut rng, 8, 150);
+    assert_eq!(check_inputs(&tape, &mut rng, 3, inputs).loops(), 0);
     let tape = random_tape(&mut rng, 3 * CHUNK, 100);
     assert_eq!(check(&tape, &mut rng, 2).loops(), 0);
 }
