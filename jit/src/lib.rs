@@ -309,19 +309,24 @@ impl NativeTape {
     }
 }
 
+/// Which input slice an operation reads (y, y', p, relations, d, pre, in the
+/// order of [`Frame`]) and at which index.
+fn input_slot(op: &Op) -> Option<(usize, u32)> {
+    match *op {
+        Op::Y(k) => Some((0, k)),
+        Op::Yp(k) => Some((1, k)),
+        Op::P(k) => Some((2, k)),
+        Op::Rel(k) => Some((3, k)),
+        Op::D(k) => Some((4, k)),
+        Op::Pre(k) => Some((5, k)),
+        _ => None,
+    }
+}
+
 /// One more than the largest index each input kind is read at.
 fn reads(tape: &Tape) -> [usize; 6] {
     let mut reads = [0usize; 6];
-    for op in &tape.ops {
-        let (kind, k) = match *op {
-            Op::Y(k) => (0, k),
-            Op::Yp(k) => (1, k),
-            Op::P(k) => (2, k),
-            Op::Rel(k) => (3, k),
-            Op::D(k) => (4, k),
-            Op::Pre(k) => (5, k),
-            _ => continue,
-        };
+    for (kind, k) in tape.ops.iter().filter_map(input_slot) {
         reads[kind] = reads[kind].max(k as usize + 1);
     }
     reads
@@ -805,13 +810,7 @@ impl Context {
         let (kind, k) = match *op {
             Op::Time => return self.t,
             Op::Const(c) => return b.ins().f64const(c),
-            Op::Y(k) => (0, k),
-            Op::Yp(k) => (1, k),
-            Op::P(k) => (2, k),
-            Op::Rel(k) => (3, k),
-            Op::D(k) => (4, k),
-            Op::Pre(k) => (5, k),
-            _ => unreachable!("not an input read: {op:?}"),
+            _ => input_slot(op).unwrap_or_else(|| unreachable!("not an input read: {op:?}")),
         };
         let size = if kind == 3 { 1 } else { 8 };
         let base = match moved {
