@@ -32,15 +32,35 @@ const MAX_DEPTH: usize = 256;
 /// Parses one file. Syntax errors stop at the first; errors found while lowering
 /// (unknown units, misplaced `reinit`, ...) are all reported.
 pub fn parse_file(file: FileId, text: &str) -> Result<File, Diagnostics> {
-    let mut pairs = EhamParser::parse(Rule::file, text).map_err(|e| Diagnostics::from(syntax_error(file, text, &e)))?;
     let mut lower = Lower {
         file,
+        text,
+        pos: 0,
+        offset: 0,
         diags: Diagnostics::new(),
         depth: 0,
         too_deep: false,
     };
-    let items = pairs.next().map(|f| lower.items(f)).unwrap_or_default();
-    lower.diags.into_result(File { items })
+    match lower.items() {
+        Some(items) => lower.diags.into_result(File { items }),
+        None => Err(Diagnostics::from(file_syntax_error(file, text, lower.pos))),
+    }
+}
+
+/// The syntax error of a file the statement-by-statement parse stopped in, as the
+/// `file` rule reports it. Should that rule accept the file (the pieces and the rule
+/// disagree, a bug), the error is the line where the pieces stopped.
+fn file_syntax_error(file: FileId, text: &str, stopped_at: usize) -> Diagnostic {
+    match EhamParser::parse(Rule::file, text) {
+        Err(e) => syntax_error(file, text, &e),
+        Ok(_) => {
+            let found = found_at(text, stopped_at);
+            Diagnostic::error(SYNTAX, format!("unexpected {}", found.describe)).at(
+                Span::new(file, stopped_at, stopped_at + found.len),
+                "the parser stopped here although the grammar accepts the file (a bug in ehac)",
+            )
+        }
+    }
 }
 
 // ------------------------------------------------------------------ pair helpers
@@ -97,9 +117,15 @@ fn doc_text(pair: &P<'_>) -> String {
 
 // ------------------------------------------------------------------ lowering
 
-/// Lowers pairs of one file, collecting the diagnostics that the grammar cannot give.
-struct Lower {
+/// Parses one file piece by piece (the `SOI` rules of the grammar) and lowers each
+/// piece's pairs, collecting the diagnostics that the grammar cannot give.
+struct Lower<'t> {
     file: FileId,
+    text: &'t str,
+    /// Where the next piece starts.
+    pos: usize,
+    /// Where the piece being lowered starts: its pairs' positions are relative to it.
+    offset: usize,
     diags: Diagnostics,
     /// Current expression nesting, see [`MAX_DEPTH`].
     depth: usize,
@@ -130,18 +156,28 @@ struct Seen {
     experiment: Option<Span>,
 }
 
-impl Lower {
+impl<'t> Lower<'t> {
+    /// Parses `rule` (one of the `SOI` pieces) where the previous piece ended and
+    /// moves past it; `None` where it does not match, leaving the position.
+    fn next(&mut self, rule: Rule) -> Option<P<'t>> {
+        let rest = &self.text[self.pos..];
+        let piece = EhamParser::parse(rule, rest).ok()?.next().expect(GRAMMAR);
+        self.offset = self.pos;
+        self.pos += piece.as_span().end();
+        Some(piece)
+    }
+
     /// The span of a pair without the blanks, comments and line ends that pest's
     /// implicit whitespace leaves at its end: it ends where its last token ends.
     fn span(&self, pair: &P<'_>) -> Span {
         let start = pair.as_span().start();
         let mut end = pair.as_span().end();
         let mut last = pair.clone();
-        while let Some(child) = last.into_inner().filter(|c| c.as_rule() != Rule::eol).last() {
+        while let Some(child) = last.into_inner().rev().find(|c| c.as_rule() != Rule::eol) {
             end = child.as_span().end();
             last = child;
         }
-        Span::new(self.file, start, end)
+        Span::new(self.file, self.offset + start, self.offset + end)
     }
 
     fn error(&mut self, message: impl Into<String>, span: Span, label: impl Into<String>) {
@@ -163,16 +199,20 @@ impl Lower {
         }
     }
 
-    fn items(&mut self, file: P<'_>) -> Vec<Item> {
+    /// `file`: items separated by line ends, blank lines around them.
+    fn items(&mut self) -> Option<Vec<Item>> {
         let mut items = Vec::new();
-        for item in file.into_inner().filter(|p| p.as_rule() == Rule::item) {
-            let decl = item.into_inner().next().expect(GRAMMAR);
-            items.push(match decl.as_rule() {
-                Rule::domain_decl => Item::Domain(self.domain(decl)),
-                _ => Item::Component(self.component(decl)),
+        self.next(Rule::file_start)?;
+        while self.next(Rule::file_end).is_none() {
+            if !items.is_empty() {
+                self.next(Rule::item_gap)?;
+            }
+            items.push(match self.next(Rule::domain_item) {
+                Some(domain) => Item::Domain(self.domain(kids(domain).next().expect(GRAMMAR))),
+                None => Item::Component(self.component()?),
             });
         }
-        items
+        Some(items)
     }
 
     // -------------------------------------------------------------- domains
@@ -237,43 +277,36 @@ impl Lower {
 
     // -------------------------------------------------------------- components
 
-    fn component(&mut self, pair: P<'_>) -> ComponentDecl {
-        let span = self.span(&pair);
-        let mut kids = kids(pair);
-        let kind = match kids.next().map(|k| k.as_rule()) {
-            Some(Rule::kw_model) => ComponentKind::Model,
-            _ => ComponentKind::Component,
+    /// `component_decl`: the head line, declarations, sections, `end`.
+    fn component(&mut self) -> Option<ComponentDecl> {
+        let mut head = kids(self.next(Rule::component_head)?);
+        let keyword = head.next().expect(GRAMMAR);
+        let (kind, word) = match keyword.as_rule() {
+            Rule::kw_model => (ComponentKind::Model, "model"),
+            _ => (ComponentKind::Component, "component"),
         };
-        let name = self.ident(kids.next().expect(GRAMMAR));
+        let start = self.span(&keyword);
+        let name = self.ident(head.next().expect(GRAMMAR));
         let mut c = ComponentDecl {
             kind,
             name,
-            doc: None,
+            doc: head.next().map(|doc| doc_text(&doc)),
             extends: Vec::new(),
             elements: Vec::new(),
             equations: Vec::new(),
             initial_equations: Vec::new(),
             connections: Vec::new(),
             experiment: None,
-            span,
+            span: start,
         };
-        let mut seen = Seen::default();
-        for kid in kids {
-            match kid.as_rule() {
-                Rule::doc => c.doc = Some(doc_text(&kid)),
-                Rule::declaration => self.declaration(kid, &mut c),
-                Rule::section => self.section(kid, &mut c, &mut seen),
-                Rule::end_clause => {
-                    let head = match kind {
-                        ComponentKind::Model => "model",
-                        ComponentKind::Component => "component",
-                    };
-                    self.check_end(kid, &c.name, head);
-                }
-                _ => {}
-            }
+        while let Some(line) = self.next(Rule::declaration_line) {
+            self.declaration(kids(line).next().expect(GRAMMAR), &mut c);
         }
-        c
+        self.sections(&mut c);
+        let end = kids(self.next(Rule::component_end)?).next().expect(GRAMMAR);
+        c.span = start.to(self.span(&end));
+        self.check_end(end, &c.name, word);
+        Some(c)
     }
 
     fn declaration(&mut self, pair: P<'_>, c: &mut ComponentDecl) {
@@ -438,16 +471,48 @@ impl Lower {
 
     // -------------------------------------------------------------- sections
 
-    fn section(&mut self, pair: P<'_>, c: &mut ComponentDecl, seen: &mut Seen) {
-        let section = pair.into_inner().next().expect(GRAMMAR);
-        let rule = section.as_rule();
-        let head = self.section_head(&section);
-        let (slot, name) = match rule {
-            Rule::equations_section => (&mut seen.equations, "equations"),
-            Rule::initial_section => (&mut seen.initial, "initial equations"),
-            Rule::connections_section => (&mut seen.connections, "connections"),
-            _ => (&mut seen.experiment, "experiment"),
-        };
+    /// `section*`, each kind at most once.
+    fn sections(&mut self, c: &mut ComponentDecl) {
+        let mut seen = Seen::default();
+        loop {
+            if let Some(head) = self.next(Rule::section_head) {
+                let span = self.section_head(&head);
+                match kids(head).next().map(|k| k.as_rule()) {
+                    Some(Rule::kw_equations) => {
+                        self.note_section(&mut seen.equations, "equations", span);
+                        while let Some(line) = self.next(Rule::equation_line) {
+                            let equation = self.equation(kids(line).next().expect(GRAMMAR), false);
+                            c.equations.push(equation);
+                        }
+                    }
+                    Some(Rule::kw_initial) => {
+                        self.note_section(&mut seen.initial, "initial equations", span);
+                        while let Some(line) = self.next(Rule::equation_line) {
+                            let equation = self.equation(kids(line).next().expect(GRAMMAR), false);
+                            c.initial_equations.push(equation);
+                        }
+                    }
+                    _ => {
+                        self.note_section(&mut seen.connections, "connections", span);
+                        while let Some(line) = self.next(Rule::connect_line) {
+                            let connect = self.connect(kids(line).next().expect(GRAMMAR));
+                            c.connections.push(connect);
+                        }
+                    }
+                }
+            } else if let Some(item) = self.next(Rule::experiment_item) {
+                let section = kids(item).next().expect(GRAMMAR);
+                let span = self.section_head(&section);
+                self.note_section(&mut seen.experiment, "experiment", span);
+                c.experiment = Some(self.experiment(section));
+            } else {
+                return;
+            }
+        }
+    }
+
+    /// Records a section's head, reporting a second section of the same kind.
+    fn note_section(&mut self, slot: &mut Option<Span>, name: &str, head: Span) {
         if let Some(first) = *slot {
             let d = Diagnostic::error(SYNTAX, format!("duplicate `{name}` section"))
                 .at(head, "second section")
@@ -456,26 +521,6 @@ impl Lower {
             self.diags.push(d);
         }
         *slot = Some(head);
-        match rule {
-            Rule::equations_section => {
-                let eqs = self.equations(section, false);
-                c.equations.extend(eqs);
-            }
-            Rule::initial_section => {
-                let eqs = self.equations(section, false);
-                c.initial_equations.extend(eqs);
-            }
-            Rule::connections_section => {
-                for stmt in kids(section).filter(|p| p.as_rule() == Rule::connect_stmt) {
-                    let connect = self.connect(stmt);
-                    c.connections.push(connect);
-                }
-            }
-            _ => {
-                let experiment = self.experiment(section);
-                c.experiment = Some(experiment);
-            }
-        }
     }
 
     /// The keywords that open a section: `initial equations`, `connections`, ...
@@ -1126,5 +1171,105 @@ fn syntax_error(file: FileId, text: &str, err: &PestError<Rule>) -> Diagnostic {
         ErrorVariant::CustomError { message } => Diagnostic::error(SYNTAX, "the input is nested too deeply to parse")
             .at(span, "while parsing this")
             .with_note(format!("the parser stopped: {message}")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Whether the statement-by-statement parse reads the whole of `text`.
+    fn pieces_accept(text: &str) -> bool {
+        let mut lower = Lower {
+            file: FileId(0),
+            text,
+            pos: 0,
+            offset: 0,
+            diags: Diagnostics::new(),
+            depth: 0,
+            too_deep: false,
+        };
+        lower.items().is_some()
+    }
+
+    fn assert_agree(text: &str) {
+        let whole = EhamParser::parse(Rule::file, text).is_ok();
+        assert_eq!(pieces_accept(text), whole, "the `file` rule says {whole} for {text:?}");
+    }
+
+    const VALID: [&str; 2] = [
+        include_str!("../tests/data/reference.eham"),
+        include_str!("../tests/data/bouncing.eham"),
+    ];
+
+    #[test]
+    fn the_pieces_accept_every_prefix_the_file_rule_accepts() {
+        for src in VALID {
+            assert!(pieces_accept(src));
+            for (i, _) in src.char_indices() {
+                assert_agree(&src[..i]);
+            }
+        }
+    }
+
+    /// Two pieces on one line, where the grammar wants a line end between them.
+    #[test]
+    fn the_pieces_need_the_line_ends_the_file_rule_needs() {
+        let cases = [
+            "component A\nend component B\nend\n",
+            "domain D\nend domain E\nend\n",
+            "component A extends B\nend\n",
+            "component A \"doc\" p = B()\nend\n",
+            "component A\np = B() q = C()\nend\n",
+            "component A\np = B() equations\nend\n",
+            "component A\nequations x = 1\nend\n",
+            "component A\nequations\nx = 1 y = 2\nend\n",
+            "component A\nequations\nx = 1 end\n",
+            "component A\ninitial\nequations\nend\n",
+            "component A\nconnections connect(a, b)\nend\n",
+            "component A\nconnections\nconnect(a, b) connect(c, d)\nend\n",
+            "model M\nexperiment stop = 1 end\n",
+            "model M\nexperiment\nstop = 1\nend",
+            "component A\nend\n\n// c\n\ncomponent B\nend",
+        ];
+        for case in cases {
+            assert_agree(case);
+        }
+    }
+
+    /// Each line dropped, doubled or moved one down, and tokens put before it, after
+    /// it and on a line of their own: edits around the places where one piece ends
+    /// and the next begins.
+    #[test]
+    fn the_pieces_agree_with_the_file_rule_on_edited_files() {
+        let tokens = [
+            "", "end", "end X", "equations", "initial equations", "connections", "experiment", "x = 1",
+            "connect(a.p, b.n)", "parameter p = 1", "component C", "model M", "domain D", "\"doc\"", "// c",
+            "/* c */", "(", ")", ",", "+", "when x > 0 then", "stop = 1",
+        ];
+        for src in VALID {
+            let lines: Vec<&str> = src.lines().collect();
+            let edit = |at: usize, replacement: &[&str]| {
+                let mut edited = lines[..at].to_vec();
+                edited.extend_from_slice(replacement);
+                edited.extend_from_slice(&lines[(at + 1).min(lines.len())..]);
+                assert_agree(&edited.join("\n"));
+            };
+            for (i, line) in lines.iter().enumerate() {
+                edit(i, &[]);
+                edit(i, &[line, line]);
+                if let Some(next) = lines.get(i + 1) {
+                    let mut moved = lines.clone();
+                    moved.swap(i, i + 1);
+                    assert_agree(&moved.join("\n"));
+                    let _ = next;
+                }
+                for token in tokens {
+                    edit(i, &[&format!("{line} {token}")]);
+                    edit(i, &[&format!("{token} {line}")]);
+                    edit(i, &[token, line]);
+                }
+            }
+        }
     }
 }
