@@ -103,6 +103,7 @@ pub fn run_text(name: &str, text: &str, lib: Option<&Path>, r: &mut Report) -> R
     r.set("parse", t_parse);
     let (t_flatten, flat) = time(|| flatten::flatten(&library, &model));
     let flat = flat.map_err(|d| render(&d, &sources))?;
+    drop(library); // as `ehac_compiler::compile` does
     r.set("flatten", t_flatten);
     r.set("flat_equations", flat.equations.len());
     r.set("flat_variables", flat.vars.len());

@@ -98,18 +98,18 @@ pub struct Model {
 impl Model {
     pub fn compile_file(path: &Path, options: &CompileOptions) -> Result<Model, Error> {
         let (sources, library, name) = loader::load_file(path, options)?;
-        Self::compile_loaded(sources, &library, &name, options)
+        Self::compile_loaded(sources, library, &name, options)
     }
 
     /// Compiles model source given as text; `name` is the file name shown in messages.
     pub fn compile_str(name: &str, text: &str, options: &CompileOptions) -> Result<Model, Error> {
         let (sources, library, model) = loader::load_text(name, text, options)?;
-        Self::compile_loaded(sources, &library, &model, options)
+        Self::compile_loaded(sources, library, &model, options)
     }
 
     fn compile_loaded(
         sources: SourceMap,
-        library: &ehac_compiler::Library,
+        library: ehac_compiler::Library,
         name: &str,
         options: &CompileOptions,
     ) -> Result<Model, Error> {

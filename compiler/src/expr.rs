@@ -3,7 +3,10 @@
 //! elimination for free), simplifying constructors, symbolic differentiation with
 //! respect to a variable or to time, and a reference evaluator.
 
-use rustc_hash::FxHashMap as HashMap;
+use std::hash::BuildHasher;
+
+use hashbrown::HashTable;
+use rustc_hash::{FxBuildHasher, FxHashMap as HashMap};
 
 /// A continuous or discrete unknown of the flat model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -171,7 +174,11 @@ pub trait EvalContext {
 #[derive(Clone, Debug, Default)]
 pub struct ExprPool {
     nodes: Vec<Node>,
-    index: HashMap<Node, ExprId>,
+    /// Hash-consing: the id of every node, hashed by the node itself, so that a node
+    /// is stored once (in `nodes`) and the index takes 4 bytes per node. A large
+    /// model has millions of nodes, and a map from node to id was a third of their
+    /// memory.
+    index: HashTable<ExprId>,
     relations: Vec<Relation>,
     relation_index: HashMap<(CmpOp, ExprId, ExprId), RelationId>,
     /// The relation as first written, before substitutions rebuilt it.
@@ -225,7 +232,17 @@ impl ExprPool {
 
     fn intern(&mut self, node: Node) -> ExprId {
         let next = ExprId(self.nodes.len() as u32);
-        let id = *self.index.entry(node).or_insert(next);
+        let nodes = &self.nodes;
+        let node_of = |id: &ExprId| &nodes[id.0 as usize];
+        let id = *self
+            .index
+            .entry(
+                FxBuildHasher.hash_one(node),
+                |id| *node_of(id) == node,
+                |id| FxBuildHasher.hash_one(node_of(id)),
+            )
+            .or_insert(next)
+            .get();
         if id == next {
             self.nodes.push(node);
         }

@@ -3,6 +3,8 @@
 //! Connections are already equations here. This is the stable contract between the
 //! front end and the structural stages.
 
+use std::sync::Arc;
+
 use ehac_dsl::units::Dim;
 use ehac_dsl::Span;
 
@@ -39,8 +41,9 @@ pub struct FlatEquation {
     /// The equation as `residual = 0` (left side minus right side).
     pub residual: ExprId,
     pub span: Span,
-    /// Dotted path of the component instance the equation came from (`""` = top).
-    pub origin: String,
+    /// Dotted path of the component instance the equation came from (`""` = top),
+    /// shared by the equations of one instance.
+    pub origin: Arc<str>,
 }
 
 /// Solver settings from the model's `experiment` section, in SI units.

@@ -6,6 +6,8 @@
 //! that the second can lower expressions that refer to anything in scope, declared
 //! before or after.
 
+use std::sync::Arc;
+
 use rustc_hash::FxHashMap as HashMap;
 
 use ehac_dsl::ast::{
@@ -94,20 +96,24 @@ struct TableFn {
 struct Instance<'a> {
     /// Dotted path with a trailing dot (`"motor.r."`), empty for the top.
     prefix: String,
+    /// The path without the dot, as its equations name their origin.
+    origin: Arc<str>,
     decl: &'a ComponentDecl,
     parent: Option<InstId>,
     span: Span,
-    members: HashMap<String, Member>,
+    /// Names are borrowed from the declarations, so 200 000 instances do not each
+    /// allocate their member names.
+    members: HashMap<&'a str, Member>,
     /// Member names in declaration order, for deterministic iteration.
-    order: Vec<String>,
+    order: Vec<&'a str>,
     equations: usize,
 }
 
-struct NodeInst {
+struct NodeInst<'a> {
     owner: InstId,
     across: Vec<VarId>,
     through: Vec<VarId>,
-    domain: String,
+    domain: &'a str,
     span: Span,
 }
 
@@ -194,7 +200,7 @@ struct Flattener<'a> {
     when_assigned: Vec<bool>,
     relation_spans: Vec<(RelationId, Span)>,
     instances: Vec<Instance<'a>>,
-    nodes: Vec<NodeInst>,
+    nodes: Vec<NodeInst<'a>>,
     table_fns: Vec<TableFn>,
     unconnected_inputs: Vec<VarId>,
     /// Tables already built, by declaration, shared by every instance.
@@ -301,6 +307,7 @@ impl<'a> Flattener<'a> {
     ) -> InstId {
         let id = InstId(self.instances.len() as u32);
         self.instances.push(Instance {
+            origin: prefix.trim_end_matches('.').into(),
             prefix,
             decl,
             parent,
@@ -377,9 +384,9 @@ impl<'a> Flattener<'a> {
         }
     }
 
-    fn declare(&mut self, id: InstId, name: &str, span: Span, member: Member) {
+    fn declare(&mut self, id: InstId, name: &'a str, span: Span, member: Member) {
         let inst = self.inst_mut(id);
-        if inst.members.insert(name.to_string(), member).is_some() {
+        if inst.members.insert(name, member).is_some() {
             self.diags.push(
                 Diagnostic::error(
                     "E0204",
@@ -389,7 +396,7 @@ impl<'a> Flattener<'a> {
             );
             return;
         }
-        inst.order.push(name.to_string());
+        inst.order.push(name);
     }
 
     /// Modifiers aimed at element `name`, outer ones first; marks them used.
@@ -484,7 +491,7 @@ impl<'a> Flattener<'a> {
                     owner: id,
                     across,
                     through,
-                    domain: domain.name.name.clone(),
+                    domain: &domain.name.name,
                     span: n.name.span,
                 });
                 self.declare(id, &n.name.name, n.name.span, Member::Node(node));
@@ -825,7 +832,7 @@ impl<'a> Flattener<'a> {
                     _ => {}
                 }
                 let residual = self.pool.sub(l, r);
-                let origin = self.inst(scope).prefix.trim_end_matches('.').to_string();
+                let origin = self.inst(scope).origin.clone();
                 let flat = FlatEquation {
                     residual,
                     span: eq.span,
@@ -1398,7 +1405,7 @@ impl<'a> Flattener<'a> {
         let parts = &path.parts;
         for (i, part) in parts.iter().enumerate() {
             let last = i + 1 == parts.len();
-            let member = self.inst(cur).members.get(&part.name).copied();
+            let member = self.inst(cur).members.get(part.name.as_str()).copied();
             match member {
                 None if i == 0 && last && part.name == "time" => {
                     if ctx.params_only {
@@ -1582,7 +1589,7 @@ impl<'a> Flattener<'a> {
             let Some((span, scope)) = spans[members[0]] else {
                 continue;
             };
-            let origin = self.inst(scope).prefix.trim_end_matches('.').to_string();
+            let origin = self.inst(scope).origin.clone();
             let first = &self.nodes[members[0] / 2];
             let first_across = first.across.clone();
             let n_through = first.through.len();
@@ -1620,10 +1627,7 @@ impl<'a> Flattener<'a> {
                 continue;
             }
             let scope = self.instances[node.owner.0 as usize].parent.unwrap_or(node.owner);
-            let origin = self.instances[node.owner.0 as usize]
-                .prefix
-                .trim_end_matches('.')
-                .to_string();
+            let origin = self.instances[node.owner.0 as usize].origin.clone();
             for &t in &node.through {
                 let residual = self.pool.var(t);
                 self.equations.push(FlatEquation {
@@ -1665,7 +1669,7 @@ impl<'a> Flattener<'a> {
                 continue;
             }
             let driver = self.pool.var(VarId((drivers[0] / 2) as u32));
-            let origin = self.inst(scope).prefix.trim_end_matches('.').to_string();
+            let origin = self.inst(scope).origin.clone();
             for &k in members.iter().filter(|&&k| k != drivers[0]) {
                 let sink = self.pool.var(VarId((k / 2) as u32));
                 let residual = self.pool.sub(sink, driver);

@@ -24,9 +24,11 @@ pub use flat::{Experiment, FlatModel};
 pub use library::Library;
 pub use lower::CompiledModel;
 
-/// Every stage from the library to a compiled model.
-pub fn compile(library: &Library, model: &str) -> Result<CompiledModel, Diagnostics> {
-    let flat = flatten::flatten(library, model)?;
+/// Every stage from the library to a compiled model. The library is dropped once
+/// flattened: the later stages need only the flat model, and reuse its memory.
+pub fn compile(library: Library, model: &str) -> Result<CompiledModel, Diagnostics> {
+    let flat = flatten::flatten(&library, model)?;
+    drop(library);
     let simplified = alias::eliminate(flat);
     let structured = structure::analyze(simplified)?;
     lower::lower(structured)

@@ -603,7 +603,7 @@ fn report(s: &Structured, column_names: &[String]) -> StructureReport {
         differentiated: s
             .differentiated()
             .into_iter()
-            .map(|(e, times)| (s.equations[e].span, s.equations[e].origin.clone(), times))
+            .map(|(e, times)| (s.equations[e].span, s.equations[e].origin.to_string(), times))
             .collect(),
         dummy_derivatives: s.dummies().map(|v| v.name.clone()).collect(),
         blocks: s.blocks.len(),

@@ -8,6 +8,8 @@
 //! is then an ordinary algebraic unknown. A variable with an intact link to its
 //! derivative is a state: IDA integrates it, and its derivative is IDA's `y'`.
 
+use std::sync::Arc;
+
 use rustc_hash::FxHashMap as HashMap;
 
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
@@ -43,7 +45,7 @@ pub struct SVar {
 pub struct SEquation {
     pub residual: ExprId,
     pub span: Span,
-    pub origin: String,
+    pub origin: Arc<str>,
     /// How often the source equation was differentiated to get this one.
     pub order: u32,
     /// The equation this one is the time derivative of.
@@ -503,7 +505,7 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
             equations.push(SEquation {
                 residual,
                 span,
-                origin: vars[x as usize].name.clone(),
+                origin: vars[x as usize].name.as_str().into(),
                 order: 0,
                 derived_from: None,
                 link: true,
@@ -664,7 +666,7 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
         equations.push(SEquation {
             residual,
             span,
-            origin: String::new(),
+            origin: "".into(),
             order: 0,
             derived_from: None,
             link: true,

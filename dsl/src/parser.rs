@@ -1243,9 +1243,28 @@ mod tests {
     #[test]
     fn the_pieces_agree_with_the_file_rule_on_edited_files() {
         let tokens = [
-            "", "end", "end X", "equations", "initial equations", "connections", "experiment", "x = 1",
-            "connect(a.p, b.n)", "parameter p = 1", "component C", "model M", "domain D", "\"doc\"", "// c",
-            "/* c */", "(", ")", ",", "+", "when x > 0 then", "stop = 1",
+            "",
+            "end",
+            "end X",
+            "equations",
+            "initial equations",
+            "connections",
+            "experiment",
+            "x = 1",
+            "connect(a.p, b.n)",
+            "parameter p = 1",
+            "component C",
+            "model M",
+            "domain D",
+            "\"doc\"",
+            "// c",
+            "/* c */",
+            "(",
+            ")",
+            ",",
+            "+",
+            "when x > 0 then",
+            "stop = 1",
         ];
         for src in VALID {
             let lines: Vec<&str> = src.lines().collect();
