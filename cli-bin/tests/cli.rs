@@ -130,6 +130,20 @@ fn unknown_component() {
 }
 
 #[test]
+fn a_component_containing_itself_is_an_error_not_a_stack_overflow() {
+    let out = check(
+        "cycle",
+        "component A\n  b = B()\nend\ncomponent B\n  a = A()\nend\nmodel Bad\n  a = A()\nend\n",
+    );
+    assert_located(&out, "E0213", "bad.eham:5:7");
+    assert!(
+        out.stderr.contains("`A` contains an instance of itself"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
 fn unknown_node() {
     let out = check(
         "node",

@@ -375,6 +375,18 @@ impl<'a> Flattener<'a> {
         id
     }
 
+    /// Whether instance `id` or one of its ancestors is an instance of `decl`.
+    fn is_inside(&self, id: InstId, decl: &ComponentDecl) -> bool {
+        let mut at = Some(id);
+        while let Some(inst) = at.map(|i| self.inst(i)) {
+            if std::ptr::eq(inst.decl, decl) {
+                return true;
+            }
+            at = inst.parent;
+        }
+        false
+    }
+
     fn member_help(&self, id: InstId) -> String {
         let names = &self.inst(id).order;
         if names.is_empty() {
@@ -533,6 +545,15 @@ impl<'a> Flattener<'a> {
                     self.declare(id, name, inst.name.span, Member::Broken);
                     return;
                 };
+                if self.is_inside(id, decl) {
+                    self.diags.push(
+                        Diagnostic::error("E0213", format!("`{}` contains an instance of itself", decl.name.name))
+                            .at(inst.component.span, "instantiated inside itself")
+                            .with_help("a component cannot contain itself, directly or through its parts"),
+                    );
+                    self.declare(id, name, inst.name.span, Member::Broken);
+                    return;
+                }
                 let child = self.instantiate(decl, format!("{prefix}{name}."), Some(id), inst.name.span, child_mods);
                 self.declare(id, name, inst.name.span, Member::Instance(child));
             }
