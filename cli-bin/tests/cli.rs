@@ -144,6 +144,16 @@ fn a_component_containing_itself_is_an_error_not_a_stack_overflow() {
 }
 
 #[test]
+fn a_component_extending_itself_is_an_error() {
+    let out = check(
+        "extends-cycle",
+        "component A\n  extends B\nend\ncomponent B\n  extends A\nend\nmodel Bad\n  a = A()\nend\n",
+    );
+    assert_located(&out, "E0212", "bad.eham:5:11");
+    assert!(out.stderr.contains("extends itself"), "{}", out.stderr);
+}
+
+#[test]
 fn unknown_node() {
     let out = check(
         "node",

@@ -31,6 +31,7 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
         return Err(d.into());
     };
     let mut f = Flattener::new(library);
+    f.reserve(Census::of(library, decl, &mut HashMap::default(), &mut Vec::new()));
     let top = f.instantiate(decl, String::new(), None, decl.name.span, Vec::new());
     f.run_jobs();
     f.connect_all();
@@ -210,6 +211,82 @@ struct Flattener<'a> {
     diags: Diagnostics,
 }
 
+/// The size of a component's instance tree, counted on the declarations before
+/// instantiating, so that the flat arrays are allocated once at their final size:
+/// growing them by doubling was a tenth of flattening a 100 000-stage ladder.
+#[derive(Clone, Copy, Default)]
+struct Census {
+    instances: usize,
+    params: usize,
+    vars: usize,
+    nodes: usize,
+    /// Equations and connections as written, one job each.
+    statements: usize,
+}
+
+impl Census {
+    /// `open` holds the declarations being counted: a component that contains
+    /// itself counts once (instantiating it reports the cycle).
+    fn of<'l>(
+        library: &'l Library,
+        decl: &'l ComponentDecl,
+        memo: &mut HashMap<*const ComponentDecl, Census>,
+        open: &mut Vec<*const ComponentDecl>,
+    ) -> Census {
+        let key: *const ComponentDecl = decl;
+        if let Some(&known) = memo.get(&key) {
+            return known;
+        }
+        if open.contains(&key) {
+            return Census::default();
+        }
+        open.push(key);
+        let mut c = Census {
+            instances: 1,
+            statements: decl.equations.len() + decl.initial_equations.len() + decl.connections.len(),
+            ..Census::default()
+        };
+        let bases = decl.extends.iter().filter_map(|e| library.component(&e.base.name));
+        for base in bases {
+            // A base adds its parts and elements, not an instance of its own.
+            let b = Census::of(library, base, memo, open);
+            c.add(Census {
+                instances: b.instances.saturating_sub(1),
+                ..b
+            });
+        }
+        for element in &decl.elements {
+            match element {
+                Element::Parameter(_) => c.params += 1,
+                Element::Variable(_) | Element::Port(_) => c.vars += 1,
+                Element::Node(n) => {
+                    c.nodes += 1;
+                    c.vars += library
+                        .domain(&n.domain.name)
+                        .map_or(0, |d| d.across.len() + d.through.len());
+                }
+                Element::Instance(i) => {
+                    if let Some(child) = library.component(&i.component.name) {
+                        c.add(Census::of(library, child, memo, open));
+                    }
+                }
+                Element::Table(_) => {}
+            }
+        }
+        open.pop();
+        memo.insert(key, c);
+        c
+    }
+
+    fn add(&mut self, other: Census) {
+        self.instances += other.instances;
+        self.params += other.params;
+        self.vars += other.vars;
+        self.nodes += other.nodes;
+        self.statements += other.statements;
+    }
+}
+
 /// Parts of a component gathered through its `extends` chain, bases first.
 #[derive(Default)]
 struct Parts<'a> {
@@ -241,6 +318,16 @@ impl<'a> Flattener<'a> {
             connects: Vec::new(),
             diags: Diagnostics::new(),
         }
+    }
+
+    fn reserve(&mut self, c: Census) {
+        self.instances.reserve(c.instances);
+        self.params.reserve(c.params);
+        self.vars.reserve(c.vars);
+        self.nodes.reserve(c.nodes);
+        self.jobs.reserve(c.statements + c.params);
+        // A balanced model has an equation per variable.
+        self.equations.reserve(c.vars);
     }
 
     fn inst(&self, id: InstId) -> &Instance<'a> {
