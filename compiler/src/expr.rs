@@ -179,6 +179,9 @@ pub struct ExprPool {
     /// model has millions of nodes, and a map from node to id was a third of their
     /// memory.
     index: HashTable<ExprId>,
+    /// The `Var` node of each variable that has one: variables are the most
+    /// frequent lookup, and this one needs no hashing.
+    var_nodes: Vec<Option<ExprId>>,
     relations: Vec<Relation>,
     relation_index: HashMap<(CmpOp, ExprId, ExprId), RelationId>,
     /// The relation as first written, before substitutions rebuilt it.
@@ -271,7 +274,16 @@ impl ExprPool {
     }
 
     pub fn var(&mut self, v: VarId) -> ExprId {
-        self.intern(Node::Var(v))
+        let i = v.0 as usize;
+        if let Some(&Some(id)) = self.var_nodes.get(i) {
+            return id;
+        }
+        let id = self.intern(Node::Var(v));
+        if self.var_nodes.len() <= i {
+            self.var_nodes.resize(i + 1, None);
+        }
+        self.var_nodes[i] = Some(id);
+        id
     }
 
     pub fn der(&mut self, v: VarId) -> ExprId {
