@@ -102,12 +102,56 @@ struct Instance<'a> {
     decl: &'a ComponentDecl,
     parent: Option<InstId>,
     span: Span,
-    /// Names are borrowed from the declarations, so 200 000 instances do not each
-    /// allocate their member names.
-    members: HashMap<&'a str, Member>,
-    /// Member names in declaration order, for deterministic iteration.
-    order: Vec<&'a str>,
+    members: Members<'a>,
     equations: usize,
+}
+
+/// An instance's members in declaration order, names borrowed from the
+/// declarations. Found by a scan while there are few, as in most components, and
+/// through a map beyond that (a model of 200 000 parts): a map per instance was a
+/// tenth of the memory of flattening a large model.
+#[derive(Default)]
+struct Members<'a> {
+    list: Vec<(&'a str, Member)>,
+    /// Positions in `list`, built once it outgrows [`Members::FEW`].
+    index: HashMap<&'a str, usize>,
+}
+
+impl<'a> Members<'a> {
+    const FEW: usize = 16;
+
+    fn position(&self, name: &str) -> Option<usize> {
+        if self.list.len() <= Self::FEW {
+            self.list.iter().position(|(n, _)| *n == name)
+        } else {
+            self.index.get(name).copied()
+        }
+    }
+
+    fn get(&self, name: &str) -> Option<Member> {
+        self.position(name).map(|i| self.list[i].1)
+    }
+
+    /// Adds `name`, or gives it the new member and returns `false` if it is taken.
+    fn insert(&mut self, name: &'a str, member: Member) -> bool {
+        if let Some(i) = self.position(name) {
+            self.list[i].1 = member;
+            return false;
+        }
+        self.list.push((name, member));
+        if self.list.len() > Self::FEW {
+            if self.index.is_empty() {
+                self.index = self.list.iter().enumerate().map(|(i, (n, _))| (*n, i)).collect();
+            } else {
+                self.index.insert(name, self.list.len() - 1);
+            }
+        }
+        true
+    }
+
+    fn iter(&self) -> impl Iterator<Item = (&'a str, Member)> + '_ {
+        self.list.iter().copied()
+    }
 }
 
 struct NodeInst<'a> {
@@ -399,8 +443,7 @@ impl<'a> Flattener<'a> {
             decl,
             parent,
             span,
-            members: HashMap::default(),
-            order: Vec::new(),
+            members: Members::default(),
             equations: 0,
         });
         let mut parts = Parts::default();
@@ -475,7 +518,7 @@ impl<'a> Flattener<'a> {
     }
 
     fn member_help(&self, id: InstId) -> String {
-        let names = &self.inst(id).order;
+        let names: Vec<&str> = self.inst(id).members.iter().map(|(name, _)| name).collect();
         if names.is_empty() {
             "it has no elements".to_string()
         } else {
@@ -484,8 +527,7 @@ impl<'a> Flattener<'a> {
     }
 
     fn declare(&mut self, id: InstId, name: &'a str, span: Span, member: Member) {
-        let inst = self.inst_mut(id);
-        if inst.members.insert(name, member).is_some() {
+        if !self.inst_mut(id).members.insert(name, member) {
             self.diags.push(
                 Diagnostic::error(
                     "E0204",
@@ -493,9 +535,7 @@ impl<'a> Flattener<'a> {
                 )
                 .at(span, "declared again here"),
             );
-            return;
         }
-        inst.order.push(name);
     }
 
     /// Modifiers aimed at element `name`, outer ones first; marks them used.
@@ -1349,7 +1389,7 @@ impl<'a> Flattener<'a> {
         if let Some(Member::Broken) = self.inst(scope).members.get(name) {
             return None;
         }
-        if let Some(Member::Table(f)) = self.inst(scope).members.get(name).copied() {
+        if let Some(Member::Table(f)) = self.inst(scope).members.get(name) {
             let n = self.table_fns[f].inputs.len();
             arity(n, self)?;
             let mut lowered = Vec::new();
@@ -1513,7 +1553,7 @@ impl<'a> Flattener<'a> {
         let parts = &path.parts;
         for (i, part) in parts.iter().enumerate() {
             let last = i + 1 == parts.len();
-            let member = self.inst(cur).members.get(part.name.as_str()).copied();
+            let member = self.inst(cur).members.get(part.name.as_str());
             match member {
                 None if i == 0 && last && part.name == "time" => {
                     if ctx.params_only {
@@ -1608,7 +1648,7 @@ impl<'a> Flattener<'a> {
 
     fn resolve_end(&mut self, scope: InstId, path: &Path) -> Option<End> {
         let parts = &path.parts;
-        let lookup = |this: &Self, inst: InstId, name: &str| this.inst(inst).members.get(name).copied();
+        let lookup = |this: &Self, inst: InstId, name: &str| this.inst(inst).members.get(name);
         let (member, side) = match parts.len() {
             1 => (lookup(self, scope, &parts[0].name), Side::Inside),
             2 => match lookup(self, scope, &parts[0].name) {
@@ -1794,8 +1834,8 @@ impl<'a> Flattener<'a> {
         let unconnected: Vec<VarId> = self.instances[1..]
             .iter()
             .flat_map(|inst| {
-                inst.order.iter().filter_map(|name| match inst.members.get(name) {
-                    Some(Member::Var(v, Role::Input)) if spans[2 * v.0 as usize].is_none() => Some(*v),
+                inst.members.iter().filter_map(|(_, member)| match member {
+                    Member::Var(v, Role::Input) if spans[2 * v.0 as usize].is_none() => Some(v),
                     _ => None,
                 })
             })
@@ -1866,8 +1906,8 @@ impl<'a> Flattener<'a> {
         }
         let mut local_unknowns = vec![0usize; self.instances.len()];
         for (i, inst) in self.instances.iter().enumerate() {
-            for name in &inst.order {
-                match inst.members[name] {
+            for (_, member) in inst.members.iter() {
+                match member {
                     Member::Var(_, Role::Local | Role::Output) => local_unknowns[i] += 1,
                     Member::Var(_, Role::Input) => local_unknowns[inst.parent.map_or(i, |p| p.0 as usize)] += 1,
                     Member::Node(n) => {
@@ -1971,5 +2011,32 @@ impl UnionFind {
         if ra != rb {
             self.parent[rb.max(ra)] = rb.min(ra);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Lookups, duplicates and order, below and above the size where the map starts.
+    #[test]
+    fn members_are_found_and_kept_in_order_at_any_size() {
+        let names: Vec<String> = (0..3 * Members::FEW).map(|i| format!("m{i}")).collect();
+        let mut members = Members::default();
+        for (i, name) in names.iter().enumerate() {
+            assert!(members.insert(name, Member::Param(ParamId(i as u32))));
+            assert!(
+                !members.insert(&names[i / 2], Member::Broken),
+                "{} is taken",
+                names[i / 2]
+            );
+            members.insert(&names[i / 2], Member::Param(ParamId((i / 2) as u32)));
+            for (j, known) in names.iter().enumerate().take(i + 1) {
+                assert!(matches!(members.get(known), Some(Member::Param(p)) if p.0 == j as u32));
+            }
+            assert!(members.get("absent").is_none());
+        }
+        let order: Vec<&str> = members.iter().map(|(name, _)| name).collect();
+        assert_eq!(order, names.iter().map(String::as_str).collect::<Vec<_>>());
     }
 }
