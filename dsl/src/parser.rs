@@ -299,8 +299,10 @@ impl<'t> Lower<'t> {
             experiment: None,
             span: start,
         };
-        while let Some(line) = self.next(Rule::declaration_line) {
-            self.declaration(kids(line).next().expect(GRAMMAR), &mut c);
+        while let Some(lines) = self.next(Rule::declaration_lines) {
+            for declaration in kids(lines) {
+                self.declaration(declaration, &mut c);
+            }
         }
         self.sections(&mut c);
         let end = kids(self.next(Rule::component_end)?).next().expect(GRAMMAR);
@@ -458,13 +460,23 @@ impl<'t> Lower<'t> {
     }
 
     fn modifiers(&mut self, pair: P<'_>) -> Vec<Modifier> {
-        let mut out = Vec::new();
-        for m in kids(pair) {
-            let span = self.span(&m);
+        self.each(pair, Rule::modifier, |s, m| {
+            let span = s.span(&m);
             let mut kids = kids(m);
-            let target = self.path(kids.next().expect(GRAMMAR));
-            let value = self.expr(kids.next().expect(GRAMMAR));
-            out.push(Modifier { target, value, span });
+            let target = s.path(kids.next().expect(GRAMMAR));
+            let value = s.expr(kids.next().expect(GRAMMAR));
+            Modifier { target, value, span }
+        })
+    }
+
+    /// The children of `pair` that are `rule`, lowered by `lower`, in a vector of
+    /// exactly their number: a large model has hundreds of thousands of these short
+    /// lists, and pushing leaves most of each one's capacity unused.
+    fn each<T>(&mut self, pair: P<'_>, rule: Rule, mut lower: impl FnMut(&mut Self, P<'_>) -> T) -> Vec<T> {
+        let children = pair.into_inner().filter(|p| p.as_rule() == rule);
+        let mut out = Vec::with_capacity(children.clone().count());
+        for child in children {
+            out.push(lower(self, child));
         }
         out
     }
@@ -480,23 +492,29 @@ impl<'t> Lower<'t> {
                 match kids(head).next().map(|k| k.as_rule()) {
                     Some(Rule::kw_equations) => {
                         self.note_section(&mut seen.equations, "equations", span);
-                        while let Some(line) = self.next(Rule::equation_line) {
-                            let equation = self.equation(kids(line).next().expect(GRAMMAR), false);
-                            c.equations.push(equation);
+                        while let Some(lines) = self.next(Rule::equation_lines) {
+                            for equation in kids(lines) {
+                                let equation = self.equation(equation, false);
+                                c.equations.push(equation);
+                            }
                         }
                     }
                     Some(Rule::kw_initial) => {
                         self.note_section(&mut seen.initial, "initial equations", span);
-                        while let Some(line) = self.next(Rule::equation_line) {
-                            let equation = self.equation(kids(line).next().expect(GRAMMAR), false);
-                            c.initial_equations.push(equation);
+                        while let Some(lines) = self.next(Rule::equation_lines) {
+                            for equation in kids(lines) {
+                                let equation = self.equation(equation, false);
+                                c.initial_equations.push(equation);
+                            }
                         }
                     }
                     _ => {
                         self.note_section(&mut seen.connections, "connections", span);
-                        while let Some(line) = self.next(Rule::connect_line) {
-                            let connect = self.connect(kids(line).next().expect(GRAMMAR));
-                            c.connections.push(connect);
+                        while let Some(lines) = self.next(Rule::connect_lines) {
+                            for connect in kids(lines) {
+                                let connect = self.connect(connect);
+                                c.connections.push(connect);
+                            }
                         }
                     }
                 }
@@ -542,10 +560,7 @@ impl<'t> Lower<'t> {
 
     fn connect(&mut self, pair: P<'_>) -> Connect {
         let span = self.span(&pair);
-        let ends: Vec<Path> = kids(pair)
-            .filter(|p| p.as_rule() == Rule::path)
-            .map(|p| self.path(p))
-            .collect();
+        let ends = self.each(pair, Rule::path, |s, p| s.path(p));
         if ends.len() < 2 {
             self.error("a connection needs at least two ends", span, "only one end");
         }
