@@ -526,8 +526,9 @@ impl ExprPool {
     pub fn postorder(&self, roots: &[ExprId], mut visit: impl FnMut(ExprId)) {
         // A set of the nodes seen, not a flag per arena node: traversals of one
         // equation must cost what the equation is, not what the whole model is.
-        let mut seen = Seen::default();
-        let mut stack: Vec<(ExprId, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
+        let mut seen = Seen::new();
+        let mut stack: Vec<(ExprId, bool)> = Vec::with_capacity(16);
+        stack.extend(roots.iter().rev().map(|&r| (r, false)));
         while let Some((id, expanded)) = stack.pop() {
             if expanded {
                 visit(id);
@@ -543,6 +544,13 @@ impl ExprPool {
                 }
             }
         }
+    }
+
+    /// The nodes reachable from `root`, children before parents.
+    pub fn postorder_list(&self, root: ExprId) -> Vec<ExprId> {
+        let mut order = Vec::with_capacity(16);
+        self.postorder(&[root], |id| order.push(id));
+        order
     }
 
     /// Variables (and `der` variables, flagged `true`) an expression reads, each once,
@@ -577,8 +585,7 @@ impl ExprPool {
         map: &mut dyn FnMut(&mut ExprPool, Node) -> Option<ExprId>,
         memo: &mut impl Memo,
     ) -> ExprId {
-        let mut order = Vec::new();
-        self.postorder(&[root], |id| order.push(id));
+        let order = self.postorder_list(root);
         for id in order {
             if memo.lookup(id).is_some() {
                 continue;
@@ -645,8 +652,7 @@ impl ExprPool {
     /// `d root / d leaf` where `leaf` is a `Var` or `Der` node. Relations and
     /// comparisons are piecewise constant, so their derivative is zero.
     pub fn diff(&mut self, root: ExprId, leaf: Node, memo: &mut HashMap<ExprId, ExprId>) -> ExprId {
-        let mut order = Vec::new();
-        self.postorder(&[root], |id| order.push(id));
+        let order = self.postorder_list(root);
         let zero = self.constant(0.0);
         let one = self.constant(1.0);
         for id in order {
@@ -682,8 +688,7 @@ impl ExprPool {
     /// Total time derivative `d root / dt`: every variable `v` contributes
     /// `d root / d v * dv(v)`, where `dv` names the derivative of `v` as an expression.
     pub fn time_derivative(&mut self, root: ExprId, dv: &mut dyn FnMut(&mut ExprPool, VarId) -> ExprId) -> ExprId {
-        let mut order = Vec::new();
-        self.postorder(&[root], |id| order.push(id));
+        let order = self.postorder_list(root);
         let zero = self.constant(0.0);
         let one = self.constant(1.0);
         let mut memo: HashMap<ExprId, ExprId> = HashMap::default();
@@ -996,7 +1001,6 @@ impl Memo for DenseMemo {
 
 /// The nodes one traversal has seen: a short list searched linearly while the
 /// expression is small, as most equations are, and a hash set beyond that.
-#[derive(Default)]
 struct Seen {
     few: Vec<ExprId>,
     many: rustc_hash::FxHashSet<ExprId>,
@@ -1004,6 +1008,15 @@ struct Seen {
 
 impl Seen {
     const FEW: usize = 32;
+
+    /// The short list at its full length at once: traversals run millions of times
+    /// on a large model, and growing it from empty reallocates it three times.
+    fn new() -> Self {
+        Seen {
+            few: Vec::with_capacity(Self::FEW),
+            many: rustc_hash::FxHashSet::default(),
+        }
+    }
 
     /// `true` if `id` was not seen before.
     fn insert(&mut self, id: ExprId) -> bool {

@@ -259,8 +259,7 @@ impl<'a> TapeBuilder<'a> {
 
     /// Emits `root` and what it reads, returning its register.
     fn lower(&mut self, root: ExprId) -> u32 {
-        let mut order = Vec::new();
-        self.pool.postorder(&[root], |id| order.push(id));
+        let order = self.pool.postorder_list(root);
         for id in order {
             if self.reg.contains_key(&id) || self.params_only.contains(&id) {
                 continue;
