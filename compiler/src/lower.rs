@@ -383,189 +383,203 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         relation: &relation_ids,
     };
 
-    // The tapes IDA runs at every step read parameter-only subexpressions from
-    // slots filled once per run.
-    let mut hoisted = Hoisted::new(s.simplified.flat.params.len() as u32);
-    let mut b = TapeBuilder::hoisting(pool, &leaves, &mut hoisted);
-    for &r in &residuals {
-        b.output(r);
-    }
-    let residual = b.finish();
-
-    let (jacobian, jac_entries) = jacobian_tape(pool, &leaves, &parts, Some(&mut hoisted));
-    let mut col_start = vec![0usize; n + 1];
-    for e in &jac_entries {
-        col_start[e.col as usize + 1] += 1;
-    }
-    for c in 0..n {
-        col_start[c + 1] += col_start[c];
-    }
-    let row_index = jac_entries.iter().map(|e| e.row as usize).collect();
-
-    let mut b = TapeBuilder::hoisting(pool, &leaves, &mut hoisted);
-    let relations = relation_roots
-        .iter()
-        .map(|&(op, time_event, g)| RelationInfo {
-            op,
-            time_event,
-            root: time_event.is_none().then(|| b.output(g)),
-        })
-        .collect();
-    let roots = b.finish();
-    let mut b = TapeBuilder::new(pool, &leaves);
-    for &r in &hoisted.roots {
-        b.output_lifted(r);
-    }
-    let derived = b.finish();
-
-    let mut b = TapeBuilder::new(pool, &leaves);
-    for &r in &output_roots {
-        b.output(r);
-    }
-    let output_tape = b.finish();
-    let outputs = s
-        .simplified
-        .flat
-        .vars
-        .iter()
-        .map(|v| OutputInfo {
-            name: v.name.clone(),
-            dim: v.dim,
-        })
-        .collect();
-
-    let mut b = TapeBuilder::new(pool, &leaves);
-    for &r in &initial_residuals {
-        b.output(r);
-    }
-    let initial = b.finish();
-    let (initial_jac_tape, initial_jac) = jacobian_tape(pool, &leaves, &initial_parts, None);
-
-    let mut clocks: Vec<Clock> = Vec::new();
-    let mut b = TapeBuilder::new(pool, &leaves);
-    let mut whens = Vec::new();
-    for when in branches {
-        let mut out = Vec::new();
-        for pb in when {
-            let trigger = match pb.trigger {
-                crate::flat::Trigger::Sample { start, period } => {
-                    clocks.push(Clock { start, period });
-                    BranchTrigger::Clock(clocks.len() - 1)
-                }
-                crate::flat::Trigger::Condition(c) => BranchTrigger::Condition(b.output(c)),
-            };
-            let mut tb = TapeBuilder::new(pool, &leaves);
-            let mut assigns = Vec::new();
-            for &(v, value) in &pb.assignments {
-                tb.output(value);
-                match s.slot[v.0 as usize] {
-                    Some(Slot::D(k)) => assigns.push(k),
-                    _ => {
-                        return Err(
-                            Diagnostic::error("E0605", "a `when` assigns a variable that is not discrete")
-                                .at(pb.span, "here")
-                                .into(),
-                        )
-                    }
-                }
+    // The tapes of the outputs and of initialization read the pool as the others
+    // do and nothing else of theirs: the second core builds them meanwhile (for
+    // a large model, the output tape alone has a root per flat variable).
+    let mut compiled = std::thread::scope(|scope| -> Result<CompiledModel, Diagnostics> {
+        let side = scope.spawn(|| {
+            let mut b = TapeBuilder::new(pool, &leaves);
+            for &r in &output_roots {
+                b.output(r);
             }
-            let mut reinits = Vec::new();
-            for &(v, sign, value, span) in &pb.reinits {
-                tb.output(value);
-                match s.slot[v.0 as usize] {
-                    Some(Slot::Y(k)) if s.differential[k as usize] => reinits.push((k, sign)),
-                    _ => {
-                        return Err(Diagnostic::error(
-                            "E0605",
-                            format!(
-                                "`reinit` needs a state, and `{}` is not one",
-                                s.simplified.flat.vars[v.0 as usize].name
-                            ),
-                        )
-                        .at(span, "this variable is not integrated (it has no `der`)")
-                        .into())
-                    }
-                }
+            let output_tape = b.finish();
+            let mut b = TapeBuilder::new(pool, &leaves);
+            for &r in &initial_residuals {
+                b.output(r);
             }
-            out.push(Branch {
-                trigger,
-                tape: tb.finish(),
-                assigns,
-                reinits,
-                span: pb.span,
-            });
+            let initial = b.finish();
+            let (initial_jac_tape, initial_jac) = jacobian_tape(pool, &leaves, &initial_parts, None);
+            (output_tape, initial, initial_jac_tape, initial_jac)
+        });
+
+        // The tapes IDA runs at every step read parameter-only subexpressions from
+        // slots filled once per run.
+        let mut hoisted = Hoisted::new(s.simplified.flat.params.len() as u32);
+        let mut b = TapeBuilder::hoisting(pool, &leaves, &mut hoisted);
+        for &r in &residuals {
+            b.output(r);
         }
-        whens.push(out);
-    }
-    let conditions = b.finish();
-    let discrete = s
-        .vars
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| v.discrete)
-        .map(|(i, v)| (v.name.clone(), s.simplified.flat.vars.get(i).and_then(|f| f.start)))
-        .collect();
-    let span_of: HashMap<RelationId, Span> = s.simplified.flat.relation_spans.iter().copied().collect();
-    let relation_spans = relation_list
-        .iter()
-        .map(|&r| span_of.get(&pool.relation_origin(r)).copied())
-        .collect();
+        let residual = b.finish();
 
-    let start = s
-        .columns
-        .iter()
-        .map(|&v| {
-            let flat = s.simplified.flat.vars.get(v.0 as usize);
-            (flat.and_then(|f| f.start), flat.and_then(|f| f.fixed))
+        let (jacobian, jac_entries) = jacobian_tape(pool, &leaves, &parts, Some(&mut hoisted));
+        let mut col_start = vec![0usize; n + 1];
+        for e in &jac_entries {
+            col_start[e.col as usize + 1] += 1;
+        }
+        for c in 0..n {
+            col_start[c + 1] += col_start[c];
+        }
+        let row_index = jac_entries.iter().map(|e| e.row as usize).collect();
+
+        let mut b = TapeBuilder::hoisting(pool, &leaves, &mut hoisted);
+        let relations = relation_roots
+            .iter()
+            .map(|&(op, time_event, g)| RelationInfo {
+                op,
+                time_event,
+                root: time_event.is_none().then(|| b.output(g)),
+            })
+            .collect();
+        let roots = b.finish();
+        let mut b = TapeBuilder::new(pool, &leaves);
+        for &r in &hoisted.roots {
+            b.output_lifted(r);
+        }
+        let derived = b.finish();
+
+        let outputs = s
+            .simplified
+            .flat
+            .vars
+            .iter()
+            .map(|v| OutputInfo {
+                name: v.name.clone(),
+                dim: v.dim,
+            })
+            .collect();
+
+        let mut clocks: Vec<Clock> = Vec::new();
+        let mut b = TapeBuilder::new(pool, &leaves);
+        let mut whens = Vec::new();
+        for when in branches {
+            let mut out = Vec::new();
+            for pb in when {
+                let trigger = match pb.trigger {
+                    crate::flat::Trigger::Sample { start, period } => {
+                        clocks.push(Clock { start, period });
+                        BranchTrigger::Clock(clocks.len() - 1)
+                    }
+                    crate::flat::Trigger::Condition(c) => BranchTrigger::Condition(b.output(c)),
+                };
+                let mut tb = TapeBuilder::new(pool, &leaves);
+                let mut assigns = Vec::new();
+                for &(v, value) in &pb.assignments {
+                    tb.output(value);
+                    match s.slot[v.0 as usize] {
+                        Some(Slot::D(k)) => assigns.push(k),
+                        _ => {
+                            return Err(
+                                Diagnostic::error("E0605", "a `when` assigns a variable that is not discrete")
+                                    .at(pb.span, "here")
+                                    .into(),
+                            )
+                        }
+                    }
+                }
+                let mut reinits = Vec::new();
+                for &(v, sign, value, span) in &pb.reinits {
+                    tb.output(value);
+                    match s.slot[v.0 as usize] {
+                        Some(Slot::Y(k)) if s.differential[k as usize] => reinits.push((k, sign)),
+                        _ => {
+                            return Err(Diagnostic::error(
+                                "E0605",
+                                format!(
+                                    "`reinit` needs a state, and `{}` is not one",
+                                    s.simplified.flat.vars[v.0 as usize].name
+                                ),
+                            )
+                            .at(span, "this variable is not integrated (it has no `der`)")
+                            .into())
+                        }
+                    }
+                }
+                out.push(Branch {
+                    trigger,
+                    tape: tb.finish(),
+                    assigns,
+                    reinits,
+                    span: pb.span,
+                });
+            }
+            whens.push(out);
+        }
+        let conditions = b.finish();
+        let discrete = s
+            .vars
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.discrete)
+            .map(|(i, v)| (v.name.clone(), s.simplified.flat.vars.get(i).and_then(|f| f.start)))
+            .collect();
+        let span_of: HashMap<RelationId, Span> = s.simplified.flat.relation_spans.iter().copied().collect();
+        let relation_spans = relation_list
+            .iter()
+            .map(|&r| span_of.get(&pool.relation_origin(r)).copied())
+            .collect();
+
+        let start = s
+            .columns
+            .iter()
+            .map(|&v| {
+                let flat = s.simplified.flat.vars.get(v.0 as usize);
+                (flat.and_then(|f| f.start), flat.and_then(|f| f.fixed))
+            })
+            .collect();
+        let column_names: Vec<String> = s.columns.iter().map(|&v| s.vars[v.0 as usize].name.clone()).collect();
+        let report = report(&s, &column_names);
+        let warnings = ignored_starts(&s);
+        let (output_tape, initial, initial_jac_tape, initial_jac) =
+            side.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        let params = s
+            .simplified
+            .flat
+            .params
+            .iter()
+            .map(|p| ParamInfo {
+                name: p.name.clone(),
+                dim: p.dim,
+                structural: p.structural,
+                default: p.value,
+                span: p.span,
+            })
+            .collect();
+        Ok(CompiledModel {
+            name: s.simplified.flat.name.clone(),
+            experiment: s.simplified.flat.experiment.clone(),
+            // Moved in below, once nothing borrows it.
+            pool: ExprPool::default(),
+            params,
+            param_order,
+            column_names,
+            differential: s.differential.clone(),
+            start,
+            derived,
+            residual,
+            row_spans,
+            jacobian,
+            jac_entries,
+            col_start,
+            row_index,
+            relations,
+            roots,
+            outputs,
+            output_tape,
+            initial,
+            initial_jac_tape,
+            initial_jac,
+            initial_spans,
+            discrete,
+            clocks,
+            conditions,
+            whens,
+            relation_spans,
+            report,
+            warnings,
         })
-        .collect();
-    let column_names: Vec<String> = s.columns.iter().map(|&v| s.vars[v.0 as usize].name.clone()).collect();
-    let report = report(&s, &column_names);
-    let params = s
-        .simplified
-        .flat
-        .params
-        .iter()
-        .map(|p| ParamInfo {
-            name: p.name.clone(),
-            dim: p.dim,
-            structural: p.structural,
-            default: p.value,
-            span: p.span,
-        })
-        .collect();
-    Ok(CompiledModel {
-        name: s.simplified.flat.name.clone(),
-        experiment: s.simplified.flat.experiment.clone(),
-        pool: s.simplified.flat.pool.clone(),
-        params,
-        param_order,
-        column_names,
-        differential: s.differential.clone(),
-        start,
-        derived,
-        residual,
-        row_spans,
-        jacobian,
-        jac_entries,
-        col_start,
-        row_index,
-        relations,
-        roots,
-        outputs,
-        output_tape,
-        initial,
-        initial_jac_tape,
-        initial_jac,
-        initial_spans,
-        discrete,
-        clocks,
-        conditions,
-        whens,
-        relation_spans,
-        report,
-        warnings: ignored_starts(&s),
-    })
+    })?;
+    compiled.pool = std::mem::take(&mut s.simplified.flat.pool);
+    Ok(compiled)
 }
 
 fn report(s: &Structured, column_names: &[String]) -> StructureReport {
