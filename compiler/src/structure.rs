@@ -750,6 +750,17 @@ fn substitute_explicit_derivatives(
 /// expression and `b` free of `v`. A parameter set to zero in `a` is a degenerate
 /// model and fails at run time.
 fn linear_solution(pool: &mut ExprPool, residual: ExprId, v: VarId) -> Option<ExprId> {
+    // `v - e` or `e - v`, as most equations of a flat model read (`v = p.v - n.v`,
+    // `i = C * der(v)`): the solution is `e` itself, which is what the general way
+    // below gives too, at the cost of a derivative and a substitution.
+    let explicit = match pool.node(residual) {
+        Node::Sub(a, e) if pool.node(a) == Node::Var(v) => Some(e),
+        Node::Sub(e, b) if pool.node(b) == Node::Var(v) => Some(e),
+        _ => None,
+    };
+    if let Some(e) = explicit.filter(|&e| pool.variables(e).iter().all(|&(u, _)| u != v)) {
+        return Some(e);
+    }
     let a = pool.diff(residual, Node::Var(v), &mut HashMap::default());
     if pool.as_const(a).is_some_and(|k| k == 0.0 || !k.is_finite()) || !parameters_only(pool, a) {
         return None;
