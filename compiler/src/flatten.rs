@@ -1679,8 +1679,10 @@ impl<'a> Flattener<'a> {
         let n_nodes = self.nodes.len();
         let mut node_sets = UnionFind::new(2 * n_nodes);
         let mut node_span: Vec<Option<(Span, InstId)>> = vec![None; 2 * n_nodes];
-        let mut signal_sets = UnionFind::new(2 * self.vars.len());
-        let mut signal_span: Vec<Option<(Span, InstId, Role)>> = vec![None; 2 * self.vars.len()];
+        // Two ends per variable, made at the first signal connection: a model of
+        // physical nodes only has none, and a million variables.
+        let n_vars = self.vars.len();
+        let mut signals: Option<(UnionFind, SignalSpans)> = None;
         let connects = std::mem::take(&mut self.connects);
         for &(c, scope) in &connects {
             let ends: Vec<End> = c.ends.iter().filter_map(|p| self.resolve_end(scope, p)).collect();
@@ -1722,14 +1724,34 @@ impl<'a> Flattener<'a> {
                         node_span[k.1] = Some((c.span, scope));
                     }
                     End::Signal(_, _, role) => {
-                        signal_sets.union(first.1, k.1);
-                        signal_span[k.1] = Some((c.span, scope, *role));
+                        let (sets, spans) =
+                            signals.get_or_insert_with(|| (UnionFind::new(2 * n_vars), vec![None; 2 * n_vars]));
+                        sets.union(first.1, k.1);
+                        spans[k.1] = Some((c.span, scope, *role));
                     }
                 }
             }
         }
         self.node_equations(&mut node_sets, &node_span);
-        self.signal_equations(&mut signal_sets, &signal_span);
+        if let Some((sets, spans)) = &mut signals {
+            self.signal_equations(sets, spans);
+        }
+        // Inputs of parts left unconnected must be set by an equation of the parent;
+        // if none does, the balance check names them.
+        let connected = |v: VarId| {
+            signals
+                .as_ref()
+                .is_some_and(|(_, spans)| spans[2 * v.0 as usize].is_some())
+        };
+        self.unconnected_inputs = self.instances[1..]
+            .iter()
+            .flat_map(|inst| {
+                inst.members.iter().filter_map(|(_, member)| match member {
+                    Member::Var(v, Role::Input) if !connected(v) => Some(v),
+                    _ => None,
+                })
+            })
+            .collect();
     }
 
     fn node_equations(&mut self, sets: &mut UnionFind, spans: &[Option<(Span, InstId)>]) {
@@ -1788,7 +1810,7 @@ impl<'a> Flattener<'a> {
         }
     }
 
-    fn signal_equations(&mut self, sets: &mut UnionFind, spans: &[Option<(Span, InstId, Role)>]) {
+    fn signal_equations(&mut self, sets: &mut UnionFind, spans: &SignalSpans) {
         for members in &sets.groups(spans.iter().map(Option::is_some)) {
             let Some((span, scope, _)) = spans[members[0]] else {
                 continue;
@@ -1829,18 +1851,6 @@ impl<'a> Flattener<'a> {
                 self.inst_mut(scope).equations += 1;
             }
         }
-        // Inputs of parts left unconnected must be set by an equation of the parent;
-        // if none does, the balance check names them.
-        let unconnected: Vec<VarId> = self.instances[1..]
-            .iter()
-            .flat_map(|inst| {
-                inst.members.iter().filter_map(|(_, member)| match member {
-                    Member::Var(v, Role::Input) if spans[2 * v.0 as usize].is_none() => Some(v),
-                    _ => None,
-                })
-            })
-            .collect();
-        self.unconnected_inputs = unconnected;
     }
 
     fn experiment(&mut self, decl: &'a ComponentDecl, top: InstId) -> Experiment {
@@ -1969,6 +1979,10 @@ impl<'a> Flattener<'a> {
 }
 
 /// Disjoint sets over `0..n`, for connection sets.
+/// Where each signal end (two per variable: seen from outside, from inside) was
+/// connected, by which instance, and its role there.
+type SignalSpans = Vec<Option<(Span, InstId, Role)>>;
+
 struct UnionFind {
     parent: Vec<usize>,
 }
