@@ -1281,7 +1281,18 @@ mod tests {
             "when x > 0 then",
             "stop = 1",
         ];
-        for src in VALID {
+        // Sections longer than one piece, so edits fall on every place in a piece.
+        let long: String = std::iter::once("model Long".to_string())
+            .chain((1..=20).map(|k| format!("  r{k} = R(x = {k})")))
+            .chain(std::iter::once("equations".to_string()))
+            .chain((1..=20).map(|k| format!("  x{k} = {k}")))
+            .chain(std::iter::once("connections".to_string()))
+            .chain((1..=20).map(|k| format!("  connect(a{k}.p, b{k}.n)")))
+            .chain(std::iter::once("end".to_string()))
+            .collect::<Vec<_>>()
+            .join("\n");
+        for src in VALID.into_iter().chain([long.as_str()]) {
+            assert!(pieces_accept(src));
             let lines: Vec<&str> = src.lines().collect();
             let edit = |at: usize, replacement: &[&str]| {
                 let mut edited = lines[..at].to_vec();
@@ -1292,11 +1303,10 @@ mod tests {
             for (i, line) in lines.iter().enumerate() {
                 edit(i, &[]);
                 edit(i, &[line, line]);
-                if let Some(next) = lines.get(i + 1) {
+                if i + 1 < lines.len() {
                     let mut moved = lines.clone();
                     moved.swap(i, i + 1);
                     assert_agree(&moved.join("\n"));
-                    let _ = next;
                 }
                 for token in tokens {
                     edit(i, &[&format!("{line} {token}")]);
