@@ -492,21 +492,11 @@ impl<'t> Lower<'t> {
                 match kids(head).next().map(|k| k.as_rule()) {
                     Some(Rule::kw_equations) => {
                         self.note_section(&mut seen.equations, "equations", span);
-                        while let Some(lines) = self.next(Rule::equation_lines) {
-                            for equation in kids(lines) {
-                                let equation = self.equation(equation, false);
-                                c.equations.push(equation);
-                            }
-                        }
+                        self.equation_lines(&mut c.equations);
                     }
                     Some(Rule::kw_initial) => {
                         self.note_section(&mut seen.initial, "initial equations", span);
-                        while let Some(lines) = self.next(Rule::equation_lines) {
-                            for equation in kids(lines) {
-                                let equation = self.equation(equation, false);
-                                c.initial_equations.push(equation);
-                            }
-                        }
+                        self.equation_lines(&mut c.initial_equations);
                     }
                     _ => {
                         self.note_section(&mut seen.connections, "connections", span);
@@ -525,6 +515,16 @@ impl<'t> Lower<'t> {
                 c.experiment = Some(self.experiment(section));
             } else {
                 return;
+            }
+        }
+    }
+
+    /// The equations of a section, piece by piece, onto `out`.
+    fn equation_lines(&mut self, out: &mut Vec<Equation>) {
+        while let Some(lines) = self.next(Rule::equation_lines) {
+            for equation in kids(lines) {
+                let equation = self.equation(equation, false);
+                out.push(equation);
             }
         }
     }
