@@ -551,7 +551,6 @@ impl<'a> Flattener<'a> {
     }
 
     fn add_element(&mut self, id: InstId, element: &'a Element, mods: &[PendingMod<'a>], used: &mut [bool]) {
-        let prefix = self.inst(id).prefix.clone();
         match element {
             Element::Parameter(p) => {
                 let name = &p.name.name;
@@ -560,8 +559,9 @@ impl<'a> Flattener<'a> {
                 let param = ParamId(self.params.len() as u32);
                 let nan = self.pool.constant(f64::NAN);
                 let boolean = matches!(&p.ty, Some(TypeRef::Quantity(q)) if q.name == "Boolean");
+                let full = self.full_name(id, name);
                 self.params.push(FlatParam {
-                    name: format!("{prefix}{name}"),
+                    name: full,
                     dim,
                     value: nan,
                     structural: p.structural,
@@ -582,10 +582,13 @@ impl<'a> Flattener<'a> {
                     None => {
                         let at = self.inst(id).span;
                         self.diags.push(
-                            Diagnostic::error("E0206", format!("parameter `{prefix}{name}` has no value"))
-                                .at(at, "instantiated here without a value")
-                                .with_label(p.name.span, "declared without a default")
-                                .with_help(format!("give it a value with a modifier, e.g. `({name} = ...)`")),
+                            Diagnostic::error(
+                                "E0206",
+                                format!("parameter `{}` has no value", self.params[param.0 as usize].name),
+                            )
+                            .at(at, "instantiated here without a value")
+                            .with_label(p.name.span, "declared without a default")
+                            .with_help(format!("give it a value with a modifier, e.g. `({name} = ...)`")),
                         );
                     }
                 }
@@ -621,7 +624,7 @@ impl<'a> Flattener<'a> {
                 let mut through = Vec::new();
                 for (list, out) in [(&domain.across, &mut across), (&domain.through, &mut through)] {
                     for dv in list {
-                        let full = format!("{}.{}", n.name.name, dv.name.name);
+                        let full = [n.name.name.as_str(), ".", dv.name.name.as_str()].concat();
                         let dim = self.type_dim(Some(&dv.ty));
                         out.push(self.push_var(id, &full, dim, n.name.span));
                     }
@@ -681,7 +684,8 @@ impl<'a> Flattener<'a> {
                     self.declare(id, name, inst.name.span, Member::Broken);
                     return;
                 }
-                let child = self.instantiate(decl, format!("{prefix}{name}."), Some(id), inst.name.span, child_mods);
+                let prefix = [&self.full_name(id, name), "."].concat();
+                let child = self.instantiate(decl, prefix, Some(id), inst.name.span, child_mods);
                 self.declare(id, name, inst.name.span, Member::Instance(child));
             }
         }
@@ -852,11 +856,17 @@ impl<'a> Flattener<'a> {
         self.push_var(id, name, dim, span)
     }
 
+    /// `name` inside instance `id`: `motor.r.R`. Concatenated rather than formatted,
+    /// since a large model names millions of variables.
+    fn full_name(&self, id: InstId, name: &str) -> String {
+        [self.inst(id).prefix.as_str(), name].concat()
+    }
+
     fn push_var(&mut self, id: InstId, name: &str, dim: Dim, span: Span) -> VarId {
         let var = VarId(self.vars.len() as u32);
-        let prefix = &self.inst(id).prefix;
+        let full = self.full_name(id, name);
         self.vars.push(FlatVar {
-            name: format!("{prefix}{name}"),
+            name: full,
             dim,
             start: None,
             start_span: None,
