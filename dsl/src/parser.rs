@@ -158,7 +158,9 @@ struct Seen {
 
 impl<'t> Lower<'t> {
     /// Parses `rule` (one of the `SOI` pieces) where the previous piece ended and
-    /// moves past it; `None` where it does not match, leaving the position.
+    /// moves past it; `None` where it does not match, leaving the position. A
+    /// piece's pairs are lowered before the next piece is parsed: spans are taken
+    /// relative to the latest piece.
     fn next(&mut self, rule: Rule) -> Option<P<'t>> {
         let rest = &self.text[self.pos..];
         let piece = EhamParser::parse(rule, rest).ok()?.next().expect(GRAMMAR);
