@@ -32,15 +32,7 @@ const MAX_DEPTH: usize = 256;
 /// Parses one file. Syntax errors stop at the first; errors found while lowering
 /// (unknown units, misplaced `reinit`, ...) are all reported.
 pub fn parse_file(file: FileId, text: &str) -> Result<File, Diagnostics> {
-    let mut lower = Lower {
-        file,
-        text,
-        pos: 0,
-        offset: 0,
-        diags: Diagnostics::new(),
-        depth: 0,
-        too_deep: false,
-    };
+    let mut lower = Lower::new(file, text);
     match lower.items() {
         Some(items) => lower.diags.into_result(File { items }),
         None => Err(Diagnostics::from(file_syntax_error(file, text, lower.pos))),
@@ -157,6 +149,18 @@ struct Seen {
 }
 
 impl<'t> Lower<'t> {
+    fn new(file: FileId, text: &'t str) -> Self {
+        Lower {
+            file,
+            text,
+            pos: 0,
+            offset: 0,
+            diags: Diagnostics::new(),
+            depth: 0,
+            too_deep: false,
+        }
+    }
+
     /// Parses `rule` (one of the `SOI` pieces) where the previous piece ended and
     /// moves past it; `None` where it does not match, leaving the position. A
     /// piece's pairs are lowered before the next piece is parsed: spans are taken
@@ -1197,16 +1201,7 @@ mod tests {
 
     /// Whether the statement-by-statement parse reads the whole of `text`.
     fn pieces_accept(text: &str) -> bool {
-        let mut lower = Lower {
-            file: FileId(0),
-            text,
-            pos: 0,
-            offset: 0,
-            diags: Diagnostics::new(),
-            depth: 0,
-            too_deep: false,
-        };
-        lower.items().is_some()
+        Lower::new(FileId(0), text).items().is_some()
     }
 
     fn assert_agree(text: &str) {
