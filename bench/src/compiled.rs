@@ -62,7 +62,7 @@ fn op_mix(tape: &Tape) -> String {
         match op {
             Op::P(_) => params += 1,
             Op::Const(_) => consts += 1,
-            Op::Y(_) | Op::Yp(_) | Op::Time | Op::Rel(_) | Op::D(_) | Op::Pre(_) => loads += 1,
+            Op::Y(_) | Op::Yp(_) | Op::Time | Op::Cj | Op::Rel(_) | Op::D(_) | Op::Pre(_) => loads += 1,
             Op::Neg(_) => neg += 1,
             Op::Add(..) | Op::Sub(..) | Op::Mul(..) | Op::Div(..) => arith += 1,
             _ => other += 1,

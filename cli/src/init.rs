@@ -160,9 +160,9 @@ fn newton(ida: &mut Ida<System>, t0: f64) -> Result<(), Diagnostic> {
         .collect();
     let unknowns = n + states.len();
     let (mut y, mut yp) = (ida.y().to_vec(), ida.yp().to_vec());
-    let nnz = model.jac_entries.len();
-    let (mut dy, mut dyp) = (vec![0.0; nnz], vec![0.0; nnz]);
     let mut init_regs = model.initial.scratch();
+    // Both Jacobian tapes run in the interpreter: their registers hold the parts.
+    let mut jac_regs = model.jacobian.scratch();
     let mut init_jac_regs = model.initial_jac_tape.scratch();
     let mut f = vec![0.0; n];
     let mut g = vec![0.0; model.initial.outputs.len()];
@@ -187,29 +187,24 @@ fn newton(ida: &mut Ida<System>, t0: f64) -> Result<(), Diagnostic> {
             break;
         }
         let mut jac = DMatrix::<f64>::zeros(unknowns, unknowns);
-        ida.system_mut().jacobian_parts(t0, &y, &yp, &mut dy, &mut dyp);
-        for (k, e) in model.jac_entries.iter().enumerate() {
-            let (row, col) = (e.row as usize, e.col as usize);
-            jac[(row, col)] += dy[k];
-            if yp_slot[col] != usize::MAX {
-                jac[(row, yp_slot[col])] += dyp[k];
-            }
-        }
         {
             let sys = ida.system();
             let inp = sys.inputs(t0, &y, &yp);
+            model.jacobian.run(&inp, &mut jac_regs);
             model.initial_jac_tape.run(&inp, &mut init_jac_regs);
         }
-        let reg = |o: Option<u32>| {
-            o.map_or(0.0, |k| {
-                init_jac_regs[model.initial_jac_tape.outputs[k as usize] as usize]
-            })
-        };
-        for e in &model.initial_jac {
-            let (row, col) = (n + e.row as usize, e.col as usize);
-            jac[(row, col)] += reg(e.dy);
-            if yp_slot[col] != usize::MAX {
-                jac[(row, yp_slot[col])] += reg(e.dyp);
+        let blocks = [
+            (0, &model.jac_entries, &jac_regs),
+            (n, &model.initial_jac, &init_jac_regs),
+        ];
+        for (first_row, entries, regs) in blocks {
+            let reg = |o: Option<u32>| o.map_or(0.0, |k| regs[k as usize]);
+            for e in entries {
+                let (row, col) = (first_row + e.row as usize, e.col as usize);
+                jac[(row, col)] += reg(e.dy);
+                if yp_slot[col] != usize::MAX {
+                    jac[(row, yp_slot[col])] += reg(e.dyp);
+                }
             }
         }
         for (i, &c) in fixed.iter().enumerate() {

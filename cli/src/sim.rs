@@ -7,7 +7,7 @@ use ehac_compiler::lower::BranchTrigger;
 use ehac_compiler::tape::{Inputs, Tape};
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
-use ehac_jit::{NativeTape, Source};
+use ehac_jit::NativeTape;
 use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, SolverStats, Sparsity, StepOutcome};
 
 use crate::{init, params};
@@ -103,6 +103,7 @@ impl State {
             relations: &self.relations,
             d: &self.d,
             pre: &self.pre,
+            cj: 0.0,
         }
     }
 }
@@ -117,13 +118,7 @@ pub struct Native {
 
 impl Native {
     pub fn compile(model: &CompiledModel) -> Result<Native, String> {
-        let nonzeros = model.nonzero_parts();
-        let jacobian = Source {
-            tape: &model.jacobian,
-            nonzeros: &nonzeros,
-        };
-        let sources = [(&model.residual).into(), jacobian, (&model.roots).into()];
-        let mut tapes = NativeTape::compile_all(&sources)?.into_iter();
+        let mut tapes = NativeTape::compile_all(&[&model.residual, &model.jacobian, &model.roots])?.into_iter();
         let mut next = || tapes.next().ok_or("native code for three tapes");
         Ok(Native {
             residual: next()?,
@@ -177,11 +172,6 @@ pub struct System<'m> {
     residual: Program<'m>,
     jacobian: Program<'m>,
     roots: Program<'m>,
-    /// Jacobian program outputs of `dF/dy` and `dF/dy'` per nonzero (`None`: zero).
-    jac_parts: Vec<(Option<u32>, Option<u32>)>,
-    /// `dF/dy` and `dF/dy'` per nonzero when they are all parameter expressions:
-    /// read once per run, and each call only combines them with `cj`.
-    constant_jacobian: Option<(Vec<f64>, Vec<f64>)>,
     /// The relation behind each root function.
     root_relations: Vec<usize>,
     sparsity: Sparsity,
@@ -189,7 +179,6 @@ pub struct System<'m> {
 
 impl<'m> System<'m> {
     pub(crate) fn new(model: &'m CompiledModel, native: Option<&'m Native>, p: Vec<f64>) -> Self {
-        let jac_parts = model.nonzero_parts();
         let root_relations = model
             .relations
             .iter()
@@ -205,7 +194,6 @@ impl<'m> System<'m> {
         let p = model.tape_parameters(&p);
         System {
             model,
-            constant_jacobian: model.constant_jacobian(&p),
             state: State {
                 relations: vec![false; model.relations.len()],
                 pre: d.clone(),
@@ -215,7 +203,6 @@ impl<'m> System<'m> {
             residual: Program::new(&model.residual, native.map(|n| &n.residual)),
             jacobian: Program::new(&model.jacobian, native.map(|n| &n.jacobian)),
             roots: Program::new(&model.roots, native.map(|n| &n.roots)),
-            jac_parts,
             root_relations,
             sparsity: Sparsity {
                 col_start: model.col_start.clone(),
@@ -250,16 +237,6 @@ impl<'m> System<'m> {
     /// Sets every relation to its value at `(t, y, y')`, as a run does at its start.
     pub fn set_relations(&mut self, t: f64, y: &[f64], yp: &[f64]) {
         self.state.relations = self.evaluate_relations(t, y, yp);
-    }
-
-    /// `dF/dy` (with `cj = 0`) and `dF/dy'` values per nonzero, for initialization.
-    pub(crate) fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
-        let out = self.jacobian.eval(&self.state.inputs(t, y, yp));
-        let get = |k: Option<u32>| k.map_or(0.0, |k| out[k as usize]);
-        for (k, &(a, b)) in self.jac_parts.iter().enumerate() {
-            dy[k] = get(a);
-            dyp[k] = get(b);
-        }
     }
 
     /// The value each relation has at this point, from its zero-crossing function
@@ -310,24 +287,11 @@ impl DaeSystem for System<'_> {
     }
 
     fn jacobian(&mut self, t: f64, y: &[f64], yp: &[f64], cj: f64, values: &mut [f64]) {
-        if let Some((dy, dyp)) = &self.constant_jacobian {
-            // The same sums the programs below form, from values read once.
-            for ((v, a), b) in values.iter_mut().zip(dy).zip(dyp) {
-                *v = a + cj * b;
-            }
-            return;
-        }
-        let inp = self.state.inputs(t, y, yp);
-        let program = &mut self.jacobian;
-        if let Some(code) = program.native {
-            // Native code assembles the nonzeros itself, exactly as below.
-            return code.eval_jacobian(&inp, cj, &mut program.scratch, &mut program.out, values);
-        }
-        let out = program.eval(&inp);
-        let get = |k: Option<u32>| k.map_or(0.0, |k| out[k as usize]);
-        for (v, &(a, b)) in values.iter_mut().zip(&self.jac_parts) {
-            *v = get(a) + cj * get(b);
-        }
+        let inp = Inputs {
+            cj,
+            ..self.state.inputs(t, y, yp)
+        };
+        self.jacobian.eval_into(&inp, values);
     }
 
     fn root_count(&self) -> usize {

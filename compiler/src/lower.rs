@@ -40,8 +40,9 @@ pub struct RelationInfo {
     pub time_event: Option<(ExprId, bool)>,
 }
 
-/// One nonzero of the iteration matrix: `dF/dy + cj * dF/dy'`, each part an output
-/// of the Jacobian tape when present.
+/// One nonzero of the iteration matrix `dF/dy + cj * dF/dy'`. Its value is the
+/// Jacobian tape's output of the same index; `dy` and `dyp` are the tape registers
+/// of its two parts (`None`: zero), which initialization reads on their own.
 #[derive(Clone, Copy, Debug)]
 pub struct JacEntry {
     pub row: u32,
@@ -85,6 +86,7 @@ pub struct CompiledModel {
     pub derived: Tape,
     pub residual: Tape,
     pub row_spans: Vec<Span>,
+    /// The iteration matrix: one output per nonzero, reading IDA's `cj`.
     pub jacobian: Tape,
     /// Nonzeros in column-compressed order.
     pub jac_entries: Vec<JacEntry>,
@@ -144,32 +146,6 @@ impl CompiledModel {
         self.column_names.len()
     }
 
-    /// Per Jacobian nonzero, the outputs of the Jacobian tape holding `dF/dy` and
-    /// `dF/dy'` (`None`: zero); the value IDA gets is `dF/dy + cj dF/dy'`.
-    pub fn nonzero_parts(&self) -> Vec<(Option<u32>, Option<u32>)> {
-        self.jac_entries.iter().map(|e| (e.dy, e.dyp)).collect()
-    }
-
-    /// The Jacobian's `dF/dy` and `dF/dy'` per nonzero if every one of them is a
-    /// parameter expression, as in a linear circuit: then they are constant during
-    /// a run and can be read once. `p` are the tape parameters
-    /// ([`CompiledModel::tape_parameters`]).
-    pub fn constant_jacobian(&self, p: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
-        let value = |o: Option<u32>| -> Option<f64> {
-            let Some(o) = o else { return Some(0.0) };
-            match self.jacobian.ops[self.jacobian.outputs[o as usize] as usize] {
-                Op::P(k) => p.get(k as usize).copied(),
-                Op::Const(c) => Some(c),
-                _ => None,
-            }
-        };
-        self.jac_entries
-            .iter()
-            .map(|e| Some((value(e.dy)?, value(e.dyp)?)))
-            .collect::<Option<Vec<_>>>()
-            .map(|parts| parts.into_iter().unzip())
-    }
-
     /// The parameter slots the tapes read: the parameter values `p`, then the
     /// parameter-only subexpressions lifted out of the residual, Jacobian and root
     /// tapes, computed from `p`.
@@ -182,6 +158,7 @@ impl CompiledModel {
             relations: &[],
             d: &[],
             pre: &[],
+            cj: 0.0,
         };
         let mut out = p.to_vec();
         out.resize(p.len() + self.derived.outputs.len(), 0.0);
@@ -306,11 +283,11 @@ fn jacobian_tape(
     };
     let entries = parts
         .iter()
-        .map(|&(row, col, dy, dyp)| JacEntry {
-            row,
-            col,
-            dy: dy.map(|d| b.output(d) as u32),
-            dyp: dyp.map(|d| b.output(d) as u32),
+        .map(|&(row, col, dy, dyp)| {
+            let dy = dy.map(|d| b.register(d));
+            let dyp = dyp.map(|d| b.register(d));
+            b.output_matrix_entry(dy, dyp);
+            JacEntry { row, col, dy, dyp }
         })
         .collect();
     (b.finish(), entries)

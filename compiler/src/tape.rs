@@ -12,6 +12,9 @@ pub enum Op {
     Yp(u32),
     P(u32),
     Time,
+    /// IDA's `cj`, the weight of `dF/dy'` in the iteration matrix that a Jacobian
+    /// tape assembles.
+    Cj,
     Const(f64),
     /// The held value of relation `n` (0 or 1).
     Rel(u32),
@@ -40,7 +43,7 @@ impl Op {
     /// The registers this instruction reads.
     pub fn operands(&self) -> impl Iterator<Item = u32> {
         let (regs, n) = match *self {
-            Op::Y(_) | Op::Yp(_) | Op::P(_) | Op::Time | Op::Const(_) | Op::Rel(_) | Op::D(_) | Op::Pre(_) => {
+            Op::Y(_) | Op::Yp(_) | Op::P(_) | Op::Time | Op::Cj | Op::Const(_) | Op::Rel(_) | Op::D(_) | Op::Pre(_) => {
                 ([0; 3], 0)
             }
             Op::Neg(a) | Op::Powi(a, _) | Op::F1(_, a) | Op::Not(a) => ([a, 0, 0], 1),
@@ -70,6 +73,8 @@ pub struct Inputs<'a> {
     pub relations: &'a [bool],
     pub d: &'a [f64],
     pub pre: &'a [f64],
+    /// The `cj` of [`Op::Cj`]; only Jacobian tapes read it.
+    pub cj: f64,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -99,6 +104,7 @@ impl Tape {
             relations,
             d,
             pre,
+            cj,
         } = *inp;
         for i in 0..regs.len() {
             let r = |k: u32| regs[k as usize];
@@ -107,6 +113,7 @@ impl Tape {
                 Op::Yp(k) => yp[k as usize],
                 Op::P(k) => p[k as usize],
                 Op::Time => t,
+                Op::Cj => cj,
                 Op::Const(c) => c,
                 Op::Rel(k) => f64::from(u8::from(relations[k as usize])),
                 Op::D(k) => d[k as usize],
@@ -242,6 +249,34 @@ impl<'a> TapeBuilder<'a> {
         self.tape.outputs.len() - 1
     }
 
+    /// Emits `root` without making it an output and returns its register.
+    pub fn register(&mut self, root: ExprId) -> u32 {
+        self.lower(root)
+    }
+
+    /// Adds the iteration-matrix entry `dF/dy + cj dF/dy'` as the next output, from
+    /// the registers of its parts (`None`: zero).
+    pub fn output_matrix_entry(&mut self, dy: Option<u32>, dyp: Option<u32>) -> usize {
+        let mut op = |op: Op| {
+            self.tape.ops.push(op);
+            self.tape.ops.len() as u32 - 1
+        };
+        let r = match (dy, dyp) {
+            (Some(dy), None) => dy,
+            (dy, Some(dyp)) => {
+                let cj = op(Op::Cj);
+                let scaled = op(Op::Mul(cj, dyp));
+                match dy {
+                    Some(dy) => op(Op::Add(dy, scaled)),
+                    None => scaled,
+                }
+            }
+            (None, None) => op(Op::Const(0.0)),
+        };
+        self.tape.outputs.push(r);
+        self.tape.outputs.len() - 1
+    }
+
     /// Adds what a lifted slot holds as the next output.
     pub fn output_lifted(&mut self, lifted: Lifted) -> usize {
         let r = match lifted {
@@ -299,19 +334,52 @@ impl<'a> TapeBuilder<'a> {
         }
     }
 
-    /// The register of `e`, emitting it now if it was held back as parameter-only:
-    /// leaves as themselves, anything larger as a read of its lifted slot.
+    /// The register of `e`, emitting it now if it was held back as parameter-only.
+    /// Leaves are read as themselves. Sums, differences and negations are formed
+    /// here from their terms, and `1 / e` and `-1 / e` from the reciprocal of `e`:
+    /// their terms are what other equations share (one conductance is read by the
+    /// residual and by three Jacobian entries of an RC stage), so the tapes read
+    /// one slot per conductance instead of one per combination of them. Anything
+    /// else parameter-only is read from its lifted slot.
     fn materialize(&mut self, e: ExprId) -> u32 {
         if let Some(&r) = self.reg.get(&e) {
             return r;
         }
-        match (self.pool.node(e), self.hoisted.as_deref_mut()) {
-            (Node::Param(_) | Node::Const(_), _) | (_, None) => self.emit(e),
-            (_, Some(hoisted)) => {
-                let slot = hoisted.slot(Lifted::Value(e));
-                self.push(e, Op::P(slot))
+        if self.hoisted.is_none() || matches!(self.pool.node(e), Node::Param(_) | Node::Const(_)) {
+            return self.emit(e);
+        }
+        // Iterative, since a sum of parameters can be arbitrarily long.
+        let mut stack = vec![(e, false)];
+        while let Some((id, terms_done)) = stack.pop() {
+            if self.reg.contains_key(&id) {
+                continue;
+            }
+            match self.pool.node(id) {
+                Node::Param(_) | Node::Const(_) => {
+                    self.emit(id);
+                }
+                Node::Neg(_) | Node::Add(..) | Node::Sub(..) if terms_done => {
+                    self.emit(id);
+                }
+                Node::Neg(_) | Node::Add(..) | Node::Sub(..) => {
+                    stack.push((id, true));
+                    stack.extend(self.pool.children(id).as_slice().iter().map(|&c| (c, false)));
+                }
+                Node::Div(a, b) if matches!(self.pool.as_const(a), Some(c) if c.abs() == 1.0) => {
+                    let inverse = self.reciprocal(b);
+                    if self.pool.as_const(a) == Some(1.0) {
+                        self.reg.insert(id, inverse);
+                    } else {
+                        self.push(id, Op::Neg(inverse));
+                    }
+                }
+                _ => {
+                    let slot = self.hoisted.as_deref_mut().map_or(0, |h| h.slot(Lifted::Value(id)));
+                    self.push(id, Op::P(slot));
+                }
             }
         }
+        self.reg[&e]
     }
 
     /// The register of the lifted `1 / e`, `e` parameter-only.
@@ -413,6 +481,7 @@ mod tests {
             relations: &[],
             d: &[],
             pre: &[],
+            cj: 0.0,
         };
         let mut regs = tape.scratch();
         let mut out = [0.0];
@@ -437,6 +506,42 @@ mod tests {
         // `Ki / Kp` became slot 2; the tape multiplies it with x and reads Kp itself.
         assert_eq!(hoisted.roots, vec![Lifted::Value(ratio)]);
         assert_eq!(tape.ops, vec![Op::Y(0), Op::P(2), Op::Mul(1, 0), Op::P(1)]);
+    }
+
+    #[test]
+    fn sums_of_parameter_terms_are_formed_from_shared_slots() {
+        // An RC stage's diagonal `1/R1 - (-1/R2)` and off-diagonal `-1/R2`, next to
+        // the residual's `x / R2`: every one reads the two reciprocal slots.
+        let mut pool = ExprPool::new();
+        let x = pool.var(VarId(0));
+        let (r1, r2) = (pool.param(ParamId(0)), pool.param(ParamId(1)));
+        let (one, minus_one) = (pool.constant(1.0), pool.constant(-1.0));
+        let g1 = pool.div(one, r1);
+        let minus_g2 = pool.div(minus_one, r2);
+        let diagonal = pool.sub(g1, minus_g2);
+        let current = pool.div(x, r2);
+        let mut hoisted = Hoisted::new(2);
+        let mut b = TapeBuilder::hoisting(&pool, &Direct, &mut hoisted);
+        b.output(current);
+        b.output(diagonal);
+        b.output(minus_g2);
+        let tape = b.finish();
+        assert_eq!(hoisted.roots, vec![Lifted::Reciprocal(r2), Lifted::Reciprocal(r1)]);
+        let (r1, r2) = (250.0, 4e3);
+        let p = [r1, r2, 1.0 / r2, 1.0 / r1];
+        let inp = Inputs {
+            t: 0.0,
+            y: &[3.0],
+            yp: &[],
+            p: &p,
+            relations: &[],
+            d: &[],
+            pre: &[],
+            cj: 0.0,
+        };
+        let mut out = [0.0; 3];
+        tape.eval(&inp, &mut tape.scratch(), &mut out);
+        assert_eq!(out, [3.0 * (1.0 / r2), 1.0 / r1 - -1.0 / r2, -1.0 / r2]);
     }
 
     #[test]
@@ -468,6 +573,7 @@ mod tests {
             relations: &[],
             d: &[],
             pre: &[],
+            cj: 0.0,
         };
         let mut slots = [p[0], p[1], 0.0, 0.0];
         derived.eval(&no_state, &mut derived.scratch(), &mut slots[2..]);

@@ -42,12 +42,6 @@ mod rolled;
 /// Operations per generated function.
 pub const CHUNK: usize = 4096;
 
-/// Jacobians with more nonzeros than this assemble them in a loop: as straight-line
-/// code the assembly alone would outgrow the instruction cache, and every call
-/// would stream it from memory (an RC ladder of 100 000 stages ran its Jacobian at
-/// half the interpreter's rate that way).
-pub const ASSEMBLY_LIMIT: usize = CHUNK;
-
 /// What the generated code reads, laid out for it: the pointers of [`Inputs`].
 #[repr(C)]
 struct Frame {
@@ -59,9 +53,8 @@ struct Frame {
     d: *const f64,
     pre: *const f64,
     tables: *const Table,
-    /// For Jacobians: IDA's `cj`, and where the assembled nonzeros go.
+    /// For Jacobians: IDA's `cj`.
     cj: f64,
-    values: *mut f64,
 }
 
 type ChunkFn = unsafe extern "C" fn(frame: *const Frame, spill: *mut f64, out: *mut f64);
@@ -118,34 +111,14 @@ impl Drop for Code {
 /// A tape in native code; evaluate with [`NativeTape::eval`].
 pub struct NativeTape {
     chunks: Vec<ChunkFn>,
-    /// Assembly of Jacobian nonzeros from the outputs (empty for other tapes).
-    assembly: Vec<ChunkFn>,
-    nonzeros: usize,
     /// How many of `chunks` are loops over a repeated stretch of the tape.
     loops: usize,
-    /// The nonzeros of a Jacobian above [`ASSEMBLY_LIMIT`], assembled in a loop.
-    looped: Vec<(Option<u32>, Option<u32>)>,
     tables: Vec<Table>,
     spill: usize,
     outputs: usize,
     /// One more than the largest index read of y, y', p, relations, d and pre.
     reads: [usize; 6],
     _code: Arc<Code>,
-}
-
-/// A tape to compile and, for a Jacobian, how its nonzeros come out of the
-/// outputs: `dF/dy + cj dF/dy'` from a pair of outputs (`None`: zero), computed as
-/// the interpreter's caller computes it.
-#[derive(Clone, Copy)]
-pub struct Source<'a> {
-    pub tape: &'a Tape,
-    pub nonzeros: &'a [(Option<u32>, Option<u32>)],
-}
-
-impl<'a> From<&'a Tape> for Source<'a> {
-    fn from(tape: &'a Tape) -> Self {
-        Source { tape, nonzeros: &[] }
-    }
 }
 
 impl std::fmt::Debug for NativeTape {
@@ -160,11 +133,11 @@ impl std::fmt::Debug for NativeTape {
 impl NativeTape {
     /// Generates native code for `tape`; `Err` if this host has no Cranelift backend.
     pub fn compile(tape: &Tape) -> Result<NativeTape, String> {
-        Self::compile_all(&[tape.into()]).map(|mut v| v.remove(0))
+        Self::compile_all(&[tape]).map(|mut v| v.remove(0))
     }
 
     /// Generates native code for several tapes into one block of executable memory.
-    pub fn compile_all(sources: &[Source]) -> Result<Vec<NativeTape>, String> {
+    pub fn compile_all(tapes: &[&Tape]) -> Result<Vec<NativeTape>, String> {
         let mut flags = settings::builder();
         let set = |flags: &mut settings::Builder, k: &str, v: &str| flags.set(k, v).map_err(|e| e.to_string());
         set(&mut flags, "use_colocated_libcalls", "false")?;
@@ -185,50 +158,34 @@ impl NativeTape {
         builder.symbol("ehac_table_partials", call_table_partials as *const u8);
         let mut module = JITModule::new(builder);
         let mut gen = Generator::new(&mut module)?;
-        let ids: Vec<(Generated, Vec<FuncId>)> = sources
-            .iter()
-            .map(|source| {
-                let assembled = if source.nonzeros.len() <= ASSEMBLY_LIMIT {
-                    gen.assembly(source.nonzeros)?
-                } else {
-                    Vec::new()
-                };
-                Ok((gen.tape(source.tape)?, assembled))
-            })
-            .collect::<Result<_, String>>()?;
+        let generated: Vec<Generated> = tapes.iter().map(|tape| gen.tape(tape)).collect::<Result<_, String>>()?;
         drop(gen);
         module.finalize_definitions().map_err(|e| e.to_string())?;
-        let resolve = |ids: &[FuncId]| -> Vec<ChunkFn> {
-            ids.iter()
-                .map(|&id| {
-                    let ptr = module.get_finalized_function(id);
-                    // SAFETY: the function was generated with `ChunkFn`'s signature.
-                    unsafe { std::mem::transmute::<*const u8, ChunkFn>(ptr) }
-                })
-                .collect()
-        };
-        let functions: Vec<(Vec<ChunkFn>, &Generated, Vec<ChunkFn>)> = ids
+        let chunks: Vec<Vec<ChunkFn>> = generated
             .iter()
-            .map(|(tape, assembly)| (resolve(&tape.functions), tape, resolve(assembly)))
+            .map(|g| {
+                g.functions
+                    .iter()
+                    .map(|&id| {
+                        let ptr = module.get_finalized_function(id);
+                        // SAFETY: the function was generated with `ChunkFn`'s signature.
+                        unsafe { std::mem::transmute::<*const u8, ChunkFn>(ptr) }
+                    })
+                    .collect()
+            })
             .collect();
         let code = Arc::new(Code(Some(module)));
-        Ok(sources
+        Ok(tapes
             .iter()
-            .zip(functions)
-            .map(|(source, (chunks, generated, assembly))| NativeTape {
+            .zip(generated)
+            .zip(chunks)
+            .map(|((tape, generated), chunks)| NativeTape {
                 chunks,
-                assembly,
                 loops: generated.loops,
-                nonzeros: source.nonzeros.len(),
-                looped: if source.nonzeros.len() > ASSEMBLY_LIMIT {
-                    source.nonzeros.to_vec()
-                } else {
-                    Vec::new()
-                },
-                tables: source.tape.tables.clone(),
+                tables: tape.tables.clone(),
                 spill: generated.spill,
-                outputs: source.tape.outputs.len(),
-                reads: reads(source.tape),
+                outputs: tape.outputs.len(),
+                reads: reads(tape),
                 _code: code.clone(),
             })
             .collect())
@@ -254,25 +211,14 @@ impl NativeTape {
     /// shorter than [`NativeTape::scratch`] and [`NativeTape::outputs`]: the
     /// generated code does not check bounds, so this does it once per call.
     pub fn eval(&self, inp: &Inputs, spill: &mut [f64], out: &mut [f64]) {
-        let frame = self.frame(inp, spill, out, 0.0, std::ptr::null_mut());
-        self.run(&self.chunks, &frame, spill, out);
-    }
-
-    /// Evaluates a Jacobian tape and assembles its nonzeros into `values`
-    /// (`dF/dy + cj dF/dy'`, see [`Source::nonzeros`]); `out` receives the outputs
-    /// on the way. Panics as [`NativeTape::eval`] does, or if `values` is short.
-    pub fn eval_jacobian(&self, inp: &Inputs, cj: f64, spill: &mut [f64], out: &mut [f64], values: &mut [f64]) {
-        assert!(values.len() >= self.nonzeros);
-        let frame = self.frame(inp, spill, out, cj, values.as_mut_ptr());
-        self.run(&self.chunks, &frame, spill, out);
-        self.run(&self.assembly, &frame, spill, out);
-        let get = |k: Option<u32>| k.map_or(0.0, |k| out[k as usize]);
-        for (v, &(dy, dyp)) in values.iter_mut().zip(&self.looped) {
-            *v = get(dy) + cj * get(dyp);
+        let frame = self.frame(inp, spill, out);
+        for f in &self.chunks {
+            // SAFETY: `frame` checked the slices against what the code reads and writes.
+            unsafe { f(&frame, spill.as_mut_ptr(), out.as_mut_ptr()) };
         }
     }
 
-    fn frame(&self, inp: &Inputs, spill: &[f64], out: &[f64], cj: f64, values: *mut f64) -> Frame {
+    fn frame(&self, inp: &Inputs, spill: &[f64], out: &[f64]) -> Frame {
         let lengths = [
             inp.y.len(),
             inp.yp.len(),
@@ -296,15 +242,7 @@ impl NativeTape {
             d: inp.d.as_ptr(),
             pre: inp.pre.as_ptr(),
             tables: self.tables.as_ptr(),
-            cj,
-            values,
-        }
-    }
-
-    fn run(&self, functions: &[ChunkFn], frame: &Frame, spill: &mut [f64], out: &mut [f64]) {
-        for f in functions {
-            // SAFETY: `frame` checked the slices against what the code reads and writes.
-            unsafe { f(frame, spill.as_mut_ptr(), out.as_mut_ptr()) };
+            cj: inp.cj,
         }
     }
 }
@@ -385,36 +323,6 @@ impl<'m> Generator<'m> {
             chunk_sig,
             next: 0,
         })
-    }
-
-    /// Functions that assemble Jacobian nonzeros from the outputs, `CHUNK` at a time.
-    fn assembly(&mut self, nonzeros: &[(Option<u32>, Option<u32>)]) -> Result<Vec<FuncId>, String> {
-        let mut ids = Vec::new();
-        for (c, part) in nonzeros.chunks(CHUNK).enumerate() {
-            let id = self.declare()?;
-            let ptr = self.module.target_config().pointer_type();
-            let mut b = FunctionBuilder::new(&mut self.ctx.func, &mut self.fctx);
-            let [frame, _, out] = entry(&mut b)?;
-            let mem = MemFlagsData::trusted();
-            let cj = b.ins().load(types::F64, mem, frame, offset_of!(Frame, cj) as i32);
-            let values = b.ins().load(ptr, mem, frame, offset_of!(Frame, values) as i32);
-            let zero = b.ins().f64const(0.0);
-            for (k, &(dy, dyp)) in part.iter().enumerate() {
-                let get = |b: &mut FunctionBuilder, o: Option<u32>| match o {
-                    Some(o) => b.ins().load(types::F64, mem, out, (o * 8) as i32),
-                    None => zero,
-                };
-                let (dy, dyp) = (get(&mut b, dy), get(&mut b, dyp));
-                let scaled = b.ins().fmul(cj, dyp);
-                let value = b.ins().fadd(dy, scaled);
-                b.ins().store(mem, value, values, ((c * CHUNK + k) * 8) as i32);
-            }
-            b.ins().return_(&[]);
-            b.finalize(self.module.target_config());
-            self.define(id)?;
-            ids.push(id);
-        }
-        Ok(ids)
     }
 
     /// Declares the next function with the chunk signature and prepares the context.
@@ -765,6 +673,7 @@ fn load(b: &mut FunctionBuilder, base: Value, slot: u32) -> Value {
 /// entry, and the functions it calls.
 struct Context {
     t: Value,
+    cj: Value,
     /// y, y', p, relations, d, pre.
     inputs: [Value; 6],
     tables: Value,
@@ -788,9 +697,11 @@ impl Context {
         ];
         let tables = field(offset_of!(Frame, tables));
         let t = b.ins().load(types::F64, MEM, frame, offset_of!(Frame, t) as i32);
+        let cj = b.ins().load(types::F64, MEM, frame, offset_of!(Frame, cj) as i32);
         let pair_slot = b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, 16, 3));
         Context {
             t,
+            cj,
             inputs,
             tables,
             zero: b.ins().f64const(0.0),
@@ -809,6 +720,7 @@ impl Context {
     fn read(&self, b: &mut FunctionBuilder, op: &Op, moved: Option<(Value, i64)>) -> Value {
         let (kind, k) = match *op {
             Op::Time => return self.t,
+            Op::Cj => return self.cj,
             Op::Const(c) => return b.ins().f64const(c),
             _ => input_slot(op).unwrap_or_else(|| unreachable!("not an input read: {op:?}")),
         };
@@ -897,7 +809,7 @@ impl Context {
                 let deriv = b.ins().iconst(types::I32, i64::from(deriv));
                 call(b, table_ref, &[self.tables, k, a, c, deriv])
             }
-            Op::Y(_) | Op::Yp(_) | Op::P(_) | Op::Time | Op::Const(_) | Op::Rel(_) | Op::D(_) | Op::Pre(_) => {
+            Op::Y(_) | Op::Yp(_) | Op::P(_) | Op::Time | Op::Cj | Op::Const(_) | Op::Rel(_) | Op::D(_) | Op::Pre(_) => {
                 unreachable!("an input read: {op:?}")
             }
         }

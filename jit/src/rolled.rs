@@ -141,7 +141,7 @@ pub enum Origin {
 pub fn input_index(op: &Op) -> Option<i64> {
     match *op {
         Op::Y(k) | Op::Yp(k) | Op::P(k) | Op::Rel(k) | Op::D(k) | Op::Pre(k) => Some(i64::from(k)),
-        Op::Time | Op::Const(_) => Some(0),
+        Op::Time | Op::Cj | Op::Const(_) => Some(0),
         _ => None,
     }
 }
@@ -174,6 +174,7 @@ fn kind(op: &Op) -> (u8, u64) {
         Op::Not(_) => (20, 0),
         Op::Select(..) => (21, 0),
         Op::Table(t, _, _, d) => (22, u64::from(t) << 8 | u64::from(d)),
+        Op::Cj => (23, 0),
     }
 }
 

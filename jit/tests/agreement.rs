@@ -5,7 +5,7 @@
 use ehac_compiler::expr::{CmpOp, Func1, Func2};
 use ehac_compiler::table::{Method, Table};
 use ehac_compiler::tape::{Inputs, Op, Tape};
-use ehac_jit::{NativeTape, Source, ASSEMBLY_LIMIT, CHUNK};
+use ehac_jit::{NativeTape, CHUNK};
 
 /// A small deterministic generator (SplitMix64), so failures reproduce.
 struct Rng(u64);
@@ -50,11 +50,12 @@ fn random_tape(rng: &mut Rng, len: usize, outputs: usize) -> Tape {
         let leaf = i < 8 || rng.below(4) == 0;
         let mut r = || rng.below(i.max(1));
         let op = if leaf {
-            match r() % 8 {
+            match r() % 9 {
                 0 => Op::Y(r() % N_IN),
                 1 => Op::Yp(r() % N_IN),
                 2 => Op::P(r() % N_IN),
                 3 => Op::Time,
+                7 => Op::Cj,
                 4 => Op::Rel(r() % N_IN),
                 5 => Op::D(r() % N_IN),
                 6 => Op::Pre(r() % N_IN),
@@ -117,6 +118,7 @@ fn check_inputs(tape: &Tape, rng: &mut Rng, rounds: usize, inputs: u32) -> Nativ
             relations: &relations,
             d: &d,
             pre: &pre,
+            cj: rng.real(0.0, 1e4),
         };
         tape.eval(&inp, &mut regs, &mut expected);
         native.eval(&inp, &mut spill, &mut got);
@@ -178,6 +180,7 @@ fn repeated_tape(rng: &mut Rng, period: usize, count: usize) -> (Tape, u32) {
                 Op::D(k),
                 Op::Pre(k),
                 Op::Const(0.5),
+                Op::Cj,
             ];
             pattern.push((read[rng.below(read.len()) as usize], Vec::new()));
             continue;
@@ -250,7 +253,7 @@ fn repeated_tape(rng: &mut Rng, period: usize, count: usize) -> (Tape, u32) {
 #[test]
 fn repeated_stretches_run_as_loops_and_agree_bit_for_bit() {
     let mut rng = Rng(5);
-    for (period, count) in [(9, 400), (23, 200), (64, 80)] {
+    for (period, count) in [(9, 600), (23, 200), (64, 80)] {
         let (tape, inputs) = repeated_tape(&mut rng, period, count);
         let native = check_inputs(&tape, &mut rng, 5, inputs);
         assert_eq!(native.loops(), 1, "period {period}, {count} repetitions: one loop");
@@ -275,20 +278,14 @@ fn an_empty_tape_evaluates_to_nothing() {
         relations: &[],
         d: &[],
         pre: &[],
+        cj: 0.0,
     };
     native.eval(&inp, &mut [], &mut []);
     assert_eq!(native.outputs(), 0);
 }
 
 #[test]
-fn jacobian_assembly_and_paired_table_partials_agree_bit_for_bit() {
-    // Assembled in native code, and (above the limit) in a loop.
-    for count in [40, ASSEMBLY_LIMIT + 10] {
-        jacobian_agrees(count);
-    }
-}
-
-fn jacobian_agrees(count: usize) {
+fn paired_table_partials_agree_bit_for_bit() {
     // A 2-D lookup differentiated both ways at one point, as a Jacobian tape has it
     // (computed natively by one call), plus a value and a lone partial elsewhere.
     let mut rng = Rng(3);
@@ -306,53 +303,5 @@ fn jacobian_agrees(count: usize) {
         .map(|_| rng.below(tape.ops.len()))
         .chain(base..base + 5)
         .collect();
-    let outputs = tape.outputs.len() as u32;
-    let nonzeros: Vec<(Option<u32>, Option<u32>)> = (0..count)
-        .map(|k| match k % 4 {
-            0 => (Some(rng.below(outputs as usize)), None),
-            1 => (None, Some(rng.below(outputs as usize))),
-            _ => (Some(rng.below(outputs as usize)), Some(rng.below(outputs as usize))),
-        })
-        .collect();
-    let native = NativeTape::compile_all(&[Source {
-        tape: &tape,
-        nonzeros: &nonzeros,
-    }])
-    .expect("backend")
-    .remove(0);
-    let (y, yp, p, d) = (
-        [0.3, -1.2, 2.0, 0.1],
-        [1.0, 0.5, -0.25, 2.0],
-        [1.5, -0.5, 0.75, 3.0],
-        [0.2; 4],
-    );
-    let relations = [true, false, true, false];
-    let mut regs = tape.scratch();
-    let mut spill = native.scratch();
-    let (mut expected, mut got) = (vec![0.0; tape.outputs.len()], vec![0.0; tape.outputs.len()]);
-    let (mut values, mut reference) = (vec![0.0; nonzeros.len()], vec![0.0; nonzeros.len()]);
-    for t in [0.0, 0.7, 1.9] {
-        let inp = Inputs {
-            t,
-            y: &y,
-            yp: &yp,
-            p: &p,
-            relations: &relations,
-            d: &d,
-            pre: &d,
-        };
-        let cj = 1e4 * (t + 0.1);
-        tape.eval(&inp, &mut regs, &mut expected);
-        let get = |o: Option<u32>| o.map_or(0.0, |o| expected[o as usize]);
-        for (v, &(dy, dyp)) in reference.iter_mut().zip(&nonzeros) {
-            *v = get(dy) + cj * get(dyp);
-        }
-        native.eval_jacobian(&inp, cj, &mut spill, &mut got, &mut values);
-        for (j, (e, g)) in expected.iter().zip(&got).enumerate() {
-            assert!(same(*e, *g), "output {j}: interpreter {e:e}, native {g:e}");
-        }
-        for (k, (e, g)) in reference.iter().zip(&values).enumerate() {
-            assert!(same(*e, *g), "nonzero {k}: interpreter {e:e}, native {g:e}");
-        }
-    }
+    check(&tape, &mut rng, 5);
 }

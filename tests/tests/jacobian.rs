@@ -32,6 +32,7 @@ fn check(text: &str) {
             relations: &relations,
             d: &d,
             pre: &d,
+            cj: 0.0,
         };
         let mut regs = c.residual.scratch();
         let mut out = vec![0.0; n];
@@ -46,15 +47,20 @@ fn check(text: &str) {
         relations: &relations,
         d: &d,
         pre: &d,
+        cj: 0.0,
     };
+    let cj = 0.37;
     let mut regs = c.jacobian.scratch();
-    c.jacobian.run(&inp, &mut regs);
-    let value = |o: Option<u32>| o.map_or(0.0, |k| regs[c.jacobian.outputs[k as usize] as usize]);
+    let mut matrix = vec![0.0; c.jac_entries.len()];
+    c.jacobian.eval(&Inputs { cj, ..inp }, &mut regs, &mut matrix);
+    let value = |o: Option<u32>| o.map_or(0.0, |k| regs[k as usize]);
     let mut analytic_y = vec![vec![0.0; n]; n];
     let mut analytic_yp = vec![vec![0.0; n]; n];
-    for e in &c.jac_entries {
+    for (e, &entry) in c.jac_entries.iter().zip(&matrix) {
         analytic_y[e.row as usize][e.col as usize] = value(e.dy);
         analytic_yp[e.row as usize][e.col as usize] = value(e.dyp);
+        // IDA's matrix entry is formed from the same registers, bit for bit.
+        assert_eq!(entry.to_bits(), (value(e.dy) + cj * value(e.dyp)).to_bits());
     }
     let h = 1e-6;
     for j in 0..n {
@@ -123,31 +129,12 @@ end
     );
 }
 
-/// The Jacobian tape's `dF/dy` and `dF/dy'` per nonzero at `p`, the way a run sees them.
-fn tape_parts(model: &ehac::Model) -> (Vec<f64>, Vec<f64>) {
-    let c = model.compiled();
-    let p = c.tape_parameters(&model.parameter_values());
-    let (y, yp) = (vec![0.3; c.size()], vec![-0.7; c.size()]);
-    let (relations, d) = (vec![false; c.relations.len()], vec![0.0; c.discrete.len()]);
-    let inp = Inputs {
-        t: 0.5,
-        y: &y,
-        yp: &yp,
-        p: &p,
-        relations: &relations,
-        d: &d,
-        pre: &d,
-    };
-    let mut out = vec![0.0; c.jacobian.outputs.len()];
-    c.jacobian.eval(&inp, &mut c.jacobian.scratch(), &mut out);
-    let get = |o: Option<u32>| o.map_or(0.0, |o| out[o as usize]);
-    c.nonzero_parts().into_iter().map(|(a, b)| (get(a), get(b))).unzip()
-}
-
 #[test]
-fn a_linear_circuit_has_a_constant_jacobian_and_a_nonlinear_one_not() {
-    // An RC ladder: every partial is a parameter expression (1/R, C), read once per
-    // run; the values are the tape's, bit for bit, and follow a parameter change.
+fn an_rc_ladder_matrix_reads_one_slot_per_conductance() {
+    // F1 = C1 v1' - (V - v1) / R1 + (v1 - v2) / R2, F2 = C2 v2' - (v1 - v2) / R2:
+    // the matrix holds 1/R1 + 1/R2 + cj C1, -1/R2 twice and 1/R2 + cj C2 (up to
+    // each row's sign). It forms them from the conductances the residual reads, so
+    // it reads no slot of its own, and follows a parameter change.
     let mut model = compile(
         r#"
 model Ladder
@@ -165,28 +152,64 @@ connections
 end
 "#,
     );
+    let c = model.compiled();
+    let slots = |tape: &ehac_compiler::tape::Tape| -> std::collections::BTreeSet<u32> {
+        let lifted = c.params.len() as u32;
+        tape.ops
+            .iter()
+            .filter_map(|op| match *op {
+                ehac_compiler::tape::Op::P(k) if k >= lifted => Some(k),
+                _ => None,
+            })
+            .collect()
+    };
+    let (in_matrix, in_residual) = (slots(&c.jacobian), slots(&c.residual));
+    assert_eq!(in_matrix.len(), 2, "one conductance per resistor: {in_matrix:?}");
+    assert!(
+        in_matrix.is_subset(&in_residual),
+        "{in_matrix:?} not all in {in_residual:?}"
+    );
+    let column = |name: &str| c.column_names.iter().position(|n| n == name).expect(name);
+    let (v1, v2) = (column("c1.v"), column("c2.v"));
+    let cj = 2.5e3;
     for r2 in [2e3, 5e3] {
         model.set("r2.R", r2).expect("r2.R is a parameter");
         let c = model.compiled();
         let p = c.tape_parameters(&model.parameter_values());
-        let constant = c.constant_jacobian(&p).expect("an RC ladder's Jacobian is constant");
-        assert_eq!(constant, tape_parts(&model));
-        assert!(
-            constant.0.iter().any(|&g| (g.abs() - 1.0 / r2).abs() < 1e-15),
-            "1/R2 among {constant:?}"
-        );
+        let (y, yp) = (vec![0.3; c.size()], vec![-0.7; c.size()]);
+        let (relations, d) = (vec![false; c.relations.len()], vec![0.0; c.discrete.len()]);
+        let inp = Inputs {
+            t: 0.5,
+            y: &y,
+            yp: &yp,
+            p: &p,
+            relations: &relations,
+            d: &d,
+            pre: &d,
+            cj,
+        };
+        let mut matrix = vec![0.0; c.jac_entries.len()];
+        c.jacobian.eval(&inp, &mut c.jacobian.scratch(), &mut matrix);
+        // The row holding a capacitor's `cj C` term.
+        let row_of = |col: usize| {
+            c.jac_entries
+                .iter()
+                .find(|e| e.col as usize == col && e.dyp.is_some())
+                .map(|e| e.row as usize)
+                .expect("a diagonal entry")
+        };
+        let entry = |row: usize, col: usize| {
+            c.jac_entries
+                .iter()
+                .zip(&matrix)
+                .find(|(e, _)| (e.row as usize, e.col as usize) == (row, col))
+                .map_or(0.0, |(_, &m)| m.abs())
+        };
+        let (f1, f2) = (row_of(v1), row_of(v2));
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+        assert!(close(entry(f1, v1), 1.0 / 1e3 + 1.0 / r2 + cj * 1e-6));
+        assert!(close(entry(f1, v2), 1.0 / r2));
+        assert!(close(entry(f2, v1), 1.0 / r2));
+        assert!(close(entry(f2, v2), 1.0 / r2 + cj * 3e-6));
     }
-    let pendulum = compile(
-        r#"
-model Nonlinear
-  variable x: Real(start = 1)
-equations
-  der(x) * 1 s = -sin(x)
-end
-"#,
-    );
-    let c = pendulum.compiled();
-    assert!(c
-        .constant_jacobian(&c.tape_parameters(&pendulum.parameter_values()))
-        .is_none());
 }
