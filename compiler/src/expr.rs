@@ -523,7 +523,13 @@ impl ExprPool {
     }
 
     /// Visits every node reachable from `roots` once, children before parents.
-    pub fn postorder(&self, roots: &[ExprId], mut visit: impl FnMut(ExprId)) {
+    pub fn postorder(&self, roots: &[ExprId], visit: impl FnMut(ExprId)) {
+        self.postorder_until(roots, |_| false, visit);
+    }
+
+    /// As [`ExprPool::postorder`], but neither visits nor enters the nodes `done`
+    /// accepts: the subexpressions a pass has already handled.
+    fn postorder_until(&self, roots: &[ExprId], done: impl Fn(ExprId) -> bool, mut visit: impl FnMut(ExprId)) {
         // A set of the nodes seen, not a flag per arena node: traversals of one
         // equation must cost what the equation is, not what the whole model is.
         let mut seen = Seen::new();
@@ -534,7 +540,7 @@ impl ExprPool {
                 visit(id);
                 continue;
             }
-            if !seen.insert(id) {
+            if done(id) || !seen.insert(id) {
                 continue;
             }
             stack.push((id, true));
@@ -548,8 +554,14 @@ impl ExprPool {
 
     /// The nodes reachable from `root`, children before parents.
     pub fn postorder_list(&self, root: ExprId) -> Vec<ExprId> {
+        self.postorder_list_until(root, |_| false)
+    }
+
+    /// The nodes reachable from `root` without entering those `done` accepts,
+    /// children before parents.
+    pub fn postorder_list_until(&self, root: ExprId, done: impl Fn(ExprId) -> bool) -> Vec<ExprId> {
         let mut order = Vec::with_capacity(16);
-        self.postorder(&[root], |id| order.push(id));
+        self.postorder_until(&[root], done, |id| order.push(id));
         order
     }
 
@@ -585,7 +597,7 @@ impl ExprPool {
         map: &mut dyn FnMut(&mut ExprPool, Node) -> Option<ExprId>,
         memo: &mut impl Memo,
     ) -> ExprId {
-        let order = self.postorder_list(root);
+        let order = self.postorder_list_until(root, |id| memo.lookup(id).is_some());
         for id in order {
             if memo.lookup(id).is_some() {
                 continue;
@@ -1002,18 +1014,20 @@ impl Memo for DenseMemo {
 /// The nodes one traversal has seen: a short list searched linearly while the
 /// expression is small, as most equations are, and a hash set beyond that.
 struct Seen {
-    few: Vec<ExprId>,
+    few: [ExprId; Seen::FEW],
+    len: usize,
     many: rustc_hash::FxHashSet<ExprId>,
 }
 
 impl Seen {
     const FEW: usize = 32;
 
-    /// The short list at its full length at once: traversals run millions of times
-    /// on a large model, and growing it from empty reallocates it three times.
+    /// The short list lives inline: traversals run millions of times on a large
+    /// model, and most never outgrow it.
     fn new() -> Self {
         Seen {
-            few: Vec::with_capacity(Self::FEW),
+            few: [ExprId(0); Self::FEW],
+            len: 0,
             many: rustc_hash::FxHashSet::default(),
         }
     }
@@ -1021,21 +1035,22 @@ impl Seen {
     /// `true` if `id` was not seen before.
     fn insert(&mut self, id: ExprId) -> bool {
         if self.many.is_empty() {
-            if self.few.contains(&id) {
+            if self.few[..self.len].contains(&id) {
                 return false;
             }
-            if self.few.len() < Self::FEW {
-                self.few.push(id);
+            if self.len < Self::FEW {
+                self.few[self.len] = id;
+                self.len += 1;
                 return true;
             }
-            self.many.extend(self.few.drain(..));
+            self.many.extend(self.few);
         }
         self.many.insert(id)
     }
 
     fn contains(&self, id: ExprId) -> bool {
         if self.many.is_empty() {
-            self.few.contains(&id)
+            self.few[..self.len].contains(&id)
         } else {
             self.many.contains(&id)
         }

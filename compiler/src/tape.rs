@@ -294,7 +294,9 @@ impl<'a> TapeBuilder<'a> {
 
     /// Emits `root` and what it reads, returning its register.
     fn lower(&mut self, root: ExprId) -> u32 {
-        let order = self.pool.postorder_list(root);
+        let order = self
+            .pool
+            .postorder_list_until(root, |id| self.reg.contains_key(&id) || self.params_only.contains(&id));
         for id in order {
             if self.reg.contains_key(&id) || self.params_only.contains(&id) {
                 continue;
