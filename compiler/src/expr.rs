@@ -662,8 +662,11 @@ impl ExprPool {
     }
 
     /// `d root / d leaf` where `leaf` is a `Var` or `Der` node. Relations and
-    /// comparisons are piecewise constant, so their derivative is zero.
+    /// comparisons are piecewise constant, so their derivative is zero. `memo` is
+    /// scratch space, cleared first: a caller differentiating many times passes
+    /// the same map and allocates it once.
     pub fn diff(&mut self, root: ExprId, leaf: Node, memo: &mut HashMap<ExprId, ExprId>) -> ExprId {
+        memo.clear();
         let order = self.postorder_list(root);
         let zero = self.constant(0.0);
         let one = self.constant(1.0);

@@ -237,6 +237,7 @@ type Parts = Vec<(u32, u32, Option<ExprId>, Option<ExprId>)>;
 
 fn jacobian_parts(pool: &mut ExprPool, residuals: &[ExprId], slots: &Slots) -> Parts {
     let mut parts = Parts::new();
+    let mut memo = HashMap::default();
     for (row, &residual) in residuals.iter().enumerate() {
         let mut cells: Vec<(u32, Option<ExprId>, Option<ExprId>)> = Vec::new();
         for (v, is_der) in pool.variables(residual) {
@@ -244,7 +245,7 @@ fn jacobian_parts(pool: &mut ExprPool, residuals: &[ExprId], slots: &Slots) -> P
                 continue;
             };
             let leaf = if is_der { Node::Der(v) } else { Node::Var(v) };
-            let d = pool.diff(residual, leaf, &mut HashMap::default());
+            let d = pool.diff(residual, leaf, &mut memo);
             if pool.as_const(d) == Some(0.0) {
                 continue;
             }
