@@ -29,6 +29,10 @@ const UNKNOWN_UNIT: &str = "E0102";
 /// and capping it keeps every later recursive pass (and `Drop`) off the stack limit.
 const MAX_DEPTH: usize = 256;
 
+/// Runs of lines longer than this are read by two threads (see [`Lower::run`]):
+/// below it a thread costs more than it saves.
+const SPLIT_BYTES: usize = 1 << 18;
+
 /// Parses one file. Syntax errors stop at the first; errors found while lowering
 /// (unknown units, misplaced `reinit`, ...) are all reported.
 pub fn parse_file(file: FileId, text: &str) -> Result<File, Diagnostics> {
@@ -121,8 +125,10 @@ struct Lower<'t> {
     diags: Diagnostics,
     /// Current expression nesting, see [`MAX_DEPTH`].
     depth: usize,
-    /// Whether "nested too deeply" was already said (once per file is enough).
-    too_deep: bool,
+    /// Where among `diags` "nested too deeply" was said (once per file is enough).
+    too_deep: Option<usize>,
+    /// Runs of lines longer than this are read by two threads.
+    split_bytes: usize,
 }
 
 /// What the declaration rules have in common, gathered in one pass over the children.
@@ -157,7 +163,8 @@ impl<'t> Lower<'t> {
             offset: 0,
             diags: Diagnostics::new(),
             depth: 0,
-            too_deep: false,
+            too_deep: None,
+            split_bytes: SPLIT_BYTES,
         }
     }
 
@@ -166,11 +173,120 @@ impl<'t> Lower<'t> {
     /// piece's pairs are lowered before the next piece is parsed: spans are taken
     /// relative to the latest piece.
     fn next(&mut self, rule: Rule) -> Option<P<'t>> {
-        let rest = &self.text[self.pos..];
+        self.next_before(rule, self.text.len())
+    }
+
+    /// As [`Lower::next`], reading the text only up to `limit`.
+    fn next_before(&mut self, rule: Rule, limit: usize) -> Option<P<'t>> {
+        let rest = &self.text[self.pos..limit];
         let piece = EhamParser::parse(rule, rest).ok()?.next().expect(GRAMMAR);
         self.offset = self.pos;
         self.pos += piece.as_span().end();
         Some(piece)
+    }
+
+    /// Reads pieces of `rule` until one does not match, lowering the statements of
+    /// each into `out`.
+    ///
+    /// A long run is read by two threads: one reads the text only up to a line in
+    /// its middle, the other reads on from that line. A piece depends only on where
+    /// it starts, so if the first thread's last statement ends exactly at the line,
+    /// the two found what one thread would have found, and their statements are
+    /// taken in order. Nothing a statement ends with can be continued on a later
+    /// line (a line breaks only after an operator, `(` or `,`, or inside an
+    /// unfinished `if` or `when`), so reading only up to the line changes no
+    /// statement before it. Otherwise (the line was inside a statement or a block
+    /// comment, or the run ended before it) both are dropped and the run is read
+    /// by this thread alone.
+    fn run<T: Default + Send>(
+        &mut self,
+        rule: Rule,
+        out: &mut T,
+        lower: &(impl Fn(&mut Self, P<'t>, &mut T) + Sync),
+        append: impl Fn(&mut T, T),
+    ) {
+        if let Some(middle) = self.split_point() {
+            let (file, text, start) = (self.file, self.text, self.pos);
+            let read = |from: usize, limit: usize| {
+                let mut half = Lower::new(file, text);
+                half.pos = from;
+                let mut got = T::default();
+                half.pieces(rule, &mut got, lower, limit);
+                (half, got)
+            };
+            let (first, second) = std::thread::scope(|scope| {
+                let second = scope.spawn(|| read(middle, text.len()));
+                let first = read(start, middle);
+                (
+                    first,
+                    second.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
+                )
+            });
+            if first.0.pos == middle {
+                for (half, got) in [first, second] {
+                    self.take_over(half);
+                    append(out, got);
+                }
+                return;
+            }
+        }
+        self.pieces(rule, out, lower, self.text.len());
+    }
+
+    fn pieces<T>(&mut self, rule: Rule, out: &mut T, lower: &impl Fn(&mut Self, P<'t>, &mut T), limit: usize) {
+        while let Some(piece) = self.next_before(rule, limit) {
+            for statement in kids(piece) {
+                lower(self, statement, out);
+            }
+        }
+    }
+
+    /// A line in the middle of the run of statements starting here, where a helper
+    /// may start reading: one that begins with a token, not blank and not a
+    /// comment (a piece never starts on those). `None` for a short run. The run's
+    /// end is guessed from the next line that starts with a section word or `end`;
+    /// a wrong guess only moves the middle.
+    fn split_point(&self) -> Option<usize> {
+        let text = self.text;
+        let mut starts = text[self.pos..]
+            .match_indices('\n')
+            .map(|(i, _)| self.pos + i + 1)
+            .filter(|&start| start < text.len());
+        let first_word = |start: usize| {
+            let line = text[start..].trim_start_matches([' ', '\t']);
+            line.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                .next()
+                .unwrap_or("")
+        };
+        const ENDS_RUN: [&str; 5] = ["end", "equations", "initial", "connections", "experiment"];
+        let end = starts
+            .clone()
+            .find(|&start| ENDS_RUN.contains(&first_word(start)))
+            .unwrap_or(text.len());
+        if end - self.pos <= self.split_bytes {
+            return None;
+        }
+        let middle = self.pos + (end - self.pos) / 2;
+        starts
+            .find(|&start| {
+                let line = text[start..].trim_start_matches([' ', '\t']);
+                start >= middle && !line.starts_with(['\n', '\r']) && !line.starts_with("//") && !line.starts_with("/*")
+            })
+            .filter(|&start| start < end)
+    }
+
+    /// Goes on where `half` stopped, its diagnostics after these ("nested too
+    /// deeply" still said once).
+    fn take_over(&mut self, mut half: Lower<'t>) {
+        self.pos = half.pos;
+        if let Some(i) = half.too_deep {
+            if self.too_deep.is_some() {
+                half.diags.0.remove(i);
+            } else {
+                self.too_deep = Some(self.diags.0.len() + i);
+            }
+        }
+        self.diags.extend(half.diags);
     }
 
     /// The span of a pair without the blanks, comments and line ends that pest's
@@ -305,11 +421,17 @@ impl<'t> Lower<'t> {
             experiment: None,
             span: start,
         };
-        while let Some(lines) = self.next(Rule::declaration_lines) {
-            for declaration in kids(lines) {
-                self.declaration(declaration, &mut c);
-            }
-        }
+        let mut declared = (Vec::new(), Vec::new());
+        self.run(
+            Rule::declaration_lines,
+            &mut declared,
+            &|l: &mut Self, d, out| l.declaration(d, out),
+            |all, more| {
+                all.0.extend(more.0);
+                all.1.extend(more.1);
+            },
+        );
+        (c.extends, c.elements) = declared;
         self.sections(&mut c);
         let end = kids(self.next(Rule::component_end)?).next().expect(GRAMMAR);
         c.span = start.to(self.span(&end));
@@ -317,22 +439,23 @@ impl<'t> Lower<'t> {
         Some(c)
     }
 
-    fn declaration(&mut self, pair: P<'_>, c: &mut ComponentDecl) {
+    /// One declaration onto a component's `extends` clauses and elements.
+    fn declaration(&mut self, pair: P<'_>, (extended, elements): &mut (Vec<Extends>, Vec<Element>)) {
         let decl = pair.into_inner().next().expect(GRAMMAR);
         let rule = decl.as_rule();
         let span = self.span(&decl);
         if rule == Rule::table_decl {
-            c.elements.push(Element::Table(self.table(decl, span)));
+            elements.push(Element::Table(self.table(decl, span)));
             return;
         }
         let parts = self.parts(decl);
         match rule {
-            Rule::extends_decl => c.extends.push(extends(parts, span)),
-            Rule::param_decl => c.elements.extend(self.params(parts, span)),
-            Rule::var_decl => c.elements.extend(variables(parts, span)),
-            Rule::node_decl => c.elements.extend(nodes(parts, span)),
-            Rule::port_decl => c.elements.extend(ports(parts, span)),
-            _ => c.elements.push(instance(parts, span)),
+            Rule::extends_decl => extended.push(extends(parts, span)),
+            Rule::param_decl => elements.extend(self.params(parts, span)),
+            Rule::var_decl => elements.extend(variables(parts, span)),
+            Rule::node_decl => elements.extend(nodes(parts, span)),
+            Rule::port_decl => elements.extend(ports(parts, span)),
+            _ => elements.push(instance(parts, span)),
         }
     }
 
@@ -506,12 +629,12 @@ impl<'t> Lower<'t> {
                     }
                     _ => {
                         self.note_section(&mut seen.connections, "connections", span);
-                        while let Some(lines) = self.next(Rule::connect_lines) {
-                            for connect in kids(lines) {
-                                let connect = self.connect(connect);
-                                c.connections.push(connect);
-                            }
-                        }
+                        self.run(
+                            Rule::connect_lines,
+                            &mut c.connections,
+                            &|l: &mut Self, p, out: &mut Vec<Connect>| out.push(l.connect(p)),
+                            |all, more| all.extend(more),
+                        );
                     }
                 }
             } else if let Some(item) = self.next(Rule::experiment_item) {
@@ -527,12 +650,12 @@ impl<'t> Lower<'t> {
 
     /// The equations of a section, piece by piece, onto `out`.
     fn equation_lines(&mut self, out: &mut Vec<Equation>) {
-        while let Some(lines) = self.next(Rule::equation_lines) {
-            for equation in kids(lines) {
-                let equation = self.equation(equation, false);
-                out.push(equation);
-            }
-        }
+        self.run(
+            Rule::equation_lines,
+            out,
+            &|l: &mut Self, p, out: &mut Vec<Equation>| out.push(l.equation(p, false)),
+            |all, more| all.extend(more),
+        );
     }
 
     /// Records a section's head, reporting a second section of the same kind.
@@ -662,8 +785,8 @@ impl<'t> Lower<'t> {
     /// nested too deeply and gives a placeholder (the result is an error anyway).
     fn nested(&mut self, levels: usize, span: Span, f: impl FnOnce(&mut Self) -> ExprKind) -> ExprKind {
         if self.depth + levels > MAX_DEPTH {
-            if !self.too_deep {
-                self.too_deep = true;
+            if self.too_deep.is_none() {
+                self.too_deep = Some(self.diags.0.len());
                 let message = format!("expression nested too deeply (more than {MAX_DEPTH} levels)");
                 self.error(message, span, "too deep");
             }
@@ -1199,9 +1322,26 @@ fn syntax_error(file: FileId, text: &str, err: &PestError<Rule>) -> Diagnostic {
 mod tests {
     use super::*;
 
-    /// Whether the statement-by-statement parse reads the whole of `text`.
+    /// The statement-by-statement parse of `text` with runs split for two threads
+    /// above `split_bytes`: the items and diagnostics, or `None` where it stops
+    /// (where exactly depends on how the statements were grouped into pieces, and
+    /// the error is then the `file` rule's).
+    fn parse_split(text: &str, split_bytes: usize) -> Option<(Vec<Item>, Diagnostics)> {
+        let mut lower = Lower::new(FileId(0), text);
+        lower.split_bytes = split_bytes;
+        lower.items().map(|items| (items, lower.diags))
+    }
+
+    /// Whether the statement-by-statement parse reads the whole of `text`; on the
+    /// way, that splitting every run in two changes nothing.
     fn pieces_accept(text: &str) -> bool {
-        Lower::new(FileId(0), text).items().is_some()
+        let alone = parse_split(text, usize::MAX);
+        assert_eq!(
+            parse_split(text, 0),
+            alone,
+            "split and unsplit parses differ for {text:?}"
+        );
+        alone.is_some()
     }
 
     fn assert_agree(text: &str) {
@@ -1310,6 +1450,59 @@ mod tests {
                     edit(i, &[&format!("{token} {line}")]);
                     edit(i, &[token, line]);
                 }
+            }
+        }
+    }
+
+    /// Statements over several lines, comments and blank lines, slid line by line
+    /// across the middle of a run, where the helper thread starts reading.
+    #[test]
+    fn a_run_split_anywhere_reads_as_one() {
+        let tricky = [
+            "  r = R(",
+            "    x = 1,",
+            "    y = 2",
+            "  )",
+            "",
+            "   ",
+            "  // a comment line",
+            "  /* a block",
+            "  q = Q()",
+            "  */",
+            "  p = P(x = 1 +",
+            "    2) // trailing",
+            "  s = S(x = if a",
+            "    then 1 else 2)",
+        ];
+        let equations = [
+            "  when x > 0 then",
+            "    y = 1",
+            "  elsewhen x < 0 then",
+            "    y = 2",
+            "  end when",
+            "  z = 1 +",
+            "    2",
+        ];
+        for before in 0..24 {
+            let filler = |n: usize, line: &dyn Fn(usize) -> String| (0..n).map(line).collect::<Vec<_>>();
+            let mut lines = vec!["model M".to_string()];
+            lines.extend(filler(before, &|k| format!("  a{k} = A(v = {k})")));
+            lines.extend(tricky.iter().map(|l| l.to_string()));
+            lines.extend(filler(24 - before, &|k| format!("  b{k} = B()")));
+            lines.push("equations".into());
+            lines.extend(filler(before, &|k| format!("  e{k} = {k}")));
+            lines.extend(equations.iter().map(|l| l.to_string()));
+            lines.extend(filler(24 - before, &|k| format!("  f{k} = {k}")));
+            lines.push("connections".into());
+            lines.extend(filler(before, &|k| format!("  connect(a{k}.p, b{k}.n)")));
+            lines.extend(["  connect(a.p,".to_string(), "    b.n)".to_string()]);
+            lines.extend(filler(24 - before, &|k| format!("  connect(c{k}.p, d{k}.n)")));
+            lines.push("end".into());
+            let text = lines.join("\n");
+            assert!(pieces_accept(&text), "{text}");
+            // Syntax errors around the middle stop both parses.
+            for (good, bad) in [("    y = 2", "    y = = 2"), ("  connect(a.p,", "  connect(a.p")] {
+                assert!(!pieces_accept(&text.replace(good, bad)));
             }
         }
     }
