@@ -214,15 +214,18 @@ impl<'t> Lower<'t> {
                 half.pieces(rule, &mut got, lower, limit);
                 (half, got)
             };
-            let (first, second) = std::thread::scope(|scope| {
-                let second = scope.spawn(|| read(middle, text.len()));
+            // Where no thread can be started, the run is read alone.
+            let halves = std::thread::scope(|scope| {
+                let second = std::thread::Builder::new()
+                    .spawn_scoped(scope, || read(middle, text.len()))
+                    .ok()?;
                 let first = read(start, middle);
-                (
+                Some((
                     first,
                     second.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
-                )
+                ))
             });
-            if first.0.pos == middle {
+            if let Some((first, second)) = halves.filter(|(first, _)| first.0.pos == middle) {
                 for (half, got) in [first, second] {
                     self.take_over(half);
                     append(out, got);
