@@ -462,6 +462,32 @@ mod tests {
         }
     }
 
+    /// Inputs with only `y` and `p`.
+    fn at<'a>(y: &'a [f64], p: &'a [f64]) -> Inputs<'a> {
+        Inputs {
+            t: 0.0,
+            y,
+            yp: &[],
+            p,
+            relations: &[],
+            d: &[],
+            pre: &[],
+            cj: 0.0,
+        }
+    }
+
+    /// The tape of `roots`, its parameter-only subexpressions lifted into the
+    /// slots after two parameters.
+    fn hoisting_tape(pool: &ExprPool, roots: &[ExprId]) -> (Tape, Hoisted) {
+        let mut hoisted = Hoisted::new(2);
+        let mut b = TapeBuilder::hoisting(pool, &Direct, &mut hoisted);
+        for &root in roots {
+            b.output(root);
+        }
+        let tape = b.finish();
+        (tape, hoisted)
+    }
+
     #[test]
     fn tape_matches_reference_evaluation() {
         let mut pool = ExprPool::new();
@@ -475,16 +501,7 @@ mod tests {
         let mut b = TapeBuilder::new(&pool, &Direct);
         b.output(root);
         let tape = b.finish();
-        let inp = Inputs {
-            t: 0.0,
-            y: &[0.7],
-            yp: &[],
-            p: &[1.3],
-            relations: &[],
-            d: &[],
-            pre: &[],
-            cj: 0.0,
-        };
+        let inp = at(&[0.7], &[1.3]);
         let mut regs = tape.scratch();
         let mut out = [0.0];
         tape.eval(&inp, &mut regs, &mut out);
@@ -500,11 +517,7 @@ mod tests {
         let (ki, kp) = (pool.param(ParamId(0)), pool.param(ParamId(1)));
         let ratio = pool.div(ki, kp);
         let root = pool.mul(ratio, x);
-        let mut hoisted = Hoisted::new(2);
-        let mut b = TapeBuilder::hoisting(&pool, &Direct, &mut hoisted);
-        b.output(root);
-        b.output(kp);
-        let tape = b.finish();
+        let (tape, hoisted) = hoisting_tape(&pool, &[root, kp]);
         // `Ki / Kp` became slot 2; the tape multiplies it with x and reads Kp itself.
         assert_eq!(hoisted.roots, vec![Lifted::Value(ratio)]);
         assert_eq!(tape.ops, vec![Op::Y(0), Op::P(2), Op::Mul(1, 0), Op::P(1)]);
@@ -522,25 +535,11 @@ mod tests {
         let minus_g2 = pool.div(minus_one, r2);
         let diagonal = pool.sub(g1, minus_g2);
         let current = pool.div(x, r2);
-        let mut hoisted = Hoisted::new(2);
-        let mut b = TapeBuilder::hoisting(&pool, &Direct, &mut hoisted);
-        b.output(current);
-        b.output(diagonal);
-        b.output(minus_g2);
-        let tape = b.finish();
+        let (tape, hoisted) = hoisting_tape(&pool, &[current, diagonal, minus_g2]);
         assert_eq!(hoisted.roots, vec![Lifted::Reciprocal(r2), Lifted::Reciprocal(r1)]);
         let (r1, r2) = (250.0, 4e3);
         let p = [r1, r2, 1.0 / r2, 1.0 / r1];
-        let inp = Inputs {
-            t: 0.0,
-            y: &[3.0],
-            yp: &[],
-            p: &p,
-            relations: &[],
-            d: &[],
-            pre: &[],
-            cj: 0.0,
-        };
+        let inp = at(&[3.0], &p);
         let mut out = [0.0; 3];
         tape.eval(&inp, &mut tape.scratch(), &mut out);
         assert_eq!(out, [3.0 * (1.0 / r2), 1.0 / r1 - -1.0 / r2, -1.0 / r2]);
@@ -554,10 +553,7 @@ mod tests {
         let rc = pool.mul(r, c);
         let (i, tau) = (pool.div(x, r), pool.div(y, rc));
         let root = pool.add(i, tau);
-        let mut hoisted = Hoisted::new(2);
-        let mut b = TapeBuilder::hoisting(&pool, &Direct, &mut hoisted);
-        b.output(root);
-        let tape = b.finish();
+        let (tape, hoisted) = hoisting_tape(&pool, &[root]);
         assert_eq!(hoisted.roots, vec![Lifted::Reciprocal(r), Lifted::Reciprocal(rc)]);
         assert!(!tape.ops.iter().any(|op| matches!(op, Op::Div(..))), "{:?}", tape.ops);
         // The slots hold 1 / R and 1 / (R C), from the parameters.
@@ -567,16 +563,7 @@ mod tests {
         }
         let derived = d.finish();
         let p = [250.0, 4e-3];
-        let no_state = Inputs {
-            t: 0.0,
-            y: &[],
-            yp: &[],
-            p: &p,
-            relations: &[],
-            d: &[],
-            pre: &[],
-            cj: 0.0,
-        };
+        let no_state = at(&[], &p);
         let mut slots = [p[0], p[1], 0.0, 0.0];
         derived.eval(&no_state, &mut derived.scratch(), &mut slots[2..]);
         assert_eq!(slots[2..], [1.0 / 250.0, 1.0 / (250.0 * 4e-3)]);

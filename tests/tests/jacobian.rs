@@ -4,6 +4,20 @@
 use ehac_compiler::tape::Inputs;
 use ehac_tests::compile;
 
+/// What a tape reads at time `t`: `pre` as `d`, and `cj` 0.
+fn inputs<'a>(t: f64, y: &'a [f64], yp: &'a [f64], p: &'a [f64], relations: &'a [bool], d: &'a [f64]) -> Inputs<'a> {
+    Inputs {
+        t,
+        y,
+        yp,
+        p,
+        relations,
+        d,
+        pre: d,
+        cj: 0.0,
+    }
+}
+
 /// Compares `dF/dy` and `dF/dy'` from the Jacobian tape with central differences
 /// of the residual tape at a pseudo-random point.
 fn check(text: &str) {
@@ -24,31 +38,13 @@ fn check(text: &str) {
     let yp: Vec<f64> = (0..n).map(|_| next()).collect();
     let t = 0.0123;
     let residual = |y: &[f64], yp: &[f64]| {
-        let inp = Inputs {
-            t,
-            y,
-            yp,
-            p: &p,
-            relations: &relations,
-            d: &d,
-            pre: &d,
-            cj: 0.0,
-        };
+        let inp = inputs(t, y, yp, &p, &relations, &d);
         let mut regs = c.residual.scratch();
         let mut out = vec![0.0; n];
         c.residual.eval(&inp, &mut regs, &mut out);
         out
     };
-    let inp = Inputs {
-        t,
-        y: &y,
-        yp: &yp,
-        p: &p,
-        relations: &relations,
-        d: &d,
-        pre: &d,
-        cj: 0.0,
-    };
+    let inp = inputs(t, &y, &yp, &p, &relations, &d);
     let cj = 0.37;
     let mut regs = c.jacobian.scratch();
     let mut matrix = vec![0.0; c.jac_entries.len()];
@@ -179,14 +175,8 @@ end
         let (y, yp) = (vec![0.3; c.size()], vec![-0.7; c.size()]);
         let (relations, d) = (vec![false; c.relations.len()], vec![0.0; c.discrete.len()]);
         let inp = Inputs {
-            t: 0.5,
-            y: &y,
-            yp: &yp,
-            p: &p,
-            relations: &relations,
-            d: &d,
-            pre: &d,
             cj,
+            ..inputs(0.5, &y, &yp, &p, &relations, &d)
         };
         let mut matrix = vec![0.0; c.jac_entries.len()];
         c.jacobian.eval(&inp, &mut c.jacobian.scratch(), &mut matrix);
