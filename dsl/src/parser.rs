@@ -190,14 +190,15 @@ impl<'t> Lower<'t> {
     ///
     /// A long run is read by two threads: one reads the text only up to a line in
     /// its middle, the other reads on from that line. A piece depends only on where
-    /// it starts, so if the first thread's last statement ends exactly at the line,
-    /// the two found what one thread would have found, and their statements are
-    /// taken in order. Nothing a statement ends with can be continued on a later
-    /// line (a line breaks only after an operator, `(` or `,`, or inside an
-    /// unfinished `if` or `when`), so reading only up to the line changes no
-    /// statement before it. Otherwise (the line was inside a statement or a block
-    /// comment, or the run ended before it) both are dropped and the run is read
-    /// by this thread alone.
+    /// it starts, so if the first thread's last statement ends exactly at the line
+    /// and the second thread read a piece from it, the two found what one thread
+    /// would have found, and their statements are taken in order. Nothing a
+    /// statement ends with can be continued on a later line (a line breaks only
+    /// after an operator, `(` or `,`, or inside an unfinished `if` or `when`), so
+    /// reading only up to the line changes no statement before it. Otherwise (the
+    /// line was inside a statement or a block comment, one the grammar skips
+    /// between statements, or the run ended before it) both are dropped and the
+    /// run is read by this thread alone.
     fn run<T: Default + Send>(
         &mut self,
         rule: Rule,
@@ -225,7 +226,8 @@ impl<'t> Lower<'t> {
                     second.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
                 ))
             });
-            if let Some((first, second)) = halves.filter(|(first, _)| first.0.pos == middle) {
+            let joined = halves.filter(|(first, second)| first.0.pos == middle && second.0.pos > middle);
+            if let Some((first, second)) = joined {
                 for (half, got) in [first, second] {
                     self.take_over(half);
                     append(out, got);
@@ -250,18 +252,20 @@ impl<'t> Lower<'t> {
     /// end is guessed from the next line that starts with a section word or `end`;
     /// a wrong guess only moves the middle.
     fn split_point(&self) -> Option<usize> {
+        const ENDS_RUN: [&str; 5] = ["end", "equations", "initial", "connections", "experiment"];
+        // The grammar's `WHITESPACE`.
+        const BLANKS: [char; 3] = [' ', '\t', '\u{feff}'];
         let text = self.text;
         let mut starts = text[self.pos..]
             .match_indices('\n')
             .map(|(i, _)| self.pos + i + 1)
             .filter(|&start| start < text.len());
         let first_word = |start: usize| {
-            let line = text[start..].trim_start_matches([' ', '\t']);
+            let line = text[start..].trim_start_matches(BLANKS);
             line.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
                 .next()
                 .unwrap_or("")
         };
-        const ENDS_RUN: [&str; 5] = ["end", "equations", "initial", "connections", "experiment"];
         let end = starts
             .clone()
             .find(|&start| ENDS_RUN.contains(&first_word(start)))
@@ -272,7 +276,7 @@ impl<'t> Lower<'t> {
         let middle = self.pos + (end - self.pos) / 2;
         starts
             .find(|&start| {
-                let line = text[start..].trim_start_matches([' ', '\t']);
+                let line = text[start..].trim_start_matches(BLANKS);
                 start >= middle && !line.starts_with(['\n', '\r']) && !line.starts_with("//") && !line.starts_with("/*")
             })
             .filter(|&start| start < end)
@@ -1469,6 +1473,7 @@ mod tests {
             "",
             "   ",
             "  // a comment line",
+            "  \u{feff}// a comment after a byte-order mark",
             "  /* a block",
             "  q = Q()",
             "  */",
