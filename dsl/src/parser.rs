@@ -129,6 +129,9 @@ struct Lower<'t> {
     too_deep: Option<usize>,
     /// Runs of lines longer than this are read by two threads.
     split_bytes: usize,
+    /// Whether pest stopped a piece at its stack or call limit rather than at
+    /// the text: how far it gets then depends on the thread.
+    hit_limit: bool,
 }
 
 /// What the declaration rules have in common, gathered in one pass over the children.
@@ -165,6 +168,7 @@ impl<'t> Lower<'t> {
             depth: 0,
             too_deep: None,
             split_bytes: SPLIT_BYTES,
+            hit_limit: false,
         }
     }
 
@@ -179,7 +183,14 @@ impl<'t> Lower<'t> {
     /// As [`Lower::next`], reading the text only up to `limit`.
     fn next_before(&mut self, rule: Rule, limit: usize) -> Option<P<'t>> {
         let rest = &self.text[self.pos..limit];
-        let piece = EhamParser::parse(rule, rest).ok()?.next().expect(GRAMMAR);
+        let piece = match EhamParser::parse(rule, rest) {
+            Ok(mut pairs) => pairs.next().expect(GRAMMAR),
+            Err(e) => {
+                // pest reports its stack and call limits as custom errors.
+                self.hit_limit |= matches!(e.variant, ErrorVariant::CustomError { .. });
+                return None;
+            }
+        };
         self.offset = self.pos;
         self.pos += piece.as_span().end();
         Some(piece)
@@ -197,8 +208,9 @@ impl<'t> Lower<'t> {
     /// after an operator, `(` or `,`, or inside an unfinished `if` or `when`), so
     /// reading only up to the line changes no statement before it. Otherwise (the
     /// line was inside a statement or a block comment, one the grammar skips
-    /// between statements, or the run ended before it) both are dropped and the
-    /// run is read by this thread alone.
+    /// between statements, or the run ended before it; or pest stopped at its
+    /// stack limit, which depends on the thread) both are dropped and the run is
+    /// read by this thread alone.
     fn run<T: Default + Send>(
         &mut self,
         rule: Rule,
@@ -226,7 +238,9 @@ impl<'t> Lower<'t> {
                     second.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
                 ))
             });
-            let joined = halves.filter(|(first, second)| first.0.pos == middle && second.0.pos > middle);
+            let joined = halves.filter(|((first, _), (second, _))| {
+                first.pos == middle && second.pos > middle && !first.hit_limit && !second.hit_limit
+            });
             if let Some((first, second)) = joined {
                 for (half, got) in [first, second] {
                     self.take_over(half);
@@ -1459,6 +1473,32 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// An expression too deep for the helper thread's stack, after the middle of a
+    /// run (1 000 short lines come before it), reads as it does on one thread with
+    /// a large stack.
+    #[test]
+    fn a_split_run_does_not_depend_on_the_helper_threads_stack() {
+        let deep = format!("  y = {}1{}", "(".repeat(3000), ")".repeat(3000));
+        let lines: Vec<String> = std::iter::once("model M\nequations".to_string())
+            .chain((0..1000).map(|k| format!("  x{k} = {k}")))
+            .chain(std::iter::once(deep))
+            .chain((0..10).map(|k| format!("  z{k} = {k}")))
+            .chain(std::iter::once("end".to_string()))
+            .collect();
+        let text = lines.join("\n");
+        let agree = move || {
+            let alone = parse_split(&text, usize::MAX);
+            assert!(alone.is_some(), "a large stack parses it");
+            assert_eq!(parse_split(&text, 0), alone);
+        };
+        std::thread::Builder::new()
+            .stack_size(256 << 20)
+            .spawn(agree)
+            .expect("a thread")
+            .join()
+            .expect("split and unsplit parses agree");
     }
 
     /// Statements over several lines, comments and blank lines, slid line by line
