@@ -237,8 +237,10 @@ type Parts = Vec<(u32, u32, Option<ExprId>, Option<ExprId>)>;
 
 fn jacobian_parts(pool: &mut ExprPool, residuals: &[ExprId], slots: &Slots) -> Parts {
     let mut parts = Parts::new();
-    let mut memo = HashMap::default();
     for (row, &residual) in residuals.iter().enumerate() {
+        // One memo for the derivatives of one residual: clearing it costs what
+        // the residual is, where one for all would cost what the largest is.
+        let mut memo = HashMap::default();
         let mut cells: Vec<(u32, Option<ExprId>, Option<ExprId>)> = Vec::new();
         for (v, is_der) in pool.variables(residual) {
             let Some((col, through_yp)) = slots.place(v, is_der) else {

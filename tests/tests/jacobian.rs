@@ -55,8 +55,14 @@ fn check(text: &str) {
     for (e, &entry) in c.jac_entries.iter().zip(&matrix) {
         analytic_y[e.row as usize][e.col as usize] = value(e.dy);
         analytic_yp[e.row as usize][e.col as usize] = value(e.dyp);
-        // IDA's matrix entry is formed from the same registers, bit for bit.
-        assert_eq!(entry.to_bits(), (value(e.dy) + cj * value(e.dyp)).to_bits());
+        // IDA's matrix entry is formed from the same registers, bit for bit (a
+        // missing part is no term, not a zero one: the sign of a zero stays).
+        let expected = match (e.dy, e.dyp) {
+            (Some(_), None) => value(e.dy),
+            (None, Some(_)) => cj * value(e.dyp),
+            _ => value(e.dy) + cj * value(e.dyp),
+        };
+        assert_eq!(entry.to_bits(), expected.to_bits());
     }
     let h = 1e-6;
     for j in 0..n {
