@@ -270,6 +270,9 @@ impl<'t> Lower<'t> {
         // The grammar's `WHITESPACE`.
         const BLANKS: [char; 3] = [' ', '\t', '\u{feff}'];
         let text = self.text;
+        if text.len() - self.pos <= self.split_bytes {
+            return None; // the run is no longer than the rest of the file
+        }
         let mut starts = text[self.pos..]
             .match_indices('\n')
             .map(|(i, _)| self.pos + i + 1)
