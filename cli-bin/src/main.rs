@@ -210,6 +210,10 @@ fn run(command: Command) -> Result<(), Failure> {
             plot,
             plot_vars,
         } => {
+            ehac::results::Format::of(&out).map_err(Failure::Message)?;
+            if let Some(path) = &plot {
+                ehac::plot::check_format(path).map_err(Failure::Message)?;
+            }
             let started = Instant::now();
             let mut model = Model::compile_file(&source.file, &options(&source))?;
             eprint!("{}", model.warnings());
@@ -217,7 +221,7 @@ fn run(command: Command) -> Result<(), Failure> {
             for file in &param_files {
                 model.set_file(file)?;
             }
-            for p in &params {
+            for (k, p) in params.iter().enumerate() {
                 let Some((name, value)) = p.split_once('=') else {
                     let d = Diagnostic::error(
                         "E0604",
@@ -228,6 +232,14 @@ fn run(command: Command) -> Result<(), Failure> {
                         sources: model.sources().clone(),
                     }));
                 };
+                if params[..k].iter().any(|q| q.split_once('=').is_some_and(|(n, _)| n.trim() == name.trim())) {
+                    let d = Diagnostic::error("E0607", format!("`{}` is set twice by --param", name.trim()))
+                        .with_help("give each parameter once");
+                    return Err(Failure::Diagnostics(Error {
+                        diagnostics: d.into(),
+                        sources: model.sources().clone(),
+                    }));
+                }
                 model.set_text(name.trim(), value)?;
             }
             let sim = SimOptions {
@@ -241,8 +253,7 @@ fn run(command: Command) -> Result<(), Failure> {
             };
             let result = model.simulate(&sim)?;
             let simulated_in = started.elapsed() - compiled_in;
-            ehac::csv::write(&result, &out)
-                .map_err(|e| Failure::Message(format!("cannot write `{}`: {e}", out.display())))?;
+            ehac::results::write(&result, &out).map_err(Failure::Message)?;
             if let Some(path) = &plot {
                 let groups: Vec<Vec<String>> = match &plot_vars {
                     Some(spec) => spec

@@ -41,7 +41,7 @@ impl Table {
     }
 
     pub fn read(path: &Path) -> Result<Table, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+        let text = crate::files::read_text(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
         Table::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 

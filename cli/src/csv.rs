@@ -1,5 +1,6 @@
-//! Writing results as CSV, atomically: to a temporary file beside the target, then
-//! renamed, so an interrupted run never leaves a truncated file that looks finished.
+//! Writing results as CSV (through [`crate::files::write_with`]: atomically for a
+//! regular file, so an interrupted run never leaves a truncated file that looks
+//! finished).
 
 use std::io::Write;
 use std::path::Path;
@@ -7,21 +8,10 @@ use std::path::Path;
 use crate::SimResult;
 
 pub fn write(result: &SimResult, path: &Path) -> std::io::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("results.csv");
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let written = write_to(result, &tmp).and_then(|()| std::fs::rename(&tmp, path));
-    if written.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written
+    crate::files::write_with(path, |out| write_to(result, out))
 }
 
-fn write_to(result: &SimResult, path: &Path) -> std::io::Result<()> {
-    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+fn write_to(result: &SimResult, out: &mut dyn Write) -> std::io::Result<()> {
     write!(out, "time [s]")?;
     for (name, unit) in result.names.iter().zip(&result.units) {
         write!(out, ",{name} [{unit}]")?;
@@ -34,5 +24,5 @@ fn write_to(result: &SimResult, path: &Path) -> std::io::Result<()> {
         }
         writeln!(out)?;
     }
-    out.into_inner().map_err(|e| e.into_error())?.sync_all()
+    Ok(())
 }

@@ -13,11 +13,14 @@
 pub mod compare;
 pub mod csv;
 mod doc;
+pub mod files;
 mod init;
+pub mod limits;
 mod loader;
 mod params;
 pub mod plot;
 pub mod render;
+pub mod results;
 mod sim;
 
 use std::path::{Path, PathBuf};
@@ -176,7 +179,7 @@ impl Model {
     /// unit), `#` or `//` comments. Errors point at the file's line and column.
     /// Returns how many parameters were set.
     pub fn set_file(&mut self, path: &Path) -> Result<usize, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| {
+        let text = files::read_text(path).map_err(|e| {
             self.error(Diagnostic::error(
                 "E0001",
                 format!("cannot read parameter file `{}`: {e}", path.display()),
@@ -186,6 +189,7 @@ impl Model {
         let file = sources.add(path, text.clone());
         let mut count = 0;
         let mut offset = 0;
+        let mut first_set: std::collections::HashMap<usize, ehac_dsl::Span> = Default::default();
         for line in text.split_inclusive('\n') {
             let start = offset;
             offset += line.len();
@@ -207,6 +211,14 @@ impl Model {
                 d.primary = None;
                 fail(d)
             })?;
+            if let Some(&first) = first_set.get(&index) {
+                let d = Diagnostic::error("E0607", format!("`{}` is set twice", name.trim()))
+                    .at(span, "set again here")
+                    .with_label(first, "first set here")
+                    .with_help("keep one of the two lines");
+                return Err(Error::new(d, sources.clone()));
+            }
+            first_set.insert(index, span);
             self.overrides[index] = Some(si);
             count += 1;
         }

@@ -13,7 +13,7 @@ use crate::{CompileOptions, Error};
 pub const LIBRARY_PATH_VAR: &str = "EHAC_LIBRARY_PATH";
 
 pub fn load_file(path: &Path, options: &CompileOptions) -> Result<(SourceMap, Library, String), Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
+    let text = crate::files::read_text(path).map_err(|e| {
         Error::new(
             Diagnostic::error("E0001", format!("cannot read `{}`: {e}", path.display())),
             SourceMap::new(),
@@ -79,7 +79,7 @@ fn load_libraries(options: &CompileOptions, extra: Option<PathBuf>) -> (SourceMa
         match library_files(dir) {
             Ok(files) => {
                 for file in files {
-                    match std::fs::read_to_string(&file) {
+                    match crate::files::read_text(&file) {
                         Ok(text) => add(&mut sources, &mut library, &mut diags, file, text),
                         Err(e) => diags.push(Diagnostic::error(
                             "E0001",
@@ -132,7 +132,7 @@ fn load_tables(file: &mut File, dir: &Path, diags: &mut Diagnostics) {
                 continue;
             };
             let full = dir.join(path);
-            match std::fs::read_to_string(&full) {
+            match crate::files::read_text(&full) {
                 Ok(text) => {
                     t.data = TableData::Rows {
                         rows: csv_rows(&text),

@@ -2,6 +2,7 @@
 //! and evaluation of derived parameters after overrides.
 
 use ehac_compiler::expr::{EvalContext, ParamId, RelationId, VarId};
+use ehac_compiler::library::within_edits;
 use ehac_compiler::lower::ParamInfo;
 use ehac_compiler::CompiledModel;
 use ehac_dsl::units;
@@ -9,16 +10,15 @@ use ehac_dsl::Diagnostic;
 
 pub fn lookup(model: &CompiledModel, name: &str) -> Result<usize, Diagnostic> {
     let Some(p) = model.param_index(name) else {
-        let similar: Vec<&str> = model
-            .params
-            .iter()
-            .map(|p| p.name.as_str())
-            .filter(|p| p.ends_with(name.rsplit('.').next().unwrap_or(name)))
-            .take(5)
-            .collect();
         let mut d = Diagnostic::error("E0602", format!("model `{}` has no parameter `{name}`", model.name));
-        if !similar.is_empty() {
-            d = d.with_help(format!("parameters with a similar name: {}", similar.join(", ")));
+        let names = || model.params.iter().map(|p| p.name.as_str());
+        let close: Vec<&str> = names().filter(|p| within_edits(p, name, 2)).take(3).collect();
+        let last = name.rsplit('.').next().unwrap_or(name);
+        let same_last: Vec<&str> = names().filter(|p| p.rsplit('.').next() == Some(last)).take(5).collect();
+        if !close.is_empty() {
+            d = d.with_help(format!("did you mean {}?", quoted(&close)));
+        } else if !same_last.is_empty() {
+            d = d.with_help(format!("parameters with a similar name: {}", same_last.join(", ")));
         }
         return Err(d);
     };
@@ -34,13 +34,21 @@ pub fn lookup(model: &CompiledModel, name: &str) -> Result<usize, Diagnostic> {
     Ok(p.0 as usize)
 }
 
+/// `` `a`, `b` or `c` ``.
+fn quoted(names: &[&str]) -> String {
+    let quoted: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
+    match quoted.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}
+
 /// `2 kOhm`, `2kOhm`, `0.5`, `100 1/s`: a number with an optional unit, converted to SI.
 pub fn parse_value(info: &ParamInfo, text: &str) -> Result<f64, Diagnostic> {
     let text = text.trim();
-    let (value, unit) = split_number(text).ok_or_else(|| {
-        Diagnostic::error("E0604", format!("`{text}` is not a number with an optional unit"))
-            .with_help("write e.g. `2.5`, `10 mH`, `2bar` or `100 1/s`")
-    })?;
+    let (value, unit) = split_number(text)
+        .map_err(|e| Diagnostic::error("E0604", e).with_help("write e.g. `2.5`, `10 mH`, `2bar` or `100 1/s`"))?;
     if unit.is_empty() {
         return Ok(value);
     }
@@ -62,7 +70,7 @@ pub fn parse_value(info: &ParamInfo, text: &str) -> Result<f64, Diagnostic> {
 /// no unit is given).
 pub fn quantity(text: &str) -> Result<(f64, units::Dim), String> {
     let text = text.trim();
-    let (value, unit) = split_number(text).ok_or_else(|| format!("`{text}` is not a number with an optional unit"))?;
+    let (value, unit) = split_number(text)?;
     if unit.is_empty() {
         return Ok((value, units::Dim::NONE));
     }
@@ -71,13 +79,24 @@ pub fn quantity(text: &str) -> Result<(f64, units::Dim), String> {
 }
 
 /// The longest leading number of `text` and the (trimmed) rest: `100 1/s` is
-/// `(100, "1/s")`, `2kOhm` is `(2, "kOhm")`, `1e-3` is `(0.001, "")`.
-pub fn split_number(text: &str) -> Option<(f64, &str)> {
+/// `(100, "1/s")`, `2kOhm` is `(2, "kOhm")`, `1e-3` is `(0.001, "")`. Only finite
+/// numbers written with digits count, as in a model: `1e400` is too large, `inf`
+/// and `NaN` are no numbers.
+pub fn split_number(text: &str) -> Result<(f64, &str), String> {
     let number_end = text.find(char::is_whitespace).unwrap_or(text.len());
-    (1..=number_end)
+    let not_a_number = || format!("`{text}` is not a number with an optional unit");
+    if !text.starts_with(|c: char| c.is_ascii_digit() || matches!(c, '-' | '+' | '.')) {
+        return Err(not_a_number());
+    }
+    let (value, rest) = (1..=number_end)
         .rev()
         .filter(|&i| text.is_char_boundary(i))
         .find_map(|i| text[..i].parse::<f64>().ok().map(|v| (v, text[i..].trim())))
+        .ok_or_else(not_a_number)?;
+    if !value.is_finite() {
+        return Err(format!("`{text}`: number too large (at most {:e})", f64::MAX));
+    }
+    Ok((value, rest))
 }
 
 struct Params<'a>(&'a [f64]);

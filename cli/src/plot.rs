@@ -1,5 +1,5 @@
 //! Plots of simulation results as SVG: one panel per group of signals, stacked,
-//! sharing the time axis. Written atomically like the CSV.
+//! sharing the time axis. Written through [`crate::files`] like the CSV.
 
 use std::path::Path;
 
@@ -16,8 +16,21 @@ const COLORS: [RGBColor; 6] = [
     RGBColor(23, 190, 207),
 ];
 
+/// Checks that `path` names a plot format that can be written (SVG), before a run
+/// whose plot it is starts.
+pub fn check_format(path: &Path) -> Result<(), String> {
+    match path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).as_deref() {
+        None | Some("svg") => Ok(()),
+        Some(other) => Err(format!(
+            "cannot plot to `{}`: plots are written as SVG, not `.{other}`; name the file `.svg`",
+            path.display()
+        )),
+    }
+}
+
 /// Writes `groups` (each a list of output names drawn in one panel) to an SVG file.
 pub fn write(result: &SimResult, groups: &[Vec<String>], title: &str, path: &Path) -> Result<(), String> {
+    check_format(path)?;
     for name in groups.iter().flatten() {
         if result.column_index(name).is_none() {
             return Err(format!(
@@ -25,22 +38,14 @@ pub fn write(result: &SimResult, groups: &[Vec<String>], title: &str, path: &Pat
             ));
         }
     }
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let file = path.file_name().and_then(|n| n.to_str()).unwrap_or("plot.svg");
-    let tmp = dir.join(format!(".{file}.{}.tmp", std::process::id()));
-    let drawn = draw(result, groups, title, &tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
-    if drawn.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    drawn
+    let mut svg = String::new();
+    draw(result, groups, title, &mut svg)?;
+    crate::files::write(path, svg.as_bytes()).map_err(|e| format!("cannot write `{}`: {e}", path.display()))
 }
 
-fn draw(result: &SimResult, groups: &[Vec<String>], title: &str, path: &Path) -> Result<(), String> {
+fn draw(result: &SimResult, groups: &[Vec<String>], title: &str, svg: &mut String) -> Result<(), String> {
     let height = 60 + 260 * groups.len() as u32;
-    let root = SVGBackend::new(path, (900, height)).into_drawing_area();
+    let root = SVGBackend::with_string(svg, (900, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
     let panels = root.split_evenly((groups.len().max(1), 1));

@@ -490,6 +490,7 @@ pub fn simulate(
                 .with_help("patterns use `*` as a wildcard, e.g. `c.*` or `*.v`"),
         );
     }
+    crate::limits::check_run(model, p, (t0, t_end, interval), selected.len())?;
     let mut events = Events::new(model, p, t0)?;
     let mut sys = System::new(model, native, p.to_vec());
     let (y0, yp0) = init::initial_guess(&mut sys, t0)?;

@@ -30,8 +30,23 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
         }
         return Err(d.into());
     };
+    let census = Census::of(library, decl, &mut HashMap::default(), &mut Vec::new());
+    let limit = max_instances();
+    if census.instances > limit {
+        return Err(Diagnostic::error(
+            "E0230",
+            format!(
+                "`{name}` has {} component instances, more than the limit of {limit}",
+                census.instances
+            ),
+        )
+        .at(decl.name.span, "the instance tree of this component")
+        .with_note("the count multiplies the subcomponents of every level of nesting")
+        .with_help(format!("set {MAX_INSTANCES_VAR} to raise the limit"))
+        .into());
+    }
     let mut f = Flattener::new(library);
-    f.reserve(Census::of(library, decl, &mut HashMap::default(), &mut Vec::new()));
+    f.reserve(census);
     let top = f.instantiate(decl, String::new(), None, decl.name.span, Vec::new());
     f.run_jobs();
     f.connect_all();
@@ -255,6 +270,21 @@ struct Flattener<'a> {
     diags: Diagnostics,
 }
 
+/// The most component instances a model may have; [`MAX_INSTANCES_VAR`] overrides it.
+/// A 100 000-stage ladder has 300 000; ten levels of ten subcomponents each, written
+/// in 1.5 kB, would have 10^10 and never finish.
+pub const MAX_INSTANCES: usize = 10_000_000;
+
+/// Environment variable that overrides [`MAX_INSTANCES`].
+pub const MAX_INSTANCES_VAR: &str = "EHAC_MAX_INSTANCES";
+
+fn max_instances() -> usize {
+    std::env::var(MAX_INSTANCES_VAR)
+        .ok()
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or(MAX_INSTANCES)
+}
+
 /// The size of a component's instance tree, counted on the declarations before
 /// instantiating, so that the flat arrays are allocated once at their final size:
 /// growing them by doubling was a tenth of flattening a 100 000-stage ladder.
@@ -322,12 +352,13 @@ impl Census {
         c
     }
 
+    /// Saturating: a deep tree's count must not wrap around below the limit.
     fn add(&mut self, other: Census) {
-        self.instances += other.instances;
-        self.params += other.params;
-        self.vars += other.vars;
-        self.nodes += other.nodes;
-        self.statements += other.statements;
+        self.instances = self.instances.saturating_add(other.instances);
+        self.params = self.params.saturating_add(other.params);
+        self.vars = self.vars.saturating_add(other.vars);
+        self.nodes = self.nodes.saturating_add(other.nodes);
+        self.statements = self.statements.saturating_add(other.statements);
     }
 }
 
@@ -1733,7 +1764,20 @@ impl<'a> Flattener<'a> {
                         node_sets.union(first.1, k.1);
                         node_span[k.1] = Some((c.span, scope));
                     }
-                    End::Signal(_, _, role) => {
+                    End::Signal(v, _, role) => {
+                        let (a, b) = (self.vars[v.0 as usize].dim, self.vars[first.1 / 2].dim);
+                        // Plain `Real` signals carry SI values of any quantity.
+                        if a != b && !a.is_none() && !b.is_none() {
+                            self.diags.push(
+                                Diagnostic::error(
+                                    "E0231",
+                                    format!("unit mismatch: cannot connect a signal in {a} with a signal in {b}"),
+                                )
+                                .at(path.span, format!("in {a}"))
+                                .with_label(c.ends[0].span, format!("in {b}")),
+                            );
+                            break;
+                        }
                         let (sets, spans) =
                             signals.get_or_insert_with(|| (UnionFind::new(2 * n_vars), vec![None; 2 * n_vars]));
                         sets.union(first.1, k.1);

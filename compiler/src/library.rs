@@ -100,7 +100,7 @@ impl Library {
             .map(|c| c.name.name.as_str())
             .filter(|c| {
                 let c = c.to_lowercase();
-                c.contains(&lower) || lower.contains(&c) || edit_distance(&c, &lower) <= 2
+                c.contains(&lower) || lower.contains(&c) || within_edits(&c, &lower, 2)
             })
             .collect();
         out.sort_unstable();
@@ -115,18 +115,71 @@ fn duplicate(name: &str, span: Span, previous: Span) -> Diagnostic {
         .with_label(previous, "first declared here")
 }
 
-/// Levenshtein distance, for suggestions only.
-pub fn edit_distance(a: &str, b: &str) -> usize {
+/// Whether `a` and `b` are at most `max` single-character edits apart (Levenshtein),
+/// for suggestions only. Only the band of cells within `max` of the diagonal is
+/// computed, so two names of a million characters cost a few million steps, not
+/// 10^12.
+pub fn within_edits(a: &str, b: &str, max: usize) -> bool {
+    let a: Vec<char> = a.chars().collect();
     let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
-            prev = cur;
+    if a.len().abs_diff(b.len()) > max {
+        return false;
+    }
+    // Distances past `max` are all `far`; cells outside the band are never
+    // written after the first row, and stay `far`.
+    let far = max + 1;
+    let mut prev: Vec<usize> = (0..=b.len()).map(|j| j.min(far)).collect();
+    let mut cur = vec![far; b.len() + 1];
+    for i in 1..=a.len() {
+        let lo = i.saturating_sub(max).max(1);
+        let hi = (i + max).min(b.len());
+        cur[lo - 1] = if lo == 1 { i.min(far) } else { far };
+        for j in lo..=hi {
+            let substitute = prev[j - 1] + usize::from(a[i - 1] != b[j - 1]);
+            cur[j] = substitute.min(cur[j - 1] + 1).min(prev[j] + 1).min(far);
+        }
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    prev[b.len()] <= max
+}
+
+#[cfg(test)]
+mod tests {
+    use super::within_edits;
+
+    /// Full Levenshtein, the reference for the banded one.
+    fn distance(a: &str, b: &str) -> usize {
+        let b: Vec<char> = b.chars().collect();
+        let mut row: Vec<usize> = (0..=b.len()).collect();
+        for (i, ca) in a.chars().enumerate() {
+            let mut diag = row[0];
+            row[0] = i + 1;
+            for (j, &cb) in b.iter().enumerate() {
+                let up = row[j + 1];
+                row[j + 1] = (diag + usize::from(ca != cb)).min(row[j] + 1).min(up + 1);
+                diag = up;
+            }
+        }
+        row[b.len()]
+    }
+
+    #[test]
+    fn the_band_agrees_with_the_full_distance() {
+        let words = ["", "a", "ab", "ba", "abc", "Resistor", "Resistr", "Rsistor", "Capacitor", "Capacitr", "xyz", "Ground", "gnd", "kitten", "sitting"];
+        for a in words {
+            for b in words {
+                for max in 0..4 {
+                    assert_eq!(within_edits(a, b, max), distance(a, b) <= max, "{a:?} {b:?} {max}");
+                }
+            }
         }
     }
-    row[b.len()]
+
+    #[test]
+    fn long_names_cost_linear_time() {
+        let a = "x".repeat(1_000_000);
+        let b = format!("{}y", &a[1..]);
+        assert!(within_edits(&a, &b, 2));
+        assert!(!within_edits(&a, &"y".repeat(1_000_000), 2));
+    }
 }

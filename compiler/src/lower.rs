@@ -297,6 +297,7 @@ fn jacobian_tape(
 }
 
 pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
+    fixed_algebraic(&s).into_result(())?;
     let param_order = param_order(&s)?;
     substitute_solved_everywhere(&mut s);
     let n = s.columns.len();
@@ -636,6 +637,50 @@ fn ignored_starts(s: &Structured) -> Diagnostics {
                     .with_help("give start values to the states instead, or `fixed = false` to mark this one a guess"),
             );
         }
+    }
+    out
+}
+
+/// `fixed = true` on a variable that is no state: the equations determine it, so
+/// its start value is one equation too many at initialization (in Modelica, too).
+fn fixed_algebraic(s: &Structured) -> Diagnostics {
+    let flat = &s.simplified.flat;
+    let fixed: HashMap<VarId, usize> = flat
+        .vars
+        .iter()
+        .enumerate()
+        .filter(|&(i, v)| {
+            let sv = &s.vars[i];
+            v.fixed == Some(true) && sv.kept && !sv.discrete && sv.derivative.is_none() && sv.integral.is_none()
+        })
+        .map(|(i, _)| (VarId(i as u32), i))
+        .collect();
+    let mut out = Diagnostics::new();
+    if fixed.is_empty() {
+        return out;
+    }
+    // The first equation that reads each such variable, to show what determines it.
+    let mut reader: HashMap<VarId, Span> = HashMap::default();
+    for eq in &s.equations {
+        for (v, _) in s.pool().variables(eq.residual) {
+            if fixed.contains_key(&v) {
+                reader.entry(v).or_insert(eq.span);
+            }
+        }
+    }
+    let mut flagged: Vec<usize> = fixed.into_values().collect();
+    flagged.sort_unstable();
+    for i in flagged {
+        let var = &flat.vars[i];
+        let mut d = Diagnostic::error(
+            "E0608",
+            format!("initialization is over-determined: `{}` has `fixed = true` but is not a state", var.name),
+        )
+        .at(var.start_span.unwrap_or(var.span), "this start value is fixed");
+        if let Some(&span) = reader.get(&VarId(i as u32)) {
+            d = d.with_label(span, "but this equation determines it");
+        }
+        out.push(d.with_help("drop `fixed = true` to make the start value a guess, or remove the equation"));
     }
     out
 }

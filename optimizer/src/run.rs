@@ -79,13 +79,11 @@ fn fingerprint(parts: &[&[u8]]) -> String {
     format!("{h:016x}")
 }
 
-/// Writes `text` to a temporary file and renames it over `path`, so a reader (or a
-/// Ctrl-C) never sees half a file.
+/// Writes `text` to `path` as every output of ehac is written: a regular file by a
+/// temporary file renamed over it, so a reader (or a Ctrl-C) never sees half a
+/// file; a device or pipe straight through.
 pub(crate) fn write_atomic(path: &Path, text: &[u8]) -> Result<(), Error> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text)
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .map_err(|source| Error::Io {
+    ehac::files::write(path, text).map_err(|source| Error::Io {
             action: "write",
             path: path.to_path_buf(),
             source,
@@ -94,7 +92,7 @@ pub(crate) fn write_atomic(path: &Path, text: &[u8]) -> Result<(), Error> {
 
 impl Checkpoint {
     fn load(path: &Path, fingerprint: &str) -> Result<Option<Checkpoint>, Error> {
-        let text = match std::fs::read_to_string(path) {
+        let text = match ehac::files::read_text(path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(source) => {
@@ -256,12 +254,12 @@ fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
         source,
     })?;
     let checkpoint_path = output.join(CHECKPOINT);
-    let model_text = std::fs::read(&study.model).map_err(|source| Error::Io {
+    let model_text = ehac::files::read_text(&study.model).map_err(|source| Error::Io {
         action: "read",
         path: study.model.clone(),
         source,
     })?;
-    let print = fingerprint(&[study.text.as_bytes(), &model_text]);
+    let print = fingerprint(&[study.text.as_bytes(), model_text.as_bytes()]);
     let loaded = if options.resume {
         Checkpoint::load(&checkpoint_path, &print)?
     } else {

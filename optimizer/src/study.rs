@@ -337,7 +337,7 @@ impl Locator<'_> {
 
 impl Study {
     pub fn load(path: &Path) -> Result<Study, Error> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        let text = ehac::files::read_text(path).map_err(|source| Error::Io {
             action: "read",
             path: path.to_path_buf(),
             source,
