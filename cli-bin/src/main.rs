@@ -44,7 +44,7 @@ struct Source {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Compile and simulate a model, writing results as CSV
+    /// Compile and simulate a model, writing results as CSV (or MAT v4 for `-o x.mat`)
     Run {
         #[command(flatten)]
         source: Source,
@@ -63,7 +63,7 @@ enum Command {
         /// Apply a parameter file (`name = value` lines; repeatable, before --param)
         #[arg(long = "params", value_name = "FILE")]
         param_files: Vec<PathBuf>,
-        /// Output CSV file
+        /// Output file: CSV, or the Dymola/OpenModelica MAT v4 layout when it ends in `.mat`
         #[arg(long, short, default_value = "results.csv")]
         out: PathBuf,
         /// Variables to write: comma-separated patterns with `*` (default: all)
@@ -241,8 +241,11 @@ fn run(command: Command) -> Result<(), Failure> {
             };
             let result = model.simulate(&sim)?;
             let simulated_in = started.elapsed() - compiled_in;
-            ehac::csv::write(&result, &out)
-                .map_err(|e| Failure::Message(format!("cannot write `{}`: {e}", out.display())))?;
+            let written = match out.extension().and_then(|e| e.to_str()) {
+                Some("mat") => ehac::mat::write(&result, &model, &out),
+                _ => ehac::csv::write(&result, &out),
+            };
+            written.map_err(|e| Failure::Message(format!("cannot write `{}`: {e}", out.display())))?;
             if let Some(path) = &plot {
                 let groups: Vec<Vec<String>> = match &plot_vars {
                     Some(spec) => spec

@@ -15,6 +15,7 @@ pub mod csv;
 mod doc;
 mod init;
 mod loader;
+pub mod mat;
 mod params;
 pub mod plot;
 pub mod render;
