@@ -2,6 +2,7 @@
 //! and evaluation of derived parameters after overrides.
 
 use ehac_compiler::expr::{EvalContext, ParamId, RelationId, VarId};
+use ehac_compiler::library::edit_distance;
 use ehac_compiler::lower::ParamInfo;
 use ehac_compiler::CompiledModel;
 use ehac_dsl::units;
@@ -9,13 +10,16 @@ use ehac_dsl::Diagnostic;
 
 pub fn lookup(model: &CompiledModel, name: &str) -> Result<usize, Diagnostic> {
     let Some(p) = model.param_index(name) else {
-        let similar: Vec<&str> = model
+        // Same last part (`R` for `r.R`) or a typo away (`r.Q`), closest first.
+        let last = name.rsplit('.').next().unwrap_or(name);
+        let mut close: Vec<(usize, &str)> = model
             .params
             .iter()
-            .map(|p| p.name.as_str())
-            .filter(|p| p.ends_with(name.rsplit('.').next().unwrap_or(name)))
-            .take(5)
+            .map(|p| (edit_distance(&p.name, name), p.name.as_str()))
+            .filter(|&(d, p)| d <= 2 || p.ends_with(last))
             .collect();
+        close.sort_by_key(|&(d, _)| d);
+        let similar: Vec<&str> = close.into_iter().take(5).map(|(_, p)| p).collect();
         let mut d = Diagnostic::error("E0602", format!("model `{}` has no parameter `{name}`", model.name));
         if !similar.is_empty() {
             d = d.with_help(format!("parameters with a similar name: {}", similar.join(", ")));

@@ -30,7 +30,7 @@ pub mod zn;
 use std::path::PathBuf;
 
 pub use report::Report;
-pub use run::{run, RunOptions};
+pub use run::{run, Batch, RunOptions};
 pub use study::Study;
 
 #[derive(Debug, thiserror::Error)]

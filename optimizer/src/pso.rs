@@ -122,6 +122,11 @@ pub trait Objective: Sync {
     fn cancelled(&self) -> bool {
         false
     }
+    /// The costs of a whole generation at once, in point order, for an objective
+    /// that evaluates elsewhere (a cluster); `None`: one rayon job per point.
+    fn costs(&self, _points: &[Vec<f64>]) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// The generation under way was cancelled; the swarm is as it was before it.
@@ -206,24 +211,27 @@ impl Swarm {
     /// generations remain. `on_evaluation` is called after each evaluation (progress).
     pub fn step<O: Objective>(&mut self, objective: &O, on_evaluation: &(dyn Fn() + Sync)) -> Result<(), Cancelled> {
         let points: Vec<Vec<f64>> = self.position.iter().map(|u| self.values(u)).collect();
-        let costs: Vec<f64> = points
-            .par_iter()
-            .map_init(
-                || objective.worker(),
-                |worker, x| {
-                    if objective.cancelled() {
-                        return f64::NAN;
-                    }
-                    let c = objective.cost(worker, x);
-                    on_evaluation();
-                    if c.is_nan() {
-                        f64::INFINITY
-                    } else {
-                        c
-                    }
-                },
-            )
-            .collect();
+        let failed_as_infinite = |c: f64| if c.is_nan() { f64::INFINITY } else { c };
+        let costs: Vec<f64> = match objective.costs(&points) {
+            Some(costs) => {
+                costs.iter().for_each(|_| on_evaluation());
+                costs.into_iter().map(failed_as_infinite).collect()
+            }
+            None => points
+                .par_iter()
+                .map_init(
+                    || objective.worker(),
+                    |worker, x| {
+                        if objective.cancelled() {
+                            return f64::NAN;
+                        }
+                        let c = objective.cost(worker, x);
+                        on_evaluation();
+                        failed_as_infinite(c)
+                    },
+                )
+                .collect(),
+        };
         if objective.cancelled() {
             return Err(Cancelled);
         }

@@ -16,7 +16,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use ehac::{Model, SimResult};
@@ -31,8 +31,18 @@ use crate::study::{Location, Range, Role, Start, Study};
 use crate::zn::{self, Ultimate, ZnError};
 use crate::Error;
 
+/// Runs the simulations of a PSO generation elsewhere, e.g. on a cluster: each point
+/// holds the values of the study's parameters, in their order; a result per point in
+/// the same order, `None` for a run that failed. The results must be what
+/// [`Model::simulate`] gives for the same parameters, so that a study ends where it
+/// ends on threads. An `Err` (the cluster, not a run, failed) stops the study with
+/// it; the checkpoint of the last generation stays for `resume`.
+pub trait Batch: Send + Sync {
+    fn simulate(&self, study: &Study, points: &[Vec<f64>]) -> Result<Vec<Option<SimResult>>, String>;
+}
+
 /// How to run a study.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Default)]
 pub struct RunOptions {
     /// Worker threads; `None`: rayon's default (one per core).
     pub threads: Option<usize>,
@@ -44,6 +54,9 @@ pub struct RunOptions {
     pub cancel: Arc<AtomicBool>,
     /// Output directory instead of the study's.
     pub output: Option<PathBuf>,
+    /// Where the PSO's simulations run instead of the threads (Ziegler–Nichols and
+    /// the table's rows run here).
+    pub batch: Option<Arc<dyn Batch>>,
 }
 
 /// What a checkpoint holds: enough to continue without redoing finished work.
@@ -134,6 +147,7 @@ struct Simulator<'a> {
     model: Model,
     study: &'a Study,
     simulations: AtomicUsize,
+    batch: Option<Arc<dyn Batch>>,
 }
 
 impl Simulator<'_> {
@@ -161,6 +175,8 @@ struct LoopObjective<'a> {
     reference: &'a [f64],
     floors: Vec<f64>,
     cancel: &'a AtomicBool,
+    /// Why the batch failed, which cancels the generation.
+    batch_error: Mutex<Option<String>>,
 }
 
 impl Objective for LoopObjective<'_> {
@@ -171,17 +187,42 @@ impl Objective for LoopObjective<'_> {
     }
 
     fn cost(&self, model: &mut Model, x: &[f64]) -> f64 {
-        let Ok(r) = self.sim.simulate(model, x) else {
-            return f64::INFINITY;
-        };
-        match self.sim.measure(&r) {
-            Ok(Some(values)) => self.cost.ln_cost(&values, self.reference, &self.floors, true),
-            _ => f64::INFINITY,
+        match self.sim.simulate(model, x) {
+            Ok(r) => self.ln_cost(&r),
+            Err(_) => f64::INFINITY,
         }
     }
 
     fn cancelled(&self) -> bool {
-        self.cancel.load(Ordering::Relaxed)
+        self.cancel.load(Ordering::Relaxed) || self.batch_error.lock().is_ok_and(|e| e.is_some())
+    }
+
+    fn costs(&self, points: &[Vec<f64>]) -> Option<Vec<f64>> {
+        let batch = self.sim.batch.as_ref()?;
+        let results = match batch.simulate(self.sim.study, points) {
+            Ok(results) => results,
+            Err(message) => {
+                if let Ok(mut e) = self.batch_error.lock() {
+                    *e = Some(message);
+                }
+                return Some(vec![f64::NAN; points.len()]);
+            }
+        };
+        self.sim.simulations.fetch_add(points.len(), Ordering::Relaxed);
+        let costs = (0..points.len()).map(|k| match results.get(k).and_then(Option::as_ref) {
+            Some(r) => self.ln_cost(r),
+            None => f64::INFINITY,
+        });
+        Some(costs.collect())
+    }
+}
+
+impl LoopObjective<'_> {
+    fn ln_cost(&self, r: &SimResult) -> f64 {
+        match self.sim.measure(r) {
+            Ok(Some(values)) => self.cost.ln_cost(&values, self.reference, &self.floors, true),
+            _ => f64::INFINITY,
+        }
     }
 }
 
@@ -248,6 +289,7 @@ fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
         model: compile(study)?,
         study,
         simulations: AtomicUsize::new(0),
+        batch: options.batch.clone(),
     };
     let output = options.output.clone().unwrap_or_else(|| study.output.clone());
     std::fs::create_dir_all(&output).map_err(|source| Error::Io {
@@ -317,6 +359,7 @@ fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
                     reference: &reference.criteria,
                     floors: study.criteria.list.iter().map(|c| c.floor).collect(),
                     cancel: &options.cancel,
+                    batch_error: Mutex::new(None),
                 };
                 let complete = run_swarm(
                     &mut swarm,
@@ -326,6 +369,12 @@ fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
                     options,
                     (l, study.loops.len(), &lp.name),
                 )?;
+                if let Some(message) = objective.batch_error.lock().ok().and_then(|mut e| e.take()) {
+                    return Err(Error::Stage {
+                        stage: lp.name.clone(),
+                        message,
+                    });
+                }
                 if swarm.generation == 0 {
                     report.interrupted = true;
                     break;
