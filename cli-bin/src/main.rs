@@ -44,7 +44,7 @@ struct Source {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Compile and simulate a model, writing results as CSV
+    /// Compile and simulate a model, writing results as CSV (or MAT v4 for `-o x.mat`)
     Run {
         #[command(flatten)]
         source: Source,
@@ -63,7 +63,7 @@ enum Command {
         /// Apply a parameter file (`name = value` lines; repeatable, before --param)
         #[arg(long = "params", value_name = "FILE")]
         param_files: Vec<PathBuf>,
-        /// Output CSV file
+        /// Output file: CSV, or the Dymola/OpenModelica MAT v4 layout when it ends in `.mat`
         #[arg(long, short, default_value = "results.csv")]
         out: PathBuf,
         /// Variables to write: comma-separated patterns with `*` (default: all)
@@ -253,7 +253,7 @@ fn run(command: Command) -> Result<(), Failure> {
             };
             let result = model.simulate(&sim)?;
             let simulated_in = started.elapsed() - compiled_in;
-            ehac::results::write(&result, &out).map_err(Failure::Message)?;
+            ehac::results::write(&result, &model, &out).map_err(Failure::Message)?;
             if let Some(path) = &plot {
                 let groups: Vec<Vec<String>> = match &plot_vars {
                     Some(spec) => spec

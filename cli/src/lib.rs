@@ -17,6 +17,7 @@ pub mod files;
 mod init;
 pub mod limits;
 mod loader;
+pub mod mat;
 mod params;
 pub mod plot;
 pub mod render;

@@ -4,12 +4,14 @@
 
 use std::path::Path;
 
-use crate::SimResult;
+use crate::{Model, SimResult};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
     /// `.csv`, or a path without an extension (`/dev/stdout`).
     Csv,
+    /// `.mat`: the Dymola/OpenModelica MAT v4 result layout ([`crate::mat`]).
+    Mat,
 }
 
 impl Format {
@@ -18,22 +20,20 @@ impl Format {
         let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
         match ext.as_deref() {
             None | Some("csv") => Ok(Format::Csv),
-            Some("mat") => Err(format!(
-                "cannot write `{}`: MAT result files are not supported yet; write `.csv`",
-                path.display()
-            )),
+            Some("mat") => Ok(Format::Mat),
             Some(other) => Err(format!(
-                "cannot write `{}`: unknown result format `.{other}`; write `.csv`",
+                "cannot write `{}`: unknown result format `.{other}`; write `.csv` or `.mat`",
                 path.display()
             )),
         }
     }
 }
 
-/// Writes `result` to `path` in the format its extension names.
-pub fn write(result: &SimResult, path: &Path) -> Result<(), String> {
+/// Writes `result` of `model` to `path` in the format its extension names.
+pub fn write(result: &SimResult, model: &Model, path: &Path) -> Result<(), String> {
     let written = match Format::of(path)? {
         Format::Csv => crate::csv::write(result, path),
+        Format::Mat => crate::mat::write(result, model, path),
     };
     written.map_err(|e| format!("cannot write `{}`: {e}", path.display()))
 }
