@@ -61,12 +61,13 @@ pub fn check_run(
     Ok(())
 }
 
-/// A time for a message: `0.01 s`, `1e300 s`, `1e-30 s`.
+/// A time for a message, to six digits: `0.01 s`, `1e300 s`, `1e-5 s`.
 fn time(t: f64) -> String {
-    if t != 0.0 && !(1e-3..1e6).contains(&t.abs()) {
-        format!("{t:e} s")
+    let short: f64 = format!("{t:.5e}").parse().unwrap_or(t);
+    if short != 0.0 && !(1e-3..1e6).contains(&short.abs()) {
+        format!("{short:e} s")
     } else {
-        format!("{t} s")
+        format!("{short} s")
     }
 }
 

@@ -46,6 +46,15 @@ pub struct FlatEquation {
     pub origin: Arc<str>,
 }
 
+/// A node after flattening: its across variables (connections made them equal to
+/// others' by equations) and where the model's own text declares the part it
+/// belongs to (`motor = DCMotor()` for `motor.r.p`).
+#[derive(Clone, Debug)]
+pub struct FlatNode {
+    pub across: Vec<VarId>,
+    pub span: Span,
+}
+
 /// Solver settings from the model's `experiment` section, in SI units.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Experiment {
@@ -105,6 +114,8 @@ pub struct FlatModel {
     pub whens: Vec<FlatWhen>,
     /// Where each event-generating relation was written, for chattering reports.
     pub relation_spans: Vec<(crate::expr::RelationId, Span)>,
+    /// Every node's across variables, for the check that each has a reference.
+    pub nodes: Vec<FlatNode>,
     pub experiment: Experiment,
 }
 

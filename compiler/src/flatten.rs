@@ -17,7 +17,7 @@ use ehac_dsl::units::{self, Dim};
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
 use crate::expr::{CmpOp, ExprId, ExprPool, Func1, Func2, Node, ParamId, RelationId, VarId};
-use crate::flat::{Experiment, FlatEquation, FlatModel, FlatParam, FlatVar, FlatWhen, Trigger, WhenBranch};
+use crate::flat::{Experiment, FlatEquation, FlatModel, FlatNode, FlatParam, FlatVar, FlatWhen, Trigger, WhenBranch};
 use crate::library::Library;
 
 /// Flattens the component or model `name` of `library`.
@@ -52,6 +52,14 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
     f.connect_all();
     let experiment = f.experiment(decl, top);
     f.check_balance(top);
+    let nodes: Vec<FlatNode> = f
+        .nodes
+        .iter()
+        .map(|n| FlatNode {
+            across: n.across.clone(),
+            span: f.top_level_span(n.owner).unwrap_or(n.span),
+        })
+        .collect();
     let Flattener {
         pool,
         vars,
@@ -72,6 +80,7 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
         initial_equations,
         whens,
         relation_spans,
+        nodes,
         experiment,
     })
 }
@@ -392,6 +401,19 @@ impl<'a> Flattener<'a> {
             jobs: Vec::new(),
             connects: Vec::new(),
             diags: Diagnostics::new(),
+        }
+    }
+
+    /// Where the part of the model's own text that contains `inst` is declared
+    /// (`motor = DCMotor()` for `motor.r`); `None` for the top.
+    fn top_level_span(&self, mut inst: InstId) -> Option<Span> {
+        loop {
+            let i = self.inst(inst);
+            match i.parent {
+                Some(p) if self.inst(p).parent.is_none() => return Some(i.span),
+                Some(p) => inst = p,
+                None => return None,
+            }
         }
     }
 
@@ -2037,18 +2059,18 @@ impl<'a> Flattener<'a> {
 /// connected, by which instance, and its role there.
 type SignalSpans = Vec<Option<(Span, InstId, Role)>>;
 
-struct UnionFind {
+pub(crate) struct UnionFind {
     parent: Vec<usize>,
 }
 
 impl UnionFind {
-    fn new(n: usize) -> Self {
+    pub(crate) fn new(n: usize) -> Self {
         UnionFind {
             parent: (0..n).collect(),
         }
     }
 
-    fn find(&mut self, mut x: usize) -> usize {
+    pub(crate) fn find(&mut self, mut x: usize) -> usize {
         while self.parent[x] != x {
             self.parent[x] = self.parent[self.parent[x]];
             x = self.parent[x];
@@ -2058,7 +2080,7 @@ impl UnionFind {
 
     /// The sets of the elements `used` marks, each in first-seen order, the sets in
     /// the order of their first element: deterministic, whatever the hashing.
-    fn groups(&mut self, used: impl Iterator<Item = bool>) -> Vec<Vec<usize>> {
+    pub(crate) fn groups(&mut self, used: impl Iterator<Item = bool>) -> Vec<Vec<usize>> {
         let mut index: HashMap<usize, usize> = HashMap::default();
         let mut out: Vec<Vec<usize>> = Vec::new();
         for (k, used) in used.enumerate() {
@@ -2074,7 +2096,7 @@ impl UnionFind {
         out
     }
 
-    fn union(&mut self, a: usize, b: usize) {
+    pub(crate) fn union(&mut self, a: usize, b: usize) {
         let (ra, rb) = (self.find(a), self.find(b));
         if ra != rb {
             self.parent[rb.max(ra)] = rb.min(ra);

@@ -1,7 +1,7 @@
 //! The ehac compiler: from parsed `.eham` files to a [`CompiledModel`].
 //!
 //! ```text
-//! Library ──flatten──► FlatModel ──alias──► Simplified ──structure──► Structured ──lower──► CompiledModel
+//! Library ──flatten──► FlatModel ─(reference)─alias──► Simplified ──structure──► Structured ──lower──► CompiledModel
 //! ```
 //! Each stage is a function from one plain-data IR to the next; see
 //! `docs/architecture.md` for the invariants.
@@ -14,6 +14,7 @@ pub mod flatten;
 pub mod graph;
 pub mod library;
 pub mod lower;
+mod reference;
 pub mod structure;
 pub mod table;
 pub mod tape;
@@ -29,6 +30,7 @@ pub use lower::CompiledModel;
 pub fn compile(library: Library, model: &str) -> Result<CompiledModel, Diagnostics> {
     let flat = flatten::flatten(&library, model)?;
     drop(library);
+    reference::check(&flat).into_result(())?;
     let simplified = alias::eliminate(flat);
     let structured = structure::analyze(simplified)?;
     lower::lower(structured)

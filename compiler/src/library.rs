@@ -120,6 +120,12 @@ fn duplicate(name: &str, span: Span, previous: Span) -> Diagnostic {
 /// computed, so two names of a million characters cost a few million steps, not
 /// 10^12.
 pub fn within_edits(a: &str, b: &str, max: usize) -> bool {
+    // A character is 1 to 4 bytes: names whose byte lengths differ this much
+    // differ in more than `max` characters, and are rejected without reading them.
+    let (short, long) = (a.len().min(b.len()), a.len().max(b.len()));
+    if long > 4 * (short + max) {
+        return false;
+    }
     let a: Vec<char> = a.chars().collect();
     let b: Vec<char> = b.chars().collect();
     if a.len().abs_diff(b.len()) > max {

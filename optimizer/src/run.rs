@@ -91,7 +91,7 @@ pub(crate) fn write_atomic(path: &Path, text: &[u8]) -> Result<(), Error> {
 }
 
 impl Checkpoint {
-    fn load(path: &Path, fingerprint: &str) -> Result<Option<Checkpoint>, Error> {
+    fn load(path: &Path, fingerprint: &str, study: &Study) -> Result<Option<Checkpoint>, Error> {
         let text = match ehac::files::read_text(path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -115,7 +115,61 @@ impl Checkpoint {
                         .into(),
             });
         }
+        c.check(study).map_err(|message| Error::Checkpoint {
+            path: path.to_path_buf(),
+            message: format!("{message}; run without --resume to start over"),
+        })?;
         Ok(Some(c))
+    }
+
+    /// A checkpoint edited by hand (or damaged) must still fit the study: as many
+    /// values as tuned parameters, no more loops or generations than it has, and
+    /// costs that are numbers; otherwise the report's table would be misaligned.
+    fn check(&self, study: &Study) -> Result<(), String> {
+        let n = study.parameters.len();
+        let fits = |what: &str, x: &[f64]| {
+            if x.len() != n {
+                Err(format!("{what} has {} values for {n} tuned parameters", x.len()))
+            } else if x.iter().any(|v| !v.is_finite()) {
+                Err(format!("{what} holds a value that is not a finite number"))
+            } else {
+                Ok(())
+            }
+        };
+        if let Some(start) = &self.start {
+            fits("`start`", start)?;
+        }
+        if self.finished.len() > study.loops.len() {
+            return Err(format!("{} loops are finished, the study has {}", self.finished.len(), study.loops.len()));
+        }
+        for (k, f) in self.finished.iter().enumerate() {
+            fits(&format!("finished loop {}", k + 1), &f.parameters)?;
+            if f.ln_cost.is_nan() {
+                return Err(format!("finished loop {} has a cost that is not a number", k + 1));
+            }
+        }
+        if let Some(swarm) = &self.current {
+            let Some(l) = study.loops.get(self.finished.len()) else {
+                return Err("a loop is under way after the last loop of the study".into());
+            };
+            let dims = swarm.space.len();
+            let generations = l.pso.generations;
+            if dims != n || swarm.global_position.len() != n {
+                return Err(format!("the swarm searches {dims} parameters, the study tunes {n}"));
+            }
+            if swarm.generation > generations {
+                return Err(format!("the swarm is at generation {}, the loop has {generations}", swarm.generation));
+            }
+            let particles = swarm.settings.population.max(1);
+            let shaped = |v: &Vec<Vec<f64>>| v.len() == particles && v.iter().all(|p| p.len() == n && p.iter().all(|x| x.is_finite()));
+            if !shaped(&swarm.position) || !shaped(&swarm.velocity) || !shaped(&swarm.best_position) || swarm.best_cost.len() != particles {
+                return Err(format!("the swarm does not hold {particles} particles of {n} finite coordinates"));
+            }
+            if swarm.best_cost.iter().chain([&swarm.global_cost]).any(|c| c.is_nan()) {
+                return Err("the swarm holds a cost that is not a number".into());
+            }
+        }
+        Ok(())
     }
 
     fn save(&self, path: &Path) -> Result<(), Error> {
@@ -261,7 +315,7 @@ fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
     })?;
     let print = fingerprint(&[study.text.as_bytes(), model_text.as_bytes()]);
     let loaded = if options.resume {
-        Checkpoint::load(&checkpoint_path, &print)?
+        Checkpoint::load(&checkpoint_path, &print, study)?
     } else {
         None
     };

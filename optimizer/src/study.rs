@@ -402,6 +402,7 @@ impl Study {
         if raw.start == Start::ZieglerNichols && !parameters.iter().any(|p| p.role == Some(Role::Kp)) {
             return Err(loc.error(0, "the study starts from Ziegler–Nichols but no parameter has `role = \"kp\"`: add the roles, or `start = \"model\"`"));
         }
+        check_bounded(&loc, &raw, &loops)?;
         if raw.ziegler_nichols.ku.is_some() != raw.ziegler_nichols.tu.is_some() {
             return Err(loc.error(
                 text.find("[ziegler_nichols]").unwrap_or(0),
@@ -510,6 +511,49 @@ fn signal_locations(loc: &Locator, raw: &RawStudy, criteria: &Criteria) -> Vec<(
         }
     }
     out
+}
+
+/// The largest swarm and the most generations a loop may have: each particle of
+/// each generation is a simulation, and a swarm's state is held in memory.
+pub const MAX_POPULATION: usize = 100_000;
+pub const MAX_GENERATIONS: usize = 100_000;
+
+/// Settings that would make a study run forever or allocate without bound.
+fn check_bounded(loc: &Locator, raw: &RawStudy, loops: &[Loop]) -> Result<(), Error> {
+    let at = |key: &str| loc.text.find(key).unwrap_or(0);
+    for (key, value) in [("stop", raw.stop), ("interval", raw.interval), ("tolerance", raw.tolerance)] {
+        if let Some(v) = value {
+            if !(positive(v) && v.is_finite()) {
+                return Err(loc.error(at(key), format!("`{key} = {v}`: expected a positive finite number")));
+            }
+        }
+    }
+    let zn = &raw.ziegler_nichols;
+    if !(1e-12..1.0).contains(&zn.tolerance) {
+        return Err(loc.error(
+            at("[ziegler_nichols]"),
+            format!("Ziegler–Nichols `tolerance = {}`: expected a relative width from 1e-12 to below 1, such as 0.01", zn.tolerance),
+        ));
+    }
+    if !(positive(zn.start) && zn.start.is_finite()) || !(1..=300).contains(&zn.decades) {
+        return Err(loc.error(
+            at("[ziegler_nichols]"),
+            "Ziegler–Nichols `start` must be a positive finite gain and `decades` from 1 to 300",
+        ));
+    }
+    for (i, l) in loops.iter().enumerate() {
+        let (population, generations) = (l.pso.population, l.pso.generations);
+        if !(1..=MAX_POPULATION).contains(&population) || !(1..=MAX_GENERATIONS).contains(&generations) {
+            return Err(loc.error(
+                loc.text.find("population").or(loc.text.find("generations")).unwrap_or(0),
+                format!(
+                    "loop {}: `population = {population}`, `generations = {generations}`: each must be from 1 to {MAX_POPULATION}",
+                    i + 1
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// False for NaN too.
