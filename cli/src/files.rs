@@ -180,6 +180,28 @@ mod tests {
     }
 
     #[test]
+    fn a_fifo_is_written_through_and_read_as_a_pipe() {
+        let dir = scratch("fifo");
+        let fifo = dir.join("out.csv");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        assert!(made.is_ok_and(|s| s.success()), "mkfifo");
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read_to_string(fifo).unwrap())
+        };
+        write(&fifo, b"time [s]\n0\n").unwrap();
+        assert_eq!(reader.join().unwrap(), "time [s]\n0\n");
+        assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo(), "still a FIFO");
+        // And read back through `read_text`, as `--params <(...)` is.
+        let writer = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::write(fifo, "r.R = 2").unwrap())
+        };
+        assert_eq!(read_text(&fifo).unwrap(), "r.R = 2");
+        writer.join().unwrap();
+    }
+
+    #[test]
     fn a_byte_order_mark_is_dropped_and_a_directory_refused() {
         let dir = scratch("bom");
         std::fs::write(dir.join("p.txt"), "\u{feff}r.R = 2").unwrap();

@@ -618,4 +618,52 @@ mod tests {
         assert_ne!(fingerprint(&[b"ab", b"c"]), fingerprint(&[b"a", b"bc"]));
         assert_eq!(fingerprint(&[b"x"]), fingerprint(&[b"x"]));
     }
+
+    fn study() -> Study {
+        let text = "model = \"m.eham\"\nstart = \"model\"\n[step]\ntime = 1.0\nfrom = 0.0\nto = 1.0\n\
+                    [signals]\noutput = \"y\"\n[[parameter]]\nname = \"Kp\"\n[[parameter]]\nname = \"Ki\"\n\
+                    [pso]\npopulation = 4\ngenerations = 3\n";
+        Study::parse(Path::new("s.toml"), text.into()).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn checkpoint(study: &Study) -> Checkpoint {
+        let space = vec![Dimension::new(0.1, 10.0, crate::pso::Scale::Log).unwrap(); 2];
+        let swarm = Swarm::new(space, study.loops[0].pso.clone(), Some(&[1.0, 1.0]));
+        Checkpoint {
+            fingerprint: String::new(),
+            ultimate: None,
+            start: Some(vec![1.0, 2.0]),
+            finished: Vec::new(),
+            current: Some(swarm),
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_that_does_not_fit_the_study_is_refused() {
+        let study = study();
+        let good = checkpoint(&study);
+        assert_eq!(good.check(&study), Ok(()));
+        let mut short = good.clone();
+        short.start = Some(vec![1.0]);
+        assert_eq!(short.check(&study), Err("`start` has 1 values for 2 tuned parameters".into()));
+        let mut ahead = good.clone();
+        ahead.current.as_mut().unwrap().generation = 4;
+        assert_eq!(ahead.check(&study), Err("the swarm is at generation 4, the loop has 3".into()));
+        let mut nan = good.clone();
+        nan.current.as_mut().unwrap().best_cost[1] = f64::NAN;
+        assert_eq!(nan.check(&study), Err("the swarm holds a cost that is not a number".into()));
+        let mut finished = good.clone();
+        finished.finished = vec![
+            Finished {
+                parameters: vec![1.0, 2.0],
+                ln_cost: f64::NAN,
+                evaluations: 1,
+                failures: 0,
+            };
+            1
+        ];
+        assert_eq!(finished.check(&study), Err("finished loop 1 has a cost that is not a number".into()));
+        finished.finished = vec![finished.finished[0].clone(); 4];
+        assert_eq!(finished.check(&study), Err("4 loops are finished, the study has 3".into()));
+    }
 }
