@@ -104,7 +104,7 @@ pub(crate) fn write_atomic(path: &Path, text: &[u8]) -> Result<(), Error> {
 }
 
 impl Checkpoint {
-    fn load(path: &Path, fingerprint: &str) -> Result<Option<Checkpoint>, Error> {
+    fn load(path: &Path, fingerprint: &str, study: &Study) -> Result<Option<Checkpoint>, Error> {
         let text = match ehac::files::read_text(path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -128,7 +128,61 @@ impl Checkpoint {
                         .into(),
             });
         }
+        c.check(study).map_err(|message| Error::Checkpoint {
+            path: path.to_path_buf(),
+            message: format!("{message}; run without --resume to start over"),
+        })?;
         Ok(Some(c))
+    }
+
+    /// A checkpoint edited by hand (or damaged) must still fit the study: as many
+    /// values as tuned parameters, no more loops or generations than it has, and
+    /// costs that are numbers; otherwise the report's table would be misaligned.
+    fn check(&self, study: &Study) -> Result<(), String> {
+        let n = study.parameters.len();
+        let fits = |what: &str, x: &[f64]| {
+            if x.len() != n {
+                Err(format!("{what} has {} values for {n} tuned parameters", x.len()))
+            } else if x.iter().any(|v| !v.is_finite()) {
+                Err(format!("{what} holds a value that is not a finite number"))
+            } else {
+                Ok(())
+            }
+        };
+        if let Some(start) = &self.start {
+            fits("`start`", start)?;
+        }
+        if self.finished.len() > study.loops.len() {
+            return Err(format!("{} loops are finished, the study has {}", self.finished.len(), study.loops.len()));
+        }
+        for (k, f) in self.finished.iter().enumerate() {
+            fits(&format!("finished loop {}", k + 1), &f.parameters)?;
+            if f.ln_cost.is_nan() {
+                return Err(format!("finished loop {} has a cost that is not a number", k + 1));
+            }
+        }
+        if let Some(swarm) = &self.current {
+            let Some(l) = study.loops.get(self.finished.len()) else {
+                return Err("a loop is under way after the last loop of the study".into());
+            };
+            let dims = swarm.space.len();
+            let generations = l.pso.generations;
+            if dims != n || swarm.global_position.len() != n {
+                return Err(format!("the swarm searches {dims} parameters, the study tunes {n}"));
+            }
+            if swarm.generation > generations {
+                return Err(format!("the swarm is at generation {}, the loop has {generations}", swarm.generation));
+            }
+            let particles = swarm.settings.population.max(1);
+            let shaped = |v: &Vec<Vec<f64>>| v.len() == particles && v.iter().all(|p| p.len() == n && p.iter().all(|x| x.is_finite()));
+            if !shaped(&swarm.position) || !shaped(&swarm.velocity) || !shaped(&swarm.best_position) || swarm.best_cost.len() != particles {
+                return Err(format!("the swarm does not hold {particles} particles of {n} finite coordinates"));
+            }
+            if swarm.best_cost.iter().chain([&swarm.global_cost]).any(|c| c.is_nan()) {
+                return Err("the swarm holds a cost that is not a number".into());
+            }
+        }
+        Ok(())
     }
 
     fn save(&self, path: &Path) -> Result<(), Error> {
@@ -303,7 +357,7 @@ fn run_here(study: &Study, options: &RunOptions) -> Result<Report, Error> {
     })?;
     let print = fingerprint(&[study.text.as_bytes(), model_text.as_bytes()]);
     let loaded = if options.resume {
-        Checkpoint::load(&checkpoint_path, &print)?
+        Checkpoint::load(&checkpoint_path, &print, study)?
     } else {
         None
     };
@@ -612,5 +666,53 @@ mod tests {
     fn fingerprints_separate_their_parts() {
         assert_ne!(fingerprint(&[b"ab", b"c"]), fingerprint(&[b"a", b"bc"]));
         assert_eq!(fingerprint(&[b"x"]), fingerprint(&[b"x"]));
+    }
+
+    fn study() -> Study {
+        let text = "model = \"m.eham\"\nstart = \"model\"\n[step]\ntime = 1.0\nfrom = 0.0\nto = 1.0\n\
+                    [signals]\noutput = \"y\"\n[[parameter]]\nname = \"Kp\"\n[[parameter]]\nname = \"Ki\"\n\
+                    [pso]\npopulation = 4\ngenerations = 3\n";
+        Study::parse(Path::new("s.toml"), text.into()).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn checkpoint(study: &Study) -> Checkpoint {
+        let space = vec![Dimension::new(0.1, 10.0, crate::pso::Scale::Log).unwrap(); 2];
+        let swarm = Swarm::new(space, study.loops[0].pso.clone(), Some(&[1.0, 1.0]));
+        Checkpoint {
+            fingerprint: String::new(),
+            ultimate: None,
+            start: Some(vec![1.0, 2.0]),
+            finished: Vec::new(),
+            current: Some(swarm),
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_that_does_not_fit_the_study_is_refused() {
+        let study = study();
+        let good = checkpoint(&study);
+        assert_eq!(good.check(&study), Ok(()));
+        let mut short = good.clone();
+        short.start = Some(vec![1.0]);
+        assert_eq!(short.check(&study), Err("`start` has 1 values for 2 tuned parameters".into()));
+        let mut ahead = good.clone();
+        ahead.current.as_mut().unwrap().generation = 4;
+        assert_eq!(ahead.check(&study), Err("the swarm is at generation 4, the loop has 3".into()));
+        let mut nan = good.clone();
+        nan.current.as_mut().unwrap().best_cost[1] = f64::NAN;
+        assert_eq!(nan.check(&study), Err("the swarm holds a cost that is not a number".into()));
+        let mut finished = good.clone();
+        finished.finished = vec![
+            Finished {
+                parameters: vec![1.0, 2.0],
+                ln_cost: f64::NAN,
+                evaluations: 1,
+                failures: 0,
+            };
+            1
+        ];
+        assert_eq!(finished.check(&study), Err("finished loop 1 has a cost that is not a number".into()));
+        finished.finished = vec![finished.finished[0].clone(); 4];
+        assert_eq!(finished.check(&study), Err("4 loops are finished, the study has 3".into()));
     }
 }
