@@ -273,7 +273,10 @@ fn prefer(flat: &FlatModel, differentiated: &[bool], a: usize, b: usize) -> bool
     key(a) < key(b)
 }
 
+/// The set's representative takes over a start value it lacks, and the
+/// `stateSelect` wishes of both.
 fn carry_start(flat: &mut FlatModel, child: usize, root: usize, rel: f64) {
+    flat.vars[root].state_select = flat.vars[root].state_select.merge(flat.vars[child].state_select);
     if flat.vars[root].start.is_none() {
         if let Some(start) = flat.vars[child].start {
             let k = flat.pool.constant(rel);

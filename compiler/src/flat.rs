@@ -19,9 +19,49 @@ pub struct FlatVar {
     pub start_span: Option<Span>,
     /// `fixed` attribute: `Some(true)` forces the start value at initialization.
     pub fixed: Option<bool>,
+    /// `stateSelect` attribute: how much the variable wants to be a state.
+    pub state_select: StateSelect,
     /// Assigned in `when` clauses (or declared `discrete`): constant between events.
     pub discrete: bool,
     pub span: Span,
+}
+
+/// Modelica's `stateSelect` attribute, in increasing wish to be a state. Where index
+/// reduction must choose which of several differentiated variables stay states,
+/// `never` and `always` are kept if at all possible, `avoid` and `prefer` weigh
+/// below a start value the user wrote.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
+pub enum StateSelect {
+    Never,
+    Avoid,
+    #[default]
+    Default,
+    Prefer,
+    Always,
+}
+
+impl StateSelect {
+    pub const NAMES: [&'static str; 5] = ["never", "avoid", "default", "prefer", "always"];
+
+    /// `never`, ..., `always` (also spelled `StateSelect.never` as in Modelica).
+    pub fn from_name(name: &str) -> Option<Self> {
+        let name = name.strip_prefix("StateSelect.").unwrap_or(name);
+        let all = [Self::Never, Self::Avoid, Self::Default, Self::Prefer, Self::Always];
+        Self::NAMES.iter().position(|&n| n == name).map(|i| all[i])
+    }
+
+    pub fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+
+    /// The choice for a set of aliases: what one of them asks beyond `default`,
+    /// the strongest wish when several do.
+    pub fn merge(self, other: Self) -> Self {
+        match (self, other) {
+            (Self::Default, o) | (o, Self::Default) => o,
+            (a, b) => a.max(b),
+        }
+    }
 }
 
 #[derive(Clone, Debug)]

@@ -17,7 +17,7 @@ use ehac_dsl::units::{self, Dim};
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
 use crate::expr::{CmpOp, ExprId, ExprPool, Func1, Func2, Node, ParamId, RelationId, VarId};
-use crate::flat::{Experiment, FlatEquation, FlatModel, FlatParam, FlatVar, FlatWhen, Trigger, WhenBranch};
+use crate::flat::{Experiment, FlatEquation, FlatModel, FlatParam, FlatVar, FlatWhen, StateSelect, Trigger, WhenBranch};
 use crate::library::Library;
 
 /// Flattens the component or model `name` of `library`.
@@ -811,14 +811,18 @@ impl<'a> Flattener<'a> {
         let all: Vec<PendingMod<'a>> = local.chain(outer.collect::<Vec<_>>().into_iter().rev()).collect();
         for m in all {
             if m.rest() != 1 {
-                self.attribute_error(&m, "expected an attribute: `start` or `fixed`");
+                self.attribute_error(&m, "expected an attribute: `start`, `fixed`, `nominal` or `stateSelect`");
                 continue;
             }
             match m.head() {
                 Some("start") => start = Some((&m.modifier.value, m.scope)),
                 Some("fixed") => fixed = Some((&m.modifier.value, m.scope)),
                 Some("nominal") => {}
-                _ => self.attribute_error(&m, "a variable's attributes are `start`, `fixed` and `nominal`"),
+                Some("stateSelect") => self.state_select(var, &m.modifier.value),
+                _ => self.attribute_error(
+                    &m,
+                    "a variable's attributes are `start`, `fixed`, `nominal` and `stateSelect`",
+                ),
             }
         }
         if let Some((expr, scope)) = start {
@@ -826,6 +830,20 @@ impl<'a> Flattener<'a> {
         }
         if let Some((expr, scope)) = fixed {
             self.jobs.push(Job::Fixed { var, expr, scope });
+        }
+    }
+
+    fn state_select(&mut self, var: VarId, value: &Expr) {
+        let choice = match &value.kind {
+            ExprKind::Path(path) => StateSelect::from_name(&path.dotted()),
+            _ => None,
+        };
+        match choice {
+            Some(choice) => self.vars[var.0 as usize].state_select = choice,
+            None => self.diags.push(
+                Diagnostic::error("E0230", "`stateSelect` must be `never`, `avoid`, `default`, `prefer` or `always`")
+                    .at(value.span, "not a state selection"),
+            ),
         }
     }
 
@@ -871,6 +889,7 @@ impl<'a> Flattener<'a> {
             start: None,
             start_span: None,
             fixed: None,
+            state_select: StateSelect::Default,
             discrete: false,
             span,
         });

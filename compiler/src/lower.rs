@@ -9,7 +9,7 @@ use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
 use crate::alias::Alias;
 use crate::expr::{CmpOp, DenseMemo, ExprId, ExprPool, Node, ParamId, RelationId, VarId};
-use crate::flat::Experiment;
+use crate::flat::{Experiment, StateSelect};
 use crate::structure::{Slot, Structured};
 use crate::tape::{Hoisted, Inputs, Leaves, Op, Tape, TapeBuilder};
 
@@ -508,7 +508,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
             .collect();
         let column_names: Vec<String> = s.columns.iter().map(|&v| s.vars[v.0 as usize].name.clone()).collect();
         let report = report(&s, &column_names);
-        let warnings = ignored_starts(&s);
+        let warnings = state_warnings(&s);
         let (output_tape, initial, initial_jac_tape, initial_jac) =
             side.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
         let params = s
@@ -580,12 +580,20 @@ fn report(s: &Structured, column_names: &[String]) -> StructureReport {
         .iter()
         .map(|&r| crate::dump::expr(s.pool(), s.equations[r].residual, &var, &param))
         .collect();
+    // A state the model asked for or against by `stateSelect` says so.
+    let flat_vars = &s.simplified.flat.vars;
     let pick = |want: bool| {
         column_names
             .iter()
+            .zip(&s.columns)
             .zip(&s.differential)
             .filter(|(_, &d)| d == want)
-            .map(|(n, _)| n.clone())
+            .map(|((n, v), _)| match flat_vars.get(v.0 as usize).map(|f| f.state_select) {
+                Some(choice) if want && choice != StateSelect::Default => {
+                    format!("{n} (stateSelect = {})", choice.name())
+                }
+                _ => n.clone(),
+            })
             .collect()
     };
     StructureReport {
@@ -606,10 +614,11 @@ fn report(s: &Structured, column_names: &[String]) -> StructureReport {
     }
 }
 
-/// Start values that fix nothing: the variable had `der` but index reduction made
+/// `stateSelect = never` that could not be honoured, and start values that fix
+/// nothing: the variable had `der` but index reduction made
 /// its derivative a dummy, so another variable of its constraint is the state.
 /// (A start value on an algebraic variable is only a guess, as in Modelica.)
-fn ignored_starts(s: &Structured) -> Diagnostics {
+fn state_warnings(s: &Structured) -> Diagnostics {
     let flat = &s.simplified.flat;
     let states: Vec<&str> = s
         .columns
@@ -620,6 +629,13 @@ fn ignored_starts(s: &Structured) -> Diagnostics {
         .collect();
     let mut out = Diagnostics::new();
     for (i, var) in flat.vars.iter().enumerate() {
+        let state = s.vars[i].derivative.is_some_and(|d| !s.vars[d.0 as usize].dummy);
+        if state && s.vars[i].kept && var.state_select == StateSelect::Never {
+            out.push(
+                Diagnostic::warning("W0510", format!("`{}` is a state despite `stateSelect = never`", var.name))
+                    .at(var.span, "no other variable of its constraints could be integrated instead"),
+            );
+        }
         let demoted = s.vars[i].derivative.is_some_and(|d| s.vars[d.0 as usize].dummy);
         if demoted && var.start.is_some() && var.fixed != Some(false) {
             out.push(

@@ -16,6 +16,7 @@ use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
 use crate::alias::{Alias, Simplified};
 use crate::expr::{DenseMemo, ExprId, ExprPool, Memo, Node, VarId};
+use crate::flat::{FlatVar, StateSelect};
 use crate::graph::{self, Augmenter, Matching, Visited};
 
 /// Differentiating one equation more often than this means the structure is broken.
@@ -141,24 +142,15 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
             link: false,
         });
     }
+    // Derivatives that exist so far appear in the model; the rest index reduction makes.
+    let original = vars.len();
     let pool = &mut flat.pool;
     let mut adj: Vec<Vec<usize>> = equations.iter().map(|e| incidence(pool, &vars, e.residual)).collect();
     check_regular(&vars, &equations, &adj)?;
     pantelides(pool, &mut vars, &mut equations, &mut adj)?;
-    // A variable the user gave a start value should stay a state: otherwise that
-    // start value is silently ignored and the model starts somewhere else.
-    let initialized: Vec<u8> = flat
-        .vars
-        .iter()
-        .map(|v| {
-            if v.fixed == Some(true) {
-                2
-            } else {
-                u8::from(v.start.is_some())
-            }
-        })
-        .collect();
-    select_dummies(&mut vars, &equations, &adj, &initialized);
+    let keep = state_wish(&flat.vars, &vars, original);
+    select_dummies(&mut vars, &equations, &adj, &keep);
+    check_state_select(&flat.vars, &vars)?;
     let (columns, differential, slot, rows, blocks, solved) = order(pool, &mut vars, &mut equations)?;
     Ok(Structured {
         simplified,
@@ -396,15 +388,78 @@ fn differentiate(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<
     equations.len() - 1
 }
 
+/// How much each derivative variable's integral should stay a state, lowest first:
+/// index reduction makes the lowest admissible ones dummies. In order of weight:
+/// `stateSelect = never` / `always`; a start value the user wrote (`fixed = true`
+/// above a plain start), since otherwise that start value is silently ignored and the
+/// model starts somewhere else; `avoid` / `prefer`; and last whether the derivative
+/// appears in the model or only index reduction made it (`der(flange.s)` of a
+/// position the model never differentiates): states are then what the model
+/// differentiates, the bodies' positions where library elements mark their relative
+/// quantities `avoid`.
+fn state_wish(flat: &[FlatVar], vars: &[SVar], original: usize) -> Vec<u8> {
+    (0..vars.len())
+        .map(|d| {
+            let hard = |v: &FlatVar| match v.state_select {
+                StateSelect::Never => 0,
+                StateSelect::Always => 2,
+                _ => 1,
+            };
+            let start = |v: &FlatVar| match v.fixed {
+                Some(true) => 2,
+                _ => u8::from(v.start.is_some()),
+            };
+            let soft = |v: &FlatVar| match v.state_select {
+                StateSelect::Avoid => 0,
+                StateSelect::Prefer => 2,
+                _ => 1,
+            };
+            // The integral of a higher derivative is no declared variable: a default.
+            let weight = vars[d]
+                .integral
+                .and_then(|x| flat.get(x.0 as usize))
+                .map_or(10, |v| hard(v) * 9 + start(v) * 3 + soft(v));
+            weight * 2 + u8::from(d < original)
+        })
+        .collect()
+}
+
+/// `stateSelect = always` is a demand: a variable that is no state after dummy
+/// selection is an error, not a quiet change of what the model integrates.
+fn check_state_select(flat: &[FlatVar], vars: &[SVar]) -> Result<(), Diagnostics> {
+    let mut diags = Diagnostics::new();
+    for (v, var) in flat.iter().enumerate() {
+        if var.state_select != StateSelect::Always || !vars[v].kept {
+            continue;
+        }
+        let why = match vars[v].derivative {
+            None => "the model never differentiates it, so it cannot be integrated",
+            Some(d) if vars[d.0 as usize].dummy => {
+                "index reduction had to make it algebraic: a constraint with other variables leaves it no freedom"
+            }
+            Some(_) => continue,
+        };
+        diags.push(
+            Diagnostic::error("E0510", format!("`{}` has `stateSelect = always` but cannot be a state", var.name))
+                .at(var.span, why)
+                .with_help("use `prefer` to ask for it as a state where possible"),
+        );
+    }
+    if diags.is_empty() {
+        Ok(())
+    } else {
+        Err(diags)
+    }
+}
+
 /// Mattsson–Söderlind dummy derivatives, structurally: for the highest
 /// differentiated equations pick as many of their highest derivatives as there are
 /// equations (a matching), make those dummies, and repeat one order lower among
-/// the integrals of the chosen ones. Derivatives of variables without a start value
-/// are preferred as dummies over those with one (`initialized[v]`: 0 none, 1 a
-/// start value, 2 `fixed = true`), so initialized variables stay states and keep
-/// their start values; then later-created (higher-order, later-declared)
-/// variables, so declared states such as positions stay states.
-fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>], initialized: &[u8]) {
+/// the integrals of the chosen ones. A derivative `c` is chosen by the weight of its
+/// integral (`keep[c]`, see [`state_wish`]), lowest first; then
+/// later-created (higher-order, later-declared) variables, so declared states such
+/// as positions stay states.
+fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>], keep: &[u8]) {
     let has_derivative: Vec<bool> = {
         let mut h = vec![false; equations.len()];
         for eq in equations {
@@ -418,6 +473,7 @@ fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]
         .filter(|&e| equations[e].order >= 1 && !has_derivative[e])
         .collect();
     let mut candidates: Option<Vec<bool>> = None;
+    let levels = keep.iter().copied().max().unwrap_or(0);
     while !group.is_empty() {
         let allowed: Vec<bool> = match &candidates {
             None => vars
@@ -426,12 +482,7 @@ fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]
                 .collect(),
             Some(c) => c.clone(),
         };
-        let rank = |c: usize| {
-            vars[c]
-                .integral
-                .and_then(|i| initialized.get(i.0 as usize).copied())
-                .unwrap_or(0)
-        };
+        let rank = |c: usize| keep[c];
         let local: Vec<Vec<usize>> = group
             .iter()
             .map(|&e| {
@@ -440,15 +491,14 @@ fn select_dummies(vars: &mut [SVar], equations: &[SEquation], adj: &[Vec<usize>]
                 cols
             })
             .collect();
-        // The column order alone does not keep initialized variables states: a row
-        // may take an uninitialized column that another row needed, leaving that
-        // row only an initialized one. Matching rank by rank does: augmenting paths
-        // never unmatch a column, so a higher rank is used only where no lower one
-        // can be.
+        // The column order alone does not keep heavier variables states: a row
+        // may take a light column that another row needed, leaving that row only a
+        // heavy one. Matching weight by weight does: augmenting paths never unmatch
+        // a column, so a heavier one is used only where no lighter one can be.
         let mut m = Matching::new(local.len(), vars.len());
         let mut aug = Augmenter::new(vars.len());
         let mut visited = Visited::default();
-        for level in 0..=2 {
+        for level in 0..=levels {
             for row in 0..local.len() {
                 if m.col_of_row[row].is_none() {
                     aug.augment(row, &local, &|c| allowed[c] && rank(c) <= level, &mut m, &mut visited);
