@@ -14,6 +14,7 @@
 //! in alternation with `hand` inside one child, so load from other processes hits
 //! both alike; figures are medians. See docs/performance.md.
 
+mod chain;
 mod compiled;
 mod eha;
 mod eha_hand;
@@ -42,7 +43,7 @@ fn main() {
         return;
     }
     if args.iter().any(|a| a == "--help" || a == "-h") {
-        println!("usage: ehac-bench [--quick] [--sizes 10,100,...] [--no-eha] [--no-rc] [--callgrind] [--timeout SECONDS_PER_CHILD]");
+        println!("usage: ehac-bench [--quick] [--sizes 10,100,...] [--no-eha] [--no-rc] [--no-chain] [--callgrind] [--timeout SECONDS_PER_CHILD]");
         return;
     }
     let quick = args.iter().any(|a| a == "--quick");
@@ -73,6 +74,7 @@ fn main() {
         callgrind: args.iter().any(|a| a == "--callgrind"),
         rc: !args.iter().any(|a| a == "--no-rc"),
         eha: !args.iter().any(|a| a == "--no-eha"),
+        chain: !args.iter().any(|a| a == "--no-chain"),
     };
     parent(&sizes, &options);
 }
@@ -82,6 +84,7 @@ struct ParentOptions {
     callgrind: bool,
     rc: bool,
     eha: bool,
+    chain: bool,
 }
 
 /// Repetitions (compile, simulation) for a ladder of `n` stages.
@@ -98,7 +101,7 @@ fn reps_for(n: usize, quick: bool) -> usize {
 /// missing (`--timeout`; a compile that grows quadratically must not hang the run).
 static TIMEOUT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1200);
 
-fn run_child(args: &[String]) -> Report {
+pub(crate) fn run_child(args: &[String]) -> Report {
     use std::io::Read;
     let exe = std::env::current_exe().unwrap_or_else(|_| "ehac-bench".into());
     let limit = std::time::Duration::from_secs(TIMEOUT.load(std::sync::atomic::Ordering::Relaxed));
@@ -217,6 +220,9 @@ fn parent(sizes: &[usize], o: &ParentOptions) {
         }
         print_rc(&rows, o.callgrind);
     }
+    if o.chain && !sizes.is_empty() {
+        chain::run(sizes, |n| reps_for(n, o.quick));
+    }
     if o.eha {
         eprintln!("EHA inertia step");
         let reps = if o.quick { "3" } else { "7" };
@@ -285,7 +291,7 @@ fn slope(n0: usize, y0: f64, n1: usize, y1: f64) -> String {
     }
 }
 
-fn print_errors(label: &str, r: &Report) {
+pub(crate) fn print_errors(label: &str, r: &Report) {
     for (k, v) in &r.0 {
         if k.starts_with("error") || k.ends_with(".error") {
             println!("  ERROR ({label}) {k}: {v}");
@@ -699,6 +705,8 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
         }
         Some("rc-mem") => rc_mem(args.get(1).map_or("", String::as_str), arg(args, 2)?, r),
         Some("eha-time") => eha::time_child(arg(args, 1)?, r),
+        Some("chain-time") => chain::time_child(arg(args, 1)?, arg(args, 2)?, r),
+        Some("chain-mem") => chain::mem_child(args.get(1).map_or("", String::as_str), arg(args, 2)?, r),
         Some("eha-stages") => {
             let path = eha::model_path();
             let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -327,21 +327,21 @@ pub fn matches(pattern: &str, name: &str) -> bool {
     true
 }
 
-struct Recorder<'m> {
-    model: &'m CompiledModel,
-    selected: Vec<usize>,
+struct Recorder {
+    /// The output tape cut to the selected outputs and what they read.
+    tape: Tape,
     regs: Vec<f64>,
-    all: Vec<f64>,
+    values: Vec<f64>,
     time: Vec<f64>,
     rows: Vec<Vec<f64>>,
 }
 
-impl Recorder<'_> {
+impl Recorder {
     fn record(&mut self, ida: &Ida<System>, t: f64) {
         let inp = ida.system().inputs(t, ida.y(), ida.yp());
-        self.model.output_tape.eval(&inp, &mut self.regs, &mut self.all);
+        self.tape.eval(&inp, &mut self.regs, &mut self.values);
         self.time.push(t);
-        self.rows.push(self.selected.iter().map(|&j| self.all[j]).collect());
+        self.rows.push(self.values.clone());
     }
 }
 
@@ -503,11 +503,11 @@ pub fn simulate(
     init::consistent(&mut ida, t0, interval.min(t_end - t0))?;
     events.conditions = events.evaluate_conditions(&ida, t0);
 
+    let tape = model.output_tape.restricted(&selected);
     let mut rec = Recorder {
-        model,
-        selected: selected.clone(),
-        regs: model.output_tape.scratch(),
-        all: vec![0.0; model.outputs.len()],
+        regs: tape.scratch(),
+        values: vec![0.0; selected.len()],
+        tape,
         time: Vec::new(),
         rows: Vec::new(),
     };

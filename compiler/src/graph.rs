@@ -106,15 +106,53 @@ impl Augmenter {
 /// Maximum matching of all rows; returns the rows left unmatched.
 pub fn match_all(adj: &[Vec<usize>], cols: usize, allowed: &dyn Fn(usize) -> bool) -> (Matching, Vec<usize>) {
     let mut m = Matching::new(adj.len(), cols);
+    match_forced(adj, allowed, &mut m);
     let mut aug = Augmenter::new(cols);
     let mut visited = Visited::default();
     let mut unmatched = Vec::new();
     for row in 0..adj.len() {
-        if !aug.augment(row, adj, allowed, &mut m, &mut visited) {
+        if m.col_of_row[row].is_none() && !aug.augment(row, adj, allowed, &mut m, &mut visited) {
             unmatched.push(row);
         }
     }
     (m, unmatched)
+}
+
+/// Matches every row left with one free column to it, as long as there are such
+/// rows (the degree-one rule of Karp and Sipser): a maximum matching can always
+/// make that choice. On a chain `x_i = x_(i-1) + s_i` this matches the whole chain
+/// from its end in linear time, where rows taken in declaration order could each
+/// need an augmenting path along the chain.
+fn match_forced(adj: &[Vec<usize>], allowed: &dyn Fn(usize) -> bool, m: &mut Matching) {
+    let mut rows_of_col: Vec<Vec<u32>> = vec![Vec::new(); m.row_of_col.len()];
+    let mut free: Vec<u32> = vec![0; adj.len()];
+    for (r, cols) in adj.iter().enumerate() {
+        for &c in cols.iter().filter(|&&c| allowed(c)) {
+            rows_of_col[c].push(r as u32);
+            free[r] += 1;
+        }
+    }
+    let mut ready: Vec<usize> = (0..adj.len()).filter(|&r| free[r] == 1).collect();
+    ready.reverse();
+    while let Some(r) = ready.pop() {
+        if m.col_of_row[r].is_some() {
+            continue;
+        }
+        let Some(c) = adj[r].iter().copied().find(|&c| allowed(c) && m.row_of_col[c].is_none()) else {
+            continue;
+        };
+        m.col_of_row[r] = Some(c);
+        m.row_of_col[c] = Some(r);
+        for &r2 in &rows_of_col[c] {
+            let r2 = r2 as usize;
+            if m.col_of_row[r2].is_none() {
+                free[r2] -= 1;
+                if free[r2] == 1 {
+                    ready.push(r2);
+                }
+            }
+        }
+    }
 }
 
 /// Strongly connected components of the graph `succ`, in reverse topological order

@@ -700,17 +700,21 @@ fn reachable_relations(s: &Structured, outputs: &[ExprId]) -> Vec<RelationId> {
             pending.extend(b.assignments.iter().chain(&b.reinits).map(|a| a.1));
         }
     }
-    while let Some(root) = pending.pop() {
-        pool.postorder(&[root], |id| {
+    // One traversal over all roots, then one over the operands of the relations it
+    // found: outputs that share a long chain of solved variables walk it once.
+    while !pending.is_empty() {
+        let mut operands = Vec::new();
+        pool.postorder(&pending, |id| {
             if let Node::Relation(r) = pool.node(id) {
                 if seen.insert(r, ()).is_none() {
                     list.push(r);
                     let rel = pool.relation(r);
-                    pending.push(rel.lhs);
-                    pending.push(rel.rhs);
+                    operands.push(rel.lhs);
+                    operands.push(rel.rhs);
                 }
             }
         });
+        pending = operands;
     }
     list
 }

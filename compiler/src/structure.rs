@@ -22,6 +22,9 @@ use crate::graph::{self, Augmenter, Matching, Visited};
 /// Differentiating one equation more often than this means the structure is broken.
 const MAX_DIFFERENTIATIONS: u32 = 8;
 
+/// Explicit solutions nest at most this deep into one another (see `order`).
+const MAX_SUBSTITUTION_DEPTH: u32 = 16;
+
 /// Implicit blocks up to this size are reduced by symbolic elimination; larger
 /// ones (big linear networks) would fill in.
 const MAX_ELIMINATION_BLOCK: usize = 32;
@@ -636,7 +639,8 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     // (`0 = a - b`, `f = -m a`). IDA then only sees states and what is truly implicit.
     let mut col_of_row = m.col_of_row.clone();
     let mut solved_rows = vec![false; n];
-    let mut raw: Vec<(VarId, ExprId)> = Vec::new();
+    // Each solution with the row it came from, where that row could stay instead.
+    let mut raw: Vec<(VarId, ExprId, Option<usize>)> = Vec::new();
     for comp in &comps {
         if let [r] = comp[..] {
             let v = column_var[col_of_row[r].unwrap_or_default()];
@@ -644,7 +648,7 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
                 continue;
             }
             if let Some(solution) = linear_solution(pool, equations[r].residual, v) {
-                raw.push((v, solution));
+                raw.push((v, solution, Some(r)));
                 solved_rows[r] = true;
             }
         } else if comp.len() <= MAX_ELIMINATION_BLOCK {
@@ -658,14 +662,44 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
             // Later eliminations never read earlier ones: resolving them last-first
             // lets one memo serve every substitution below.
             eliminated.reverse();
-            raw.extend(eliminated.into_iter().map(|(_, solution)| solution));
+            raw.extend(eliminated.into_iter().map(|(_, (v, solution))| (v, solution, None)));
         }
     }
     // Resolve solutions in BLT order: each refers only to unknowns solved before it
-    // or never solved, so one memo serves every substitution.
+    // or never solved, so one memo serves every substitution. A chain of solutions
+    // (`x_i = x_(i-1) + s_i`) would nest into sums as long as the chain. Where
+    // only outputs read it, the output tape computes it in order, one addition per
+    // link (shared registers). Where IDA's rows read it, past
+    // MAX_SUBSTITUTION_DEPTH links the variable stays an algebraic unknown with its
+    // own short row, and the chain starts anew from it: no residual or Jacobian
+    // entry grows with the model.
+    let reads: Vec<Vec<(VarId, bool)>> = raw.iter().map(|&(_, e, _)| pool.variables(e)).collect();
+    let mut by_rows = vec![false; vars.len()];
+    for comp in &comps {
+        for &r in comp.iter().filter(|&&r| !solved_rows[r]) {
+            for (u, _) in pool.variables(equations[r].residual) {
+                by_rows[u.0 as usize] = true;
+            }
+        }
+    }
+    for (k, &(v, _, _)) in raw.iter().enumerate().rev() {
+        if by_rows[v.0 as usize] {
+            for &(u, _) in &reads[k] {
+                by_rows[u.0 as usize] = true;
+            }
+        }
+    }
     let mut solved: HashMap<VarId, ExprId> = HashMap::default();
+    let mut depth = vec![0u32; vars.len()];
     let mut memo = DenseMemo::new(pool);
-    for (v, expr) in raw {
+    for ((v, expr, row), reads) in raw.into_iter().zip(reads) {
+        let d = 1 + reads.iter().map(|&(u, _)| depth[u.0 as usize]).max().unwrap_or(0);
+        let cut = d > MAX_SUBSTITUTION_DEPTH && by_rows[v.0 as usize];
+        if let Some(r) = row.filter(|_| cut) {
+            solved_rows[r] = false;
+            continue;
+        }
+        depth[v.0 as usize] = d;
         let resolved = substitute_solved(pool, &solved, &mut memo, expr);
         solved.insert(v, resolved);
     }

@@ -156,6 +156,54 @@ impl Tape {
     pub fn scratch(&self) -> Vec<f64> {
         vec![0.0; self.ops.len()]
     }
+
+    /// The tape of the outputs `keep` (indices into `outputs`, in that order) and
+    /// only the instructions they read: a run recording one variable of a model
+    /// with a million does not compute the others. The instructions keep their
+    /// order, so the kept outputs get the same bits.
+    pub fn restricted(&self, keep: &[usize]) -> Tape {
+        let mut live = vec![false; self.ops.len()];
+        for &k in keep {
+            live[self.outputs[k] as usize] = true;
+        }
+        for i in (0..self.ops.len()).rev() {
+            if live[i] {
+                for a in self.ops[i].operands() {
+                    live[a as usize] = true;
+                }
+            }
+        }
+        let mut new_reg = vec![u32::MAX; self.ops.len()];
+        let mut ops = Vec::with_capacity(live.iter().filter(|&&l| l).count());
+        for (i, op) in self.ops.iter().enumerate().filter(|&(i, _)| live[i]) {
+            let r = |a: u32| new_reg[a as usize];
+            let moved = match *op {
+                Op::Neg(a) => Op::Neg(r(a)),
+                Op::Add(a, b) => Op::Add(r(a), r(b)),
+                Op::Sub(a, b) => Op::Sub(r(a), r(b)),
+                Op::Mul(a, b) => Op::Mul(r(a), r(b)),
+                Op::Div(a, b) => Op::Div(r(a), r(b)),
+                Op::Powi(a, n) => Op::Powi(r(a), n),
+                Op::Pow(a, b) => Op::Pow(r(a), r(b)),
+                Op::F1(f, a) => Op::F1(f, r(a)),
+                Op::F2(f, a, b) => Op::F2(f, r(a), r(b)),
+                Op::Cmp(c, a, b) => Op::Cmp(c, r(a), r(b)),
+                Op::And(a, b) => Op::And(r(a), r(b)),
+                Op::Or(a, b) => Op::Or(r(a), r(b)),
+                Op::Not(a) => Op::Not(r(a)),
+                Op::Select(c, a, b) => Op::Select(r(c), r(a), r(b)),
+                Op::Table(t, a, b, d) => Op::Table(t, r(a), r(b), d),
+                leaf => leaf,
+            };
+            new_reg[i] = ops.len() as u32;
+            ops.push(moved);
+        }
+        Tape {
+            ops,
+            outputs: keep.iter().map(|&k| new_reg[self.outputs[k] as usize]).collect(),
+            tables: self.tables.clone(),
+        }
+    }
 }
 
 /// Maps the leaves of arena expressions to tape inputs while lowering.
@@ -508,6 +556,33 @@ mod tests {
         let expected = (1.3 * 0.7f64.sin()).powi(3) - 2.0;
         assert_eq!(out[0], expected);
         assert_eq!(apply(Node::Add(root, root), |_| 1.0), 2.0);
+    }
+
+    #[test]
+    fn a_restricted_tape_computes_only_the_kept_outputs() {
+        // A chain x1 = y0 + y1, x2 = x1 + y2, x3 = x2 + y3 and an unrelated sin(y4):
+        // keeping x2 keeps its two additions and three reads, nothing of x3 or sin.
+        let mut pool = ExprPool::new();
+        let y: Vec<ExprId> = (0..5).map(|i| pool.var(VarId(i))).collect();
+        let x1 = pool.add(y[0], y[1]);
+        let x2 = pool.add(x1, y[2]);
+        let x3 = pool.add(x2, y[3]);
+        let other = pool.f1(Func1::Sin, y[4]);
+        let mut b = TapeBuilder::new(&pool, &Direct);
+        for root in [x1, x2, x3, other] {
+            b.output(root);
+        }
+        let tape = b.finish();
+        let values = [0.5, 1.25, -2.0, 3.0, 0.3];
+        let inp = at(&values, &[]);
+        let mut full = [0.0; 4];
+        tape.eval(&inp, &mut tape.scratch(), &mut full);
+        let kept = tape.restricted(&[1, 0]);
+        assert_eq!(kept.ops.len(), 5, "{:?}", kept.ops);
+        let mut out = [0.0; 2];
+        kept.eval(&inp, &mut kept.scratch(), &mut out);
+        assert_eq!(out, [full[1], full[0]]);
+        assert_eq!(out, [0.5 + 1.25 - 2.0, 0.5 + 1.25]);
     }
 
     #[test]

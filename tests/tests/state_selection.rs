@@ -149,3 +149,38 @@ end
     let s = simulate(&model).final_value("a.s").expect("output a.s");
     assert!((s - 0.5).abs() < 1e-6, "a.s(1) = {s}");
 }
+
+/// A chain between two fixed points with the springs' lengths asked for as states:
+/// one length is then the distance between the walls minus all the others, and
+/// explicit elimination, substituting position into position, would write that as
+/// one row summing the whole chain (1 600 characters here, growing with N). The
+/// chain of solutions is cut into algebraic unknowns instead, so every row stays
+/// short, and the physics is the same: at rest under a force F on the last mass
+/// every spring of the chain carries F / (N + 1), mass i sits at i F / ((N + 1) c).
+#[test]
+fn eliminating_a_long_chain_keeps_every_row_short() {
+    let n = 40;
+    let mut text = String::from("model Loop\n  fixed = TranslationalFixed()\n  wall = TranslationalFixed()\n  force = ConstantForce(f = 1 N)\n");
+    for i in 1..=n + 1 {
+        if i <= n {
+            text += &format!("  m{i} = Mass(m = 1 kg)\n");
+        }
+        text += &format!("  sd{i} = TranslationalSpringDamper(c = 100 N/m, d = 200 N*s/m, s_rel.stateSelect = prefer)\n");
+    }
+    text += "connections\n  connect(fixed.flange, sd1.flange_a)\n";
+    for i in 1..=n {
+        text += &format!("  connect(sd{i}.flange_b, m{i}.flange_a)\n");
+        let next = if i < n { format!("sd{}.flange_a", i + 1) } else { format!("sd{}.flange_a, force.flange", n + 1) };
+        text += &format!("  connect(m{i}.flange_b, {next})\n");
+    }
+    text += &format!("  connect(sd{}.flange_b, wall.flange)\nexperiment\n  stop = 60 s, tolerance = 1e-8\nend\n", n + 1);
+    let model = compile(&text);
+    let longest = model.compiled().report.equations.iter().map(String::len).max().unwrap_or(0);
+    assert!(longest < 600, "a row of {longest} characters");
+    let result = simulate(&model);
+    for i in [1, n / 2, n] {
+        let s = result.final_value(&format!("m{i}.s")).expect("output m.s");
+        let exact = i as f64 / ((n + 1) as f64 * 100.0);
+        assert!((s - exact).abs() < 1e-7, "m{i}.s at rest = {s}, expected {exact}");
+    }
+}
