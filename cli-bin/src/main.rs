@@ -145,6 +145,10 @@ enum Command {
         /// Settling band, as a fraction of the step height
         #[arg(long, default_value_t = 0.02)]
         band: f64,
+        /// Settling time and overshoot as the paper prints them (Eq. 9 from the time of
+        /// the overshoot, Eq. 10 over the settled value); use with `--band 0.1`
+        #[arg(long)]
+        paper: bool,
     },
 }
 
@@ -296,7 +300,8 @@ fn run(command: Command) -> Result<(), Failure> {
             step,
             control,
             band,
-        } => metrics(&result, output, &step, control, band),
+            paper,
+        } => metrics(&result, output, &step, control, band, paper),
     }
 }
 
@@ -308,8 +313,15 @@ fn emit(text: &str) {
 }
 
 /// Prints the step-response criteria of one signal of a result file.
-fn metrics(path: &Path, output: String, step: &str, control: Option<String>, band: f64) -> Result<(), Failure> {
-    use ehac_optimize::criteria::{Criteria, FinalValue, Signals, Step};
+fn metrics(
+    path: &Path,
+    output: String,
+    step: &str,
+    control: Option<String>,
+    band: f64,
+    paper: bool,
+) -> Result<(), Failure> {
+    use ehac_optimize::criteria::{Criteria, FinalValue, Overshoot, Settling, Signals, Step};
     let parts: Vec<f64> = step
         .split(':')
         .map(|p| p.trim().parse::<f64>())
@@ -327,7 +339,11 @@ fn metrics(path: &Path, output: String, step: &str, control: Option<String>, ban
         setpoint: None,
         control,
     };
-    let criteria = Criteria::standard(Step { time, from, to }, signals, band, FinalValue::Setpoint);
+    let mut criteria = Criteria::standard(Step { time, from, to }, signals, band, FinalValue::Setpoint);
+    if paper {
+        criteria.settling = Settling::FromOvershoot;
+        criteria.overshoot = Overshoot::OverSettled;
+    }
     let values = criteria
         .evaluate(&result)
         .map_err(|e| Failure::Message(e.to_string()))?;

@@ -15,15 +15,21 @@
 //!   `from + 0.9 h`, both linearly interpolated between samples. A response that
 //!   never reaches 90 % gets the rest of the run, `t_end - t_s`: it ranks behind every
 //!   response that does, without an infinite cost.
-//! - **settling time** the last time `|y - y_final| > band·|h|`, interpolated where
-//!   the output enters the band for good, minus `t_s` (`t_end - t_s` if it is still
-//!   outside at the end, 0 if it never left). The paper's Eq. 9 subtracts the time of
-//!   the overshoot instead and uses a 10 % band; the band is a setting, the origin is
-//!   the step so that the criterion stays defined for responses without overshoot.
-//! - **overshoot** `max(y - y_final)/h` over `t ≥ t_s`, at least 0. Eq. 10 divides
-//!   by `y_final`; for a step from 0 to the setpoint that is the same, and the step
-//!   height keeps it meaningful for steps that do not start at 0. Negative steps
-//!   count overshoot downwards.
+//! - **settling time**, two definitions ([`Settling`]). `from_step`: the last time
+//!   `|y - y_final| > band·|h|`, interpolated where the output enters the band for
+//!   good, minus `t_s` (`t_end - t_s` if it is still outside at the end, 0 if it never
+//!   left). `from_overshoot`, Eq. 9 as printed: the same instant minus the time of
+//!   the overshoot `t_hO` (the first sample where `y` has its largest excursion in the
+//!   step's direction). Eq. 9 is negative when the output enters the band before its
+//!   peak and stays in it (an overshoot smaller than the band): it is then 0, the
+//!   response having settled by its overshoot; a response still outside the band at
+//!   the end gets `t_end - t_s`, as in `from_step`.
+//! - **overshoot**, two definitions ([`Overshoot`]). `over_final_value`:
+//!   `max(y - y_final)/h` over `t ≥ t_s`, at least 0. `over_settled`, Eq. 10 as
+//!   printed: `max(y - y_last)/(y_last - from)` with `y_last` the last sample (the
+//!   "settled final position"), at least 0; for a step from 0 that is Eq. 10's
+//!   `y_final` in the denominator, and the displacement keeps it meaningful for steps
+//!   that do not start at 0. Negative steps count overshoot downwards in both.
 //! - **noise** `Σ|Δu|` of the controller output over consecutive samples at
 //!   `t ≥ t_s` (Eq. 11): a total variation, so it depends on the output interval;
 //!   compare runs on the same grid.
@@ -71,6 +77,29 @@ pub enum FinalValue {
     /// The last sample of the output (Eq. 10's "settled final position"); the run must
     /// be long enough for the response to settle.
     Last,
+}
+
+/// Where the settling time is measured from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Settling {
+    /// From the step time.
+    #[default]
+    FromStep,
+    /// From the time of the overshoot, Eq. 9 as printed (0 where that is negative).
+    FromOvershoot,
+}
+
+/// What the overshoot is measured over and relative to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Overshoot {
+    /// Over `y_final` ([`FinalValue`]), relative to the step height.
+    #[default]
+    OverFinalValue,
+    /// Over the last sample, relative to its displacement from the step's start:
+    /// Eq. 10 as printed.
+    OverSettled,
 }
 
 /// A statistic of a whole signal, for user-defined bounds.
@@ -133,6 +162,8 @@ pub struct Criteria {
     /// Half-width of the settling band relative to the step height (0.02: 2 %).
     pub band: f64,
     pub final_value: FinalValue,
+    pub settling: Settling,
+    pub overshoot: Overshoot,
     pub list: Vec<Criterion>,
 }
 
@@ -178,6 +209,8 @@ impl Criteria {
             signals,
             band,
             final_value,
+            settling: Settling::default(),
+            overshoot: Overshoot::default(),
             list,
         }
     }
@@ -247,8 +280,17 @@ impl Criteria {
                     itse(t, &e, t_s)
                 }
                 Kind::RiseTime => rise_time(t, &y, &self.step),
-                Kind::SettlingTime => settling_time(t, &y, y_final, &self.step, self.band),
-                Kind::Overshoot => overshoot(t, &y, y_final, &self.step),
+                Kind::SettlingTime => {
+                    let from_step = settling_time(t, &y, y_final, &self.step, self.band);
+                    match self.settling {
+                        Settling::FromStep => from_step,
+                        Settling::FromOvershoot => settling_from_overshoot(t, &y, &self.step, from_step),
+                    }
+                }
+                Kind::Overshoot => match self.overshoot {
+                    Overshoot::OverFinalValue => overshoot(t, &y, y_final, &self.step),
+                    Overshoot::OverSettled => overshoot_over_settled(t, &y, &self.step),
+                },
                 Kind::Noise => {
                     let name = self.signals.control.as_deref().unwrap_or_default();
                     noise(t, &column(r, name)?, t_s)
@@ -358,6 +400,33 @@ pub fn overshoot(time: &[f64], y: &[f64], y_final: f64, step: &Step) -> f64 {
     let h = step.height();
     let start = time.partition_point(|&t| t < step.time);
     y[start..].iter().map(|y| (y - y_final) / h).fold(0.0, f64::max)
+}
+
+/// Eq. 9: `from_step`, the settling time measured from the step, re-measured from the
+/// time of the overshoot; 0 where the output was in the band for good before its peak.
+/// A response that never settles keeps the rest of the run.
+pub fn settling_from_overshoot(time: &[f64], y: &[f64], step: &Step, from_step: f64) -> f64 {
+    let horizon = time.last().map_or(0.0, |&end| end - step.time);
+    if from_step >= horizon {
+        return horizon;
+    }
+    let start = time.partition_point(|&t| t < step.time);
+    let s = step.height().signum();
+    let peak = (start..time.len()).fold(start, |best, k| if s * y[k] > s * y[best] { k } else { best });
+    (from_step - (time[peak] - step.time)).max(0.0)
+}
+
+/// Eq. 10: `max(y - y_last)/(y_last - from)` after the step, at least 0.
+pub fn overshoot_over_settled(time: &[f64], y: &[f64], step: &Step) -> f64 {
+    let settled = y.last().copied().unwrap_or(step.to);
+    let displacement = settled - step.from;
+    if displacement * step.height() <= 0.0 {
+        // The output ends where it started or beyond it backwards: it never made the
+        // step, so there is no settled value to overshoot; the whole excursion counts.
+        return overshoot(time, y, step.to, step);
+    }
+    let start = time.partition_point(|&t| t < step.time);
+    y[start..].iter().map(|y| (y - settled) / displacement).fold(0.0, f64::max)
 }
 
 /// `Σ|Δu|` over consecutive samples at or after `t_s`.
@@ -489,6 +558,40 @@ mod tests {
         close(overshoot(&t, &y, 0.0, &step), 0.2, 1e-12);
         // 10 % of the way down (0.9) and 90 % (0.1) are both crossed in the first segment.
         close(rise_time(&t, &y, &step), (0.9 - 0.1) / 1.2, 1e-12);
+    }
+
+    #[test]
+    fn paper_settling_counts_from_the_overshoot() {
+        // The damped sine of `damped_sine_overshoot_and_settling`, 10 % band: Eq. 9 is
+        // the settling time from the step less the time of the first (largest) peak.
+        let (a, w) = (0.5, 4.0);
+        let t = grid(30.0, 300_000);
+        let y: Vec<f64> = t.iter().map(|&t| 1.0 - (-a * t).exp() * (w * t).cos()).collect();
+        let tp = (std::f64::consts::PI - (a / w).atan()) / w;
+        let from_step = settling_time(&t, &y, 1.0, &STEP, 0.1);
+        close(settling_from_overshoot(&t, &y, &STEP, from_step), from_step - tp, 1e-4);
+        // Damped harder, the overshoot (6.7 %) stays inside the band: in the band for
+        // good before the peak, so 0.
+        let small: Vec<f64> = t.iter().map(|&t| 1.0 - (-4.0 * t).exp() * (4.0 * t).cos()).collect();
+        let from_step = settling_time(&t, &small, 1.0, &STEP, 0.1);
+        assert_eq!(settling_from_overshoot(&t, &small, &STEP, from_step), 0.0);
+        // Never settled: the rest of the run, as from the step.
+        let flat = vec![0.5; t.len()];
+        assert_eq!(settling_from_overshoot(&t, &flat, &STEP, settling_time(&t, &flat, 1.0, &STEP, 0.1)), 30.0);
+    }
+
+    #[test]
+    fn paper_overshoot_is_relative_to_the_settled_value() {
+        // Peaks at 1.2 and settles at 0.8 (a permanent deviation): Eq. 10 gives
+        // (1.2 - 0.8)/0.8 = 0.5, the setpoint-based definition (1.2 - 1)/1 = 0.2.
+        let t = vec![0.0, 1.0, 2.0, 3.0];
+        let y = vec![0.0, 1.2, 0.9, 0.8];
+        close(overshoot_over_settled(&t, &y, &STEP), 0.5, 1e-12);
+        close(overshoot(&t, &y, 1.0, &STEP), 0.2, 1e-12);
+        // From 2 to 3, settling at 2.8 after a peak at 3.2: relative to the 0.8 moved.
+        let step = Step { from: 2.0, to: 3.0, ..STEP };
+        let y = vec![2.0, 3.2, 2.9, 2.8];
+        close(overshoot_over_settled(&t, &y, &step), 0.5, 1e-12);
     }
 
     #[test]

@@ -30,6 +30,8 @@
 //! [criteria]
 //! band = 0.02                     # settling band, relative to the step height
 //! final_value = "setpoint"        # or "last": y_final of settling and overshoot
+//! settling = "from_step"          # or "from_overshoot": Eq. 9 as printed
+//! overshoot = "over_final_value"  # or "over_settled": Eq. 10 as printed
 //! stability_limit = 10            # |y - setpoint| beyond 10 step heights: unstable
 //! floor = { overshoot = 0.01 }    # smallest normalizer per criterion
 //! extreme = [{ name = "umax", signal = "u", stat = "max_abs" }]  # max | min | max_abs
@@ -82,7 +84,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use crate::cost::{Bound, Cost, Main, Secondary, Shape};
-use crate::criteria::{self, Criteria, FinalValue, Signals, Stat, Step};
+use crate::criteria::{self, Criteria, FinalValue, Overshoot, Settling, Signals, Stat, Step};
 use crate::pso::{self, Scale};
 use crate::{zn, Error};
 
@@ -210,6 +212,8 @@ fn auto() -> Scale {
 struct RawCriteria {
     band: f64,
     final_value: FinalValue,
+    settling: Settling,
+    overshoot: Overshoot,
     stability_limit: f64,
     floor: BTreeMap<Spanned<String>, f64>,
     extreme: Vec<RawExtreme>,
@@ -220,6 +224,8 @@ impl Default for RawCriteria {
         RawCriteria {
             band: 0.02,
             final_value: FinalValue::Setpoint,
+            settling: Settling::default(),
+            overshoot: Overshoot::default(),
             stability_limit: 10.0,
             floor: BTreeMap::new(),
             extreme: Vec::new(),
@@ -475,6 +481,8 @@ fn resolve_criteria(loc: &Locator, raw: &RawStudy) -> Result<Criteria, Error> {
         raw.criteria.band,
         raw.criteria.final_value,
     );
+    criteria.settling = raw.criteria.settling;
+    criteria.overshoot = raw.criteria.overshoot;
     for e in &raw.criteria.extreme {
         if criteria.index(e.name.get_ref()).is_some() {
             return Err(loc.spanned(
