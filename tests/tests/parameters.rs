@@ -72,7 +72,7 @@ fn unknown_parameter_is_an_error_naming_it() {
     assert!(err.render().contains("r.R"), "{}", err.render());
     // So does a typo in the last part.
     let err = model.set("r.Q", 1.0).expect_err("r.Q does not exist");
-    assert!(err.render().contains("similar name: r.R"), "{}", err.render());
+    assert!(err.render().contains("did you mean `r.R`?"), "{}", err.render());
     // The model is unchanged.
     assert_eq!(model.parameter("r.R"), Some(1e3));
 }
