@@ -43,6 +43,9 @@ pub enum Shape {
     Valley { g: f64 },
     /// Eq. 13 on the main criterion: lower is better without a target.
     Minimize,
+    /// Eq. 12's valley around an absolute value instead of `g·x_ref`, normalized by
+    /// that value: a calibration target (a measured period, a known steady state).
+    Target { value: f64 },
 }
 
 /// A main criterion of a loop (the set `A` of Eq. 14).
@@ -105,6 +108,9 @@ impl Cost {
             .map(|m| match m.shape {
                 Shape::Valley { g } => m.alpha * relative(m.criterion, g * reference[m.criterion]).abs(),
                 Shape::Minimize => m.alpha * relative(m.criterion, reference[m.criterion]),
+                Shape::Target { value } => {
+                    m.alpha * ((values[m.criterion] - value) / normalizer(value, floors[m.criterion])).abs()
+                }
             })
             .sum();
         let secondary: f64 = self
@@ -201,6 +207,22 @@ mod tests {
             ..Cost::default()
         };
         close(cost.ln_cost(&[0.5], &[2.0], &[0.0], true), f2(0.5, 2.0, 3.0).ln());
+    }
+
+    #[test]
+    fn a_target_is_a_valley_at_an_absolute_value() {
+        // Calibration: a period of 5.8 ms asked, whatever the reference.
+        let cost = Cost {
+            main: vec![Main {
+                criterion: 0,
+                alpha: 30.0,
+                shape: Shape::Target { value: 5.8e-3 },
+            }],
+            ..Cost::default()
+        };
+        assert_eq!(cost.ln_cost(&[5.8e-3], &[17e-3], &[1e-12], true), 0.0);
+        close(cost.ln_cost(&[8.7e-3], &[1.0], &[1e-12], true), 30.0 * 0.5);
+        close(cost.ln_cost(&[2.9e-3], &[1.0], &[1e-12], true), 30.0 * 0.5);
     }
 
     #[test]

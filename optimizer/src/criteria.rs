@@ -35,9 +35,17 @@
 //!   compare runs on the same grid.
 //! - user-defined **extremes**: the maximum, minimum or maximum magnitude of any
 //!   recorded signal over the whole run, for bounds such as `max |u|`.
+//! - opt-in **oscillation** of the output, for calibration against a measured
+//!   oscillation (a Ziegler–Nichols experiment's `Tu` at its `Ku`, say): `period`,
+//!   the mean period of the later oscillation (the rest of the run when fewer than
+//!   two maxima), and `growth`, the growth of its swing per cycle (`ln` of the ratio;
+//!   0 for a sustained oscillation, `-∞` when nothing oscillates), both as
+//!   [`crate::zn::oscillation`] judges a P-only run.
 
 use ehac::SimResult;
 use serde::{Deserialize, Serialize};
+
+use crate::zn;
 
 /// The setpoint step the closed loop answers.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -120,6 +128,8 @@ pub enum Kind {
     Overshoot,
     Noise,
     Extreme { signal: String, stat: Stat },
+    Period,
+    Growth,
 }
 
 /// A named criterion and the floor of its normalization in the cost functions (the
@@ -173,6 +183,8 @@ pub const RISE_TIME: &str = "rise_time";
 pub const SETTLING_TIME: &str = "settling_time";
 pub const OVERSHOOT: &str = "overshoot";
 pub const NOISE: &str = "noise";
+pub const PERIOD: &str = "period";
+pub const GROWTH: &str = "growth";
 
 /// Floor of a criterion's normalization unless the study gives one: 1 % of the step
 /// height for the overshoot (references of 0 are common), a tiny value otherwise.
@@ -226,6 +238,17 @@ impl Criteria {
             floor: default_floor(&kind),
             kind,
         });
+    }
+
+    /// Adds the output's oscillation period and growth per cycle.
+    pub fn add_oscillation(&mut self) {
+        for (name, kind) in [(PERIOD, Kind::Period), (GROWTH, Kind::Growth)] {
+            self.list.push(Criterion {
+                name: name.to_string(),
+                floor: default_floor(&kind),
+                kind,
+            });
+        }
     }
 
     pub fn index(&self, name: &str) -> Option<usize> {
@@ -296,6 +319,11 @@ impl Criteria {
                     noise(t, &column(r, name)?, t_s)
                 }
                 Kind::Extreme { signal, stat } => extreme(&column(r, signal)?, *stat),
+                Kind::Period => {
+                    let horizon = t.last().map_or(0.0, |&end| end - t_s);
+                    zn::oscillation(t, &y, t_s, self.step.height()).period.unwrap_or(horizon)
+                }
+                Kind::Growth => zn::oscillation(t, &y, t_s, self.step.height()).growth,
             };
             values.push(v);
         }
@@ -592,6 +620,26 @@ mod tests {
         let step = Step { from: 2.0, to: 3.0, ..STEP };
         let y = vec![2.0, 3.2, 2.9, 2.8];
         close(overshoot_over_settled(&t, &y, &step), 0.5, 1e-12);
+    }
+
+    #[test]
+    fn oscillation_criteria_of_a_sustained_sine() {
+        // y = 1 + 0.1 sin(2 pi t / 0.02) after the step: period 20 ms, no growth.
+        let t = grid(0.5, 50_000);
+        let y: Vec<f64> = t.iter().map(|&t| 1.0 + 0.1 * (2.0 * std::f64::consts::PI * t / 0.02).sin()).collect();
+        let r = SimResult {
+            names: vec!["y".into()],
+            units: vec![String::new()],
+            time: t.clone(),
+            rows: y.iter().map(|&v| vec![v]).collect(),
+            stats: Default::default(),
+            events: 0,
+        };
+        let mut c = Criteria::standard(STEP, Signals { output: "y".into(), setpoint: None, control: None }, 0.02, FinalValue::Setpoint);
+        c.add_oscillation();
+        let v = c.evaluate(&r).unwrap();
+        close(v[c.index(PERIOD).unwrap()], 0.02, 1e-7);
+        close(v[c.index(GROWTH).unwrap()], 0.0, 1e-6);
     }
 
     #[test]

@@ -35,6 +35,7 @@
 //! stability_limit = 10            # |y - setpoint| beyond 10 step heights: unstable
 //! floor = { overshoot = 0.01 }    # smallest normalizer per criterion
 //! extreme = [{ name = "umax", signal = "u", stat = "max_abs" }]  # max | min | max_abs
+//! # oscillation = true            # adds `period` and `growth` of the output
 //!
 //! [[bound]]                       # part of f3: soft bounds on criteria
 //! criterion = "umax"
@@ -60,6 +61,7 @@
 //! name = "characterization"
 //! main = "itse"                   # the main criterion ...
 //! # g = 0.8                       # ... with a valley at g·reference; without g it is minimized
+//! # target = 5.8e-3               # ... or a valley at this absolute value (calibration)
 //! alpha = 10.0
 //! secondary = {}                  # criterion = alpha; default: every other built-in, alpha 1
 //! range = [0.1, 10.0]             # factors to the reference, for every parameter
@@ -217,6 +219,7 @@ struct RawCriteria {
     stability_limit: f64,
     floor: BTreeMap<Spanned<String>, f64>,
     extreme: Vec<RawExtreme>,
+    oscillation: bool,
 }
 
 impl Default for RawCriteria {
@@ -229,6 +232,7 @@ impl Default for RawCriteria {
             stability_limit: 10.0,
             floor: BTreeMap::new(),
             extreme: Vec::new(),
+            oscillation: false,
         }
     }
 }
@@ -268,6 +272,7 @@ struct RawLoop {
     name: String,
     main: Spanned<String>,
     g: Option<f64>,
+    target: Option<f64>,
     #[serde(default = "main_alpha")]
     alpha: f64,
     secondary: Option<BTreeMap<Spanned<String>, f64>>,
@@ -483,6 +488,9 @@ fn resolve_criteria(loc: &Locator, raw: &RawStudy) -> Result<Criteria, Error> {
     );
     criteria.settling = raw.criteria.settling;
     criteria.overshoot = raw.criteria.overshoot;
+    if raw.criteria.oscillation {
+        criteria.add_oscillation();
+    }
     for e in &raw.criteria.extreme {
         if criteria.index(e.name.get_ref()).is_some() {
             return Err(loc.spanned(
@@ -577,7 +585,15 @@ fn resolve_loop(
 ) -> Result<Loop, Error> {
     let raw = l.get_ref();
     let main = criterion_index(loc, criteria, &raw.main)?;
-    let shape = raw.g.map_or(Shape::Minimize, |g| Shape::Valley { g });
+    let shape = match (raw.g, raw.target) {
+        (Some(_), Some(_)) => {
+            return Err(loc.spanned(&raw.main, "give `g` (relative to the reference) or `target` (absolute), not both"))
+        }
+        (Some(g), None) => Shape::Valley { g },
+        (None, Some(value)) if value.is_finite() && value != 0.0 => Shape::Target { value },
+        (None, Some(_)) => return Err(loc.spanned(&raw.main, "a `target` must be finite and non-zero: it normalizes the criterion")),
+        (None, None) => Shape::Minimize,
+    };
     let secondary = match &raw.secondary {
         Some(map) => map
             .iter()
@@ -628,7 +644,13 @@ fn other_builtins(criteria: &Criteria, main: usize) -> Vec<Secondary> {
         .list
         .iter()
         .enumerate()
-        .filter(|(k, c)| *k != main && !matches!(c.kind, criteria::Kind::Extreme { .. }))
+        .filter(|(k, c)| {
+            *k != main
+                && !matches!(
+                    c.kind,
+                    criteria::Kind::Extreme { .. } | criteria::Kind::Period | criteria::Kind::Growth
+                )
+        })
         .map(|(k, _)| Secondary {
             criterion: k,
             alpha: SECONDARY_ALPHA,
@@ -775,6 +797,37 @@ pso = { population = 7 }
         assert_eq!((l.pso.population, l.pso.generations), (7, 10));
         assert_eq!(s.criteria.list[3].floor, 0.05);
         assert_eq!(s.sim.outputs, ["y", "u"]);
+    }
+
+    #[test]
+    fn a_calibration_loop_targets_the_oscillation() {
+        let text = format!(
+            "{MINIMAL}{}",
+            r#"
+[criteria]
+oscillation = true
+[[bound]]
+criterion = "growth"
+min = -0.1
+max = 0.1
+[[loop]]
+name = "calibration"
+main = "period"
+target = 5.8e-3
+"#
+        );
+        let s = parse(&text).unwrap_or_else(|e| panic!("{e}"));
+        let (period, growth) = (s.criteria.index("period").unwrap(), s.criteria.index("growth").unwrap());
+        let l = &s.loops[0];
+        assert_eq!(l.cost.main[0].criterion, period);
+        assert_eq!(l.cost.main[0].shape, Shape::Target { value: 5.8e-3 });
+        // The oscillation criteria are no default secondaries: the built-in five less `period`'s none.
+        assert!(l.cost.secondary.iter().all(|c| c.criterion != growth && c.criterion < 5));
+        assert_eq!(l.cost.bounds[0].criterion, growth);
+        let both = text.replace("target = 5.8e-3", "target = 5.8e-3\ng = 0.8");
+        assert!(message(&both).contains("not both"));
+        let zero = text.replace("target = 5.8e-3", "target = 0.0");
+        assert!(message(&zero).contains("finite and non-zero"));
     }
 
     #[test]

@@ -97,7 +97,10 @@ fn torque_reaches_the_current_limit_torque_from_standstill() {
         .collect();
     assert!(held.len() > 100, "too few samples below base speed");
     for &v in &held {
-        assert!((v - limit).abs() < 5e-3 * limit, "torque {v} N m below base speed, limit {limit}");
+        assert!(
+            (v - limit).abs() < 5e-3 * limit,
+            "torque {v} N m below base speed, limit {limit}"
+        );
     }
 }
 
@@ -107,19 +110,32 @@ fn torque_falls_at_the_base_speed_of_the_voltage_limit() {
     // vd = -we Lq i_max, vq = Rs i_max + we psi; it reaches v_dc/sqrt(3) at the
     // electrical speed we solving (Lq^2 i^2 + psi^2) we^2 + 2 Rs i psi we + (Rs i)^2 - v^2 = 0.
     let i = I_MAX;
-    let we = positive_root(LQ * LQ * i * i + PSI * PSI, 2.0 * RS * i * PSI, (RS * i).powi(2) - V_MAX * V_MAX);
+    let we = positive_root(
+        LQ * LQ * i * i + PSI * PSI,
+        2.0 * RS * i * PSI,
+        (RS * i).powi(2) - V_MAX * V_MAX,
+    );
     let base = we / P;
     let r = run_up(&[("pe.K_fw", 0.0)]);
     let fall = speed_where_torque_falls(&r, 1.5 * P * PSI * I_MAX, 0.998, 10.0);
-    assert!((fall - base).abs() < 0.02 * base, "torque falls at {fall} rad/s, hand calculation {base} rad/s");
-    assert!(col(&r, "em.id").iter().all(|&id| id.abs() < 0.2), "id left 0 without field weakening");
+    assert!(
+        (fall - base).abs() < 0.02 * base,
+        "torque falls at {fall} rad/s, hand calculation {base} rad/s"
+    );
+    assert!(
+        col(&r, "em.id").iter().all(|&id| id.abs() < 0.2),
+        "id left 0 without field weakening"
+    );
 
     // With field weakening the d current cancels the magnet flux at most (id = -psi/Ld);
     // the q current for M_max is then M_max / (3/2 p (psi + (Ld - Lq) id)), and the
     // torque can be held until vd = Rs id - we Lq iq and vq = Rs iq use up v_dc/sqrt(3).
     let id = -PSI / LD;
     let iq = M_MAX / (1.5 * P * (PSI + (LD - LQ) * id));
-    assert!(id.hypot(iq) < I_MAX, "the hand calculation assumes the current limit is not reached");
+    assert!(
+        id.hypot(iq) < I_MAX,
+        "the hand calculation assumes the current limit is not reached"
+    );
     let we_fw = ((V_MAX * V_MAX - (RS * iq).powi(2)).sqrt() + RS * id) / (LQ * iq);
     let corner = we_fw / P;
     let r = run_up(&[]);
@@ -140,7 +156,10 @@ fn d_current_is_never_driven_positive() {
     // ... and is negative only where the voltage needs it: at 3000 rpm the back-EMF
     // we psi = 336 V alone exceeds v_dc/sqrt(3) = 323 V.
     let lowest = id.iter().cloned().fold(f64::MAX, f64::min);
-    assert!((lowest + PSI / LD).abs() < 0.1, "deepest field weakening {lowest} A, expected -psi/Ld");
+    assert!(
+        (lowest + PSI / LD).abs() < 0.1,
+        "deepest field weakening {lowest} A, expected -psi/Ld"
+    );
     let w_end = *col(&r, "em.w").last().unwrap();
     assert!(P * w_end * PSI > V_MAX, "the run ends in field weakening");
     assert!(*id.last().unwrap() < -0.1, "id {} A at the end", id.last().unwrap());
@@ -160,6 +179,12 @@ fn drive_energy_balances() {
     assert!((e_in - out).abs() < 1e-3 * e_in, "in {e_in} J, out {out} J");
     let kinetic = 0.5 * (1566e-6 + 0.1) * w * w;
     let work = last("E_mech") - last("E_fric");
-    assert!((work - kinetic).abs() < 1e-3 * kinetic, "torque work less friction {work} J, kinetic {kinetic} J");
-    assert!(last("E_cu") > 0.05 * e_in, "copper losses are a real part of the balance");
+    assert!(
+        (work - kinetic).abs() < 1e-3 * kinetic,
+        "torque work less friction {work} J, kinetic {kinetic} J"
+    );
+    assert!(
+        last("E_cu") > 0.05 * e_in,
+        "copper losses are a real part of the balance"
+    );
 }

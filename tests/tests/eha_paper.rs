@@ -49,7 +49,13 @@ fn response(set: &str) -> Response {
         .evaluate(&r)
         .unwrap_or_else(|e| panic!("{e}"));
     let x = r.column("eha.x").unwrap();
-    let late: Vec<f64> = r.time.iter().zip(&x).filter(|(t, _)| **t >= 0.2).map(|(_, x)| *x).collect();
+    let late: Vec<f64> = r
+        .time
+        .iter()
+        .zip(&x)
+        .filter(|(t, _)| **t >= 0.2)
+        .map(|(_, x)| *x)
+        .collect();
     Response {
         itse: v[0],
         rise: v[1],
@@ -96,7 +102,14 @@ fn the_optimized_sets_settle_within_the_run() {
     // 3.1: the three optimizations "show a local Pareto-optimum", their responses
     // settling. Reproduced in the paper's 10 % band only: each ends in a limit cycle of
     // about +-0.3 mm (6 % of the step) at 51-58 Hz, inside the band (docs/eha.md).
-    for set in ["inertia-itse", "inertia-rise", "inertia-overshoot", "spring-itse", "spring-rise", "spring-noise"] {
+    for set in [
+        "inertia-itse",
+        "inertia-rise",
+        "inertia-overshoot",
+        "spring-itse",
+        "spring-rise",
+        "spring-noise",
+    ] {
         let r = response(set);
         assert!(r.settling < 0.4, "{set} settles at {} s", r.settling);
     }
@@ -144,4 +157,24 @@ fn the_published_sets_track_the_step() {
             assert!(r.itse < 2.0 * best, "{set}: ITSE {} vs best {best}", r.itse);
         }
     }
+}
+
+#[test]
+fn the_calibration_experiment_measures_the_oscillation_it_targets() {
+    // examples/eha/calibration.toml: P-only at the paper's Ku = 23 000 rpm/mm, a
+    // 0.1 mm step. The study's criteria read the period and growth of the oscillation;
+    // at the shipped readings the loop is beyond the model's small-signal ultimate gain
+    // (about 6 900, docs/eha.md), so the swing grows, at a period far longer than the
+    // paper's Tu: the gap the calibration is to close.
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/eha");
+    let study = ehac_optimize::Study::load(&dir.join("calibration.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let m = Model::compile_file(&study.model, &study.compile).unwrap_or_else(|e| panic!("{}", e.render()));
+    let r = m.simulate(&study.sim).unwrap_or_else(|e| panic!("{}", e.render()));
+    let v = study.criteria.evaluate(&r).unwrap_or_else(|e| panic!("{e}"));
+    let (period, growth) = (
+        v[study.criteria.index("period").unwrap()],
+        v[study.criteria.index("growth").unwrap()],
+    );
+    assert!(growth > 0.0 && growth < 0.2, "growth per cycle {growth}");
+    assert!(period > 2.0 * 5.797e-3 && period < 0.05, "period {period} s");
 }
