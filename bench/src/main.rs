@@ -705,6 +705,7 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
         }
         Some("rc-mem") => rc_mem(args.get(1).map_or("", String::as_str), arg(args, 2)?, r),
         Some("eha-time") => eha::time_child(arg(args, 1)?, r),
+        Some("chain-stages") => stages::run_text("chain.eham", &chain::eham(arg(args, 1)?), None, r),
         Some("chain-time") => chain::time_child(arg(args, 1)?, arg(args, 2)?, r),
         Some("chain-mem") => chain::mem_child(args.get(1).map_or("", String::as_str), arg(args, 2)?, r),
         Some("eha-stages") => {
