@@ -1,11 +1,13 @@
-//! The topology benchmark's mass chain: `n` masses joined by spring-dampers.
+//! The topology benchmark's chains: `n` bodies joined by spring-dampers.
 //!
 //! ```text
 //!  fixed ─ sd1 ─ m1 ─ sd2 ─ m2 ─ ... ─ sdn ─ mn ─ force (Sine)
 //! ```
-//! As `.eham` text written plainly from the standard library (`TranslationalFixed`,
-//! `Mass`, `TranslationalSpringDamper`, `Sine` into a `ForceSource`), every instance
-//! and `connect` spelled out and no start values; and by hand as the minimal ODE in
+//! As `.eham` text written plainly from the standard library, every instance and
+//! `connect` spelled out and no start values: translational (`TranslationalFixed`,
+//! `Mass`, `TranslationalSpringDamper`, `Sine` into a `ForceSource`) or rotational
+//! (`RotationalFixed`, `Inertia`, `RotationalSpringDamper`, `TorqueSource`), the
+//! same equations in other units; and by hand as the minimal ODE in
 //! residual form: states are the masses' positions and speeds, interleaved
 //! `(s_1, v_1, s_2, v_2, ...)`, `F_s = v - s'`, `F_v = m v' - (f_(i+1) - f_i)` with
 //! `f_i = c (s_i - s_(i-1)) + d (v_i - v_(i-1))`, and the analytic Jacobian.
@@ -28,16 +30,64 @@ pub const STOP: f64 = 1.0;
 pub const INTERVAL: f64 = 1e-2;
 pub const TOLERANCE: f64 = 1e-6;
 
-pub fn eham(n: usize) -> String {
+/// Which library a chain is written from.
+#[derive(Clone, Copy)]
+pub enum Kind {
+    Translational,
+    Rotational,
+}
+
+impl Kind {
+    pub fn parse(name: &str) -> Result<Self, String> {
+        match name {
+            "translational" => Ok(Kind::Translational),
+            "rotational" => Ok(Kind::Rotational),
+            other => Err(format!("unknown chain `{other}`")),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Translational => "translational",
+            Kind::Rotational => "rotational",
+        }
+    }
+
+    /// The body's position variable, as outputs name it.
+    fn position(self, k: usize) -> String {
+        match self {
+            Kind::Translational => format!("m{k}.s"),
+            Kind::Rotational => format!("m{k}.phi"),
+        }
+    }
+}
+
+pub fn eham(kind: Kind, n: usize) -> String {
+    let (fixed, body, element, source, input) = match kind {
+        Kind::Translational => (
+            "TranslationalFixed()".to_string(),
+            format!("Mass(m = {M} kg)"),
+            format!("TranslationalSpringDamper(c = {C} N/m, d = {D} N*s/m)"),
+            "ForceSource()",
+            "f_ref",
+        ),
+        Kind::Rotational => (
+            "RotationalFixed()".to_string(),
+            format!("Inertia(J = {M} kg*m^2)"),
+            format!("RotationalSpringDamper(c = {C} N*m/rad, d = {D} N*m*s/rad)"),
+            "TorqueSource()",
+            "tau_ref",
+        ),
+    };
     let mut s = String::with_capacity(160 * n + 400);
-    let _ = writeln!(s, "model MassChain{n} \"{n} masses joined by spring-dampers\"");
-    let _ = writeln!(s, "  fixed = TranslationalFixed()");
+    let _ = writeln!(s, "model Chain{n} \"{n} bodies joined by spring-dampers\"");
+    let _ = writeln!(s, "  fixed = {fixed}");
     for k in 1..=n {
-        let _ = writeln!(s, "  m{k} = Mass(m = {M} kg)");
-        let _ = writeln!(s, "  sd{k} = TranslationalSpringDamper(c = {C} N/m, d = {D} N*s/m)");
+        let _ = writeln!(s, "  m{k} = {body}");
+        let _ = writeln!(s, "  sd{k} = {element}");
     }
     let _ = writeln!(s, "  source = Sine(amplitude = {AMPLITUDE}, f = {FREQUENCY} Hz)");
-    let _ = writeln!(s, "  force = ForceSource()");
+    let _ = writeln!(s, "  force = {source}");
     let _ = writeln!(s, "connections");
     let _ = writeln!(s, "  connect(fixed.flange, sd1.flange_a)");
     for k in 1..=n {
@@ -47,7 +97,7 @@ pub fn eham(n: usize) -> String {
         }
     }
     let _ = writeln!(s, "  connect(m{n}.flange_b, force.flange)");
-    let _ = writeln!(s, "  connect(source.y, force.f_ref)");
+    let _ = writeln!(s, "  connect(source.y, force.{input})");
     let _ = writeln!(s, "experiment");
     let _ = writeln!(s, "  stop = {STOP} s, tolerance = {TOLERANCE:e}, interval = {INTERVAL} s");
     let _ = writeln!(s, "end");
@@ -156,33 +206,33 @@ pub fn simulate_hand(n: usize) -> Result<(ehac_solver::SolverStats, Vec<[f64; 2]
     Ok((ida.stats(), rows))
 }
 
-fn compile(n: usize) -> Result<ehac::Model, String> {
-    ehac::Model::compile_str("chain.eham", &eham(n), &ehac::CompileOptions::default()).map_err(|e| e.render())
+fn compile(kind: Kind, n: usize) -> Result<ehac::Model, String> {
+    ehac::Model::compile_str("chain.eham", &eham(kind, n), &ehac::CompileOptions::default()).map_err(|e| e.render())
 }
 
-fn options(n: usize) -> ehac::SimOptions {
+fn options(kind: Kind, n: usize) -> ehac::SimOptions {
     ehac::SimOptions {
-        outputs: vec!["m1.s".into(), format!("m{n}.s")],
+        outputs: vec![kind.position(1), kind.position(n)],
         ..Default::default()
     }
 }
 
-/// `chain-time N REPS`: compile time, system size, and whole simulations of ehac
-/// and the hand-written chain in alternation.
-pub fn time_child(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
+/// `chain-time KIND N REPS`: compile time, system size, and whole simulations of
+/// ehac and the hand-written chain in alternation.
+pub fn time_child(kind: Kind, n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
     let compile_reps = if n >= 100_000 { 1 } else { reps };
     let mut compiles = Vec::new();
     let mut model = None;
     for _ in 0..compile_reps {
         drop(model.take());
-        let (t, m) = time(|| compile(n));
+        let (t, m) = time(|| compile(kind, n));
         compiles.push(t);
         model = Some(m?);
     }
     let model = model.ok_or("no repetitions")?;
     r.set("compile", median(compiles));
     crate::compiled::report_sizes(&model, r);
-    let options = options(n);
+    let options = options(kind, n);
     let (mut t_e, mut t_h, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
     let mut last = None;
     for _ in 0..reps {
@@ -202,21 +252,21 @@ pub fn time_child(n: usize, reps: usize, r: &mut Report) -> Result<(), String> {
     crate::stats_into(r, "ehac", &res.stats);
     crate::stats_into(r, "hand", &stats_h);
     let last_h = rows_h.last().copied().unwrap_or([f64::NAN; 2]);
-    let s1 = res.final_value("m1.s").unwrap_or(f64::NAN);
-    let sn = res.final_value(&format!("m{n}.s")).unwrap_or(f64::NAN);
+    let s1 = res.final_value(&kind.position(1)).unwrap_or(f64::NAN);
+    let sn = res.final_value(&kind.position(n)).unwrap_or(f64::NAN);
     r.set("final_deviation", (s1 - last_h[0]).abs().max((sn - last_h[1]).abs()));
     r.set("final_sn", sn);
     Ok(())
 }
 
-/// `chain-mem ehac|hand N`: peak memory of one compilation and simulation.
-pub fn mem_child(which: &str, n: usize, r: &mut Report) -> Result<(), String> {
+/// `chain-mem KIND ehac|hand N`: peak memory of one compilation and simulation.
+pub fn mem_child(kind: Kind, which: &str, n: usize, r: &mut Report) -> Result<(), String> {
     r.set("base_kib", vm_kib("VmHWM"));
     match which {
         "ehac" => {
-            let model = compile(n)?;
+            let model = compile(kind, n)?;
             r.set("after_compile_kib", vm_kib("VmHWM"));
-            keep(&model.simulate(&options(n)).map_err(|e| e.render())?);
+            keep(&model.simulate(&options(kind, n)).map_err(|e| e.render())?);
         }
         "hand" => {
             keep(&simulate_hand(n)?.1);
@@ -230,22 +280,23 @@ pub fn mem_child(which: &str, n: usize, r: &mut Report) -> Result<(), String> {
 /// Runs the children of every size and prints the chain's table: system size,
 /// compile time, whole simulations against the hand-written chain, peak memory,
 /// and the log-log slope of compile time and memory between neighbouring sizes.
-pub fn run(sizes: &[usize], reps: impl Fn(usize) -> usize) {
+pub fn run(kind: Kind, sizes: &[usize], reps: impl Fn(usize) -> usize) {
     let mut rows = Vec::new();
+    let k = kind.name().to_string();
     for &n in sizes {
-        eprintln!("mass chain N = {n}");
+        eprintln!("{k} chain N = {n}");
         let ns = n.to_string();
-        let mut r = crate::run_child(&["chain-time".into(), ns.clone(), reps(n).to_string()]);
+        let mut r = crate::run_child(&["chain-time".into(), k.clone(), ns.clone(), reps(n).to_string()]);
         for which in ["ehac", "hand"] {
-            let m = crate::run_child(&["chain-mem".into(), which.into(), ns.clone()]);
+            let m = crate::run_child(&["chain-mem".into(), k.clone(), which.into(), ns.clone()]);
             r.set(&format!("mem.{which}.hwm_kib"), m.s("hwm_kib"));
             r.set(&format!("mem.{which}.base_kib"), m.s("base_kib"));
         }
         rows.push((n, r));
     }
     println!();
-    println!("== Mass chain: ehac vs hand-written (ratio = ehac / hand; > 1: slower than hand) ==");
-    println!("   model: TranslationalFixed, N x (TranslationalSpringDamper c = {C} N/m, d = {D} N*s/m, Mass {M} kg), Sine {AMPLITUDE} N {FREQUENCY} Hz into ForceSource on the last; stop {STOP} s, interval {INTERVAL} s, tolerance {TOLERANCE:e}");
+    println!("== {k} chain: ehac vs hand-written (ratio = ehac / hand; > 1: slower than hand) ==");
+    println!("   model: fixed flange, N x (spring-damper c = {C}, d = {D}, body {M}), Sine {AMPLITUDE} {FREQUENCY} Hz into a force or torque source on the last; stop {STOP} s, interval {INTERVAL} s, tolerance {TOLERANCE:e}");
     for (n, r) in &rows {
         crate::print_errors(&format!("N = {n}"), r);
     }

@@ -221,7 +221,9 @@ fn parent(sizes: &[usize], o: &ParentOptions) {
         print_rc(&rows, o.callgrind);
     }
     if o.chain && !sizes.is_empty() {
-        chain::run(sizes, |n| reps_for(n, o.quick));
+        for kind in [chain::Kind::Translational, chain::Kind::Rotational] {
+            chain::run(kind, sizes, |n| reps_for(n, o.quick));
+        }
     }
     if o.eha {
         eprintln!("EHA inertia step");
@@ -705,9 +707,17 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
         }
         Some("rc-mem") => rc_mem(args.get(1).map_or("", String::as_str), arg(args, 2)?, r),
         Some("eha-time") => eha::time_child(arg(args, 1)?, r),
-        Some("chain-stages") => stages::run_text("chain.eham", &chain::eham(arg(args, 1)?), None, r),
-        Some("chain-time") => chain::time_child(arg(args, 1)?, arg(args, 2)?, r),
-        Some("chain-mem") => chain::mem_child(args.get(1).map_or("", String::as_str), arg(args, 2)?, r),
+        Some("chain-stages") => {
+            let text = chain::eham(chain::Kind::parse(&arg::<String>(args, 1)?)?, arg(args, 2)?);
+            stages::run_text("chain.eham", &text, None, r)
+        }
+        Some("chain-time") => chain::time_child(chain::Kind::parse(&arg::<String>(args, 1)?)?, arg(args, 2)?, arg(args, 3)?, r),
+        Some("chain-mem") => chain::mem_child(
+            chain::Kind::parse(&arg::<String>(args, 1)?)?,
+            args.get(2).map_or("", String::as_str),
+            arg(args, 3)?,
+            r,
+        ),
         Some("eha-stages") => {
             let path = eha::model_path();
             let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
