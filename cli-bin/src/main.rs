@@ -3,6 +3,8 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use clap::{Parser, Subcommand};
@@ -57,6 +59,13 @@ enum Command {
         /// Relative tolerance
         #[arg(long)]
         tolerance: Option<f64>,
+        /// Absolute tolerance, scaled per variable by its `nominal` (default: tolerance x 0.01)
+        #[arg(long)]
+        atol: Option<f64>,
+        /// Record only at these times: comma-separated (`0.1,0.4,2ms`), or a file of
+        /// times separated by commas or lines
+        #[arg(long, value_name = "T1,T2,...|FILE")]
+        times: Option<String>,
         /// Set a parameter: NAME=VALUE, the value with an optional unit (`r.R=2kOhm`)
         #[arg(long = "param", value_name = "NAME=VALUE")]
         params: Vec<String>,
@@ -203,6 +212,8 @@ fn run(command: Command) -> Result<(), Failure> {
             stop,
             interval,
             tolerance,
+            atol,
+            times,
             params,
             param_files,
             out,
@@ -226,6 +237,7 @@ fn run(command: Command) -> Result<(), Failure> {
                     return Err(Failure::Diagnostics(Error {
                         diagnostics: d.into(),
                         sources: model.sources().clone(),
+                        partial: None,
                     }));
                 };
                 model.set_text(name.trim(), value)?;
@@ -234,12 +246,15 @@ fn run(command: Command) -> Result<(), Failure> {
                 stop: stop.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
                 interval: interval.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
                 tolerance,
+                atol,
+                times: times.as_deref().map(output_times).transpose().map_err(Failure::Message)?,
                 outputs: vars
                     .map(|v| v.split(',').map(|s| s.trim().to_string()).collect())
                     .unwrap_or_default(),
+                interrupt: Some(interrupt_flag()?),
                 ..SimOptions::default()
             };
-            let result = model.simulate(&sim)?;
+            let result = model.simulate(&sim).map_err(|e| stopped_run(e, &out))?;
             let simulated_in = started.elapsed() - compiled_in;
             ehac::csv::write(&result, &out)
                 .map_err(|e| Failure::Message(format!("cannot write `{}`: {e}", out.display())))?;
@@ -417,6 +432,65 @@ fn compare(result: &Path, reference: &Path, signals: Option<&str>, rel: f64, ban
     } else {
         Err(Failure::Mismatch)
     }
+}
+
+/// A flag that the first Ctrl-C sets, so that a run stops and keeps its rows; a
+/// second one ends the process at once.
+fn interrupt_flag() -> Result<Arc<AtomicBool>, Failure> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let set = flag.clone();
+    ctrlc::set_handler(move || {
+        if set.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    })
+    .map_err(|e| Failure::Message(format!("cannot install the Ctrl-C handler: {e}")))?;
+    Ok(flag)
+}
+
+/// A run that stopped early: its rows go to `NAME.partial.EXT` beside `out`, so
+/// they cannot be mistaken for a finished result, and the error is reported.
+fn stopped_run(e: Error, out: &Path) -> Failure {
+    if let Some(partial) = &e.partial {
+        let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("results");
+        let name = match out.extension().and_then(|x| x.to_str()) {
+            Some(ext) => format!("{stem}.partial.{ext}"),
+            None => format!("{stem}.partial"),
+        };
+        let path = out.with_file_name(name);
+        match ehac::csv::write(partial, &path) {
+            Ok(()) => eprintln!(
+                "the run stopped early: wrote the {} rows up to t = {} s to {} (partial)",
+                partial.time.len(),
+                partial.time.last().copied().unwrap_or_default(),
+                path.display()
+            ),
+            Err(err) => eprintln!("error: cannot write the partial result `{}`: {err}", path.display()),
+        }
+    }
+    if e.codes() == [ehac::INTERRUPTED] {
+        ehac::render::to_stderr(&e.diagnostics, &e.sources);
+        return Failure::Interrupted;
+    }
+    Failure::Diagnostics(e)
+}
+
+/// `--times`: times separated by commas, or the name of a file holding them
+/// (separated by commas or lines).
+fn output_times(arg: &str) -> Result<Vec<f64>, String> {
+    let list = |text: &str| -> Result<Vec<f64>, String> {
+        text.split(|c| c == ',' || c == '\n')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(seconds)
+            .collect()
+    };
+    if let Ok(times) = list(arg) {
+        return Ok(times);
+    }
+    let text = std::fs::read_to_string(arg)
+        .map_err(|e| format!("bad --times `{arg}`: neither times (`0.1,0.4`) nor a readable file ({e})"))?;
+    list(&text).map_err(|e| format!("in the --times file `{arg}`: {e}"))
 }
 
 /// `0.02`, `1e-3`, `20ms`, `20 ms`: a time in seconds.

@@ -9,10 +9,11 @@ use ehac_dsl::Diagnostic;
 use ehac_solver::Ida;
 
 use crate::params;
-use crate::sim::{solver_error, System};
+use crate::sim::{resolution, solver_error, System};
 
-/// Start values (0 where none is given) and zero derivatives; relations evaluated there.
-pub fn initial_guess(sys: &mut System, t0: f64) -> Result<(Vec<f64>, Vec<f64>), Diagnostic> {
+/// Start values (0 where none is given) and zero derivatives; relations evaluated
+/// there (`span` is the run's length).
+pub fn initial_guess(sys: &mut System, t0: f64, span: f64) -> Result<(Vec<f64>, Vec<f64>), Diagnostic> {
     let model = sys.model;
     let y: Vec<f64> = model
         .start
@@ -27,25 +28,29 @@ pub fn initial_guess(sys: &mut System, t0: f64) -> Result<(Vec<f64>, Vec<f64>), 
         )
         .with_help("check the parameters it is computed from"));
     }
-    sys.state.relations = sys.evaluate_relations(t0, &y, &yp);
+    let none = vec![false; model.relations.len()];
+    sys.state.relations = sys.relations_after(t0, &y, &yp, &none, span);
     Ok((y, yp))
 }
 
 /// Makes the solver's current point consistent at `t0`, re-evaluating relations
-/// until they agree with the values found.
-pub fn consistent(ida: &mut Ida<System>, t0: f64, first_step: f64) -> Result<(), Diagnostic> {
+/// until they agree with the values found: a relation at its zero takes the side
+/// the consistent solution moves into, which may change that solution in turn.
+/// Depends on the run's `span`, never on the output times.
+pub fn consistent(ida: &mut Ida<System>, t0: f64, span: f64) -> Result<(), Diagnostic> {
+    let model = ida.system().model;
+    let none = vec![false; model.relations.len()];
     for _ in 0..5 {
-        let model = ida.system().model;
         if model.initial.outputs.is_empty() && model.start.iter().all(|(_, fixed)| *fixed != Some(false)) {
-            ida.calc_ic(t0 + first_step).map_err(|e| solver_error(model, e))?;
+            ida.calc_ic(t0 + resolution(span)).map_err(|e| solver_error(model, e))?;
         } else {
             newton(ida, t0)?;
         }
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
-        let now = sys.evaluate_relations(t0, &y, &yp);
+        let now = sys.relations_after(t0, &y, &yp, &none, span);
         if now == sys.state.relations {
-            return algebraic_derivatives(ida, t0, first_step);
+            return algebraic_derivatives(ida, t0, span);
         }
         sys.state.relations = now;
     }
@@ -57,13 +62,14 @@ pub fn consistent(ida: &mut Ida<System>, t0: f64, first_step: f64) -> Result<(),
 
 /// Re-initializes after an event at `t`: states keep their values, algebraic
 /// variables and derivatives are recomputed.
-pub fn after_event(ida: &mut Ida<System>, t: f64, interval: f64) -> Result<(), Diagnostic> {
+pub fn after_event(ida: &mut Ida<System>, t: f64, span: f64) -> Result<(), Diagnostic> {
     let model = ida.system().model;
     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
     ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
-    let step = interval.min(1e-3 * interval.max(t.abs()).max(1e-9)).max(1e-12);
+    let dt = resolution(span);
+    let step = dt.min(1e-3 * dt.max(t.abs()).max(1e-9)).max(1e-12);
     ida.calc_ic(t + step).map_err(|e| solver_error(model, e))?;
-    algebraic_derivatives(ida, t, interval)
+    algebraic_derivatives(ida, t, span)
 }
 
 /// `IDACalcIC` leaves the derivatives of algebraic variables at their guess, which
@@ -71,13 +77,14 @@ pub fn after_event(ida: &mut Ida<System>, t: f64, interval: f64) -> Result<(), D
 /// fails for any step size when they move. They are found here by a forward
 /// difference: a second consistent point a tiny `delta` later, states advanced
 /// along their derivatives. The result is handed to IDA as the restart point.
-fn algebraic_derivatives(ida: &mut Ida<System>, t: f64, interval: f64) -> Result<(), Diagnostic> {
+fn algebraic_derivatives(ida: &mut Ida<System>, t: f64, span: f64) -> Result<(), Diagnostic> {
     let model = ida.system().model;
     if model.differential.iter().all(|&d| d) {
         return Ok(());
     }
     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-    let delta = 1e-7 * interval.max(1e-9);
+    let dt = resolution(span);
+    let delta = (1e-7 * dt.max(1e-9)).max(1e-10 * t.abs());
     let ahead: Vec<f64> = y
         .iter()
         .zip(&yp)
@@ -85,7 +92,7 @@ fn algebraic_derivatives(ida: &mut Ida<System>, t: f64, interval: f64) -> Result
         .map(|((v, d), &diff)| if diff { v + delta * d } else { *v })
         .collect();
     ida.reinit(t + delta, &ahead, &yp).map_err(|e| solver_error(model, e))?;
-    let moved = ida.calc_ic(t + delta + interval.min(1e-3)).map(|()| ida.y().to_vec());
+    let moved = ida.calc_ic(t + delta + dt.min(1e-3)).map(|()| ida.y().to_vec());
     let mut yp = yp;
     if let Ok(later) = moved {
         for (k, &diff) in model.differential.iter().enumerate() {

@@ -13,6 +13,7 @@
 pub mod compare;
 pub mod csv;
 mod doc;
+mod events;
 mod init;
 mod loader;
 mod params;
@@ -31,7 +32,7 @@ pub use ehac_compiler::dump;
 pub use ehac_solver::{LinearSolverKind, SolverStats};
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;
-pub use sim::{Native, SimOptions, SimResult, System};
+pub use sim::{Native, SimOptions, SimResult, System, INTERRUPTED};
 
 static COMPILATIONS: AtomicUsize = AtomicUsize::new(0);
 
@@ -46,6 +47,9 @@ pub fn compilations() -> usize {
 pub struct Error {
     pub diagnostics: Diagnostics,
     pub sources: SourceMap,
+    /// For a simulation that stopped early (a solver failure, chattering, a value
+    /// that is not a number, an interrupt): the rows it recorded before.
+    pub partial: Option<Box<SimResult>>,
 }
 
 impl Error {
@@ -53,6 +57,7 @@ impl Error {
         Error {
             diagnostics: diagnostics.into(),
             sources,
+            partial: None,
         }
     }
 
@@ -229,9 +234,14 @@ impl Model {
         Some(self.parameter_values()[i.0 as usize])
     }
 
+    /// Runs one simulation. A run that stops early returns the error with the rows
+    /// it recorded until then in [`Error::partial`].
     pub fn simulate(&self, options: &SimOptions) -> Result<SimResult, Error> {
         let p = self.parameter_values();
-        sim::simulate(&self.compiled, self.native.as_deref(), &p, options).map_err(|d| self.error(d))
+        sim::simulate(&self.compiled, self.native.as_deref(), &p, options).map_err(|stopped| Error {
+            partial: stopped.partial.map(Box::new),
+            ..self.error(stopped.diagnostic)
+        })
     }
 
     fn error(&self, d: Diagnostic) -> Error {

@@ -1,15 +1,19 @@
 //! One simulation run: the compiled model as an IDA problem, consistent
-//! initialization, the event loop (scheduled time events and located state events)
-//! and the sampled results.
+//! initialization, the step loop (scheduled time events and located state events,
+//! handled in `events`) and the results, recorded at the output times by
+//! interpolation so that the output grid never changes the steps taken.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 use ehac_compiler::expr::CmpOp;
-use ehac_compiler::lower::BranchTrigger;
 use ehac_compiler::tape::{Inputs, Tape};
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
 use ehac_jit::NativeTape;
 use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, SolverStats, Sparsity, StepOutcome};
 
+use crate::events::{handle_event, Events, Moment};
 use crate::{init, params};
 
 /// Settings of one run; `None` takes the model's `experiment` value.
@@ -19,9 +23,18 @@ pub struct SimOptions {
     pub stop: Option<f64>,
     pub interval: Option<f64>,
     pub tolerance: Option<f64>,
+    /// Absolute tolerance, scaled per unknown by its `nominal` attribute; `None`
+    /// takes the experiment's `atol`, else `tolerance * 1e-2`.
+    pub atol: Option<f64>,
+    /// Record at these times (ascending, within the run) instead of every
+    /// `interval`; rows before and after events are then not added.
+    pub times: Option<Vec<f64>>,
     pub linear_solver: LinearSolverKind,
     /// Output name patterns (`*` matches any run of characters); empty: all outputs.
     pub outputs: Vec<String>,
+    /// Set from elsewhere (a Ctrl-C handler) to stop the run; the rows recorded
+    /// so far come back with the error.
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 /// Sampled results: one row per output time, plus a row before and after each event.
@@ -173,7 +186,7 @@ pub struct System<'m> {
     jacobian: Program<'m>,
     roots: Program<'m>,
     /// The relation behind each root function.
-    root_relations: Vec<usize>,
+    pub(crate) root_relations: Vec<usize>,
     sparsity: Sparsity,
 }
 
@@ -242,30 +255,92 @@ impl<'m> System<'m> {
     /// The value each relation has at this point, from its zero-crossing function
     /// (state events) or the clock (time events).
     pub(crate) fn evaluate_relations(&mut self, t: f64, y: &[f64], yp: &[f64]) -> Vec<bool> {
-        let g = self.roots.eval(&self.state.inputs(t, y, yp));
-        self.model
+        let g = self.roots.eval(&self.state.inputs(t, y, yp)).to_vec();
+        (0..self.model.relations.len())
+            .map(|r| self.relation_at(r, t, &g))
+            .collect()
+    }
+
+    fn relation_at(&self, r: usize, t: f64, g: &[f64]) -> bool {
+        let rel = &self.model.relations[r];
+        let g = match (rel.root, rel.time_event) {
+            (Some(k), _) => g[k],
+            (None, Some((at, rising))) => {
+                let t_event = params::eval(self.model, at, &self.state.p);
+                if rising {
+                    t - t_event
+                } else {
+                    t_event - t
+                }
+            }
+            (None, None) => 0.0,
+        };
+        compare(rel.op, g)
+    }
+
+    /// Relations between `time` and parameters, with the value each takes just
+    /// after `t`: one whose event is at `t` is on its far side.
+    pub(crate) fn time_relations(&self, t: f64) -> Vec<(usize, bool)> {
+        let model = self.model;
+        model
             .relations
             .iter()
-            .map(|rel| {
-                let g = match (rel.root, rel.time_event) {
-                    (Some(k), _) => g[k],
-                    (None, Some((at, rising))) => {
-                        let t_event = params::eval(self.model, at, &self.state.p);
-                        if rising {
-                            t - t_event
-                        } else {
-                            t_event - t
-                        }
-                    }
-                    (None, None) => 0.0,
+            .enumerate()
+            .filter_map(|(r, rel)| {
+                let (at, rising) = rel.time_event?;
+                let te = params::eval(model, at, &self.state.p);
+                let g = match (t == te, rising) {
+                    (true, true) => 1.0,
+                    (true, false) => -1.0,
+                    (false, true) => t - te,
+                    (false, false) => te - t,
                 };
-                compare(rel.op, g)
+                Some((r, compare(rel.op, g)))
             })
             .collect()
     }
+
+    /// The value each relation takes just after `(t, y, y')`, the start of a run or
+    /// the end of an event. A relation whose function is at its zero there (exactly,
+    /// or about zero since it `fired` at this event) has no side of its own: it
+    /// takes the side the solution moves into, seen by following the tangent
+    /// `y + dt y'` a step `dt` far below the run's [`resolution`] (of its `span`)
+    /// but far above the time error of a located root (100 roundoffs of `t`). A function that
+    /// stays at zero along the tangent (a speed held at zero) keeps the relation's
+    /// value at the zero itself, or, having fired, the side IDA crossed to.
+    pub(crate) fn relations_after(&mut self, t: f64, y: &[f64], yp: &[f64], fired: &[bool], span: f64) -> Vec<bool> {
+        let g0 = self.roots.eval(&self.state.inputs(t, y, yp)).to_vec();
+        let dt = (STEP_OFF * resolution(span)).max(1e-9 * t.abs());
+        let ahead: Vec<f64> = y.iter().zip(yp).map(|(a, b)| a + dt * b).collect();
+        let g1 = self.roots.eval(&self.state.inputs(t + dt, &ahead, yp)).to_vec();
+        let mut values: Vec<bool> = (0..self.model.relations.len())
+            .map(|r| {
+                let rel = &self.model.relations[r];
+                match rel.root {
+                    Some(k) if fired[r] || g0[k] == 0.0 => {
+                        if g1[k] != g0[k] {
+                            compare(rel.op, g1[k])
+                        } else if fired[r] {
+                            self.state.relations[r]
+                        } else {
+                            compare(rel.op, g0[k])
+                        }
+                    }
+                    _ => self.relation_at(r, t, &g0),
+                }
+            })
+            .collect();
+        for (r, value) in self.time_relations(t) {
+            values[r] = value;
+        }
+        values
+    }
 }
 
-fn compare(op: CmpOp, g: f64) -> bool {
+/// How far past a zero, relative to the run's resolution, a relation is judged.
+const STEP_OFF: f64 = 1e-6;
+
+pub(crate) fn compare(op: CmpOp, g: f64) -> bool {
     op.apply(g, 0.0)
 }
 
@@ -327,138 +402,185 @@ pub fn matches(pattern: &str, name: &str) -> bool {
     true
 }
 
-struct Recorder<'m> {
+/// The rows of a run, computed from the solver's state by the output tape; a
+/// value that is not a number stops the run.
+pub(crate) struct Recorder<'m> {
     model: &'m CompiledModel,
     selected: Vec<usize>,
     regs: Vec<f64>,
     all: Vec<f64>,
+    y: Vec<f64>,
+    yp: Vec<f64>,
     time: Vec<f64>,
     rows: Vec<Vec<f64>>,
 }
 
 impl Recorder<'_> {
-    fn record(&mut self, ida: &Ida<System>, t: f64) {
+    /// Records the solver's current state at `t`.
+    pub fn record(&mut self, ida: &Ida<System>, t: f64) -> Result<(), Diagnostic> {
         let inp = ida.system().inputs(t, ida.y(), ida.yp());
         self.model.output_tape.eval(&inp, &mut self.regs, &mut self.all);
+        self.push(ida, t)
+    }
+
+    /// Records the solution at `t` inside the last step, interpolated by IDA.
+    fn record_between(&mut self, ida: &mut Ida<System>, t: f64) -> Result<(), Diagnostic> {
+        ida.solution_at(t, &mut self.y, &mut self.yp)
+            .map_err(|e| solver_error(self.model, e))?;
+        let inp = ida.system().inputs(t, &self.y, &self.yp);
+        self.model.output_tape.eval(&inp, &mut self.regs, &mut self.all);
+        self.push(ida, t)
+    }
+
+    fn push(&mut self, ida: &Ida<System>, t: f64) -> Result<(), Diagnostic> {
+        if let Some(j) = self.all.iter().position(|v| !v.is_finite()) {
+            return Err(not_a_number(ida, &self.model.outputs[j].name, self.all[j], t));
+        }
         self.time.push(t);
         self.rows.push(self.selected.iter().map(|&j| self.all[j]).collect());
+        Ok(())
     }
 }
 
-/// More rounds than this at one instant means the model's events never settle.
-const MAX_EVENT_ITERATIONS: usize = 20;
-/// This many state events in a row, each closer than `CHATTER_SPAN` of the run to
-/// the previous one, is chattering.
-const CHATTER_EVENTS: usize = 200;
-const CHATTER_SPAN: f64 = 1e-9;
-
-/// Discrete-time bookkeeping of a run: clocks, `when` conditions, chattering.
-struct Events {
-    /// Index of each clock's next tick.
-    next_tick: Vec<u64>,
-    clock_start: Vec<f64>,
-    clock_period: Vec<f64>,
-    /// Value of each `when` condition after the last event.
-    conditions: Vec<bool>,
-    condition_regs: Vec<f64>,
-    condition_out: Vec<f64>,
-    branch_regs: Vec<Vec<f64>>,
-    branch_out: Vec<Vec<f64>>,
-    close_events: usize,
-    last_state_event: f64,
-    count: usize,
+/// A variable that is NaN or infinite at `t`, with the equations whose residual
+/// is not finite there either.
+fn not_a_number(ida: &Ida<System>, name: &str, value: f64, t: f64) -> Diagnostic {
+    let model = ida.system().model;
+    let mut d = Diagnostic::error("E0714", format!("`{name}` is {value} at t = {t} s"));
+    let mut residual = vec![0.0; model.size()];
+    let inp = ida.system().inputs(t, ida.y(), ida.yp());
+    let mut regs = model.residual.scratch();
+    model.residual.eval(&inp, &mut regs, &mut residual);
+    let bad = residual.iter().enumerate().filter(|(_, r)| !r.is_finite()).take(3);
+    for (n, (row, value)) in bad.enumerate() {
+        d = if n == 0 {
+            d.at(model.row_spans[row], format!("this equation is {value} there"))
+        } else {
+            d.with_label(model.row_spans[row], "and this one")
+        };
+    }
+    d.with_help("a division by zero or a function outside its domain (`sqrt` or `log` of a negative value): check the operands at that time")
 }
 
-impl Events {
-    fn new(model: &CompiledModel, p: &[f64], t0: f64) -> Result<Self, Diagnostic> {
-        let clock_start: Vec<f64> = model.clocks.iter().map(|c| params::eval(model, c.start, p)).collect();
-        let clock_period: Vec<f64> = model.clocks.iter().map(|c| params::eval(model, c.period, p)).collect();
-        if let Some(bad) = clock_period.iter().position(|&period| !(period > 0.0)) {
-            let span = model
-                .whens
-                .iter()
-                .flatten()
-                .find(|b| b.trigger == BranchTrigger::Clock(bad))
-                .map(|b| b.span);
-            let mut d = Diagnostic::error(
-                "E0711",
-                format!(
-                    "a `sample` period must be positive, this one is {} s",
-                    clock_period[bad]
-                ),
-            );
-            if let Some(span) = span {
-                d = d.at(span, "in this `when`");
-            }
-            return Err(d);
+/// The run's time resolution: its default output interval. Steps the event logic
+/// takes off a point are scaled by it, so they depend on the run's span, never on
+/// where its results are recorded.
+pub(crate) fn resolution(span: f64) -> f64 {
+    span / 500.0
+}
+
+/// The output times: every `interval` from the start and the stop time, or the
+/// times asked for.
+struct Grid {
+    t0: f64,
+    t_end: f64,
+    interval: f64,
+    times: Option<Vec<f64>>,
+    next: usize,
+}
+
+impl Grid {
+    /// The next output time still to record.
+    fn peek(&self) -> Option<f64> {
+        if let Some(times) = &self.times {
+            return times.get(self.next).copied();
         }
-        // The first tick at or after the start of the run.
-        let next_tick = clock_start
-            .iter()
-            .zip(&clock_period)
-            .map(|(&s, &period)| if t0 <= s { 0 } else { ((t0 - s) / period).ceil() as u64 })
-            .collect();
-        Ok(Events {
-            next_tick,
-            clock_start,
-            clock_period,
-            conditions: vec![false; model.conditions.outputs.len()],
-            condition_regs: model.conditions.scratch(),
-            condition_out: vec![0.0; model.conditions.outputs.len()],
-            branch_regs: model.whens.iter().flatten().map(|b| b.tape.scratch()).collect(),
-            branch_out: model
-                .whens
-                .iter()
-                .flatten()
-                .map(|b| vec![0.0; b.tape.outputs.len()])
-                .collect(),
-            close_events: 0,
-            last_state_event: f64::NEG_INFINITY,
-            count: 0,
+        let t = self.t0 + self.interval * self.next as f64;
+        if t < self.t_end && !reached(t, self.t_end) {
+            return Some(t);
+        }
+        // The stop time once, when the last grid point falls short of it.
+        let last = self.t0 + self.interval * (self.next as f64 - 1.0);
+        (self.next == 0 || last < self.t_end && !reached(last, self.t_end)).then_some(self.t_end)
+    }
+
+    fn advance(&mut self) {
+        self.next += 1;
+    }
+
+    /// Whether rows before and after each event are recorded.
+    fn event_rows(&self) -> bool {
+        self.times.is_none()
+    }
+}
+
+/// The run's settings, checked.
+struct Settings {
+    t0: f64,
+    t_end: f64,
+    rtol: f64,
+    atol: f64,
+    linear_solver: LinearSolverKind,
+    grid: Grid,
+}
+
+impl Settings {
+    fn new(model: &CompiledModel, options: &SimOptions) -> Result<Settings, Diagnostic> {
+        let exp = &model.experiment;
+        let t0 = options.start.unwrap_or(exp.start);
+        let t_end = options.stop.unwrap_or(exp.stop);
+        let interval = options.interval.or(exp.interval).unwrap_or((t_end - t0) / 500.0);
+        let rtol = options.tolerance.unwrap_or(exp.tolerance);
+        let atol = options.atol.or(exp.atol).unwrap_or(rtol * 1e-2);
+        if !(t_end > t0) || !(interval > 0.0) || !(rtol > 0.0) || !(atol > 0.0) {
+            return Err(Diagnostic::error(
+                "E0701",
+                format!("bad run settings: start {t0} s, stop {t_end} s, interval {interval} s, tolerance {rtol}, atol {atol}"),
+            )
+            .with_help("stop must be after start, and interval and tolerances positive"));
+        }
+        if let Some(times) = &options.times {
+            let ordered = times.windows(2).all(|w| w[0] < w[1]);
+            let inside = times.iter().all(|&t| t >= t0 && t <= t_end);
+            if times.is_empty() || !ordered || !inside {
+                return Err(Diagnostic::error("E0701", "bad output times")
+                    .with_help(format!("give ascending times between the start ({t0} s) and the stop ({t_end} s)")));
+            }
+        }
+        Ok(Settings {
+            t0,
+            t_end,
+            rtol,
+            atol,
+            linear_solver: options.linear_solver,
+            grid: Grid {
+                t0,
+                t_end,
+                interval,
+                times: options.times.clone(),
+                next: 0,
+            },
         })
     }
 
-    fn tick_time(&self, c: usize, k: u64) -> f64 {
-        self.clock_start[c] + k as f64 * self.clock_period[c]
+    /// Absolute tolerances: `atol` scaled by each unknown's `nominal` magnitude.
+    fn atol_vector(&self, model: &CompiledModel, p: &[f64]) -> Result<Option<Vec<f64>>, Diagnostic> {
+        if model.nominal.iter().all(Option::is_none) {
+            return Ok(None);
+        }
+        let mut atol = Vec::with_capacity(model.size());
+        for (k, nominal) in model.nominal.iter().enumerate() {
+            let scale = nominal.map_or(1.0, |e| params::eval(model, e, p).abs());
+            if !(scale > 0.0 && scale.is_finite()) {
+                return Err(Diagnostic::error(
+                    "E0701",
+                    format!("the nominal value of `{}` is {scale}", model.column_names[k]),
+                )
+                .with_help("a nominal value is the variable's typical magnitude: a positive number"));
+            }
+            atol.push(self.atol * scale);
+        }
+        Ok(Some(atol))
     }
+}
 
-    /// The next scheduled event after `t`: a relation with `time` or a clock tick.
-    fn next_time_event(&self, sys: &System, t: f64) -> Option<f64> {
-        let relations = sys
-            .model
-            .relations
-            .iter()
-            .filter_map(|r| r.time_event.map(|(at, _)| params::eval(sys.model, at, &sys.state.p)));
-        let ticks = (0..self.next_tick.len()).map(|c| self.tick_time(c, self.next_tick[c]));
-        relations
-            .chain(ticks)
-            .filter(|&te| te > t)
-            .fold(None, |acc: Option<f64>, te| Some(acc.map_or(te, |a| a.min(te))))
-    }
+/// The code of the error a run stops with when [`SimOptions::interrupt`] is set.
+pub const INTERRUPTED: &str = "E0715";
 
-    /// Clocks that tick at `t` (advancing them past it).
-    fn ticking(&mut self, t: f64) -> Vec<bool> {
-        (0..self.next_tick.len())
-            .map(|c| {
-                let due = self.tick_time(c, self.next_tick[c]);
-                let hit = (due - t).abs() <= 1e-12 * t.abs().max(self.clock_period[c]);
-                if hit {
-                    self.next_tick[c] += 1;
-                }
-                hit
-            })
-            .collect()
-    }
-
-    fn evaluate_conditions(&mut self, ida: &Ida<System>, t: f64) -> Vec<bool> {
-        let sys = ida.system();
-        sys.model.conditions.eval(
-            &sys.inputs(t, ida.y(), ida.yp()),
-            &mut self.condition_regs,
-            &mut self.condition_out,
-        );
-        self.condition_out.iter().map(|&c| c != 0.0).collect()
-    }
+/// A run that stopped early: why, and the rows it recorded before.
+pub struct Stopped {
+    pub diagnostic: Diagnostic,
+    pub partial: Option<SimResult>,
 }
 
 pub fn simulate(
@@ -466,124 +588,230 @@ pub fn simulate(
     native: Option<&Native>,
     p: &[f64],
     options: &SimOptions,
-) -> Result<SimResult, Diagnostic> {
-    let exp = &model.experiment;
-    let t0 = options.start.unwrap_or(exp.start);
-    let t_end = options.stop.unwrap_or(exp.stop);
-    let interval = options.interval.or(exp.interval).unwrap_or((t_end - t0) / 500.0);
-    let rtol = options.tolerance.unwrap_or(exp.tolerance);
-    if !(t_end > t0) || !(interval > 0.0) || !(rtol > 0.0) {
-        return Err(Diagnostic::error(
-            "E0701",
-            format!("bad run settings: start {t0} s, stop {t_end} s, interval {interval} s, tolerance {rtol}"),
-        )
-        .with_help("stop must be after start, and interval and tolerance positive"));
-    }
+) -> Result<SimResult, Stopped> {
+    let early = |diagnostic| Stopped {
+        diagnostic,
+        partial: None,
+    };
+    let mut settings = Settings::new(model, options).map_err(early)?;
     let selected: Vec<usize> = (0..model.outputs.len())
         .filter(|&j| {
             options.outputs.is_empty() || options.outputs.iter().any(|pat| matches(pat, &model.outputs[j].name))
         })
         .collect();
     if selected.is_empty() {
-        return Err(
+        return Err(early(
             Diagnostic::error("E0702", format!("no variable matches `{}`", options.outputs.join(",")))
                 .with_help("patterns use `*` as a wildcard, e.g. `c.*` or `*.v`"),
-        );
+        ));
     }
-    let mut events = Events::new(model, p, t0)?;
-    let mut sys = System::new(model, native, p.to_vec());
-    let (y0, yp0) = init::initial_guess(&mut sys, t0)?;
-    let ida_options = IdaOptions {
-        rtol,
-        atol: rtol * 1e-2,
-        linear_solver: options.linear_solver,
-        ..IdaOptions::default()
-    };
-    let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
-    init::consistent(&mut ida, t0, interval.min(t_end - t0))?;
-    events.conditions = events.evaluate_conditions(&ida, t0);
-
     let mut rec = Recorder {
         model,
         selected: selected.clone(),
         regs: model.output_tape.scratch(),
         all: vec![0.0; model.outputs.len()],
+        y: vec![0.0; model.size()],
+        yp: vec![0.0; model.size()],
         time: Vec::new(),
         rows: Vec::new(),
     };
-    // Clocks that tick at the start act before the first output, like an initial event.
-    if events
-        .next_tick
-        .iter()
-        .enumerate()
-        .any(|(c, &k)| events.tick_time(c, k) == t0)
-    {
-        handle_event(&mut ida, &mut rec, &mut events, t0, None, interval, false)?;
-    } else {
-        rec.record(&ida, t0);
-    }
-    let steps = ((t_end - t0) / interval).round().max(1.0) as usize;
-    let mut k = 1;
-    // The next time event is always armed as IDA's stop time, so the integrator
-    // never steps past it.
-    let arm = |ida: &mut Ida<System>, events: &Events, after: f64| -> Result<(), Diagnostic> {
-        match events.next_time_event(ida.system(), after) {
-            Some(te) if te <= t_end => ida.set_stop_time(te).map_err(|e| solver_error(model, e)),
-            _ => {
-                ida.clear_stop_time();
-                Ok(())
-            }
-        }
-    };
-    arm(&mut ida, &events, t0)?;
-    while k <= steps {
-        let t_out = if k == steps { t_end } else { t0 + interval * k as f64 };
-        match ida.step_to(t_out).map_err(|e| solver_error(model, e))? {
-            StepOutcome::Reached { t } => {
-                rec.record(&ida, t);
-                k += 1;
-            }
-            StepOutcome::StopTime { t } => {
-                handle_event(&mut ida, &mut rec, &mut events, t, None, interval, true)?;
-                arm(&mut ida, &events, t)?;
-                if reached(t, t_out) {
-                    k += 1;
-                }
-            }
-            StepOutcome::Root { t, roots } if !switches(ida.system(), &roots) => {
-                // The crossing confirms a value the relation already took at the last
-                // event (a zero it was sitting on): nothing happens here.
-                if reached(t, t_out) {
-                    k += 1;
-                }
-            }
-            StepOutcome::Root { t, roots } => {
-                chattering(model, &mut events, t, t_end - t0, &roots, ida.system())?;
-                handle_event(&mut ida, &mut rec, &mut events, t, Some(&roots), interval, true)?;
-                if reached(t, t_out) {
-                    k += 1;
-                }
-            }
-        }
-    }
-    let names = selected.iter().map(|&j| model.outputs[j].name.clone()).collect();
-    let units = selected.iter().map(|&j| model.outputs[j].dim.to_string()).collect();
-    let stats = ida.stats();
-    Ok(SimResult {
-        names,
-        units,
+    let mut stats = SolverStats::default();
+    let mut events_count = 0;
+    let outcome = run(
+        model,
+        native,
+        p,
+        &mut settings,
+        options.interrupt.as_deref(),
+        &mut rec,
+        &mut stats,
+        &mut events_count,
+    );
+    let result = SimResult {
+        names: selected.iter().map(|&j| model.outputs[j].name.clone()).collect(),
+        units: selected.iter().map(|&j| model.outputs[j].dim.to_string()).collect(),
         time: rec.time,
         rows: rec.rows,
         stats,
-        events: events.count,
-    })
+        events: events_count,
+    };
+    match outcome {
+        Ok(()) => Ok(result),
+        Err(diagnostic) => Err(Stopped {
+            diagnostic,
+            partial: (!result.time.is_empty()).then_some(result),
+        }),
+    }
 }
 
-/// Whether an event at `t` also completes the output step to `t_out`: output times
-/// are `t0 + k interval`, so one can differ from an event time such as
-/// `startTime + duration` by rounding only, and IDA refuses to step that little.
+/// More internal steps than this without reaching an output time or an event is
+/// a run that does not advance (IDA's `mxstep` for one output step).
+const MAX_STEPS_BETWEEN_OUTPUTS: u64 = 100_000;
+
+/// Initializes and integrates to the stop time, recording into `rec`; `stats` and
+/// `event_count` are kept current so that a failed run still reports them.
+#[allow(clippy::too_many_arguments)]
+fn run(
+    model: &CompiledModel,
+    native: Option<&Native>,
+    p: &[f64],
+    settings: &mut Settings,
+    interrupt: Option<&AtomicBool>,
+    rec: &mut Recorder,
+    stats: &mut SolverStats,
+    event_count: &mut usize,
+) -> Result<(), Diagnostic> {
+    let (t0, t_end) = (settings.t0, settings.t_end);
+    let scale = t_end - t0;
+    let mut events = Events::new(model, p, t0)?;
+    let mut sys = System::new(model, native, p.to_vec());
+    let (y0, yp0) = init::initial_guess(&mut sys, t0, scale)?;
+    let ida_options = IdaOptions {
+        rtol: settings.rtol,
+        atol: settings.atol,
+        atol_vector: settings.atol_vector(model, p)?,
+        linear_solver: settings.linear_solver,
+        ..IdaOptions::default()
+    };
+    let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
+    let result = integrate(&mut ida, &mut events, settings, interrupt, rec);
+    *stats = ida.stats();
+    *event_count = events.count;
+    result
+}
+
+fn integrate(
+    ida: &mut Ida<System>,
+    events: &mut Events,
+    settings: &mut Settings,
+    interrupt: Option<&AtomicBool>,
+    rec: &mut Recorder,
+) -> Result<(), Diagnostic> {
+    let model = ida.system().model;
+    let (t0, t_end) = (settings.t0, settings.t_end);
+    let scale = t_end - t0;
+    let grid = &mut settings.grid;
+    init::consistent(ida, t0, scale)?;
+    events.conditions = events.evaluate_conditions(ida, t0);
+    let event_rows = grid.event_rows();
+    // Clocks that tick at the start act before the first output, like an initial event.
+    if events.ticks_at(t0) {
+        let at = Moment {
+            t: t0,
+            roots: None,
+            scale,
+            t_end,
+        };
+        handle_event(ida, rec, events, &at, false, event_rows)?;
+        if event_rows {
+            grid.advance();
+        }
+    }
+    record_through(ida, rec, grid, t0, true)?;
+    let mut steps_since_output = 0;
+    loop {
+        if interrupt.is_some_and(|flag| flag.load(Ordering::Relaxed)) {
+            return Err(Diagnostic::error(INTERRUPTED, format!("interrupted at t = {} s", ida.t())));
+        }
+        // The next time event, or the stop time, is always armed as IDA's stop
+        // time, so the integrator never steps past it.
+        let stop = events.next_time_event(ida.system(), ida.t()).map_or(t_end, |te| te.min(t_end));
+        ida.set_stop_time(stop).map_err(|e| solver_error(model, e))?;
+        let outcome = ida.step_one(t_end).map_err(|e| solver_error(model, e))?;
+        let (t, event) = match outcome {
+            StepOutcome::Reached { t } => (t, None),
+            StepOutcome::StopTime { t } => {
+                let timed = events.is_time_event(ida.system(), t);
+                (t, timed.then_some(None))
+            }
+            StepOutcome::Root { t, roots } => {
+                let event = switches(ida.system(), &roots).then_some(Some(roots));
+                if event.is_none() {
+                    // The crossing confirms a value the relation already took (a
+                    // zero it was sitting on): restart, so IDA does not find the
+                    // same zero again right after it.
+                    let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+                    ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
+                }
+                (t, event)
+            }
+        };
+        if let Some(k) = ida.y().iter().position(|v| !v.is_finite()) {
+            return Err(not_a_number(ida, &model.column_names[k], ida.y()[k], t));
+        }
+        match event {
+            None => {
+                steps_since_output += 1;
+                if record_through(ida, rec, grid, t, true)? {
+                    steps_since_output = 0;
+                }
+            }
+            Some(roots) => {
+                record_through(ida, rec, grid, t, false)?;
+                let at = Moment {
+                    t,
+                    roots: roots.as_deref(),
+                    scale,
+                    t_end,
+                };
+                handle_event(ida, rec, events, &at, event_rows, event_rows)?;
+                steps_since_output = 0;
+                if event_rows {
+                    // The rows before and after the event stand for an output time
+                    // that falls on it.
+                    while grid.peek().is_some_and(|g| reached(g, t)) {
+                        grid.advance();
+                    }
+                } else {
+                    record_through(ida, rec, grid, t, true)?;
+                }
+            }
+        }
+        if reached(t, t_end) {
+            return Ok(());
+        }
+        if steps_since_output > MAX_STEPS_BETWEEN_OUTPUTS {
+            return Err(Diagnostic::error(
+                "E0703",
+                format!("simulation failed at t = {t:.6e} s: {MAX_STEPS_BETWEEN_OUTPUTS} steps without reaching the next output time"),
+            )
+            .with_help("the solution needs ever smaller steps here: check the model near that time, or loosen the tolerance"));
+        }
+    }
+}
+
+/// Records every output time up to the solver's time `t` (through it when
+/// `inclusive`, short of it otherwise) from the last step; whether any was.
+fn record_through(
+    ida: &mut Ida<System>,
+    rec: &mut Recorder,
+    grid: &mut Grid,
+    t: f64,
+    inclusive: bool,
+) -> Result<bool, Diagnostic> {
+    let mut any = false;
+    while let Some(g) = grid.peek() {
+        if reached(g, t) {
+            if !inclusive {
+                break;
+            }
+            rec.record(ida, g)?;
+        } else if g < t {
+            rec.record_between(ida, g)?;
+        } else {
+            break;
+        }
+        grid.advance();
+        any = true;
+    }
+    Ok(any)
+}
+
+/// Whether time `t` also stands for `t_out`: output times are `t0 + k interval`,
+/// so one can differ from an event time such as `startTime + duration` by
+/// rounding only.
 fn reached(t: f64, t_out: f64) -> bool {
-    t_out - t <= 1e-12 * t.abs().max(t_out.abs())
+    (t_out - t).abs() <= 1e-12 * t.abs().max(t_out.abs())
 }
 
 /// Whether a root changes any relation's value.
@@ -592,196 +820,6 @@ fn switches(sys: &System, roots: &[i32]) -> bool {
         .iter()
         .zip(roots)
         .any(|(&r, &dir)| dir != 0 && compare(sys.model.relations[r].op, f64::from(dir)) != sys.state.relations[r])
-}
-
-/// Reports a relation that fires again and again at nearly the same instant.
-fn chattering(
-    model: &CompiledModel,
-    events: &mut Events,
-    t: f64,
-    span: f64,
-    roots: &[i32],
-    sys: &System,
-) -> Result<(), Diagnostic> {
-    if t - events.last_state_event < CHATTER_SPAN * span {
-        events.close_events += 1;
-    } else {
-        events.close_events = 0;
-    }
-    events.last_state_event = t;
-    if events.close_events < CHATTER_EVENTS {
-        return Ok(());
-    }
-    let fired = sys
-        .root_relations
-        .iter()
-        .zip(roots)
-        .find(|(_, &d)| d != 0)
-        .map(|(&r, _)| r);
-    let mut d = Diagnostic::error(
-        "E0710",
-        format!(
-            "chattering: {CHATTER_EVENTS} events within {:.1e} s near t = {t:.9} s",
-            CHATTER_SPAN * span * CHATTER_EVENTS as f64
-        ),
-    );
-    if let Some(span) = fired.and_then(|r| model.relation_spans.get(r).copied().flatten()) {
-        d = d.at(span, "this condition keeps switching");
-    }
-    Err(d.with_help("the model switches back and forth without time passing: add hysteresis, a stick phase, or wrap a smooth expression in `noEvent`"))
-}
-
-/// Handles one event at `t`: records the state before (`record_before`), switches
-/// relations, fires `when` branches (clock ticks, conditions that became true),
-/// re-initializes, and repeats while relations or conditions keep changing; then
-/// records the state after.
-fn handle_event(
-    ida: &mut Ida<System>,
-    rec: &mut Recorder,
-    events: &mut Events,
-    t: f64,
-    roots: Option<&[i32]>,
-    interval: f64,
-    record_before: bool,
-) -> Result<(), Diagnostic> {
-    if record_before {
-        rec.record(ida, t);
-    }
-    events.count += 1;
-    let model = ida.system().model;
-    let mut fired = vec![false; model.relations.len()];
-    {
-        let sys = ida.system_mut();
-        // A fired state relation takes the side its crossing goes to (its function is
-        // about zero here, so its sign says nothing); a time event the value just after `t`.
-        if let Some(roots) = roots {
-            for (&r, &dir) in sys.root_relations.iter().zip(roots) {
-                if dir != 0 {
-                    fired[r] = true;
-                    sys.state.relations[r] = compare(model.relations[r].op, f64::from(dir));
-                }
-            }
-        }
-        for (r, rel) in model.relations.iter().enumerate() {
-            if let Some((at, rising)) = rel.time_event {
-                let te = params::eval(model, at, &sys.state.p);
-                let after = if rising { 1.0 } else { -1.0 };
-                let g = if t == te {
-                    after
-                } else if rising {
-                    t - te
-                } else {
-                    te - t
-                };
-                sys.state.relations[r] = compare(rel.op, g);
-            }
-        }
-    }
-    let ticking = events.ticking(t);
-    ida.system_mut().state.pre = ida.system().state.d.clone();
-    let mut first = true;
-    let mut last_changed: Vec<usize> = Vec::new();
-    for _ in 0..MAX_EVENT_ITERATIONS {
-        let now = events.evaluate_conditions(ida, t);
-        fire_branches(ida, events, &now, if first { &ticking } else { &[] })?;
-        events.conditions = now;
-        first = false;
-        init::after_event(ida, t, interval)?;
-        let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-        let sys = ida.system_mut();
-        let relations_now = sys.evaluate_relations(t, &y, &yp);
-        // A relation that just fired sits at its zero, where IDA will not see it
-        // leave: judge it by where the solution is heading instead.
-        let h = 1e-6 * interval;
-        let y_ahead: Vec<f64> = y.iter().zip(&yp).map(|(a, b)| a + h * b).collect();
-        let relations_ahead = sys.evaluate_relations(t + h, &y_ahead, &yp);
-        let mut changed = false;
-        let mut changed_relations = Vec::new();
-        for (r, rel) in model.relations.iter().enumerate() {
-            let value = if fired[r] { relations_ahead[r] } else { relations_now[r] };
-            if rel.root.is_some() && value != sys.state.relations[r] {
-                sys.state.relations[r] = value;
-                changed = true;
-                changed_relations.push(r);
-            }
-        }
-        let rising = events
-            .evaluate_conditions(ida, t)
-            .iter()
-            .zip(&events.conditions)
-            .any(|(&n, &o)| n && !o);
-        last_changed = changed_relations;
-        if !changed && !rising {
-            let sys = ida.system_mut();
-            sys.state.pre = sys.state.d.clone();
-            rec.record(ida, t);
-            return Ok(());
-        }
-    }
-    let mut d = Diagnostic::error("E0705", format!("chattering: events do not settle at t = {t} s"))
-        .with_note("relations or `when` conditions keep switching each other at the same instant");
-    for (k, span) in last_changed
-        .iter()
-        .filter_map(|&r| model.relation_spans.get(r).copied().flatten())
-        .enumerate()
-    {
-        d = if k == 0 {
-            d.at(span, "this condition keeps switching")
-        } else {
-            d.with_label(span, "and this one")
-        };
-    }
-    Err(d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase"))
-}
-
-/// Runs the `when` branches that fire: for each `when`, the first branch whose clock
-/// ticks or whose condition has just become true; `reinit`s go into the solver's
-/// state. Returns whether any acted.
-fn fire_branches(
-    ida: &mut Ida<System>,
-    events: &mut Events,
-    now: &[bool],
-    ticking: &[bool],
-) -> Result<bool, Diagnostic> {
-    let model = ida.system().model;
-    let t = ida.t();
-    let mut acted = false;
-    let mut index = 0;
-    let mut y = ida.y().to_vec();
-    let yp = ida.yp().to_vec();
-    for when in &model.whens {
-        let mut done = false;
-        for branch in when {
-            let k = index;
-            index += 1;
-            let fires = match branch.trigger {
-                BranchTrigger::Clock(c) => ticking.get(c).copied().unwrap_or(false),
-                BranchTrigger::Condition(o) => now[o] && !events.conditions[o],
-            };
-            if done || !fires {
-                continue;
-            }
-            done = true;
-            acted = true;
-            let sys = ida.system_mut();
-            branch.tape.eval(
-                &sys.state.inputs(t, &y, &yp),
-                &mut events.branch_regs[k],
-                &mut events.branch_out[k],
-            );
-            let out = &events.branch_out[k];
-            for (i, &slot) in branch.assigns.iter().enumerate() {
-                sys.state.d[slot as usize] = out[i];
-            }
-            for (i, &(col, sign)) in branch.reinits.iter().enumerate() {
-                y[col as usize] = sign * out[branch.assigns.len() + i];
-            }
-        }
-    }
-    if acted {
-        ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
-    }
-    Ok(acted)
 }
 
 /// A solver failure as a diagnostic naming the time and the variable to blame.

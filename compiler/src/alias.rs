@@ -274,6 +274,10 @@ fn prefer(flat: &FlatModel, differentiated: &[bool], a: usize, b: usize) -> bool
 }
 
 fn carry_start(flat: &mut FlatModel, child: usize, root: usize, rel: f64) {
+    // A nominal magnitude carries over whatever the sign (runs take its absolute value).
+    if flat.vars[root].nominal.is_none() {
+        flat.vars[root].nominal = flat.vars[child].nominal;
+    }
     if flat.vars[root].start.is_none() {
         if let Some(start) = flat.vars[child].start {
             let k = flat.pool.constant(rel);

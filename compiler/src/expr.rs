@@ -388,7 +388,7 @@ impl ExprPool {
     pub fn div(&mut self, a: ExprId, b: ExprId) -> ExprId {
         match (self.as_const(a), self.as_const(b)) {
             (Some(x), Some(y)) if y != 0.0 => self.constant(x / y),
-            (Some(x), _) if x == 0.0 => a,
+            // `0 / b` stays: it is NaN where `b` is 0, which a run must report.
             (_, Some(y)) if y == 1.0 => a,
             (_, Some(y)) if y == -1.0 => self.neg(a),
             _ => match self.signs(a, b) {
@@ -746,9 +746,14 @@ impl ExprPool {
                 self.add(l, r)
             }
             Node::Div(a, b) => {
-                // (a' b - a b') / b^2 written as a'/b - (a/b) b'/b to reuse `id`.
-                let l = self.div(d(a), b);
-                let q = self.mul(id, d(b));
+                // (a' b - a b') / b^2 written as a'/b - (a/b) b'/b to reuse `id`;
+                // a part whose derivative is zero drops out.
+                let (da, db) = (d(a), d(b));
+                let l = if self.as_const(da) == Some(0.0) { da } else { self.div(da, b) };
+                if self.as_const(db) == Some(0.0) {
+                    return l;
+                }
+                let q = self.mul(id, db);
                 let r = self.div(q, b);
                 self.sub(l, r)
             }

@@ -19,6 +19,9 @@ pub struct FlatVar {
     pub start_span: Option<Span>,
     /// `fixed` attribute: `Some(true)` forces the start value at initialization.
     pub fixed: Option<bool>,
+    /// `nominal` attribute, an expression over parameters: the variable's typical
+    /// magnitude, which scales its absolute tolerance.
+    pub nominal: Option<ExprId>,
     /// Assigned in `when` clauses (or declared `discrete`): constant between events.
     pub discrete: bool,
     pub span: Span,
@@ -52,6 +55,8 @@ pub struct Experiment {
     pub start: f64,
     pub stop: f64,
     pub tolerance: f64,
+    /// Absolute tolerance; `None` lets the run choose `tolerance * 1e-2`.
+    pub atol: Option<f64>,
     /// Output interval; `None` lets the run choose (stop - start) / 500.
     pub interval: Option<f64>,
 }
@@ -62,6 +67,7 @@ impl Default for Experiment {
             start: 0.0,
             stop: 1.0,
             tolerance: 1e-6,
+            atol: None,
             interval: None,
         }
     }

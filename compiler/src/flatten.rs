@@ -196,6 +196,11 @@ enum Job<'a> {
         expr: &'a Expr,
         scope: InstId,
     },
+    Nominal {
+        var: VarId,
+        expr: &'a Expr,
+        scope: InstId,
+    },
     Equation {
         eq: &'a Equation,
         scope: InstId,
@@ -798,6 +803,7 @@ impl<'a> Flattener<'a> {
     ) {
         let mut start: Option<(&'a Expr, InstId)> = None;
         let mut fixed: Option<(&'a Expr, InstId)> = None;
+        let mut nominal: Option<(&'a Expr, InstId)> = None;
         let local = attrs.iter().map(|m| PendingMod {
             modifier: m,
             depth: 0,
@@ -811,13 +817,13 @@ impl<'a> Flattener<'a> {
         let all: Vec<PendingMod<'a>> = local.chain(outer.collect::<Vec<_>>().into_iter().rev()).collect();
         for m in all {
             if m.rest() != 1 {
-                self.attribute_error(&m, "expected an attribute: `start` or `fixed`");
+                self.attribute_error(&m, "expected an attribute: `start`, `fixed` or `nominal`");
                 continue;
             }
             match m.head() {
                 Some("start") => start = Some((&m.modifier.value, m.scope)),
                 Some("fixed") => fixed = Some((&m.modifier.value, m.scope)),
-                Some("nominal") => {}
+                Some("nominal") => nominal = Some((&m.modifier.value, m.scope)),
                 _ => self.attribute_error(&m, "a variable's attributes are `start`, `fixed` and `nominal`"),
             }
         }
@@ -826,6 +832,9 @@ impl<'a> Flattener<'a> {
         }
         if let Some((expr, scope)) = fixed {
             self.jobs.push(Job::Fixed { var, expr, scope });
+        }
+        if let Some((expr, scope)) = nominal {
+            self.jobs.push(Job::Nominal { var, expr, scope });
         }
     }
 
@@ -871,6 +880,7 @@ impl<'a> Flattener<'a> {
             start: None,
             start_span: None,
             fixed: None,
+            nominal: None,
             discrete: false,
             span,
         });
@@ -909,6 +919,14 @@ impl<'a> Flattener<'a> {
                     self.expect_dim(ty, dim, expr.span, span, "start value of");
                     self.vars[var.0 as usize].start = Some(value);
                     self.vars[var.0 as usize].start_span = Some(expr.span);
+                }
+                Job::Nominal { var, expr, scope } => {
+                    let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
+                        continue;
+                    };
+                    let (dim, span) = (self.vars[var.0 as usize].dim, self.vars[var.0 as usize].span);
+                    self.expect_dim(ty, dim, expr.span, span, "nominal value of");
+                    self.vars[var.0 as usize].nominal = Some(value);
                 }
                 Job::Fixed { var, expr, scope } => {
                     let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
@@ -1886,6 +1904,8 @@ impl<'a> Flattener<'a> {
                 continue;
             };
             let want = if s.name.name == "tolerance" { Dim::NONE } else { seconds };
+            // The absolute tolerance is in the units of each unknown: a plain number.
+            let want = if s.name.name == "atol" { Dim::NONE } else { want };
             if let Ty::Num(Some(d)) = ty {
                 if d != want {
                     self.diags.push(
@@ -1902,11 +1922,12 @@ impl<'a> Flattener<'a> {
                 "start" => exp.start = v,
                 "stop" => exp.stop = v,
                 "tolerance" => exp.tolerance = v,
+                "atol" => exp.atol = Some(v),
                 "interval" => exp.interval = Some(v),
                 other => self.diags.push(
                     Diagnostic::error("E0218", format!("unknown experiment setting `{other}`"))
                         .at(s.name.span, "unknown")
-                        .with_help("the settings are start, stop, tolerance and interval"),
+                        .with_help("the settings are start, stop, tolerance, atol and interval"),
                 ),
             }
         }

@@ -81,6 +81,8 @@ pub struct CompiledModel {
     pub differential: Vec<bool>,
     /// Start value expression (over parameters) and `fixed` attribute per column.
     pub start: Vec<(Option<ExprId>, Option<bool>)>,
+    /// `nominal` magnitude expression (over parameters) per column, if given.
+    pub nominal: Vec<Option<ExprId>>,
     /// Parameter-only subexpressions of the residual, Jacobian and root tapes, over
     /// the parameters: see [`CompiledModel::tape_parameters`].
     pub derived: Tape,
@@ -506,6 +508,11 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
                 (flat.and_then(|f| f.start), flat.and_then(|f| f.fixed))
             })
             .collect();
+        let nominal = s
+            .columns
+            .iter()
+            .map(|&v| s.simplified.flat.vars.get(v.0 as usize).and_then(|f| f.nominal))
+            .collect();
         let column_names: Vec<String> = s.columns.iter().map(|&v| s.vars[v.0 as usize].name.clone()).collect();
         let report = report(&s, &column_names);
         let warnings = ignored_starts(&s);
@@ -534,6 +541,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
             column_names,
             differential: s.differential.clone(),
             start,
+            nominal,
             derived,
             residual,
             row_spans,

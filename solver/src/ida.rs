@@ -43,6 +43,8 @@ pub struct IdaOptions {
     pub rtol: f64,
     /// Scalar absolute tolerance.
     pub atol: f64,
+    /// Absolute tolerance per unknown (`IDASVtolerances`), replacing `atol` when given.
+    pub atol_vector: Option<Vec<f64>>,
     pub linear_solver: LinearSolverKind,
     /// Internal steps allowed in one [`Ida::step_to`] call (`IDASetMaxNumSteps`;
     /// 0 means IDA's default of 500).
@@ -58,6 +60,7 @@ impl Default for IdaOptions {
         Self {
             rtol: 1e-6,
             atol: 1e-8,
+            atol_vector: None,
             linear_solver: LinearSolverKind::Auto,
             max_steps: 100_000,
             max_step: None,
@@ -104,6 +107,9 @@ pub enum SolverError {
         /// The unknown with the largest weighted local error estimate of the last
         /// attempted step: usually the one to blame.
         worst_component: Option<usize>,
+        /// The last residual that came out NaN or infinite during the call, if any:
+        /// the equation a repeated residual error comes from.
+        non_finite_residual: Option<usize>,
     },
     /// `IDACalcIC` found no consistent initial condition; `y`/`yp` are unchanged.
     #[error("IDACalcIC failed at t = {t}: {message}")]
@@ -164,6 +170,8 @@ struct Shared<S> {
     messages: String,
     /// A panic caught inside a callback during the current call.
     panic: Option<String>,
+    /// The last residual component that was not finite during the current call.
+    non_finite: Option<usize>,
 }
 
 /// A SUNDIALS IDA integrator for one [`DaeSystem`].
@@ -230,6 +238,7 @@ impl<S: DaeSystem> Ida<S> {
             sparse,
             messages: String::new(),
             panic: None,
+            non_finite: None,
         }));
         // From here on, `Drop` frees whatever has been created if a step fails.
         let mut ida = Ida {
@@ -269,10 +278,21 @@ impl<S: DaeSystem> Ida<S> {
                 "IDAInit",
                 sys::IDAInit(ida.mem, Some(residual_callback::<S>), t0, ida.yy, ida.yp),
             )?;
-            ida.check(
-                "IDASStolerances",
-                sys::IDASStolerances(ida.mem, options.rtol, options.atol),
-            )?;
+            match &options.atol_vector {
+                Some(atol) => {
+                    check_len("atol_vector", atol, n)?;
+                    let v = non_null(sys::N_VClone(ida.yy), "the tolerance vector")?;
+                    slice::from_raw_parts_mut(sys::N_VGetArrayPointer(v), n).copy_from_slice(atol);
+                    // IDASVtolerances copies the vector.
+                    let flag = sys::IDASVtolerances(ida.mem, options.rtol, v);
+                    sys::N_VDestroy(v);
+                    ida.check("IDASVtolerances", flag)?;
+                }
+                None => ida.check(
+                    "IDASStolerances",
+                    sys::IDASStolerances(ida.mem, options.rtol, options.atol),
+                )?,
+            }
             ida.check("IDASetUserData", sys::IDASetUserData(ida.mem, data))?;
 
             let id = non_null(sys::N_VClone(ida.yy), "the id vector")?;
@@ -401,10 +421,22 @@ impl<S: DaeSystem> Ida<S> {
     /// Integrates towards `tout` (`IDA_NORMAL`), stopping early at a root or at the
     /// stop time.
     pub fn step_to(&mut self, tout: f64) -> Result<StepOutcome, SolverError> {
+        self.solve(tout, sys::IDA_NORMAL)
+    }
+
+    /// Takes one internal step (`IDA_ONE_STEP`), towards `tout`, which only gives
+    /// the direction and the scale of the first step after a (re)start; a step ends
+    /// at a root or the stop time if it would pass them. [`StepOutcome::Reached`]
+    /// carries the time the step reached; [`Ida::solution_at`] interpolates within it.
+    pub fn step_one(&mut self, tout: f64) -> Result<StepOutcome, SolverError> {
+        self.solve(tout, sys::IDA_ONE_STEP)
+    }
+
+    fn solve(&mut self, tout: f64, mode: c_int) -> Result<StepOutcome, SolverError> {
         self.begin_call();
         let mut t = self.t;
         // SAFETY: `mem`, `yy` and `yp` are live and sized as IDA was set up.
-        let flag = unsafe { sys::IDASolve(self.mem, tout, &mut t, self.yy, self.yp, sys::IDA_NORMAL) };
+        let flag = unsafe { sys::IDASolve(self.mem, tout, &mut t, self.yy, self.yp, mode) };
         self.t = t;
         self.read_segment_stats();
         match flag {
@@ -432,8 +464,31 @@ impl<S: DaeSystem> Ida<S> {
                 code: flag,
                 message: self.failure_message(flag, sys::IDAGetReturnFlagName),
                 worst_component: self.worst_local_error(),
+                non_finite_residual: self.shared().non_finite,
             }),
         }
+    }
+
+    /// The solution and its derivative at `t` within the last step (IDA's
+    /// interpolating polynomial, `IDAGetDky`), into `y` and `yp`.
+    pub fn solution_at(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Result<(), SolverError> {
+        check_len("y", y, self.n)?;
+        check_len("yp", yp, self.n)?;
+        self.begin_call();
+        for (k, out) in [(0, y), (1, yp)] {
+            // SAFETY: the clone has the layout of `yy` and is destroyed before return.
+            let flag = unsafe {
+                let v = non_null(sys::N_VClone(self.yy), "an output vector")?;
+                let flag = sys::IDAGetDky(self.mem, t, k, v);
+                if flag == sys::IDA_SUCCESS {
+                    out.copy_from_slice(slice::from_raw_parts(sys::N_VGetArrayPointer(v), self.n));
+                }
+                sys::N_VDestroy(v);
+                flag
+            };
+            self.check("IDAGetDky", flag)?;
+        }
+        Ok(())
     }
 
     /// Restarts the integration at `(t, y, yp)` after a discrete change, keeping the
@@ -486,6 +541,7 @@ impl<S: DaeSystem> Ida<S> {
         let shared = self.shared_mut();
         shared.messages.clear();
         shared.panic = None;
+        shared.non_finite = None;
     }
 
     /// The flag name, IDA's messages and any callback panic, for an error.
@@ -749,7 +805,11 @@ unsafe extern "C" fn residual_callback<S: DaeSystem>(
         let n = shared.n;
         let out = values_mut(rr, n);
         shared.system.residual(t, values(yy, n), values(yp, n), out);
-        finite_flag(out)
+        let bad = out.iter().position(|v| !v.is_finite());
+        if bad.is_some() {
+            shared.non_finite = bad;
+        }
+        c_int::from(bad.is_some())
     })
 }
 

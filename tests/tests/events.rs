@@ -1,0 +1,281 @@
+//! Events and relations whatever the output grid (issue 14, §1): relations that sit
+//! at their zero after initialization or an event take the side the trajectory moves
+//! into, crossings after a start at zero are found, results do not move with the
+//! output interval, every grid point and the stop time are recorded, and event
+//! accumulation stops the run naming its `when`.
+
+use ehac::SimOptions;
+use ehac_tests::{compile, simulate, simulate_with};
+
+fn run_error(model: &ehac::Model, options: &SimOptions) -> ehac::Error {
+    match model.simulate(options) {
+        Ok(r) => panic!("the run succeeded with {} rows, expected an error", r.time.len()),
+        Err(e) => e,
+    }
+}
+
+fn value(result: &ehac::SimResult, name: &str, t: f64) -> f64 {
+    result
+        .value_at(name, t)
+        .unwrap_or_else(|| panic!("no output `{name}`; outputs are {:?}", result.names))
+}
+
+#[test]
+fn a_time_relation_at_zero_at_the_start_takes_the_side_after_it() {
+    let model = compile(
+        r#"
+model M
+  variable x: Real(start = 0)
+  variable y: Real
+equations
+  der(x) = 1 / 1 s
+  y = if time > 0 s then 1 else -1
+experiment
+  stop = 1 s, interval = 0.5 s
+end
+"#,
+    );
+    let r = simulate(&model);
+    for t in [0.5, 1.0] {
+        assert_eq!(value(&r, "y", t), 1.0, "y at t = {t}: {:?}", r.column("y"));
+    }
+}
+
+#[test]
+fn a_state_relation_at_zero_at_the_start_takes_the_side_it_moves_into() {
+    let model = compile(
+        r#"
+model M
+  variable x: Real(start = 0)
+  variable y: Real
+equations
+  der(x) = 1 / 1 s
+  y = if x > 0 then 1 else -1
+experiment
+  stop = 1 s, interval = 0.5 s
+end
+"#,
+    );
+    let r = simulate(&model);
+    for t in [0.5, 1.0] {
+        assert_eq!(value(&r, "y", t), 1.0, "y at t = {t}: {:?}", r.column("y"));
+    }
+}
+
+#[test]
+fn a_limiter_fed_by_a_falling_ramp_from_zero_holds_its_lower_limit() {
+    let model = compile(
+        r#"
+model M
+  ramp = Ramp(height = -1)
+  lim = Limiter(uMin = 0)
+connections
+  connect(ramp.y, lim.u)
+experiment
+  stop = 1 s, interval = 0.25 s
+end
+"#,
+    );
+    let r = simulate(&model);
+    for t in [0.25, 0.5, 0.75, 1.0] {
+        assert!(
+            (value(&r, "ramp.y", t) + t).abs() < 1e-12,
+            "the ramp at {t} is {}",
+            value(&r, "ramp.y", t)
+        );
+        assert_eq!(value(&r, "lim.y", t), 0.0, "lim.y at t = {t}");
+    }
+}
+
+#[test]
+fn relations_at_zero_that_decide_their_own_derivative_settle_consistently() {
+    // From x = 0 the solution moves up, so both relations hold: der(x) = 2.
+    let model = compile(
+        r#"
+model M
+  variable x: Real(start = 0)
+equations
+  der(x) = ((if x >= 0 then 1 else 0) + (if x > 0 then 1 else 0)) / 1 s
+experiment
+  stop = 1 s, interval = 0.1 s
+end
+"#,
+    );
+    let r = simulate(&model);
+    let x1 = r.final_value("x").unwrap_or_default();
+    assert!((x1 - 2.0).abs() < 1e-9, "x(1) = {x1}, expected 2");
+}
+
+#[test]
+fn a_relation_that_starts_at_zero_finds_its_next_crossings() {
+    // x = sin(t): x <= 0 becomes true at pi and again at 3 pi.
+    let model = compile(
+        r#"
+model M
+  variable x: Real(start = 0)
+  discrete variable n: Real(start = 0)
+equations
+  der(x) = cos(time / 1 s) / 1 s
+  when x <= 0 then
+    n = pre(n) + 1
+  end
+experiment
+  stop = 10 s, interval = 0.1 s, tolerance = 1e-8
+end
+"#,
+    );
+    let r = simulate(&model);
+    let pi = std::f64::consts::PI;
+    for (t, n) in [(3.0, 0.0), (pi + 0.05, 1.0), (3.0 * pi - 0.05, 1.0), (3.0 * pi + 0.05, 2.0), (10.0, 2.0)] {
+        assert_eq!(value(&r, "n", t), n, "n at t = {t}");
+    }
+    let first = r
+        .time
+        .iter()
+        .zip(r.column("n").unwrap_or_default())
+        .find(|&(_, n)| n > 0.5)
+        .map(|(&t, _)| t)
+        .unwrap_or_default();
+    assert!((first - pi).abs() < 1e-6, "first count at t = {first}, expected pi");
+}
+
+const ROBERTSON2: &str = r#"
+model M
+  variable y1: Real(start = 1)
+  variable y2: Real(start = 0)
+equations
+  der(y1) = -0.04 * y1 / 1 s
+  der(y2) = (0.04 * y1 - 3e7 * y2^2) / 1 s
+experiment
+  stop = 4e8 s, interval = 4e8 s
+end
+"#;
+
+#[test]
+fn initialization_and_results_do_not_depend_on_the_output_interval() {
+    let model = compile(ROBERTSON2);
+    let with = |interval: Option<f64>, times: Option<Vec<f64>>, atol: Option<f64>| SimOptions {
+        interval,
+        times,
+        atol,
+        ..SimOptions::default()
+    };
+    // At the default tolerances y2 falls below the absolute tolerance and the run
+    // may fail; whatever happens, it happens for every output grid alike.
+    let outcome = |r: Result<ehac::SimResult, ehac::Error>| match r {
+        Ok(r) => format!("{:?} after {} steps", r.final_value("y2"), r.stats.steps),
+        Err(e) => e.render(),
+    };
+    let coarse = outcome(model.simulate(&with(None, None, None)));
+    let fine = outcome(model.simulate(&with(Some(1e8), None, None)));
+    assert_eq!(coarse, fine);
+    assert!(!coarse.contains("E0704"), "{coarse}");
+    // With an absolute tolerance that resolves y2, the run succeeds, taking the
+    // same steps whatever the output times.
+    let runs: Vec<ehac::SimResult> = [
+        with(None, None, Some(1e-12)),
+        with(Some(1e8), None, Some(1e-12)),
+        with(None, Some(vec![100.0, 1e3, 4e8]), Some(1e-12)),
+    ]
+    .iter()
+    .map(|o| simulate_with(&model, o))
+    .collect();
+    assert_eq!(runs[0].time, vec![0.0, 4e8]);
+    assert_eq!(runs[1].time.len(), 5);
+    for r in &runs[1..] {
+        assert_eq!(r.stats.steps, runs[0].stats.steps);
+        assert_eq!(r.final_value("y2"), runs[0].final_value("y2"));
+    }
+    // y1 = exp(-0.04 t); y2 follows its quasi-steady state sqrt(0.04 y1 / 3e7)
+    // (the fast rate 6e7 y2 is 300 /s against 0.04 /s).
+    let at_100 = &runs[2];
+    let y1 = (-4.0f64).exp();
+    let y2 = (0.04 * y1 / 3e7).sqrt();
+    assert!((value(at_100, "y1", 100.0) - y1).abs() < 1e-5 * y1, "y1(100) = {}", value(at_100, "y1", 100.0));
+    assert!((value(at_100, "y2", 100.0) - y2).abs() < 1e-3 * y2, "y2(100) = {}", value(at_100, "y2", 100.0));
+}
+
+#[test]
+fn every_grid_point_and_the_stop_time_are_recorded() {
+    let model = compile(
+        r#"
+model M
+  variable x: Real(start = 0)
+equations
+  der(x) = 1 / 1 s
+experiment
+  stop = 1 s, interval = 0.3 s
+end
+"#,
+    );
+    let r = simulate(&model);
+    let expected = [0.0, 0.3, 0.6, 0.9, 1.0];
+    assert_eq!(r.time.len(), expected.len(), "times {:?}", r.time);
+    for (t, e) in r.time.iter().zip(expected) {
+        assert!((t - e).abs() < 1e-12, "times {:?}", r.time);
+    }
+    for (t, x) in r.time.iter().zip(r.column("x").unwrap_or_default()) {
+        assert!((x - t).abs() < 1e-9, "x({t}) = {x}");
+    }
+}
+
+#[test]
+fn results_are_recorded_at_the_requested_times() {
+    let model = compile(
+        r#"
+model M
+  variable x: Real(start = 1)
+equations
+  der(x) = -x / 1 s
+experiment
+  stop = 1 s
+end
+"#,
+    );
+    let r = simulate_with(
+        &model,
+        &SimOptions {
+            times: Some(vec![0.1, 0.4, 0.75]),
+            tolerance: Some(1e-10),
+            ..SimOptions::default()
+        },
+    );
+    assert_eq!(r.time, vec![0.1, 0.4, 0.75]);
+    for (t, x) in r.time.iter().zip(r.column("x").unwrap_or_default()) {
+        assert!((x - (-t).exp()).abs() < 1e-8, "x({t}) = {x}");
+    }
+}
+
+#[test]
+fn the_bouncing_ball_stops_at_its_accumulation_point_naming_the_when() {
+    let model = compile(
+        r#"
+model BouncingBall
+  parameter g: Acceleration = 9.81 m/s^2
+  parameter e: Real = 0.8
+  variable h: Length(start = 1 m)
+  variable v: Velocity(start = 0 m/s)
+equations
+  der(h) = v
+  der(v) = -g
+  when h < 0 then
+    reinit(v, -e * pre(v))
+  end
+experiment
+  stop = 10 s, interval = 10 ms
+end
+"#,
+    );
+    let e = run_error(&model, &SimOptions::default());
+    let text = e.render();
+    assert_eq!(e.codes(), ["E0712"], "{text}");
+    assert!(text.contains("when h < 0"), "the `when` is not shown:\n{text}");
+    // The accumulation point: t_inf = t1 (1 + 2 e / (1 - e)) with t1 = sqrt(2 h0 / g).
+    let t1 = (2.0f64 / 9.81).sqrt();
+    let t_inf = t1 * (1.0 + 2.0 * 0.8 / 0.2);
+    let partial = e.partial.as_deref().expect("the rows computed before the error");
+    let last = *partial.time.last().unwrap_or(&0.0);
+    assert!(last < t_inf && last > t_inf - 0.05, "last row at {last}, accumulation at {t_inf}");
+    let h_min = partial.column("h").unwrap_or_default().into_iter().fold(f64::INFINITY, f64::min);
+    assert!(h_min > -1e-6, "the ball fell through the floor to h = {h_min}");
+}
