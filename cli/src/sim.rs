@@ -434,7 +434,8 @@ impl Recorder<'_> {
 
     fn push(&mut self, ida: &Ida<System>, t: f64) -> Result<(), Diagnostic> {
         if let Some(j) = self.all.iter().position(|v| !v.is_finite()) {
-            return Err(not_a_number(ida, &self.model.outputs[j].name, self.all[j], t));
+            let output = &self.model.outputs[j];
+            return Err(not_a_number(ida, &output.name, self.all[j], t, Some(output.span)));
         }
         self.time.push(t);
         self.rows.push(self.selected.iter().map(|&j| self.all[j]).collect());
@@ -443,8 +444,8 @@ impl Recorder<'_> {
 }
 
 /// A variable that is NaN or infinite at `t`, with the equations whose residual
-/// is not finite there either.
-fn not_a_number(ida: &Ida<System>, name: &str, value: f64, t: f64) -> Diagnostic {
+/// is not finite there either, else where it is `declared`.
+fn not_a_number(ida: &Ida<System>, name: &str, value: f64, t: f64, declared: Option<ehac_dsl::Span>) -> Diagnostic {
     let model = ida.system().model;
     let mut d = Diagnostic::error("E0714", format!("`{name}` is {value} at t = {t} s"));
     let mut residual = vec![0.0; model.size()];
@@ -458,6 +459,9 @@ fn not_a_number(ida: &Ida<System>, name: &str, value: f64, t: f64) -> Diagnostic
         } else {
             d.with_label(model.row_spans[row], "and this one")
         };
+    }
+    if let Some(span) = declared.filter(|_| d.primary.is_none()) {
+        d = d.at(span, "declared here");
     }
     d.with_help("a division by zero or a function outside its domain (`sqrt` or `log` of a negative value): check the operands at that time")
 }
@@ -737,7 +741,7 @@ fn integrate(
             }
         };
         if let Some(k) = ida.y().iter().position(|v| !v.is_finite()) {
-            return Err(not_a_number(ida, &model.column_names[k], ida.y()[k], t));
+            return Err(not_a_number(ida, &model.column_names[k], ida.y()[k], t, None));
         }
         match event {
             None => {
@@ -830,15 +834,24 @@ pub fn solver_error(model: &CompiledModel, e: SolverError) -> Diagnostic {
             t,
             message,
             worst_component,
+            non_finite_residual,
             ..
         } => {
             let mut d = Diagnostic::error("E0703", format!("simulation failed at t = {t:.6e} s: {message}"));
+            if let Some(&span) = non_finite_residual.and_then(|row| model.row_spans.get(row)) {
+                d = d.at(span, "this equation evaluates to NaN or infinity there");
+            }
             if let Some(v) = name(worst_component) {
                 d = d.with_note(format!("the largest local error is in `{v}`"));
             }
-            d.with_help(
-                "check parameters and start values near that variable; a tighter tolerance can help stiff models",
-            )
+            let help = if non_finite_residual.is_some() {
+                "a division by zero or a function outside its domain (`sqrt` or `log` of a negative value) in this equation: check the values it reads near that time"
+            } else if message.starts_with("IDA_TOO_MUCH_WORK") {
+                "the solution needs ever smaller steps here: check the model near that time, or loosen the tolerance"
+            } else {
+                "the solution changes faster than the steps can follow near that variable: a jump without an event, a singular point, or start values far from a solution; a tighter tolerance can help stiff models"
+            };
+            d.with_help(help)
         }
         SolverError::InitialConditions {
             t,

@@ -27,6 +27,8 @@ pub struct ParamInfo {
 pub struct OutputInfo {
     pub name: String,
     pub dim: Dim,
+    /// Where the variable is declared.
+    pub span: Span,
 }
 
 /// An event-generating relation of the model.
@@ -427,6 +429,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
             .map(|v| OutputInfo {
                 name: v.name.clone(),
                 dim: v.dim,
+                span: v.span,
             })
             .collect();
 

@@ -279,3 +279,63 @@ end
     let h_min = partial.column("h").unwrap_or_default().into_iter().fold(f64::INFINITY, f64::min);
     assert!(h_min > -1e-6, "the ball fell through the floor to h = {h_min}");
 }
+
+#[test]
+fn a_stick_slip_body_breaks_loose_in_the_direction_it_slid_before() {
+    // Pushed by F = 3 N + 4 N sin(2 pi t) against f_c = 5 N, the body starting at
+    // 1 m/s slides forward, stops, and breaks loose forward again when F rises
+    // through 5 N (t = k + 1/12 s).
+    let model = compile(
+        r#"
+model StickSlip
+  m = Mass(m = 1 kg)
+  fr = TranslationalStickSlip(f_c = 5 N, v_rel.start = 1 m/s, stuck.start = 0)
+  wall = TranslationalFixed()
+  push = ForceSource()
+equations
+  push.f_ref = 3 N + 4 N * sin(2 * pi * 1 Hz * time)
+connections
+  connect(wall.flange, fr.flange_a)
+  connect(fr.flange_b, m.flange_a, push.flange)
+experiment
+  stop = 3 s, interval = 1 ms
+end
+"#,
+    );
+    let r = simulate(&model);
+    let w = 2.0 * std::f64::consts::PI;
+    // While sliding forward from (ta, va): v = va - 2 (t - ta) - 4/w (cos wt - cos w ta).
+    let sliding = |ta: f64, va: f64, t: f64| va - 2.0 * (t - ta) - 4.0 / w * ((w * t).cos() - (w * ta).cos());
+    let stop_after = |ta: f64, va: f64| {
+        let (mut a, mut b) = (ta + 0.34, ta + 1.0);
+        for _ in 0..80 {
+            let m = 0.5 * (a + b);
+            if sliding(ta, va, m) > 0.0 {
+                a = m;
+            } else {
+                b = m;
+            }
+        }
+        a
+    };
+    let mut phases = vec![(0.0, 1.0, stop_after(0.0, 1.0))];
+    for k in 1..3 {
+        let ta = k as f64 + 1.0 / 12.0;
+        phases.push((ta, 0.0, stop_after(ta, 0.0)));
+    }
+    let exact = |t: f64| {
+        phases
+            .iter()
+            .find(|&&(ta, _, tb)| t >= ta && t <= tb)
+            .map_or(0.0, |&(ta, va, _)| sliding(ta, va, t))
+    };
+    let v = r.column("m.v").unwrap_or_default();
+    for (&t, &v) in r.time.iter().zip(&v) {
+        assert!((v - exact(t)).abs() < 2e-3, "v({t}) = {v}, exact {}", exact(t));
+        assert!(v > -1e-6, "the body never slides backwards (v({t}) = {v})");
+    }
+    for &(ta, _, _) in &phases[1..] {
+        assert!(value(&r, "fr.stuck", ta - 0.01) > 0.5, "stuck before {ta}");
+        assert!(value(&r, "fr.stuck", ta + 0.01) < 0.5, "sliding after {ta}");
+    }
+}
