@@ -214,7 +214,8 @@ pub(crate) fn handle_event(
         chattering(events, ida.system(), at)?;
     }
     let model = ida.system().model;
-    let mut fired = vec![false; model.relations.len()];
+    // The side each relation that fired here crossed to.
+    let mut crossed: Vec<Option<bool>> = vec![None; model.relations.len()];
     {
         let sys = ida.system_mut();
         // A fired state relation takes the side its crossing goes to (its function is
@@ -222,8 +223,9 @@ pub(crate) fn handle_event(
         if let Some(roots) = at.roots {
             for (&r, &dir) in sys.root_relations.iter().zip(roots) {
                 if dir != 0 {
-                    fired[r] = true;
-                    sys.state.relations[r] = compare(model.relations[r].op, f64::from(dir));
+                    let side = compare(model.relations[r].op, f64::from(dir));
+                    crossed[r] = Some(side);
+                    sys.state.relations[r] = side;
                 }
             }
         }
@@ -247,7 +249,7 @@ pub(crate) fn handle_event(
         init::after_event(ida, t, at.scale)?;
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
-        let settled = sys.relations_after(t, &y, &yp, &fired, at.scale);
+        let settled = sys.relations_after(t, &y, &yp, &crossed, at.scale);
         let mut changed_relations = Vec::new();
         for (r, rel) in model.relations.iter().enumerate() {
             if rel.root.is_some() && settled[r] != sys.state.relations[r] {

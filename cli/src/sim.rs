@@ -301,14 +301,29 @@ impl<'m> System<'m> {
     }
 
     /// The value each relation takes just after `(t, y, y')`, the start of a run or
-    /// the end of an event. A relation whose function is at its zero there (exactly,
-    /// or about zero since it `fired` at this event) has no side of its own: it
-    /// takes the side the solution moves into, seen by following the tangent
-    /// `y + dt y'` a step `dt` far below the run's [`resolution`] (of its `span`)
-    /// but far above the time error of a located root (100 roundoffs of `t`). A function that
-    /// stays at zero along the tangent (a speed held at zero) keeps the relation's
-    /// value at the zero itself, or, having fired, the side IDA crossed to.
-    pub(crate) fn relations_after(&mut self, t: f64, y: &[f64], yp: &[f64], fired: &[bool], span: f64) -> Vec<bool> {
+    /// the end of an event:
+    /// - a relation that `crossed` a zero at this event (a located root) keeps its
+    ///   value while its function agrees with it or is about zero (the crossing's
+    ///   side, to begin with); it changes only when its function is on the other
+    ///   side and heads further into it (the event made it jump). A look along
+    ///   the tangent cannot overrule a value its function agrees with: a diode
+    ///   switched on at zero current grows its current only in the second
+    ///   derivative. Should the solution leave that side, IDA finds the root
+    ///   right after the restart; if neither value agrees with its function, the
+    ///   event does not settle (a sliding mode);
+    /// - a relation whose function is exactly zero takes the side it moves into,
+    ///   followed along the tangent `y + dt y'` for a step `dt` far below the
+    ///   run's [`resolution`] (of its `span`) but far above the time error of a
+    ///   located root (100 roundoffs of `t`); not moving, its value at zero;
+    /// - any other relation has the sign of its function.
+    pub(crate) fn relations_after(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        yp: &[f64],
+        crossed: &[Option<bool>],
+        span: f64,
+    ) -> Vec<bool> {
         let g0 = self.roots.eval(&self.state.inputs(t, y, yp)).to_vec();
         let dt = (STEP_OFF * resolution(span)).max(1e-9 * t.abs());
         let ahead: Vec<f64> = y.iter().zip(yp).map(|(a, b)| a + dt * b).collect();
@@ -316,17 +331,22 @@ impl<'m> System<'m> {
         let mut values: Vec<bool> = (0..self.model.relations.len())
             .map(|r| {
                 let rel = &self.model.relations[r];
-                match rel.root {
-                    Some(k) if fired[r] || g0[k] == 0.0 => {
-                        if g1[k] != g0[k] {
-                            compare(rel.op, g1[k])
-                        } else if fired[r] {
-                            self.state.relations[r]
+                let Some(k) = rel.root else {
+                    return self.relation_at(r, t, &g0);
+                };
+                let (now, ahead) = (g0[k], g1[k]);
+                match crossed[r] {
+                    Some(_) => {
+                        let current = self.state.relations[r];
+                        let (side, heading) = (compare(rel.op, now), compare(rel.op, ahead));
+                        if now != 0.0 && side != current && heading == side {
+                            side
                         } else {
-                            compare(rel.op, g0[k])
+                            current
                         }
                     }
-                    _ => self.relation_at(r, t, &g0),
+                    None if now == 0.0 && ahead != 0.0 => compare(rel.op, ahead),
+                    None => compare(rel.op, now),
                 }
             })
             .collect();
@@ -713,6 +733,7 @@ fn integrate(
     }
     record_through(ida, rec, grid, t0, true)?;
     let mut steps_since_output = 0;
+    let mut last_event: Option<f64> = None;
     loop {
         if interrupt.is_some_and(|flag| flag.load(Ordering::Relaxed)) {
             return Err(Diagnostic::error(INTERRUPTED, format!("interrupted at t = {} s", ida.t())));
@@ -758,7 +779,12 @@ fn integrate(
                     scale,
                     t_end,
                 };
-                handle_event(ida, rec, events, &at, event_rows, event_rows)?;
+                // A root a rounding after the last event is that event's relation
+                // leaving the side it crossed to (a bounce): the same instant, whose
+                // rows are already recorded.
+                let rows = event_rows && !last_event.is_some_and(|last| reached(t, last));
+                handle_event(ida, rec, events, &at, rows, rows)?;
+                last_event = Some(t);
                 steps_since_output = 0;
                 if event_rows {
                     // The rows before and after the event stand for an output time

@@ -339,3 +339,101 @@ end
         assert!(value(&r, "fr.stuck", ta + 0.01) < 0.5, "sliding after {ta}");
     }
 }
+
+/// A six-diode three-phase bridge (sine sources behind line inductances, a DC
+/// link of two capacitors with a grounded midpoint, a 500 A current-source load),
+/// after the rectifier example of the Modelica Standard Library; `DIODE` is the
+/// diode's formulation.
+const RECTIFIER: &str = r#"
+model Rectifier
+  parameter Vpk: Voltage = 325 V
+  parameter LS: Inductance = 60 uH
+  parameter CDC: Capacitance = 15 mF
+  va = SineVoltage(V = Vpk, f = 50 Hz)
+  vb = SineVoltage(V = Vpk, f = 50 Hz, phase = -2*pi/3)
+  vc = SineVoltage(V = Vpk, f = 50 Hz, phase = 2*pi/3)
+  la = Inductor(L = LS)
+  lb = Inductor(L = LS)
+  lc = Inductor(L = LS)
+  d1 = DIODE
+  d2 = DIODE
+  d3 = DIODE
+  d4 = DIODE
+  d5 = DIODE
+  d6 = DIODE
+  c1 = Capacitor(C = CDC)
+  c2 = Capacitor(C = CDC)
+  load = ConstantCurrent(I = 500 A)
+  star = Ground
+  mid = Ground
+connections
+  connect(va.n, vb.n, vc.n, star.p)
+  connect(va.p, la.p)
+  connect(vb.p, lb.p)
+  connect(vc.p, lc.p)
+  connect(la.n, d1.p, d4.n)
+  connect(lb.n, d2.p, d5.n)
+  connect(lc.n, d3.p, d6.n)
+  connect(d1.n, d2.n, d3.n, c1.p, load.p)
+  connect(d4.p, d5.p, d6.p, c2.n, load.n)
+  connect(c1.n, c2.p, mid.p)
+experiment
+  stop = 0.2 s, interval = 0.1 ms
+end
+
+component PwlDiode "a continuous piecewise-linear diode law written as a conditional"
+  extends OnePort
+  parameter Ron: Resistance = 1e-5 Ohm
+  parameter Goff: Conductance = 1e-5 S
+  parameter Vknee: Voltage = 0 V
+equations
+  i = if v < Vknee then Goff * v else Goff * Vknee + (v - Vknee) / Ron
+end
+
+component CurveDiode "the same law through a curve parameter s, as the MSL ideal diode"
+  extends OnePort
+  parameter Ron: Resistance = 1e-5 Ohm
+  parameter Goff: Conductance = 1e-5 S
+  parameter Vknee: Voltage = 0 V
+  variable s: Real(start = 0)
+equations
+  v = (if s < 0 then s * 1 V else s * Ron * 1 A) + Vknee
+  i = (if s < 0 then s * Goff * 1 V else s * 1 A) + Goff * Vknee
+end
+"#;
+
+#[test]
+fn a_rectifier_with_a_conditional_diode_law_matches_the_curve_parameter_form() {
+    let conditional = compile(&RECTIFIER.replace("= DIODE", "= PwlDiode"));
+    let curve = compile(&RECTIFIER.replace("= DIODE", "= CurveDiode"));
+    let diodes = ["d1", "d2", "d3", "d4", "d5", "d6"];
+    for tolerance in [None, Some(1e-4), Some(1e-8)] {
+        let options = SimOptions {
+            tolerance,
+            ..SimOptions::default()
+        };
+        let a = simulate_with(&conditional, &options);
+        let b = simulate_with(&curve, &options);
+        // A conducting diode drops Ron i (below 0.1 V at these currents); a
+        // blocking one is never forward-biased between events (the row after a
+        // turn-off may show the nanosecond the off branch takes to reverse it).
+        let at_event: Vec<bool> = (0..a.time.len())
+            .map(|k| (k > 0 && a.time[k - 1] == a.time[k]) || a.time.get(k + 1) == Some(&a.time[k]))
+            .collect();
+        for d in diodes {
+            let v = a.column(&format!("{d}.v")).unwrap_or_default();
+            for (k, &v) in v.iter().enumerate().filter(|&(k, _)| !at_event[k]) {
+                assert!(v < 0.1, "{d} forward-biased to {v} V at t = {} s ({tolerance:?})", a.time[k]);
+            }
+        }
+        // The two formulations are one law: the same currents and voltages.
+        let band = match tolerance {
+            Some(t) if t > 1e-5 => 5.0,
+            _ => 0.05,
+        };
+        for name in ["la.i", "lb.i", "lc.i", "c1.v", "c2.v"] {
+            let (x, y) = (a.final_value(name).unwrap_or_default(), b.final_value(name).unwrap_or_default());
+            assert!((x - y).abs() < band, "{name}: {x} with the conditional law, {y} with the curve parameter ({tolerance:?})");
+        }
+    }
+}
