@@ -29,6 +29,7 @@ pub fn initial_guess(sys: &mut System, t0: f64, span: f64) -> Result<(Vec<f64>, 
         .with_help("check the parameters it is computed from"));
     }
     let none = vec![None; model.relations.len()];
+    sys.state.relations = sys.evaluate_relations(t0, &y, &yp);
     sys.state.relations = sys.relations_after(t0, &y, &yp, &none, span);
     Ok((y, yp))
 }

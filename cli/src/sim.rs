@@ -314,7 +314,9 @@ impl<'m> System<'m> {
     /// - a relation whose function is exactly zero takes the side it moves into,
     ///   followed along the tangent `y + dt y'` for a step `dt` far below the
     ///   run's [`resolution`] (of its `span`) but far above the time error of a
-    ///   located root (100 roundoffs of `t`); not moving, its value at zero;
+    ///   located root (100 roundoffs of `t`); not moving (a speed held at zero, a
+    ///   clutch breaking loose at zero acceleration), it keeps its value, which
+    ///   the event iteration changes only where the other value moves it away;
     /// - any other relation has the sign of its function.
     pub(crate) fn relations_after(
         &mut self,
@@ -346,6 +348,7 @@ impl<'m> System<'m> {
                         }
                     }
                     None if now == 0.0 && ahead != 0.0 => compare(rel.op, ahead),
+                    None if now == 0.0 => self.state.relations[r],
                     None => compare(rel.op, now),
                 }
             })

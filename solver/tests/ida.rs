@@ -423,8 +423,10 @@ fn too_much_work_reports_ida_text_and_the_worst_component() {
             code,
             message,
             worst_component,
+            non_finite_residual,
         }) => {
             assert_eq!(code, -1);
+            assert_eq!(non_finite_residual, None, "every residual was a number");
             assert!(message.starts_with("IDA_TOO_MUCH_WORK: IDASolve: "), "{message}");
             assert!(message.contains("mxstep"), "{message}");
             assert!(t > 0.0 && t < 10.0 && ida.t() == t);

@@ -437,3 +437,57 @@ fn a_rectifier_with_a_conditional_diode_law_matches_the_curve_parameter_form() {
         }
     }
 }
+
+#[test]
+fn a_clutch_breaks_loose_forward_when_its_speed_is_held_at_exactly_zero() {
+    // Stuck, the relative speed is exactly zero and so is the zero function of
+    // `w_rel > 0`; it breaks loose at t = 2 s with zero acceleration, so only the
+    // second derivative says which way: forward, w = (t - 2)^2 / 2.
+    let model = compile(
+        r#"
+model M
+  j = Inertia(J = 1 kg*m^2)
+  c = Clutch(tau_c = 2 N*m)
+  ground = RotationalFixed
+  drive = TorqueSource
+equations
+  drive.tau_ref = 1 N*m/s * time
+connections
+  connect(ground.flange, c.flange_a)
+  connect(c.flange_b, j.flange_a, drive.flange)
+experiment
+  stop = 4 s
+end
+
+component Clutch "dry clutch: stuck until the torque exceeds tau_c, then sliding against tau_c"
+  extends RotationalCompliant
+  parameter tau_c: Torque = 2 N*m
+  variable w_rel: AngularVelocity(start = 0 rad/s)
+  variable a_rel: AngularAcceleration
+  discrete variable stuck: Real(start = 1)
+equations
+  w_rel = der(phi_rel)
+  a_rel = der(w_rel)
+  0 = if stuck > 0.5 then a_rel * 1 kg*m^2 else tau - (if w_rel > 0 rad/s then tau_c else -tau_c)
+  when (if stuck > 0.5 then abs(tau) else 0 N*m) > tau_c then
+    stuck = 0
+  end
+end
+"#,
+    );
+    for interval in [None, Some(1e-3), Some(0.5)] {
+        let r = simulate_with(
+            &model,
+            &SimOptions {
+                interval,
+                ..SimOptions::default()
+            },
+        );
+        for (&t, w) in r.time.iter().zip(r.column("j.w").unwrap_or_default()) {
+            let exact = if t <= 2.0 { 0.0 } else { (t - 2.0).powi(2) / 2.0 };
+            assert!((w - exact).abs() < 1e-5, "w({t}) = {w}, exact {exact} (interval {interval:?})");
+        }
+        let tau = r.final_value("c.tau").unwrap_or_default();
+        assert!((tau - 2.0).abs() < 1e-6, "sliding forward against +tau_c, not {tau}");
+    }
+}
