@@ -491,3 +491,44 @@ end
         assert!((tau - 2.0).abs() < 1e-6, "sliding forward against +tau_c, not {tau}");
     }
 }
+
+#[test]
+fn nominal_scales_the_absolute_tolerance_of_a_small_variable() {
+    // x = 1e-6 exp(-t): at the default absolute tolerance (1e-8) x is barely
+    // resolved; `nominal = 1e-6` makes its absolute tolerance 1e-14.
+    let text = |attrs: &str| {
+        format!(
+            "model M\n  variable x: Real({attrs})\nequations\n  der(x) = -x / 1 s\nexperiment\n  stop = 5 s\nend\n"
+        )
+    };
+    let error = |attrs: &str| {
+        let r = simulate(&compile(&text(attrs)));
+        r.time
+            .iter()
+            .zip(r.column("x").unwrap_or_default())
+            .map(|(t, x)| (x - 1e-6 * (-t).exp()).abs() / (1e-6 * (-t).exp()))
+            .fold(0.0, f64::max)
+    };
+    let (plain, scaled) = (error("start = 1e-6"), error("start = 1e-6, nominal = 1e-6"));
+    assert!(scaled < 1e-4, "relative error {scaled} with nominal");
+    assert!(plain > 10.0 * scaled, "relative error {plain} without nominal, {scaled} with");
+}
+
+#[test]
+fn an_interrupted_run_returns_the_rows_it_has() {
+    let model = compile(
+        "model M\n  variable x: Real(start = 1)\nequations\n  der(x) = -x / 1 s\nexperiment\n  stop = 1 s\nend\n",
+    );
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let e = run_error(
+        &model,
+        &SimOptions {
+            interrupt: Some(flag),
+            ..SimOptions::default()
+        },
+    );
+    assert_eq!(e.codes(), [ehac::INTERRUPTED], "{}", e.render());
+    let partial = e.partial.as_deref().expect("the first row");
+    assert_eq!(partial.time, vec![0.0]);
+    assert_eq!(partial.final_value("x"), Some(1.0));
+}
