@@ -214,8 +214,8 @@ pub(crate) fn handle_event(
         chattering(events, ida.system(), at)?;
     }
     let model = ida.system().model;
-    // The side each relation that fired here crossed to.
-    let mut crossed: Vec<Option<bool>> = vec![None; model.relations.len()];
+    // The relations whose zero IDA located at this event.
+    let mut crossed = vec![false; model.relations.len()];
     {
         let sys = ida.system_mut();
         // A fired state relation takes the side its crossing goes to (its function is
@@ -223,9 +223,8 @@ pub(crate) fn handle_event(
         if let Some(roots) = at.roots {
             for (&r, &dir) in sys.root_relations.iter().zip(roots) {
                 if dir != 0 {
-                    let side = compare(model.relations[r].op, f64::from(dir));
-                    crossed[r] = Some(side);
-                    sys.state.relations[r] = side;
+                    crossed[r] = true;
+                    sys.state.relations[r] = compare(model.relations[r].op, f64::from(dir));
                 }
             }
         }

@@ -28,7 +28,7 @@ pub fn initial_guess(sys: &mut System, t0: f64, span: f64) -> Result<(Vec<f64>, 
         )
         .with_help("check the parameters it is computed from"));
     }
-    let none = vec![None; model.relations.len()];
+    let none = vec![false; model.relations.len()];
     sys.state.relations = sys.evaluate_relations(t0, &y, &yp);
     sys.state.relations = sys.relations_after(t0, &y, &yp, &none, span);
     Ok((y, yp))
@@ -40,7 +40,7 @@ pub fn initial_guess(sys: &mut System, t0: f64, span: f64) -> Result<(Vec<f64>, 
 /// Depends on the run's `span`, never on the output times.
 pub fn consistent(ida: &mut Ida<System>, t0: f64, span: f64) -> Result<(), Diagnostic> {
     let model = ida.system().model;
-    let none = vec![None; model.relations.len()];
+    let none = vec![false; model.relations.len()];
     for _ in 0..5 {
         if model.initial.outputs.is_empty() && model.start.iter().all(|(_, fixed)| *fixed != Some(false)) {
             ida.calc_ic(t0 + resolution(span)).map_err(|e| solver_error(model, e))?;

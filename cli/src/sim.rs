@@ -323,7 +323,7 @@ impl<'m> System<'m> {
         t: f64,
         y: &[f64],
         yp: &[f64],
-        crossed: &[Option<bool>],
+        crossed: &[bool],
         span: f64,
     ) -> Vec<bool> {
         let g0 = self.roots.eval(&self.state.inputs(t, y, yp)).to_vec();
@@ -338,7 +338,7 @@ impl<'m> System<'m> {
                 };
                 let (now, ahead) = (g0[k], g1[k]);
                 match crossed[r] {
-                    Some(_) => {
+                    true => {
                         let current = self.state.relations[r];
                         let (side, heading) = (compare(rel.op, now), compare(rel.op, ahead));
                         if now != 0.0 && side != current && heading == side {
@@ -347,9 +347,9 @@ impl<'m> System<'m> {
                             current
                         }
                     }
-                    None if now == 0.0 && ahead != 0.0 => compare(rel.op, ahead),
-                    None if now == 0.0 => self.state.relations[r],
-                    None => compare(rel.op, now),
+                    false if now == 0.0 && ahead != 0.0 => compare(rel.op, ahead),
+                    false if now == 0.0 => self.state.relations[r],
+                    false => compare(rel.op, now),
                 }
             })
             .collect();
