@@ -35,7 +35,7 @@ pub fn check_run(
 ) -> Result<(), Diagnostic> {
     if !t0.is_finite() || !t_end.is_finite() {
         return Err(Diagnostic::error(
-            "E0712",
+            "E0716",
             format!("the run must start and stop at finite times, not from {t0} s to {t_end} s"),
         )
         .with_help("set a finite `stop` in the experiment or with --stop"));
@@ -47,7 +47,7 @@ pub fn check_run(
     let max = limit(MAX_VALUES_VAR, MAX_VALUES);
     if values > max {
         return Err(Diagnostic::error(
-            "E0712",
+            "E0716",
             format!(
                 "the run would record about {rows:.3e} rows of {} values, {values:.3e} values in all, past the limit of {max:.3e}",
                 columns + 1
@@ -95,7 +95,7 @@ fn ticks(model: &CompiledModel, p: &[f64], t0: f64, t_end: f64) -> Result<f64, D
     match busiest {
         Some((c, period)) if total > max => {
             let mut d = Diagnostic::error(
-                "E0713",
+                "E0717",
                 format!("the run would take about {total:.3e} `sample` events, past the limit of {max:.3e}"),
             )
             .with_note(format!("this clock ticks every {} from {} to {}", time(period), time(t0), time(t_end)))

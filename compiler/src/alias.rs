@@ -273,10 +273,14 @@ fn prefer(flat: &FlatModel, differentiated: &[bool], a: usize, b: usize) -> bool
     key(a) < key(b)
 }
 
-/// The set's representative takes over a start value it lacks, and the
+/// The set's representative takes over a start value and a nominal it lacks, and the
 /// `stateSelect` wishes of both.
 fn carry_start(flat: &mut FlatModel, child: usize, root: usize, rel: f64) {
     flat.vars[root].state_select = flat.vars[root].state_select.merge(flat.vars[child].state_select);
+    // A nominal magnitude carries over whatever the sign (runs take its absolute value).
+    if flat.vars[root].nominal.is_none() {
+        flat.vars[root].nominal = flat.vars[child].nominal;
+    }
     if flat.vars[root].start.is_none() {
         if let Some(start) = flat.vars[child].start {
             let k = flat.pool.constant(rel);

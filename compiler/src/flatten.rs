@@ -222,6 +222,11 @@ enum Job<'a> {
         expr: &'a Expr,
         scope: InstId,
     },
+    Nominal {
+        var: VarId,
+        expr: &'a Expr,
+        scope: InstId,
+    },
     Equation {
         eq: &'a Equation,
         scope: InstId,
@@ -853,6 +858,7 @@ impl<'a> Flattener<'a> {
     ) {
         let mut start: Option<(&'a Expr, InstId)> = None;
         let mut fixed: Option<(&'a Expr, InstId)> = None;
+        let mut nominal: Option<(&'a Expr, InstId)> = None;
         let local = attrs.iter().map(|m| PendingMod {
             modifier: m,
             depth: 0,
@@ -872,7 +878,7 @@ impl<'a> Flattener<'a> {
             match m.head() {
                 Some("start") => start = Some((&m.modifier.value, m.scope)),
                 Some("fixed") => fixed = Some((&m.modifier.value, m.scope)),
-                Some("nominal") => {}
+                Some("nominal") => nominal = Some((&m.modifier.value, m.scope)),
                 Some("stateSelect") => self.state_select(var, &m.modifier.value),
                 _ => self.attribute_error(
                     &m,
@@ -885,6 +891,9 @@ impl<'a> Flattener<'a> {
         }
         if let Some((expr, scope)) = fixed {
             self.jobs.push(Job::Fixed { var, expr, scope });
+        }
+        if let Some((expr, scope)) = nominal {
+            self.jobs.push(Job::Nominal { var, expr, scope });
         }
     }
 
@@ -945,6 +954,7 @@ impl<'a> Flattener<'a> {
             start_span: None,
             fixed: None,
             state_select: StateSelect::Default,
+            nominal: None,
             discrete: false,
             span,
         });
@@ -983,6 +993,14 @@ impl<'a> Flattener<'a> {
                     self.expect_dim(ty, dim, expr.span, span, "start value of");
                     self.vars[var.0 as usize].start = Some(value);
                     self.vars[var.0 as usize].start_span = Some(expr.span);
+                }
+                Job::Nominal { var, expr, scope } => {
+                    let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
+                        continue;
+                    };
+                    let (dim, span) = (self.vars[var.0 as usize].dim, self.vars[var.0 as usize].span);
+                    self.expect_dim(ty, dim, expr.span, span, "nominal value of");
+                    self.vars[var.0 as usize].nominal = Some(value);
                 }
                 Job::Fixed { var, expr, scope } => {
                     let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
@@ -1973,6 +1991,8 @@ impl<'a> Flattener<'a> {
                 continue;
             };
             let want = if s.name.name == "tolerance" { Dim::NONE } else { seconds };
+            // The absolute tolerance is in the units of each unknown: a plain number.
+            let want = if s.name.name == "atol" { Dim::NONE } else { want };
             if let Ty::Num(Some(d)) = ty {
                 if d != want {
                     self.diags.push(
@@ -1989,11 +2009,12 @@ impl<'a> Flattener<'a> {
                 "start" => exp.start = v,
                 "stop" => exp.stop = v,
                 "tolerance" => exp.tolerance = v,
+                "atol" => exp.atol = Some(v),
                 "interval" => exp.interval = Some(v),
                 other => self.diags.push(
                     Diagnostic::error("E0218", format!("unknown experiment setting `{other}`"))
                         .at(s.name.span, "unknown")
-                        .with_help("the settings are start, stop, tolerance and interval"),
+                        .with_help("the settings are start, stop, tolerance, atol and interval"),
                 ),
             }
         }

@@ -27,6 +27,8 @@ pub struct ParamInfo {
 pub struct OutputInfo {
     pub name: String,
     pub dim: Dim,
+    /// Where the variable is declared.
+    pub span: Span,
 }
 
 /// An event-generating relation of the model.
@@ -81,6 +83,8 @@ pub struct CompiledModel {
     pub differential: Vec<bool>,
     /// Start value expression (over parameters) and `fixed` attribute per column.
     pub start: Vec<(Option<ExprId>, Option<bool>)>,
+    /// `nominal` magnitude expression (over parameters) per column, if given.
+    pub nominal: Vec<Option<ExprId>>,
     /// Parameter-only subexpressions of the residual, Jacobian and root tapes, over
     /// the parameters: see [`CompiledModel::tape_parameters`].
     pub derived: Tape,
@@ -426,6 +430,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
             .map(|v| OutputInfo {
                 name: v.name.clone(),
                 dim: v.dim,
+                span: v.span,
             })
             .collect();
 
@@ -507,6 +512,11 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
                 (flat.and_then(|f| f.start), flat.and_then(|f| f.fixed))
             })
             .collect();
+        let nominal = s
+            .columns
+            .iter()
+            .map(|&v| s.simplified.flat.vars.get(v.0 as usize).and_then(|f| f.nominal))
+            .collect();
         let column_names: Vec<String> = s.columns.iter().map(|&v| s.vars[v.0 as usize].name.clone()).collect();
         let report = report(&s, &column_names);
         let warnings = state_warnings(&s);
@@ -535,6 +545,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
             column_names,
             differential: s.differential.clone(),
             start,
+            nominal,
             derived,
             residual,
             row_spans,
