@@ -8,8 +8,9 @@ use ehac::{CompileOptions, Model, SimOptions};
 pub fn run(data: &[u8]) {
     let data = &data[..data.len().min(64 * 1024)];
     let text = String::from_utf8_lossy(data);
+    // Native code for half the inputs, the interpreter (cheaper to set up) for the rest.
     let options = CompileOptions {
-        interpreter: true,
+        interpreter: data.len() % 2 == 1,
         ..CompileOptions::default()
     };
     let Ok(model) = Model::compile_str("fuzz.eham", &text, &options) else {

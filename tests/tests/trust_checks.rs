@@ -158,3 +158,27 @@ fn ten_names_of_a_million_characters_give_ten_errors() {
     let e = Model::compile_str("long.eham", &text, &CompileOptions::default()).err().expect("unknown components");
     assert_eq!(e.codes(), ["E0202"; 10]);
 }
+
+#[test]
+fn a_table_file_with_a_byte_order_mark_reads_its_first_row() {
+    // Spreadsheets write a BOM first; it once made the first row a header.
+    let dir = std::env::temp_dir().join(format!("ehac-bom-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temporary directory");
+    std::fs::write(dir.join("t.csv"), "\u{feff}0, 10\n1, 30\n").expect("table");
+    let model = "model T
+  table f([1]) -> [1] = linear file(\"t.csv\")
+  variable y: Real
+equations
+  y = f(time / 1 s)
+experiment
+  stop = 0.5 s, interval = 0.25 s
+end
+";
+    std::fs::write(dir.join("t.eham"), model).expect("model");
+    let m = Model::compile_file(&dir.join("t.eham"), &CompileOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let r = simulate(&m);
+    let _ = std::fs::remove_dir_all(&dir);
+    // Between (0, 10) and (1, 30): y(0.5) = 20; without the first row it would be 30.
+    let y = r.final_value("y").unwrap_or_default();
+    assert!((y - 20.0).abs() < 1e-9, "y(0.5 s) = {y}");
+}

@@ -134,7 +134,7 @@ fn main() {
         let (current, artifacts, count) = (current.clone(), artifacts.clone(), count.clone());
         std::thread::spawn(move || loop {
             std::thread::sleep(Duration::from_secs(1));
-            let (data, started) = current.lock().map(|c| c.clone()).unwrap_or_default();
+            let Ok((data, started)) = current.lock().map(|c| c.clone()) else { continue };
             if started.elapsed() > Duration::from_secs(20) {
                 let path = save(&artifacts, "slow", count.load(Ordering::Relaxed), &data);
                 eprintln!("an input ran for more than 20 s: {}", path.display());
