@@ -8,7 +8,7 @@
 
 use std::sync::Arc;
 
-use rustc_hash::FxHashMap as HashMap;
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use ehac_dsl::ast::{
     BinaryOp, ComponentDecl, Connect, Element, Equation, EquationKind, Expr, ExprKind, Modifier, Path, TypeRef, UnaryOp,
@@ -277,6 +277,8 @@ struct Flattener<'a> {
     jobs: Vec<Job<'a>>,
     connects: Vec<(&'a Connect, InstId)>,
     diags: Diagnostics,
+    /// Code, primary span and message of every error collected, to report each once.
+    reported: HashSet<(&'static str, Option<Span>, String)>,
 }
 
 /// The most component instances a model may have; [`MAX_INSTANCES_VAR`] overrides it.
@@ -401,6 +403,7 @@ impl<'a> Flattener<'a> {
             jobs: Vec::new(),
             connects: Vec::new(),
             diags: Diagnostics::new(),
+            reported: HashSet::default(),
         }
     }
 
@@ -450,11 +453,11 @@ impl<'a> Flattener<'a> {
         for ext in &decl.extends {
             parts.extends_mods.extend(ext.modifiers.iter());
             let Some(base) = self.library.component(&ext.base.name) else {
-                self.diags.push(self.unknown_component(&ext.base.name, ext.base.span));
+                self.report(self.unknown_component(&ext.base.name, ext.base.span));
                 continue;
             };
             if stack.contains(&base.name.name.as_str()) {
-                self.diags.push(
+                self.report(
                     Diagnostic::error("E0212", format!("`{}` extends itself", decl.name.name))
                         .at(ext.base.span, "this `extends` closes a cycle"),
                 );
@@ -469,9 +472,21 @@ impl<'a> Flattener<'a> {
         parts.connections.extend(decl.connections.iter());
     }
 
+    /// Collects an error once: a declaration instantiated a million times would
+    /// report the same error a million times (and look up suggestions for each).
+    fn report(&mut self, d: Diagnostic) {
+        let key = (d.code, d.primary.as_ref().map(|p| p.span), d.message.clone());
+        if self.reported.insert(key) {
+            self.diags.push(d);
+        }
+    }
+
     fn unknown_component(&self, name: &str, span: Span) -> Diagnostic {
         let mut d =
             Diagnostic::error("E0202", format!("unknown component `{name}`")).at(span, "not found in any library");
+        if self.reported.contains(&(d.code, Some(span), d.message.clone())) {
+            return d;
+        }
         let similar = self.library.similar_components(name);
         if !similar.is_empty() {
             d = d.with_help(format!("did you mean {}?", similar.join(", ")));
@@ -516,7 +531,7 @@ impl<'a> Flattener<'a> {
         for (m, used) in mods.iter().zip(&used).take(outer_count) {
             if !used {
                 let target = &m.modifier.target.parts[m.depth];
-                self.diags.push(
+                self.report(
                     Diagnostic::error(
                         "E0203",
                         format!("`{}` has no parameter or element `{}`", decl.name.name, target.name),
@@ -529,7 +544,7 @@ impl<'a> Flattener<'a> {
         for (m, used) in mods.iter().zip(&used).skip(outer_count) {
             if !used {
                 let target = &m.modifier.target.parts[m.depth];
-                self.diags.push(
+                self.report(
                     Diagnostic::error(
                         "E0203",
                         format!("base of `{}` has no element `{}`", decl.name.name, target.name),
@@ -581,7 +596,7 @@ impl<'a> Flattener<'a> {
 
     fn declare(&mut self, id: InstId, name: &'a str, span: Span, member: Member) {
         if !self.inst_mut(id).members.insert(name, member) {
-            self.diags.push(
+            self.report(
                 Diagnostic::error(
                     "E0204",
                     format!("`{name}` is declared twice in `{}`", self.inst(id).decl.name.name),
@@ -634,7 +649,7 @@ impl<'a> Flattener<'a> {
                     Some((expr, scope)) => self.jobs.push(Job::ParamValue { param, expr, scope }),
                     None => {
                         let at = self.inst(id).span;
-                        self.diags.push(
+                        self.report(
                             Diagnostic::error(
                                 "E0206",
                                 format!("parameter `{}` has no value", self.params[param.0 as usize].name),
@@ -666,7 +681,7 @@ impl<'a> Flattener<'a> {
                     self.attribute_error(&m, "a node cannot be modified");
                 }
                 let Some(domain) = self.library.domain(&n.domain.name) else {
-                    self.diags.push(
+                    self.report(
                         Diagnostic::error("E0202", format!("unknown domain `{}`", n.domain.name))
                             .at(n.domain.span, "not found in any library"),
                     );
@@ -723,13 +738,12 @@ impl<'a> Flattener<'a> {
                     scope: id,
                 }));
                 let Some(decl) = self.library.component(&inst.component.name) else {
-                    self.diags
-                        .push(self.unknown_component(&inst.component.name, inst.component.span));
+                    self.report(self.unknown_component(&inst.component.name, inst.component.span));
                     self.declare(id, name, inst.name.span, Member::Broken);
                     return;
                 };
                 if self.is_inside(id, decl) {
-                    self.diags.push(
+                    self.report(
                         Diagnostic::error("E0213", format!("`{}` contains an instance of itself", decl.name.name))
                             .at(inst.component.span, "instantiated inside itself")
                             .with_help("a component cannot contain itself, directly or through its parts"),
@@ -834,7 +848,7 @@ impl<'a> Flattener<'a> {
     }
 
     fn attribute_error(&mut self, m: &PendingMod<'a>, why: &str) {
-        self.diags.push(
+        self.report(
             Diagnostic::error("E0203", format!("cannot modify `{}`", m.modifier.target.dotted()))
                 .at(m.modifier.target.span, why),
         );
@@ -886,7 +900,7 @@ impl<'a> Flattener<'a> {
         match ty {
             None => Dim::NONE,
             Some(TypeRef::Quantity(q)) => units::quantity(&q.name).unwrap_or_else(|| {
-                self.diags.push(
+                self.report(
                     Diagnostic::error("E0302", format!("unknown quantity `{}`", q.name))
                         .at(q.span, "not a known quantity")
                         .with_help("use a quantity such as `Voltage` or a unit in brackets such as `[N*s/m]`"),
@@ -896,8 +910,7 @@ impl<'a> Flattener<'a> {
             Some(TypeRef::Unit(u)) => match units::parse_unit(&u.text) {
                 Ok(unit) => unit.dim,
                 Err(e) => {
-                    self.diags
-                        .push(Diagnostic::error("E0102", e.message).at(u.span, "in this unit"));
+                    self.report(Diagnostic::error("E0102", e.message).at(u.span, "in this unit"));
                     Dim::NONE
                 }
             },
@@ -945,7 +958,7 @@ impl<'a> Flattener<'a> {
                     let (dim, span) = (self.params[param.0 as usize].dim, self.params[param.0 as usize].span);
                     match (self.params[param.0 as usize].boolean, ty) {
                         (true, Ty::Bool) => {}
-                        (true, _) => self.diags.push(
+                        (true, _) => self.report(
                             Diagnostic::error("E0303", "a Boolean parameter needs `true`, `false` or a condition")
                                 .at(expr.span, "a number here")
                                 .with_label(span, "declared Boolean"),
@@ -969,7 +982,7 @@ impl<'a> Flattener<'a> {
                     };
                     match (ty, self.pool.as_const(value)) {
                         (Ty::Bool, Some(v)) => self.vars[var.0 as usize].fixed = Some(v != 0.0),
-                        _ => self.diags.push(
+                        _ => self.report(
                             Diagnostic::error("E0213", "`fixed` must be `true` or `false`")
                                 .at(expr.span, "not a constant boolean"),
                         ),
@@ -986,7 +999,7 @@ impl<'a> Flattener<'a> {
         match ty {
             Ty::Num(None) => {}
             Ty::Num(Some(d)) if d == dim => {}
-            Ty::Num(Some(d)) => self.diags.push(
+            Ty::Num(Some(d)) => self.report(
                 Diagnostic::error(
                     "E0301",
                     format!(
@@ -1022,7 +1035,7 @@ impl<'a> Flattener<'a> {
                 };
                 match (lt, rt) {
                     (Ty::Num(Some(a)), Ty::Num(Some(b))) if a != b => {
-                        self.diags.push(
+                        self.report(
                             Diagnostic::error(
                                 "E0301",
                                 format!("unit mismatch in equation: left side is in {a}, right side is in {b}"),
@@ -1034,7 +1047,7 @@ impl<'a> Flattener<'a> {
                         return;
                     }
                     (Ty::Bool, _) | (_, Ty::Bool) => {
-                        self.diags.push(
+                        self.report(
                             Diagnostic::error("E0303", "an equation relates numbers, not conditions")
                                 .at(eq.span, "boolean here"),
                         );
@@ -1057,11 +1070,11 @@ impl<'a> Flattener<'a> {
                 }
             }
             EquationKind::When { branches } if !initial => self.when(eq, branches, scope),
-            EquationKind::When { .. } => self.diags.push(
+            EquationKind::When { .. } => self.report(
                 Diagnostic::error("E0214", "`when` cannot appear in initial equations")
                     .at(eq.span, "move it to `equations`"),
             ),
-            EquationKind::Reinit { .. } => self.diags.push(
+            EquationKind::Reinit { .. } => self.report(
                 Diagnostic::error("E0214", "`reinit` is only allowed inside `when`").at(eq.span, "outside a `when`"),
             ),
         }
@@ -1095,7 +1108,7 @@ impl<'a> Flattener<'a> {
                 match &inner.kind {
                     EquationKind::Simple { lhs, rhs } => {
                         let ExprKind::Path(path) = &lhs.kind else {
-                            self.diags.push(
+                            self.report(
                                 Diagnostic::error("E0219", "the left side of an equation in `when` must be a variable")
                                     .at(lhs.span, "not a variable")
                                     .with_help("write `v = expression`; v becomes a discrete variable"),
@@ -1108,7 +1121,7 @@ impl<'a> Flattener<'a> {
                             continue;
                         };
                         let Node::Var(v) = self.pool.node(target) else {
-                            self.diags.push(
+                            self.report(
                                 Diagnostic::error("E0219", "only variables can be assigned in `when`")
                                     .at(lhs.span, "not a variable"),
                             );
@@ -1133,7 +1146,7 @@ impl<'a> Flattener<'a> {
                             continue;
                         };
                         let Node::Var(v) = self.pool.node(t) else {
-                            self.diags.push(
+                            self.report(
                                 Diagnostic::error("E0219", "`reinit` needs a variable")
                                     .at(target.span, "not a variable"),
                             );
@@ -1146,7 +1159,7 @@ impl<'a> Flattener<'a> {
                             out.reinits.push((v, val, inner.span));
                         }
                     }
-                    EquationKind::When { .. } => self.diags.push(
+                    EquationKind::When { .. } => self.report(
                         Diagnostic::error("E0214", "`when` statements cannot be nested").at(inner.span, "nested here"),
                     ),
                 }
@@ -1156,7 +1169,7 @@ impl<'a> Flattener<'a> {
         self.when_assigned.resize(self.vars.len(), false);
         for v in assigned {
             if std::mem::replace(&mut self.when_assigned[v.0 as usize], true) {
-                self.diags.push(
+                self.report(
                     Diagnostic::error(
                         "E0220",
                         format!(
@@ -1222,8 +1235,7 @@ impl<'a> Flattener<'a> {
                 Some(u) => match units::parse_unit(&u.text) {
                     Ok(unit) => Some((self.pool.constant(value * unit.scale), Ty::Num(Some(unit.dim)))),
                     Err(err) => {
-                        self.diags
-                            .push(Diagnostic::error("E0102", err.message).at(u.span, "in this unit"));
+                        self.report(Diagnostic::error("E0102", err.message).at(u.span, "in this unit"));
                         None
                     }
                 },
@@ -1267,7 +1279,7 @@ impl<'a> Flattener<'a> {
     }
 
     fn fail<T>(&mut self, span: Span, code: &'static str, message: &str, label: &str) -> Option<T> {
-        self.diags.push(Diagnostic::error(code, message).at(span, label));
+        self.report(Diagnostic::error(code, message).at(span, label));
         None
     }
 
@@ -1279,7 +1291,7 @@ impl<'a> Flattener<'a> {
             (Ty::Num(None), Ty::Num(y)) => Some(Ty::Num(y)),
             (Ty::Num(Some(x)), Ty::Num(Some(y))) if x == y => Some(a),
             (Ty::Num(Some(x)), Ty::Num(Some(y))) => {
-                self.diags.push(
+                self.report(
                     Diagnostic::error("E0301", format!("unit mismatch: {what} are in {x} and {y}"))
                         .at(a_span, format!("{x}"))
                         .with_label(b_span, format!("{y}")),
@@ -1287,7 +1299,7 @@ impl<'a> Flattener<'a> {
                 None
             }
             _ => {
-                self.diags.push(
+                self.report(
                     Diagnostic::error("E0303", format!("{what} mix a number and a condition"))
                         .at(a_span, "this")
                         .with_label(b_span, "and this"),
@@ -1635,7 +1647,7 @@ impl<'a> Flattener<'a> {
                         format!("in `{}` ({})", self.inst_name(cur), self.inst(cur).decl.name.name)
                     };
                     let help = self.member_help(cur);
-                    self.diags.push(
+                    self.report(
                         Diagnostic::error("E0201", format!("unknown name `{}` {owner}", part.name))
                             .at(part.span, "not declared")
                             .with_help(help),
@@ -1753,8 +1765,7 @@ impl<'a> Flattener<'a> {
                 continue;
             }
             if ends.len() < 2 {
-                self.diags
-                    .push(Diagnostic::error("E0209", "`connect` needs at least two ends").at(c.span, "only one end"));
+                self.report(Diagnostic::error("E0209", "`connect` needs at least two ends").at(c.span, "only one end"));
                 continue;
             }
             let key = |e: &End| match *e {
@@ -1765,7 +1776,7 @@ impl<'a> Flattener<'a> {
             for (end, path) in ends.iter().zip(&c.ends) {
                 let k = key(end);
                 if k.0 != first.0 {
-                    self.diags.push(
+                    self.report(
                         Diagnostic::error("E0209", "cannot connect a node with a signal port")
                             .at(path.span, "this end")
                             .with_label(c.ends[0].span, "is not the same kind as this one"),
@@ -1776,7 +1787,7 @@ impl<'a> Flattener<'a> {
                     End::Node(n, _) => {
                         let (a, b) = (&self.nodes[n.0 as usize].domain, &self.nodes[first.1 / 2].domain);
                         if a != b {
-                            self.diags.push(
+                            self.report(
                                 Diagnostic::error("E0209", format!("cannot connect a {a} node with a {b} node"))
                                     .at(path.span, format!("{a}"))
                                     .with_label(c.ends[0].span, format!("{b}")),
@@ -1790,7 +1801,7 @@ impl<'a> Flattener<'a> {
                         let (a, b) = (self.vars[v.0 as usize].dim, self.vars[first.1 / 2].dim);
                         // Plain `Real` signals carry SI values of any quantity.
                         if a != b && !a.is_none() && !b.is_none() {
-                            self.diags.push(
+                            self.report(
                                 Diagnostic::error(
                                     "E0231",
                                     format!("unit mismatch: cannot connect a signal in {a} with a signal in {b}"),
@@ -1907,7 +1918,7 @@ impl<'a> Flattener<'a> {
                 } else {
                     format!("these signals have {} sources: {}", drivers.len(), names.join(", "))
                 };
-                self.diags.push(
+                self.report(
                     Diagnostic::error("E0210", message)
                         .at(span, "connected here")
                         .with_help("connect exactly one output (or the enclosing component's input) to inputs"),
@@ -1945,7 +1956,7 @@ impl<'a> Flattener<'a> {
                 continue;
             };
             let Some(v) = self.pool.as_const(value) else {
-                self.diags.push(
+                self.report(
                     Diagnostic::error("E0218", "experiment settings must be constants")
                         .at(s.value.span, "not a constant"),
                 );
@@ -1954,7 +1965,7 @@ impl<'a> Flattener<'a> {
             let want = if s.name.name == "tolerance" { Dim::NONE } else { seconds };
             if let Ty::Num(Some(d)) = ty {
                 if d != want {
-                    self.diags.push(
+                    self.report(
                         Diagnostic::error(
                             "E0301",
                             format!("unit mismatch: `{}` is in {want}, the value is in {d}", s.name.name),
@@ -1969,7 +1980,7 @@ impl<'a> Flattener<'a> {
                 "stop" => exp.stop = v,
                 "tolerance" => exp.tolerance = v,
                 "interval" => exp.interval = Some(v),
-                other => self.diags.push(
+                other => self.report(
                     Diagnostic::error("E0218", format!("unknown experiment setting `{other}`"))
                         .at(s.name.span, "unknown")
                         .with_help("the settings are start, stop, tolerance and interval"),
@@ -2050,7 +2061,7 @@ impl<'a> Flattener<'a> {
             d = d.with_note(format!("inputs not connected to any output: {}", names.join(", ")));
         }
         d = d.with_note("each component needs one equation per variable it declares, counting node across variables but not node through variables (those are set by connections)");
-        self.diags.push(d);
+        self.report(d);
     }
 }
 
