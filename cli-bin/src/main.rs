@@ -232,7 +232,10 @@ fn run(command: Command) -> Result<(), Failure> {
                         sources: model.sources().clone(),
                     }));
                 };
-                if params[..k].iter().any(|q| q.split_once('=').is_some_and(|(n, _)| n.trim() == name.trim())) {
+                if params[..k]
+                    .iter()
+                    .any(|q| q.split_once('=').is_some_and(|(n, _)| n.trim() == name.trim()))
+                {
                     let d = Diagnostic::error("E0607", format!("`{}` is set twice by --param", name.trim()))
                         .with_help("give each parameter once");
                     return Err(Failure::Diagnostics(Error {

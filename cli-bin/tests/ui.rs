@@ -82,5 +82,11 @@ fn every_bad_input_prints_its_expected_diagnostic() {
         .collect();
     stray.sort();
     assert!(stray.is_empty(), "refused runs left files behind: {stray:?}");
-    assert!(failures.is_empty(), "{} of {} UI tests failed (EHAC_BLESS=1 updates them):\n\n{}", failures.len(), names.len(), failures.join("\n\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} UI tests failed (EHAC_BLESS=1 updates them):\n\n{}",
+        failures.len(),
+        names.len(),
+        failures.join("\n\n")
+    );
 }

@@ -91,7 +91,11 @@ pub fn read_text(path: &Path) -> io::Result<String> {
 }
 
 fn too_large(len: u64, limit: u64) -> io::Error {
-    let shown = if len > limit { format!("more than {limit}") } else { len.to_string() };
+    let shown = if len > limit {
+        format!("more than {limit}")
+    } else {
+        len.to_string()
+    };
     io::Error::new(
         io::ErrorKind::InvalidInput,
         format!("{shown} bytes, past the limit of {limit} bytes (set {MAX_INPUT_VAR} to raise it)"),
@@ -172,9 +176,15 @@ mod tests {
         std::fs::write(dir.join("target.csv"), "old").unwrap();
         std::os::unix::fs::symlink("target.csv", dir.join("link.csv")).unwrap();
         write(&dir.join("link.csv"), b"new").unwrap();
-        assert!(std::fs::symlink_metadata(dir.join("link.csv")).unwrap().file_type().is_symlink());
+        assert!(std::fs::symlink_metadata(dir.join("link.csv"))
+            .unwrap()
+            .file_type()
+            .is_symlink());
         assert_eq!(std::fs::read_to_string(dir.join("target.csv")).unwrap(), "new");
-        let mut names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let mut names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         names.sort();
         assert_eq!(names, ["link.csv", "target.csv"]);
     }
@@ -191,7 +201,10 @@ mod tests {
         };
         write(&fifo, b"time [s]\n0\n").unwrap();
         assert_eq!(reader.join().unwrap(), "time [s]\n0\n");
-        assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo(), "still a FIFO");
+        assert!(
+            std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo(),
+            "still a FIFO"
+        );
         // And read back through `read_text`, as `--params <(...)` is.
         let writer = {
             let fifo = fifo.clone();
@@ -206,7 +219,10 @@ mod tests {
         let dir = scratch("bom");
         std::fs::write(dir.join("p.txt"), "\u{feff}r.R = 2").unwrap();
         assert_eq!(read_text(&dir.join("p.txt")).unwrap(), "r.R = 2");
-        assert_eq!(read_text(&dir).unwrap_err().to_string(), "it is a directory, not a regular file");
+        assert_eq!(
+            read_text(&dir).unwrap_err().to_string(),
+            "it is a directory, not a regular file"
+        );
         assert_eq!(write(&dir, b"x").unwrap_err().to_string(), "it is a directory");
     }
 }

@@ -98,11 +98,20 @@ fn ticks(model: &CompiledModel, p: &[f64], t0: f64, t_end: f64) -> Result<f64, D
                 "E0713",
                 format!("the run would take about {total:.3e} `sample` events, past the limit of {max:.3e}"),
             )
-            .with_note(format!("this clock ticks every {} from {} to {}", time(period), time(t0), time(t_end)))
+            .with_note(format!(
+                "this clock ticks every {} from {} to {}",
+                time(period),
+                time(t0),
+                time(t_end)
+            ))
             .with_help(format!(
                 "choose a longer sample period or an earlier stop, or set {MAX_TICKS_VAR} to raise the limit"
             ));
-            let span = model.whens.iter().flatten().find(|b| b.trigger == BranchTrigger::Clock(c));
+            let span = model
+                .whens
+                .iter()
+                .flatten()
+                .find(|b| b.trigger == BranchTrigger::Clock(c));
             if let Some(b) = span {
                 d = d.at(b.span, "in this `when`");
             }

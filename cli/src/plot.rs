@@ -19,7 +19,11 @@ const COLORS: [RGBColor; 6] = [
 /// Checks that `path` names a plot format that can be written (SVG), before a run
 /// whose plot it is starts.
 pub fn check_format(path: &Path) -> Result<(), String> {
-    match path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).as_deref() {
+    match path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .as_deref()
+    {
         None | Some("svg") => Ok(()),
         Some(other) => Err(format!(
             "cannot plot to `{}`: plots are written as SVG, not `.{other}`; name the file `.svg`",

@@ -171,7 +171,23 @@ mod tests {
 
     #[test]
     fn the_band_agrees_with_the_full_distance() {
-        let words = ["", "a", "ab", "ba", "abc", "Resistor", "Resistr", "Rsistor", "Capacitor", "Capacitr", "xyz", "Ground", "gnd", "kitten", "sitting"];
+        let words = [
+            "",
+            "a",
+            "ab",
+            "ba",
+            "abc",
+            "Resistor",
+            "Resistr",
+            "Rsistor",
+            "Capacitor",
+            "Capacitr",
+            "xyz",
+            "Ground",
+            "gnd",
+            "kitten",
+            "sitting",
+        ];
         for a in words {
             for b in words {
                 for max in 0..4 {

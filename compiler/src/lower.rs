@@ -674,7 +674,10 @@ fn fixed_algebraic(s: &Structured) -> Diagnostics {
         let var = &flat.vars[i];
         let mut d = Diagnostic::error(
             "E0608",
-            format!("initialization is over-determined: `{}` has `fixed = true` but is not a state", var.name),
+            format!(
+                "initialization is over-determined: `{}` has `fixed = true` but is not a state",
+                var.name
+            ),
         )
         .at(var.start_span.unwrap_or(var.span), "this start value is fixed");
         if let Some(&span) = reader.get(&VarId(i as u32)) {

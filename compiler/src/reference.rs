@@ -26,7 +26,14 @@ use crate::flatten::UnionFind;
 
 /// Errors for the floating subnets of a flat model.
 pub(crate) fn check(flat: &FlatModel) -> Diagnostics {
-    floating(&flat.pool, &flat.vars, &flat.nodes, &flat.equations, &flat.initial_equations, &flat.whens)
+    floating(
+        &flat.pool,
+        &flat.vars,
+        &flat.nodes,
+        &flat.equations,
+        &flat.initial_equations,
+        &flat.whens,
+    )
 }
 
 const SHIFT: f64 = 1_048_576.0;
@@ -84,7 +91,11 @@ fn floating(
     }
     let mut sets = UnionFind::new(vars.len());
     let mut anchored = vec![false; vars.len()];
-    let reads: Vec<Vec<(VarId, bool)>> = equations.iter().chain(initial).map(|e| pool.variables(e.residual)).collect();
+    let reads: Vec<Vec<(VarId, bool)>> = equations
+        .iter()
+        .chain(initial)
+        .map(|e| pool.variables(e.residual))
+        .collect();
     for read in &reads {
         let across: Vec<usize> = read
             .iter()
@@ -132,7 +143,11 @@ fn floating(
     }
     let (mut base, mut shifted) = (Vec::new(), Vec::new());
     for (e, read) in equations.iter().chain(initial).zip(&reads) {
-        let mut touched: Vec<usize> = read.iter().map(|(v, _)| subnet[v.0 as usize]).filter(|&s| s != NONE).collect();
+        let mut touched: Vec<usize> = read
+            .iter()
+            .map(|(v, _)| subnet[v.0 as usize])
+            .filter(|&s| s != NONE)
+            .collect();
         touched.sort_unstable();
         touched.dedup();
         for s in touched {
@@ -151,7 +166,10 @@ fn floating(
                     },
                 ));
             }
-            let invariant = base.iter().zip(&shifted).all(|(a, b)| a.to_bits() == b.to_bits() && !a.is_nan());
+            let invariant = base
+                .iter()
+                .zip(&shifted)
+                .all(|(a, b)| a.to_bits() == b.to_bits() && !a.is_nan());
             if !invariant {
                 anchor[s] = true;
             }
@@ -180,11 +198,19 @@ fn floating(
             .take(8)
             .map(|n| node_name(&vars[n.across[0].0 as usize].name))
             .collect();
-        let more = if list.len() > 8 { format!(" and {} more", list.len() - 8) } else { String::new() };
+        let more = if list.len() > 8 {
+            format!(" and {} more", list.len() - 8)
+        } else {
+            String::new()
+        };
         out.push(
             Diagnostic::error(
                 "E0232",
-                format!("nothing fixes the level of `{}` at these nodes: {}{more}", across_name(&vars[s].name), names.join(", ")),
+                format!(
+                    "nothing fixes the level of `{}` at these nodes: {}{more}",
+                    across_name(&vars[s].name),
+                    names.join(", ")
+                ),
             )
             .at(list[0].span, "a node of this part floats")
             .with_note("every equation reads these nodes only through differences, so any common offset solves them")

@@ -84,10 +84,10 @@ fn fingerprint(parts: &[&[u8]]) -> String {
 /// file; a device or pipe straight through.
 pub(crate) fn write_atomic(path: &Path, text: &[u8]) -> Result<(), Error> {
     ehac::files::write(path, text).map_err(|source| Error::Io {
-            action: "write",
-            path: path.to_path_buf(),
-            source,
-        })
+        action: "write",
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 impl Checkpoint {
@@ -140,7 +140,11 @@ impl Checkpoint {
             fits("`start`", start)?;
         }
         if self.finished.len() > study.loops.len() {
-            return Err(format!("{} loops are finished, the study has {}", self.finished.len(), study.loops.len()));
+            return Err(format!(
+                "{} loops are finished, the study has {}",
+                self.finished.len(),
+                study.loops.len()
+            ));
         }
         for (k, f) in self.finished.iter().enumerate() {
             fits(&format!("finished loop {}", k + 1), &f.parameters)?;
@@ -158,12 +162,23 @@ impl Checkpoint {
                 return Err(format!("the swarm searches {dims} parameters, the study tunes {n}"));
             }
             if swarm.generation > generations {
-                return Err(format!("the swarm is at generation {}, the loop has {generations}", swarm.generation));
+                return Err(format!(
+                    "the swarm is at generation {}, the loop has {generations}",
+                    swarm.generation
+                ));
             }
             let particles = swarm.settings.population.max(1);
-            let shaped = |v: &Vec<Vec<f64>>| v.len() == particles && v.iter().all(|p| p.len() == n && p.iter().all(|x| x.is_finite()));
-            if !shaped(&swarm.position) || !shaped(&swarm.velocity) || !shaped(&swarm.best_position) || swarm.best_cost.len() != particles {
-                return Err(format!("the swarm does not hold {particles} particles of {n} finite coordinates"));
+            let shaped = |v: &Vec<Vec<f64>>| {
+                v.len() == particles && v.iter().all(|p| p.len() == n && p.iter().all(|x| x.is_finite()))
+            };
+            if !shaped(&swarm.position)
+                || !shaped(&swarm.velocity)
+                || !shaped(&swarm.best_position)
+                || swarm.best_cost.len() != particles
+            {
+                return Err(format!(
+                    "the swarm does not hold {particles} particles of {n} finite coordinates"
+                ));
             }
             if swarm.best_cost.iter().chain([&swarm.global_cost]).any(|c| c.is_nan()) {
                 return Err("the swarm holds a cost that is not a number".into());
@@ -645,13 +660,22 @@ mod tests {
         assert_eq!(good.check(&study), Ok(()));
         let mut short = good.clone();
         short.start = Some(vec![1.0]);
-        assert_eq!(short.check(&study), Err("`start` has 1 values for 2 tuned parameters".into()));
+        assert_eq!(
+            short.check(&study),
+            Err("`start` has 1 values for 2 tuned parameters".into())
+        );
         let mut ahead = good.clone();
         ahead.current.as_mut().unwrap().generation = 4;
-        assert_eq!(ahead.check(&study), Err("the swarm is at generation 4, the loop has 3".into()));
+        assert_eq!(
+            ahead.check(&study),
+            Err("the swarm is at generation 4, the loop has 3".into())
+        );
         let mut nan = good.clone();
         nan.current.as_mut().unwrap().best_cost[1] = f64::NAN;
-        assert_eq!(nan.check(&study), Err("the swarm holds a cost that is not a number".into()));
+        assert_eq!(
+            nan.check(&study),
+            Err("the swarm holds a cost that is not a number".into())
+        );
         let mut finished = good.clone();
         finished.finished = vec![
             Finished {
@@ -662,8 +686,14 @@ mod tests {
             };
             1
         ];
-        assert_eq!(finished.check(&study), Err("finished loop 1 has a cost that is not a number".into()));
+        assert_eq!(
+            finished.check(&study),
+            Err("finished loop 1 has a cost that is not a number".into())
+        );
         finished.finished = vec![finished.finished[0].clone(); 4];
-        assert_eq!(finished.check(&study), Err("4 loops are finished, the study has 3".into()));
+        assert_eq!(
+            finished.check(&study),
+            Err("4 loops are finished, the study has 3".into())
+        );
     }
 }

@@ -521,7 +521,11 @@ pub const MAX_GENERATIONS: usize = 100_000;
 /// Settings that would make a study run forever or allocate without bound.
 fn check_bounded(loc: &Locator, raw: &RawStudy, loops: &[Loop]) -> Result<(), Error> {
     let at = |key: &str| loc.text.find(key).unwrap_or(0);
-    for (key, value) in [("stop", raw.stop), ("interval", raw.interval), ("tolerance", raw.tolerance)] {
+    for (key, value) in [
+        ("stop", raw.stop),
+        ("interval", raw.interval),
+        ("tolerance", raw.tolerance),
+    ] {
         if let Some(v) = value {
             if !(positive(v) && v.is_finite()) {
                 return Err(loc.error(at(key), format!("`{key} = {v}`: expected a positive finite number")));
@@ -532,7 +536,10 @@ fn check_bounded(loc: &Locator, raw: &RawStudy, loops: &[Loop]) -> Result<(), Er
     if !(1e-12..1.0).contains(&zn.tolerance) {
         return Err(loc.error(
             at("[ziegler_nichols]"),
-            format!("Ziegler–Nichols `tolerance = {}`: expected a relative width from 1e-12 to below 1, such as 0.01", zn.tolerance),
+            format!(
+                "Ziegler–Nichols `tolerance = {}`: expected a relative width from 1e-12 to below 1, such as 0.01",
+                zn.tolerance
+            ),
         ));
     }
     if !(positive(zn.start) && zn.start.is_finite()) || !(1..=300).contains(&zn.decades) {

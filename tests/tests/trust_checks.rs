@@ -40,8 +40,15 @@ fn a_grounded_circuit_charges_as_the_analytical_solution() {
 #[test]
 fn a_reference_through_a_large_resistor_counts() {
     // 1 TOhm to ground fixes the level, however weakly: not a floating circuit.
-    let weak = RC.replace("  gnd = Ground()\n", "  gnd = Ground()\n  leak = Resistor(R = 1e12 Ohm)\n")
-        .replace("connect(c.n, source.n, gnd.p)", "connect(c.n, source.n, leak.p)\n  connect(leak.n, gnd.p)");
+    let weak = RC
+        .replace(
+            "  gnd = Ground()\n",
+            "  gnd = Ground()\n  leak = Resistor(R = 1e12 Ohm)\n",
+        )
+        .replace(
+            "connect(c.n, source.n, gnd.p)",
+            "connect(c.n, source.n, leak.p)\n  connect(leak.n, gnd.p)",
+        );
     let r = simulate(&compile(&weak));
     let v = r.final_value("c.v").unwrap_or_default();
     assert!((v - 5.0 * (1.0 - (-5.0f64).exp())).abs() < 1e-4, "c.v = {v}");
@@ -128,8 +135,16 @@ end
 
 #[test]
 fn volts_into_a_torque_input_are_refused_with_both_ends() {
-    let text = compile_error(&DRIVE.replace("SIGNAL\n", "").replace("CONNECT", "connect(vsen.v, ts.tau_ref)")).render();
-    assert!(text.contains("error[E0231]") && text.contains("in V") && text.contains("in J"), "{text}");
+    let text = compile_error(
+        &DRIVE
+            .replace("SIGNAL\n", "")
+            .replace("CONNECT", "connect(vsen.v, ts.tau_ref)"),
+    )
+    .render();
+    assert!(
+        text.contains("error[E0231]") && text.contains("in V") && text.contains("in J"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -151,11 +166,15 @@ fn ten_names_of_a_million_characters_give_ten_errors() {
     // edit distance: 10^8 steps a pair, minutes for the file.
     let mut text = String::from("model M\n");
     for k in 0..10u8 {
-        let name: String = (0..1_000_000).map(|i| char::from(b'a' + ((i * 7 + usize::from(k)) % 26) as u8)).collect();
+        let name: String = (0..1_000_000)
+            .map(|i| char::from(b'a' + ((i * 7 + usize::from(k)) % 26) as u8))
+            .collect();
         text += &format!("  x{k} = {name}()\n");
     }
     text += "end\n";
-    let e = Model::compile_str("long.eham", &text, &CompileOptions::default()).err().expect("unknown components");
+    let e = Model::compile_str("long.eham", &text, &CompileOptions::default())
+        .err()
+        .expect("unknown components");
     assert_eq!(e.codes(), ["E0202"; 10]);
 }
 

@@ -13,12 +13,65 @@ use std::time::{Duration, Instant};
 
 /// Tokens that reach the corners of the language: limits, units, keywords.
 const TOKENS: &[&str] = &[
-    "1e308", "1e400", "-1", "0", "0.0", "1e-320", "nan", "inf", "*10", "/0", " s", " ms", " V", " kg*m^2",
-    "der(", "pre(", "sample(0, 1e-9 s)", "connect(", ")", "(", ",", ";", "=", "==", "^", "if ", " then ", " else ",
-    "when ", "end\n", "equations\n", "connections\n", "experiment\n", "initial equations\n", "model M\n",
-    "component C\n", "extends ", "node p: Electrical\n", "parameter ", "variable ", "structural ", "input ",
-    "output ", "table t([1]) -> [1] = linear [0, 0; 1, 1]\n", "fixed = true", "start = ", "stop = ",
-    "interval = ", "reinit(", "noEvent(", "time", "abs(", "sqrt(", "exp(", "\u{feff}", "\"", "//", "/*", "*/",
+    "1e308",
+    "1e400",
+    "-1",
+    "0",
+    "0.0",
+    "1e-320",
+    "nan",
+    "inf",
+    "*10",
+    "/0",
+    " s",
+    " ms",
+    " V",
+    " kg*m^2",
+    "der(",
+    "pre(",
+    "sample(0, 1e-9 s)",
+    "connect(",
+    ")",
+    "(",
+    ",",
+    ";",
+    "=",
+    "==",
+    "^",
+    "if ",
+    " then ",
+    " else ",
+    "when ",
+    "end\n",
+    "equations\n",
+    "connections\n",
+    "experiment\n",
+    "initial equations\n",
+    "model M\n",
+    "component C\n",
+    "extends ",
+    "node p: Electrical\n",
+    "parameter ",
+    "variable ",
+    "structural ",
+    "input ",
+    "output ",
+    "table t([1]) -> [1] = linear [0, 0; 1, 1]\n",
+    "fixed = true",
+    "start = ",
+    "stop = ",
+    "interval = ",
+    "reinit(",
+    "noEvent(",
+    "time",
+    "abs(",
+    "sqrt(",
+    "exp(",
+    "\u{feff}",
+    "\"",
+    "//",
+    "/*",
+    "*/",
 ];
 
 /// xorshift64*: small, deterministic, good enough for choosing mutations.
@@ -134,7 +187,9 @@ fn main() {
         let (current, artifacts, count) = (current.clone(), artifacts.clone(), count.clone());
         std::thread::spawn(move || loop {
             std::thread::sleep(Duration::from_secs(1));
-            let Ok((data, started)) = current.lock().map(|c| c.clone()) else { continue };
+            let Ok((data, started)) = current.lock().map(|c| c.clone()) else {
+                continue;
+            };
             if started.elapsed() > Duration::from_secs(20) {
                 let path = save(&artifacts, "slow", count.load(Ordering::Relaxed), &data);
                 eprintln!("an input ran for more than 20 s: {}", path.display());
@@ -159,7 +214,11 @@ fn main() {
         }
     }
     let n = count.load(Ordering::Relaxed);
-    println!("{n} executions in {:.0} s from {} seeds, {panics} panics", started.elapsed().as_secs_f64(), seeds.len());
+    println!(
+        "{n} executions in {:.0} s from {} seeds, {panics} panics",
+        started.elapsed().as_secs_f64(),
+        seeds.len()
+    );
     if panics > 0 {
         std::process::exit(1);
     }
