@@ -40,8 +40,15 @@ fn a_grounded_circuit_charges_as_the_analytical_solution() {
 #[test]
 fn a_reference_through_a_large_resistor_counts() {
     // 1 TOhm to ground fixes the level, however weakly: not a floating circuit.
-    let weak = RC.replace("  gnd = Ground()\n", "  gnd = Ground()\n  leak = Resistor(R = 1e12 Ohm)\n")
-        .replace("connect(c.n, source.n, gnd.p)", "connect(c.n, source.n, leak.p)\n  connect(leak.n, gnd.p)");
+    let weak = RC
+        .replace(
+            "  gnd = Ground()\n",
+            "  gnd = Ground()\n  leak = Resistor(R = 1e12 Ohm)\n",
+        )
+        .replace(
+            "connect(c.n, source.n, gnd.p)",
+            "connect(c.n, source.n, leak.p)\n  connect(leak.n, gnd.p)",
+        );
     let r = simulate(&compile(&weak));
     let v = r.final_value("c.v").unwrap_or_default();
     assert!((v - 5.0 * (1.0 - (-5.0f64).exp())).abs() < 1e-4, "c.v = {v}");
@@ -128,8 +135,16 @@ end
 
 #[test]
 fn volts_into_a_torque_input_are_refused_with_both_ends() {
-    let text = compile_error(&DRIVE.replace("SIGNAL\n", "").replace("CONNECT", "connect(vsen.v, ts.tau_ref)")).render();
-    assert!(text.contains("error[E0231]") && text.contains("in V") && text.contains("in J"), "{text}");
+    let text = compile_error(
+        &DRIVE
+            .replace("SIGNAL\n", "")
+            .replace("CONNECT", "connect(vsen.v, ts.tau_ref)"),
+    )
+    .render();
+    assert!(
+        text.contains("error[E0231]") && text.contains("in V") && text.contains("in J"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -151,10 +166,38 @@ fn ten_names_of_a_million_characters_give_ten_errors() {
     // edit distance: 10^8 steps a pair, minutes for the file.
     let mut text = String::from("model M\n");
     for k in 0..10u8 {
-        let name: String = (0..1_000_000).map(|i| char::from(b'a' + ((i * 7 + usize::from(k)) % 26) as u8)).collect();
+        let name: String = (0..1_000_000)
+            .map(|i| char::from(b'a' + ((i * 7 + usize::from(k)) % 26) as u8))
+            .collect();
         text += &format!("  x{k} = {name}()\n");
     }
     text += "end\n";
-    let e = Model::compile_str("long.eham", &text, &CompileOptions::default()).err().expect("unknown components");
+    let e = Model::compile_str("long.eham", &text, &CompileOptions::default())
+        .err()
+        .expect("unknown components");
     assert_eq!(e.codes(), ["E0202"; 10]);
+}
+
+#[test]
+fn a_table_file_with_a_byte_order_mark_reads_its_first_row() {
+    // Spreadsheets write a BOM first; it once made the first row a header.
+    let dir = std::env::temp_dir().join(format!("ehac-bom-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temporary directory");
+    std::fs::write(dir.join("t.csv"), "\u{feff}0, 10\n1, 30\n").expect("table");
+    let model = "model T
+  table f([1]) -> [1] = linear file(\"t.csv\")
+  variable y: Real
+equations
+  y = f(time / 1 s)
+experiment
+  stop = 0.5 s, interval = 0.25 s
+end
+";
+    std::fs::write(dir.join("t.eham"), model).expect("model");
+    let m = Model::compile_file(&dir.join("t.eham"), &CompileOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let r = simulate(&m);
+    let _ = std::fs::remove_dir_all(&dir);
+    // Between (0, 10) and (1, 30): y(0.5) = 20; without the first row it would be 30.
+    let y = r.final_value("y").unwrap_or_default();
+    assert!((y - 20.0).abs() < 1e-9, "y(0.5 s) = {y}");
 }
