@@ -2,27 +2,18 @@
 //! IDA's return flags and error messages into [`SolverError`]s.
 #![allow(unsafe_code)]
 
-use std::ffi::{c_char, c_int, c_long, c_void, CStr};
+use std::ffi::{c_int, c_long, c_void};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
 use std::slice;
 
 use sundials_sys as sys;
 
-use crate::{DaeSystem, Sparsity};
-
-/// Largest system that [`LinearSolverKind::Auto`] factors densely: below this a dense
-/// LU beats KLU's symbolic analysis and indirection.
-const AUTO_DENSE_MAX: usize = 40;
-
-/// Cap on the IDA messages kept for one call, so a flood of warnings cannot grow the
-/// buffer without bound.
-const MAX_MESSAGE_BYTES: usize = 4096;
-
-extern "C" {
-    /// `IDAGetReturnFlagName` returns a `malloc`ed string that the caller frees.
-    fn free(ptr: *mut c_void);
-}
+use crate::ffi::{
+    argmax_abs, check_len, check_sparsity, counter, error_handler, fill_matrix, finite_flag, guarded, index, non_null,
+    values, values_mut, FlagNamer, Shared, AUTO_DENSE_MAX,
+};
+use crate::DaeSystem;
 
 /// Which SUNDIALS linear solver factors the Newton iteration matrix.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -94,12 +85,14 @@ pub enum SolverError {
         code: i32,
         message: String,
     },
-    /// `IDASolve` failed; the solution is left at the last successful time `t`.
-    #[error("IDA failed at t = {t}: {message}")]
+    /// The integration failed; the solution is left at the last successful time `t`.
+    #[error("{solver} failed at t = {t}: {message}")]
     Failed {
+        /// The integrator: `IDA`, `ERKStep`, `ARKStep` or `CVODE`.
+        solver: &'static str,
         t: f64,
         code: i32,
-        /// IDA's flag name followed by the error text it reported.
+        /// The solver's flag name followed by the error text it reported.
         message: String,
         /// The unknown with the largest weighted local error estimate of the last
         /// attempted step: usually the one to blame.
@@ -122,6 +115,7 @@ pub enum SolverError {
 #[derive(Clone, Debug, Default)]
 pub struct SolverStats {
     pub steps: u64,
+    /// Residual evaluations under IDA, right-hand-side evaluations under the ODE solvers.
     pub residual_evals: u64,
     pub jacobian_evals: u64,
     pub linear_setups: u64,
@@ -133,8 +127,8 @@ pub struct SolverStats {
 }
 
 impl SolverStats {
-    /// Adds a finished segment (IDA resets its counters on `IDAReInit`).
-    fn absorb(&mut self, segment: &SolverStats) {
+    /// Adds a finished segment (the solvers reset their counters on reinitialization).
+    pub(crate) fn absorb(&mut self, segment: &SolverStats) {
         self.steps += segment.steps;
         self.residual_evals += segment.residual_evals;
         self.jacobian_evals += segment.jacobian_evals;
@@ -147,25 +141,6 @@ impl SolverStats {
         }
     }
 }
-
-/// What the C callbacks reach through `user_data` and `eh_data`. It lives in its own
-/// heap allocation (owned by [`Ida`] as a raw pointer) so its address is stable.
-struct Shared<S> {
-    system: S,
-    n: usize,
-    root_count: usize,
-    /// The validated pattern, copied so a misbehaving system cannot make the sparse
-    /// matrix index out of bounds.
-    sparsity: Sparsity,
-    sparse: bool,
-    /// Jacobian values in sparsity order, before they are put into the matrix.
-    jac_values: Vec<f64>,
-    /// IDA's error and warning messages for the current call.
-    messages: String,
-    /// A panic caught inside a callback during the current call.
-    panic: Option<String>,
-}
-
 /// A SUNDIALS IDA integrator for one [`DaeSystem`].
 ///
 /// Typical use: [`Ida::new`], [`Ida::calc_ic`], then [`Ida::step_to`] each output
@@ -428,6 +403,7 @@ impl<S: DaeSystem> Ida<S> {
             }
             _ if flag >= 0 => Ok(StepOutcome::Reached { t }),
             _ => Err(SolverError::Failed {
+                solver: "IDA",
                 t,
                 code: flag,
                 message: self.failure_message(flag, sys::IDAGetReturnFlagName),
@@ -481,27 +457,12 @@ impl<S: DaeSystem> Ida<S> {
         unsafe { slice::from_raw_parts_mut(sys::N_VGetArrayPointer(self.yp), self.n) }
     }
 
-    /// Forgets the messages of the previous call, so an error carries only its own.
     fn begin_call(&mut self) {
-        let shared = self.shared_mut();
-        shared.messages.clear();
-        shared.panic = None;
+        self.shared_mut().begin_call();
     }
 
-    /// The flag name, IDA's messages and any callback panic, for an error.
     fn failure_message(&mut self, flag: c_int, name: FlagNamer) -> String {
-        let shared = self.shared_mut();
-        let mut message = flag_name(flag, name);
-        if !shared.messages.is_empty() {
-            message.push_str(": ");
-            message.push_str(&shared.messages);
-        }
-        if let Some(panic) = shared.panic.take() {
-            message.push_str("; ");
-            message.push_str(&panic);
-        }
-        shared.messages.clear();
-        message
+        self.shared_mut().failure_message(flag, name)
     }
 
     /// Turns a negative flag of an IDA call into an error.
@@ -603,141 +564,6 @@ impl<S: DaeSystem> Drop for Ida<S> {
         }
     }
 }
-
-/// `IDAGetReturnFlagName` or `IDAGetLinReturnFlagName` (IDALS flags differ).
-type FlagNamer = unsafe extern "C" fn(c_long) -> *mut c_char;
-
-/// SUNDIALS's name for a return flag, e.g. `IDA_CONV_FAIL`.
-fn flag_name(flag: c_int, name: FlagNamer) -> String {
-    // SAFETY: the namer returns a malloc'ed NUL-terminated string (or null).
-    unsafe {
-        let raw = name(c_long::from(flag));
-        if raw.is_null() {
-            return format!("flag {flag}");
-        }
-        let text = CStr::from_ptr(raw).to_string_lossy().into_owned();
-        free(raw.cast());
-        text
-    }
-}
-
-fn check_len(what: &str, values: &[f64], n: usize) -> Result<(), SolverError> {
-    if values.len() == n {
-        Ok(())
-    } else {
-        Err(SolverError::InvalidProblem(format!(
-            "{what} has {} entries for {n} unknowns",
-            values.len()
-        )))
-    }
-}
-
-/// A CSC pattern for an `n x n` matrix: `n + 1` monotone column starts from 0 to
-/// `nnz`, and strictly ascending in-range rows in each column.
-fn check_sparsity(sparsity: &Sparsity, n: usize) -> Result<(), SolverError> {
-    let bad = |why: String| Err(SolverError::InvalidProblem(format!("Jacobian sparsity: {why}")));
-    let starts = &sparsity.col_start;
-    if starts.len() != n + 1 {
-        return bad(format!("{} column starts for {n} columns", starts.len()));
-    }
-    if starts[0] != 0 || starts[n] != sparsity.nnz() {
-        return bad(format!(
-            "column starts run from {} to {}, expected 0 to {}",
-            starts[0],
-            starts[n],
-            sparsity.nnz()
-        ));
-    }
-    for (col, bounds) in starts.windows(2).enumerate() {
-        if bounds[0] > bounds[1] {
-            return bad(format!("column {col} starts after column {}", col + 1));
-        }
-        let rows = &sparsity.row_index[bounds[0]..bounds[1]];
-        if rows.iter().any(|&row| row >= n) {
-            return bad(format!("column {col} has a row index out of range"));
-        }
-        if rows.windows(2).any(|pair| pair[0] >= pair[1]) {
-            return bad(format!("rows of column {col} are not strictly ascending"));
-        }
-    }
-    Ok(())
-}
-
-/// Converts a size to SUNDIALS's index type.
-fn index(size: usize) -> Result<sys::sunindextype, SolverError> {
-    sys::sunindextype::try_from(size).map_err(|_| SolverError::InvalidProblem(format!("size {size} is too large")))
-}
-
-fn non_null<T>(pointer: *mut T, what: &'static str) -> Result<*mut T, SolverError> {
-    if pointer.is_null() {
-        Err(SolverError::Allocation(what))
-    } else {
-        Ok(pointer)
-    }
-}
-
-/// Reads one `long` counter of IDA; 0 if the getter fails.
-fn counter(mem: *mut c_void, getter: unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int) -> u64 {
-    let mut value: c_long = 0;
-    // SAFETY: `mem` is a live IDA memory and `value` a valid out-pointer.
-    unsafe { getter(mem, &mut value) };
-    u64::try_from(value).unwrap_or(0)
-}
-
-/// Index of the entry with the largest magnitude, a non-finite one counting as
-/// largest; `None` when all are zero.
-fn argmax_abs(values: impl Iterator<Item = f64>) -> Option<usize> {
-    let mut best: Option<(usize, f64)> = None;
-    for (i, v) in values.enumerate() {
-        let magnitude = if v.is_finite() { v.abs() } else { f64::INFINITY };
-        if magnitude > best.map_or(0.0, |(_, m)| m) {
-            best = Some((i, magnitude));
-        }
-    }
-    best.map(|(i, _)| i)
-}
-
-/// Runs a callback body, turning a panic into IDA's unrecoverable error (-1) and
-/// keeping its message for the error IDA will then return.
-///
-/// # Safety
-/// `data` must be the `Shared<S>` pointer registered with IDA.
-unsafe fn guarded<S>(data: *mut c_void, what: &str, body: impl FnOnce(&mut Shared<S>) -> c_int) -> c_int {
-    let shared = &mut *data.cast::<Shared<S>>();
-    match catch_unwind(AssertUnwindSafe(|| body(&mut *shared))) {
-        Ok(flag) => flag,
-        Err(payload) => {
-            let text = payload
-                .downcast_ref::<&str>()
-                .map(|s| (*s).to_owned())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".to_owned());
-            shared.panic.get_or_insert(format!("{what} panicked: {text}"));
-            -1
-        }
-    }
-}
-
-/// The first `n` values of a serial vector.
-///
-/// # Safety
-/// `v` must be a live serial vector of length at least `n`, not otherwise borrowed.
-unsafe fn values<'a>(v: sys::N_Vector, n: usize) -> &'a [f64] {
-    slice::from_raw_parts(sys::N_VGetArrayPointer(v), n)
-}
-
-/// # Safety
-/// As for [`values`], and no other reference to the vector may be live.
-unsafe fn values_mut<'a>(v: sys::N_Vector, n: usize) -> &'a mut [f64] {
-    slice::from_raw_parts_mut(sys::N_VGetArrayPointer(v), n)
-}
-
-/// 0 if every value is finite, else 1 (a recoverable error: IDA retries with a
-/// smaller step).
-fn finite_flag(values: &[f64]) -> c_int {
-    c_int::from(!values.iter().all(|v| v.is_finite()))
-}
-
 unsafe extern "C" fn residual_callback<S: DaeSystem>(
     t: f64,
     yy: sys::N_Vector,
@@ -752,7 +578,6 @@ unsafe extern "C" fn residual_callback<S: DaeSystem>(
         finite_flag(out)
     })
 }
-
 unsafe extern "C" fn jacobian_callback<S: DaeSystem>(
     t: f64,
     cj: f64,
@@ -778,32 +603,10 @@ unsafe extern "C" fn jacobian_callback<S: DaeSystem>(
         if finite_flag(jac_values) != 0 {
             return 1;
         }
-        let nnz = sparsity.nnz();
-        if *sparse {
-            // IDA zeroes the whole sparse matrix, pattern included, before each call.
-            let starts = slice::from_raw_parts_mut(sys::SUNSparseMatrix_IndexPointers(jac), n + 1);
-            let rows = slice::from_raw_parts_mut(sys::SUNSparseMatrix_IndexValues(jac), nnz);
-            let data = slice::from_raw_parts_mut(sys::SUNSparseMatrix_Data(jac), nnz);
-            for (dst, &src) in starts.iter_mut().zip(&sparsity.col_start) {
-                *dst = src as sys::sunindextype;
-            }
-            for (dst, &src) in rows.iter_mut().zip(&sparsity.row_index) {
-                *dst = src as sys::sunindextype;
-            }
-            data.copy_from_slice(jac_values);
-        } else {
-            let dense = slice::from_raw_parts_mut(sys::SUNDenseMatrix_Data(jac), n * n);
-            dense.fill(0.0);
-            for (col, bounds) in sparsity.col_start.windows(2).enumerate() {
-                for k in bounds[0]..bounds[1] {
-                    dense[col * n + sparsity.row_index[k]] = jac_values[k];
-                }
-            }
-        }
+        fill_matrix(jac, *sparse, n, sparsity, jac_values);
         0
     })
 }
-
 unsafe extern "C" fn root_callback<S: DaeSystem>(
     t: f64,
     yy: sys::N_Vector,
@@ -817,33 +620,4 @@ unsafe extern "C" fn root_callback<S: DaeSystem>(
         shared.system.roots(t, values(yy, n), values(yp, n), out);
         0
     })
-}
-
-/// Collects IDA's messages instead of letting it print them to stderr.
-unsafe extern "C" fn error_handler<S>(
-    _code: c_int,
-    _module: *const c_char,
-    function: *const c_char,
-    message: *mut c_char,
-    data: *mut c_void,
-) {
-    guarded::<S>(data, "error handler", |shared| {
-        let text = |p: *const c_char| {
-            if p.is_null() {
-                String::new()
-            } else {
-                CStr::from_ptr(p).to_string_lossy().into_owned()
-            }
-        };
-        let buffer = &mut shared.messages;
-        if buffer.len() < MAX_MESSAGE_BYTES {
-            if !buffer.is_empty() {
-                buffer.push_str("; ");
-            }
-            buffer.push_str(&text(function));
-            buffer.push_str(": ");
-            buffer.push_str(text(message).trim());
-        }
-        0
-    });
 }

@@ -419,11 +419,13 @@ fn too_much_work_reports_ida_text_and_the_worst_component() {
     let mut ida = Ida::new(system, 0.0, &[1.0, 0.0], &[-1.0, 0.0], &opts).expect("setup");
     match ida.step_to(10.0) {
         Err(SolverError::Failed {
+            solver,
             t,
             code,
             message,
             worst_component,
         }) => {
+            assert_eq!(solver, "IDA");
             assert_eq!(code, -1);
             assert!(message.starts_with("IDA_TOO_MUCH_WORK: IDASolve: "), "{message}");
             assert!(message.contains("mxstep"), "{message}");
