@@ -7,8 +7,8 @@ use std::ffi::{c_char, c_int, c_long, c_void};
 
 use sundials_sys as sys;
 
-use crate::ffi::counter;
-use crate::ode::{Backend, ErrHandlerFn, Mem, Rhs, RhsFn, RootFn};
+use crate::ffi::{self, counter};
+use crate::ode::{Backend, ErrHandlerFn, Mem, Rhs, RhsFn, RootFn, ARK_NORMAL};
 use crate::{SolverError, SolverStats};
 
 /// ARKODE's explicit tables, by their SUNDIALS names without the `ARKODE_` prefix;
@@ -64,9 +64,6 @@ extern "C" {
     fn ERKStepFree(mem: *mut Mem);
 }
 
-/// `ARK_NORMAL` of `arkode.h`.
-const ARK_NORMAL: c_int = 1;
-
 pub(crate) static BACKEND: Backend = Backend {
     name: "ERKStep",
     evolve,
@@ -97,13 +94,7 @@ pub(crate) unsafe fn create(ctx: sys::SUNContext, y0: sys::N_Vector, t0: f64, rh
 
 /// The `ARKODE_ERKTableID` of a table in [`ERK_TABLES`].
 pub(crate) fn table_id(name: &str) -> Result<c_int, SolverError> {
-    let position = ERK_TABLES.iter().position(|&known| known == name).ok_or_else(|| {
-        SolverError::InvalidProblem(format!(
-            "unknown explicit Runge-Kutta table `{name}`; known: {}",
-            ERK_TABLES.join(", ")
-        ))
-    })?;
-    Ok(position as c_int)
+    ffi::table_id("explicit Runge-Kutta", &ERK_TABLES, 0, name)
 }
 
 /// # Safety

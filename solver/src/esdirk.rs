@@ -7,8 +7,8 @@ use std::ffi::{c_char, c_int, c_long, c_void};
 
 use sundials_sys as sys;
 
-use crate::ffi::counter;
-use crate::ode::{Backend, ErrHandlerFn, JacFn, LinearApi, Mem, Rhs, RhsFn, RootFn};
+use crate::ffi::{self, counter};
+use crate::ode::{Backend, ErrHandlerFn, JacFn, LinearApi, Mem, Rhs, RhsFn, RootFn, ARK_NORMAL};
 use crate::{SolverError, SolverStats};
 
 /// ARKODE's diagonally implicit tables, by their SUNDIALS names without the `ARKODE_`
@@ -43,9 +43,6 @@ pub const DIRK_TABLES: [&str; 23] = [
 /// `ARKODE_MIN_DIRK_NUM` and `ARKODE_ERK_NONE` of `arkode_butcher_*.h`.
 const MIN_DIRK_NUM: c_int = 100;
 const ERK_NONE: c_int = -1;
-/// `ARK_NORMAL` of `arkode.h`.
-const ARK_NORMAL: c_int = 1;
-
 #[link(name = "sundials_arkode")]
 extern "C" {
     fn ARKStepCreate(fe: RhsFn, fi: RhsFn, t0: f64, y0: sys::N_Vector, ctx: sys::SUNContext) -> Mem;
@@ -115,13 +112,7 @@ pub(crate) unsafe fn create(ctx: sys::SUNContext, y0: sys::N_Vector, t0: f64, rh
 
 /// The `ARKODE_DIRKTableID` of a table in [`DIRK_TABLES`].
 pub(crate) fn table_id(name: &str) -> Result<c_int, SolverError> {
-    let position = DIRK_TABLES.iter().position(|&known| known == name).ok_or_else(|| {
-        SolverError::InvalidProblem(format!(
-            "unknown implicit Runge-Kutta table `{name}`; known: {}",
-            DIRK_TABLES.join(", ")
-        ))
-    })?;
-    Ok(MIN_DIRK_NUM + position as c_int)
+    ffi::table_id("implicit Runge-Kutta", &DIRK_TABLES, MIN_DIRK_NUM, name)
 }
 
 /// # Safety

@@ -123,6 +123,16 @@ pub(crate) fn check_sparsity(sparsity: &Sparsity, n: usize) -> Result<(), Solver
     Ok(())
 }
 
+/// The SUNDIALS id of the Butcher table `name` in `tables` (ids run from `first_id`
+/// in list order), or an error listing the known names.
+pub(crate) fn table_id(kind: &str, tables: &[&str], first_id: c_int, name: &str) -> Result<c_int, SolverError> {
+    let position = tables.iter().position(|&known| known == name).ok_or_else(|| {
+        SolverError::InvalidProblem(format!("unknown {kind} table `{name}`; known: {}", tables.join(", ")))
+    })?;
+    // The lists are short, so the position fits.
+    Ok(first_id + position as c_int)
+}
+
 /// Converts a size to SUNDIALS's index type.
 pub(crate) fn index(size: usize) -> Result<sys::sunindextype, SolverError> {
     sys::sunindextype::try_from(size).map_err(|_| SolverError::InvalidProblem(format!("size {size} is too large")))

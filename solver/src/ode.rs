@@ -24,6 +24,9 @@ pub(crate) type ErrHandlerFn = sys::CVErrHandlerFn;
 
 pub(crate) type Mem = *mut c_void;
 
+/// `ARK_NORMAL` of `arkode.h`: evolve to the output time and interpolate there.
+pub(crate) const ARK_NORMAL: c_int = 1;
+
 /// The C functions of one integrator package that the shared core calls.
 pub(crate) struct Backend {
     /// The package's name in errors: `ERKStep`, `ARKStep` or `CVODE`.

@@ -2,8 +2,8 @@
 //! systems with known solutions.
 
 use ehac_solver::{
-    Integrator, LinearSolverKind, Multistep, OdeMethod, OdeOptions, OdeSolver, OdeSystem, SolverError, Sparsity,
-    StepOutcome, ERK_TABLES,
+    DaeSystem, Ida, IdaOptions, Integrator, LinearSolverKind, Multistep, OdeMethod, OdeOptions, OdeSolver, OdeSystem,
+    SolverError, Sparsity, StepOutcome, ERK_TABLES,
 };
 
 /// CSC pattern from the row lists of each column.
@@ -312,6 +312,11 @@ fn fixed_step_dopri5_puts_its_steps_on_the_sample_clock() {
     )
     .expect("solver");
     for tick in 1..=200u32 {
+        if tick == 101 {
+            // A restart (as after an event) keeps the fixed step and the clock.
+            let (t, y) = (solver.t(), solver.y().to_vec());
+            solver.reinit(t, &y).expect("reinit");
+        }
         let t_sample = f64::from(tick) * period;
         solver.set_stop_time(t_sample).expect("stop time");
         let outcome = solver.step_to(t_sample).expect("step");
@@ -487,6 +492,29 @@ fn bad_methods_and_sizes_are_rejected() {
     assert!(error.to_string().contains("KLU"), "{error}");
 }
 
+/// The decay as a DAE residual `y' + y = 0`, for IDA.
+struct DaeDecay {
+    sparsity: Sparsity,
+}
+
+impl DaeSystem for DaeDecay {
+    fn size(&self) -> usize {
+        1
+    }
+    fn differential(&self) -> Vec<bool> {
+        vec![true]
+    }
+    fn residual(&mut self, _t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
+        out[0] = yp[0] + y[0];
+    }
+    fn jacobian_sparsity(&self) -> &Sparsity {
+        &self.sparsity
+    }
+    fn jacobian(&mut self, _t: f64, _y: &[f64], _yp: &[f64], cj: f64, values: &mut [f64]) {
+        values[0] = 1.0 + cj;
+    }
+}
+
 /// One driver over [`Integrator`] runs any of the solvers.
 fn sample<I: Integrator>(solver: &mut I, times: &[f64]) -> Vec<f64> {
     times
@@ -499,12 +527,22 @@ fn sample<I: Integrator>(solver: &mut I, times: &[f64]) -> Vec<f64> {
 }
 
 #[test]
-fn one_generic_driver_runs_every_method() {
+fn one_generic_driver_runs_every_method_and_ida() {
     let times = [0.5, 1.0, 1.5];
     for (name, method) in adaptive_methods() {
         let mut solver = OdeSolver::new(Decay::new(1.0), 0.0, &[1.0], &options(method, 1e-9, 1e-12)).expect("solver");
         for (value, t) in sample(&mut solver, &times).into_iter().zip(times) {
             assert!((value - (-t).exp()).abs() < 1e-7, "{name} at {t}");
         }
+    }
+    let system = DaeDecay { sparsity: csc(&[&[0]]) };
+    let ida_options = IdaOptions {
+        rtol: 1e-9,
+        atol: 1e-12,
+        ..IdaOptions::default()
+    };
+    let mut ida = Ida::new(system, 0.0, &[1.0], &[-1.0], &ida_options).expect("IDA");
+    for (value, t) in sample(&mut ida, &times).into_iter().zip(times) {
+        assert!((value - (-t).exp()).abs() < 1e-7, "IDA at {t}");
     }
 }
