@@ -2,8 +2,8 @@
 //! an ODE `y' = f(t, y)` (ARKODE's ERKStep and ARKStep, CVODE).
 //!
 //! The solver knows nothing of the DSL or the compiler: a problem is anything that
-//! implements [`DaeSystem`] or [`OdeSystem`]. The only `unsafe` of the project lives in
-//! the private FFI modules (`ffi`, `ida`, `ode`, `erk`, `esdirk`, `cvode`).
+//! implements [`DaeSystem`] or [`OdeSystem`]. The crate's `unsafe` lives in its private
+//! FFI modules (`ffi`, `ida`, `ode`, `erk`, `esdirk`, `cvode`).
 
 mod cvode;
 mod erk;
