@@ -546,3 +546,64 @@ fn one_generic_driver_runs_every_method_and_ida() {
         assert!((value - (-t).exp()).abs() < 1e-7, "IDA at {t}");
     }
 }
+
+/// `y' = -a y + u` with `u` held between the ticks of a sampled controller.
+struct Plant {
+    a: f64,
+    u: f64,
+    sparsity: Sparsity,
+}
+
+impl OdeSystem for Plant {
+    fn size(&self) -> usize {
+        1
+    }
+    fn rhs(&mut self, _t: f64, y: &[f64], ydot: &mut [f64]) {
+        ydot[0] = -self.a * y[0] + self.u;
+    }
+    fn jacobian_sparsity(&self) -> Option<&Sparsity> {
+        Some(&self.sparsity)
+    }
+    fn jacobian(&mut self, _t: f64, _y: &[f64], values: &mut [f64]) {
+        values[0] = -self.a;
+    }
+}
+
+#[test]
+fn a_sampled_controller_matches_its_exact_discrete_recursion() {
+    // A proportional controller at 2 kHz on a first-order plant, restarted at each tick:
+    // over one period the held input gives y+ = e^(-aT) y + (1 - e^(-aT)) u / a exactly.
+    let (a, gain, reference, period): (f64, f64, f64, f64) = (50.0, 20.0, 1.0, 0.5e-3);
+    let decay = (-a * period).exp();
+    let mut methods = adaptive_methods();
+    methods.push(("dopri5 fixed".into(), OdeMethod::dopri5_fixed(period / 5.0)));
+    for (name, method) in methods {
+        let plant = Plant {
+            a,
+            u: 0.0,
+            sparsity: csc(&[&[0]]),
+        };
+        let mut solver = OdeSolver::new(plant, 0.0, &[0.0], &options(method, 1e-8, 1e-10)).expect("solver");
+        let mut exact = 0.0;
+        for tick in 1..=400u32 {
+            let u = gain * (reference - solver.y()[0]);
+            solver.system_mut().u = u;
+            let (t, y) = (solver.t(), solver.y().to_vec());
+            solver.reinit(t, &y).expect("reinit");
+            exact = decay * exact + (1.0 - decay) * u / a;
+            let t_sample = f64::from(tick) * period;
+            solver.set_stop_time(t_sample).expect("stop time");
+            assert_eq!(
+                solver.step_to(t_sample).expect("step"),
+                StepOutcome::StopTime { t: t_sample }
+            );
+            // BDF and Adams restart at order 1 at every tick, the one-step methods at full
+            // order; both stay within 100 times the tolerance.
+            let error = (solver.y()[0] - exact).abs() / exact;
+            assert!(error < 1e-6, "{name}: tick {tick}: {} vs {exact}", solver.y()[0]);
+        }
+        // The loop settles at K r / (a + K) from the recursion's fixed point.
+        let settled = gain * reference / (a + gain);
+        assert!((exact - settled).abs() < 1e-3, "{name}: {exact} vs {settled}");
+    }
+}
