@@ -419,12 +419,14 @@ fn too_much_work_reports_ida_text_and_the_worst_component() {
     let mut ida = Ida::new(system, 0.0, &[1.0, 0.0], &[-1.0, 0.0], &opts).expect("setup");
     match ida.step_to(10.0) {
         Err(SolverError::Failed {
+            solver,
             t,
             code,
             message,
             worst_component,
             non_finite_residual,
         }) => {
+            assert_eq!(solver, "IDA");
             assert_eq!(code, -1);
             assert_eq!(non_finite_residual, None, "every residual was a number");
             assert!(message.starts_with("IDA_TOO_MUCH_WORK: IDASolve: "), "{message}");
