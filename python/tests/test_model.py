@@ -45,7 +45,7 @@ def test_unknown_parameter_is_a_key_error_with_a_suggestion(examples):
     assert "r.R" in str(e.value)
     with pytest.raises(KeyError) as e:
         m.set("r.Q", 1.0)
-    assert "E0602" in str(e.value) and "did you mean `r.R`?" in str(e.value)
+    assert "E0602" in str(e.value) and "did you mean `r.R`" in str(e.value)
     with pytest.raises(KeyError):
         m.get("r.X")
     with pytest.raises(ValueError) as e:
