@@ -126,7 +126,7 @@ end
 fn an_unknown_state_select_is_an_error() {
     let text = plain_chain(1, ", s_rel.stateSelect = sometimes");
     let message = ehac_tests::compile_error(&text).render();
-    assert!(message.contains("E0230") && message.contains("sometimes"), "{message}");
+    assert!(message.contains("E0233") && message.contains("sometimes"), "{message}");
 }
 
 #[test]

@@ -138,7 +138,7 @@ impl<'a> Flattener<'a> {
         match choice {
             Some(choice) => self.vars[var.0 as usize].state_select = choice,
             None => self.diags.push(
-                Diagnostic::error("E0230", "`stateSelect` must be `never`, `avoid`, `default`, `prefer` or `always`")
+                Diagnostic::error("E0233", "`stateSelect` must be `never`, `avoid`, `default`, `prefer` or `always`")
                     .at(value.span, "not a state selection"),
             ),
         }
@@ -192,7 +192,7 @@ impl<'a> Flattener<'a> {
                     match (ty, self.pool.as_const(value)) {
                         (Ty::Bool, Some(v)) => self.vars[var.0 as usize].fixed = Some(v != 0.0),
                         _ => self.report(
-                            Diagnostic::error("E0213", "`fixed` must be `true` or `false`")
+                            Diagnostic::error("E0234", "`fixed` must be `true` or `false`")
                                 .at(expr.span, "not a constant boolean"),
                         ),
                     }
