@@ -98,6 +98,8 @@ def main():
     for j, c in enumerate(criteria):
         p5, p50, p95 = np.nanpercentile(table[:, j], [5, 50, 95])
         print(f"{c:>14} {p5:12.5g} {p50:12.5g} {p95:12.5g}")
+    unsettled = int(np.sum(table[:, criteria.index("settling_time")] >= 0.5 - 1e-9))
+    print(f"{unsettled} runs end outside the settling band (settling_time = the run's length, see docs/eha.md)")
 
 
 if __name__ == "__main__":

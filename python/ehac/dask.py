@@ -49,15 +49,28 @@ def _run(source, assigned: Dict[str, Any], run: Dict[str, Any], settings: Dict[s
     return ("ok", result.names, result.units, result.data(), result.events)
 
 
+def _run_chunk(source, assigned: Dict[str, Any], runs: List[Dict[str, Any]], settings: Dict[str, Any]):
+    return [_run(source, assigned, run, settings) for run in runs]
+
+
+def _on_workers(client, source, assigned: Dict[str, Any], runs: List[Dict[str, Any]], settings: Dict[str, Any]):
+    """The replies of `runs`, in order. Runs go out in chunks, four per worker, so
+    that a short simulation does not cost a scheduler round trip of its own."""
+    workers = max(1, len(client.scheduler_info().get("workers", {})))
+    size = max(1, -(-len(runs) // (4 * workers)))
+    chunks = [runs[k : k + size] for k in range(0, len(runs), size)]
+    n = len(chunks)
+    futures = client.map(_run_chunk, [source] * n, [assigned] * n, chunks, [settings] * n, pure=False)
+    return [reply for chunk in client.gather(futures) for reply in chunk]
+
+
 def sweep(client, model, runs: List[Dict[str, Any]], settings: Dict[str, Any], keep_errors: bool) -> List[Any]:
     """Runs `runs` on the client's workers; the results come back in order."""
     from . import Result, SimulationError
 
     source = client.scatter(model._source, broadcast=True)
-    futures = client.map(_run, [source] * len(runs), [model._assigned] * len(runs), runs,
-                         [settings] * len(runs), pure=False)
     results: List[Any] = []
-    for k, reply in enumerate(client.gather(futures)):
+    for k, reply in enumerate(_on_workers(client, source, model._assigned, runs, settings)):
         if reply[0] == "error":
             err = SimulationError(reply[1])
             err.codes, err.run = reply[2], k
@@ -94,8 +107,7 @@ def optimizer_batch(client):
             scattered[key] = client.scatter(source, broadcast=True)
         source = scattered[key]
         runs = [dict(zip(job["names"], x)) for x in points]
-        n = len(runs)
-        futures = client.map(_run, [source] * n, [{}] * n, runs, [job["options"]] * n, pure=False)
-        return [None if r[0] == "error" else tuple(r[1:]) for r in client.gather(futures)]
+        replies = _on_workers(client, source, {}, runs, job["options"])
+        return [None if r[0] == "error" else tuple(r[1:]) for r in replies]
 
     return batch
