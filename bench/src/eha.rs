@@ -1,6 +1,6 @@
 //! The EHA inertia-load step (examples/eha/inertia.eham): ehac, on native code and
 //! on the tape interpreter (`interp`), against the same physics written by hand in
-//! `eha_hand` (`hand`). All three reach IDA as 17 states with 57 Jacobian nonzeros.
+//! `eha_hand` (`hand`). All three reach IDA as 18 states with 61 Jacobian nonzeros.
 
 use std::path::PathBuf;
 
@@ -13,6 +13,50 @@ pub const T_FIX: f64 = 0.25;
 
 /// The signals every run records and compares.
 const OUTPUTS: [&str; 4] = ["eha.x", "eha.n", "eha.p_a", "eha.p_b"];
+
+/// Up to this time the hand-written run must follow ehac's to `AGREE_TOL` of each
+/// signal's peak. From about 0.05 s on, the closed loop hunts about the setpoint in
+/// a limit cycle whose phase the integration error sets: ehac against itself at a
+/// tenfold tighter tolerance differs by 1e-4 of the peak at 0.05 s and by 3e-2 at
+/// 0.1 s, and at t = 0.5 s not even the sign of the speed is determined. Past the
+/// window the deviation is printed beside that reference, not checked.
+pub const AGREE_UNTIL: f64 = 0.1;
+pub const AGREE_TOL: f64 = 1e-4;
+
+/// The compared signals of an ehac run, row by row.
+fn signals(res: &ehac::SimResult) -> Result<Vec<[f64; 4]>, String> {
+    let cols = OUTPUTS
+        .iter()
+        .map(|n| res.column(n).ok_or_else(|| format!("`{n}` is not among the outputs")))
+        .collect::<Result<Vec<_>, String>>()?;
+    Ok((0..res.time.len()).map(|i| [cols[0][i], cols[1][i], cols[2][i], cols[3][i]]).collect())
+}
+
+/// Largest deviation of each signal between two runs, relative to its peak, over
+/// the time stamps both recorded up to `until`; where a run has two rows at one
+/// time (before and after an event), the one after. State events, located by each
+/// run's own root finding, are not shared time stamps.
+fn deviations(a: (&[f64], &[[f64; 4]]), b: (&[f64], &[[f64; 4]]), peaks: &[f64], until: f64) -> Vec<f64> {
+    let after = |time: &[f64]| {
+        let mut last = std::collections::HashMap::new();
+        for (i, t) in time.iter().enumerate() {
+            last.insert(t.to_bits(), i);
+        }
+        last
+    };
+    let in_b = after(b.0);
+    let mut worst = vec![0.0; peaks.len()];
+    for (&bits, &i) in &after(a.0) {
+        let Some(&k) = in_b.get(&bits) else { continue };
+        if f64::from_bits(bits) > until {
+            continue;
+        }
+        for (j, w) in worst.iter_mut().enumerate() {
+            *w = f64::max(*w, (a.1[i][j] - b.1[k][j]).abs() / peaks[j]);
+        }
+    }
+    worst
+}
 
 pub fn model_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/eha/inertia.eham")
@@ -157,25 +201,37 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
         text.push(format!("{name} ehac {e:.6e} hand {value:.6e}"));
     }
     r.set("agreement", text.join("; "));
-    // Over the whole run: the largest deviation of each signal relative to its peak,
-    // on rows with the same time stamp (both record the same rows).
-    if res_e.time.len() == h.time.len() {
-        let mut worst = Vec::new();
-        for (j, (name, _)) in h.finals.iter().enumerate() {
-            let Some(col) = res_e.column(name) else { continue };
-            let peak = h.signals.iter().map(|s| s[j].abs()).fold(0.0, f64::max);
-            let dev = col
-                .iter()
-                .zip(&h.signals)
-                .map(|(e, s)| (e - s[j]).abs())
-                .fold(0.0, f64::max);
-            worst.push(format!("{name} {:.1e}", dev / peak));
-        }
-        r.set("trajectory_deviation", worst.join(", "));
-    } else {
+    // What the tolerance itself determines: ehac against ehac at a tenfold tighter one.
+    let tight = model
+        .simulate(&ehac::SimOptions {
+            tolerance: Some(model.compiled().experiment.tolerance / 10.0),
+            ..sim_options()
+        })
+        .map_err(|e| e.render())?;
+    let (e_rows, t_rows) = (signals(&res_e)?, signals(&tight)?);
+    let peaks: Vec<f64> = (0..OUTPUTS.len())
+        .map(|j| h.signals.iter().map(|s| s[j].abs()).fold(0.0, f64::max))
+        .collect();
+    let text = |dev: &[f64]| {
+        let parts: Vec<String> = OUTPUTS.iter().zip(dev).map(|(n, d)| format!("{n} {d:.1e}")).collect();
+        parts.join(", ")
+    };
+    let hand = (&h.time[..], &h.signals[..]);
+    let window = deviations((&res_e.time, &e_rows), hand, &peaks, AGREE_UNTIL);
+    r.set("agreement.window", text(&window));
+    r.set(
+        "agreement.tolerance_window",
+        text(&deviations((&res_e.time, &e_rows), (&tight.time, &t_rows), &peaks, AGREE_UNTIL)),
+    );
+    r.set("trajectory_deviation", text(&deviations((&res_e.time, &e_rows), hand, &peaks, f64::INFINITY)));
+    r.set(
+        "trajectory_deviation.tolerance",
+        text(&deviations((&res_e.time, &e_rows), (&tight.time, &t_rows), &peaks, f64::INFINITY)),
+    );
+    if !window.iter().all(|&d| d <= AGREE_TOL) {
         r.set(
-            "trajectory_deviation",
-            format!("rows differ: ehac {}, hand {}", res_e.time.len(), h.time.len()),
+            "error.agreement",
+            format!("the hand-written run leaves ehac's by more than {AGREE_TOL:.0e} of a signal's peak before t = {AGREE_UNTIL} s"),
         );
     }
     Ok(())

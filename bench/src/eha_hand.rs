@@ -3,12 +3,14 @@
 //! and the standard-library components it uses, the same parameter values, the same
 //! discrete controllers (DiscretePID at 2 kHz, the speed controller of the power
 //! electronics at 2 kHz, three NoiseSources) and the same event logic as ehac's
-//! event loop (clock ticks as IDA stop times, laminar/turbulent switches of the two
-//! lines as root functions, `IDAReInit` + `IDACalcIC` after each event).
+//! event loop (clock ticks as IDA stop times; the laminar/turbulent switches of the
+//! two lines and the four relations of the field weakening as root functions;
+//! `IDAReInit` + `IDACalcIC` after each event, and relations taking the side ehac
+//! gives them there).
 //!
 //! The piston and the load are one rigid body (`(m_piston + m_load) v' = F`), so
-//! the system is the 17 states alone, with no algebraic unknowns; ehac reaches the
-//! same structure (17 states, 57 Jacobian nonzeros) by eliminating the algebraic
+//! the system is the 18 states alone, with no algebraic unknowns; ehac reaches the
+//! same structure (18 states, 61 Jacobian nonzeros) by eliminating the algebraic
 //! unknowns of the two masses. What remains different, on purpose: derived
 //! parameters are computed once, and the Jacobian evaluates the 2-D Akima pump map
 //! once for its value and both partial derivatives.
@@ -19,7 +21,7 @@
 //!  1 w_set_f filtered speed demand    7 iq    10 q_b   line B flow      14 p_ca chamber A
 //!  2 w_f    filtered speed            8 w     11 p_va  pump volume A    15 p_cb chamber B
 //!  3 xd     4 xq  current PI parts            12 p_vb  pump volume B    16 v    piston velocity
-//!  5 phi    rotor angle
+//!  5 phi    rotor angle                                                 17 id_fw field weakening
 //! ```
 
 // Index loops over the fixed state layout read like the equations; `max(..).min(..)`
@@ -30,8 +32,14 @@ use std::f64::consts::PI;
 
 use ehac_solver::{DaeSystem, Ida, IdaOptions, SolverStats, Sparsity, StepOutcome};
 
+mod drive;
+mod pump_map;
+
+use drive::{Drive, Grad, COLS};
+use pump_map::PumpMap;
+
 /// Unknowns, all of them states.
-const N: usize = 17;
+const N: usize = 18;
 const T_END: f64 = 0.5;
 const INTERVAL: f64 = 0.5e-3;
 const RTOL: f64 = 1e-6;
@@ -69,6 +77,12 @@ struct P {
     kp_q: f64,
     ki_c: f64,
     v_max: f64,
+    /// `v_max sqrt(1 - q_reserve^2)`.
+    vd_max: f64,
+    rs_pe: f64,
+    k_fw: f64,
+    m_fw: f64,
+    id_fw_max: f64,
     pp_pe: f64,
     psi_pe: f64,
     ld_pe: f64,
@@ -134,18 +148,21 @@ impl P {
         let bar = 1e5;
         let rho = 864.0;
         let nu = 46e-6;
+        let l_eq = 12.0;
         let line = |length: f64, elbows: f64| {
             let d = 2.0 * 9.0 * mm;
             let area = PI * d * d / 4.0;
             let lam = 32.0 * rho * nu * length / (d * d) / area;
             // 0.3164 / Re^0.25 * L/d * rho/2 * vel|vel| with Re = |vel| d / nu.
             let blasius = 0.3164 * (d / nu).powf(-0.25) * length / d * rho / 2.0;
-            let k = 12.0 * elbows * 0.026;
+            let k = l_eq * elbows * 0.026;
             (area, d, lam, blasius, k * rho / 2.0, rho * length / area)
         };
         let (a_area, a_d, a_lam, a_bl, a_bend, a_i) = line(160.0 * mm, 1.0);
         let (b_area, b_d, b_lam, b_bl, b_bend, b_i) = line(420.0 * mm, 3.0);
         let n_max = 3000.0 * rpm;
+        let v_max = 560.0 / 3f64.sqrt();
+        let q_reserve: f64 = 0.1;
         let speed_unit = rpm;
         let a_max = 11e-6;
         P {
@@ -175,7 +192,12 @@ impl P {
             kp_d: 12.6,
             kp_q: 20.1,
             ki_c: 2320.0,
-            v_max: 560.0 / 3f64.sqrt(),
+            v_max,
+            vd_max: v_max * (1.0 - q_reserve * q_reserve).sqrt(),
+            rs_pe: 1.5,
+            k_fw: 200.0,
+            m_fw: 0.95,
+            id_fw_max: 0.214 / 10e-3,
             pp_pe: 5.0,
             psi_pe: 0.214,
             ld_pe: 10e-3,
@@ -227,140 +249,6 @@ impl P {
     }
 }
 
-/// The pump torque map: Akima along speed on every pressure grid line, then Akima
-/// along pressure, extrapolated linearly (the algorithm of ehac's `table` module,
-/// written without allocation).
-#[derive(Clone, Debug)]
-struct PumpMap {
-    /// Speeds [rad/s], pressure rises [Pa], torques [N m] (`values[i * n2 + j]`).
-    u1: Vec<f64>,
-    u2: Vec<f64>,
-    values: Vec<f64>,
-    /// Akima node slopes along `u1` per grid line `j`: `slopes[j * n1 + i]`.
-    slopes: Vec<f64>,
-}
-
-const MAX_GRID: usize = 32;
-
-fn akima_slopes(x: &[f64], y: &[f64], out: &mut [f64]) {
-    let n = x.len();
-    let mut ext = [0.0; MAX_GRID + 3];
-    for k in 0..n - 1 {
-        ext[k + 2] = (y[k + 1] - y[k]) / (x[k + 1] - x[k]);
-    }
-    if n == 2 {
-        out[0] = ext[2];
-        out[1] = ext[2];
-        return;
-    }
-    ext[1] = 2.0 * ext[2] - ext[3];
-    ext[0] = 2.0 * ext[1] - ext[2];
-    ext[n + 1] = 2.0 * ext[n] - ext[n - 1];
-    ext[n + 2] = 2.0 * ext[n + 1] - ext[n];
-    for i in 0..n {
-        let (m0, m1, m2, m3) = (ext[i], ext[i + 1], ext[i + 2], ext[i + 3]);
-        let (w1, w2) = ((m3 - m2).abs(), (m1 - m0).abs());
-        out[i] = if w1 + w2 == 0.0 {
-            0.5 * (m1 + m2)
-        } else {
-            (w1 * m1 + w2 * m2) / (w1 + w2)
-        };
-    }
-}
-
-/// Value and derivative of the Hermite interpolant through `(x, y)` with node slopes `s`.
-fn hermite(x: &[f64], y: &[f64], s: &[f64], xq: f64) -> (f64, f64) {
-    let n = x.len();
-    if xq <= x[0] {
-        return (y[0] + s[0] * (xq - x[0]), s[0]);
-    }
-    if xq >= x[n - 1] {
-        return (y[n - 1] + s[n - 1] * (xq - x[n - 1]), s[n - 1]);
-    }
-    let i = x.partition_point(|&v| v <= xq).saturating_sub(1).min(n - 2);
-    let h = x[i + 1] - x[i];
-    let t = (xq - x[i]) / h;
-    let (s0, s1) = (s[i], s[i + 1]);
-    let h00 = (1.0 + 2.0 * t) * (1.0 - t) * (1.0 - t);
-    let h10 = t * (1.0 - t) * (1.0 - t);
-    let h01 = t * t * (3.0 - 2.0 * t);
-    let h11 = t * t * (t - 1.0);
-    let value = h00 * y[i] + h10 * h * s0 + h01 * y[i + 1] + h11 * h * s1;
-    let d00 = 6.0 * t * (t - 1.0) / h;
-    let d10 = (1.0 - t) * (1.0 - 3.0 * t);
-    let d11 = t * (3.0 * t - 2.0);
-    (value, d00 * (y[i] - y[i + 1]) + d10 * s0 + d11 * s1)
-}
-
-impl PumpMap {
-    fn load() -> Result<PumpMap, String> {
-        let path = crate::eha::library_dir().join("pump_torque.csv");
-        let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let rows: Vec<Vec<f64>> = text
-            .lines()
-            .map(str::trim)
-            .filter(|l| !l.is_empty() && !l.starts_with('#'))
-            .map(|l| {
-                l.split(',')
-                    .map(|c| c.trim().parse::<f64>().unwrap_or(f64::NAN))
-                    .collect::<Vec<f64>>()
-            })
-            .filter(|r| r.iter().any(|v| v.is_finite()))
-            .collect();
-        let (rpm, bar) = (2.0 * PI / 60.0, 1e5);
-        let u2: Vec<f64> = rows[0][1..].iter().map(|v| v * bar).collect();
-        let u1: Vec<f64> = rows[1..].iter().map(|r| r[0] * rpm).collect();
-        let values: Vec<f64> = rows[1..].iter().flat_map(|r| r[1..].to_vec()).collect();
-        let (n1, n2) = (u1.len(), u2.len());
-        if n1 > MAX_GRID || n2 > MAX_GRID || values.len() != n1 * n2 {
-            return Err("pump map: unexpected grid".into());
-        }
-        let mut slopes = vec![0.0; n1 * n2];
-        let mut column = [0.0; MAX_GRID];
-        for j in 0..n2 {
-            for i in 0..n1 {
-                column[i] = values[i * n2 + j];
-            }
-            akima_slopes(&u1, &column[..n1], &mut slopes[j * n1..(j + 1) * n1]);
-        }
-        Ok(PumpMap { u1, u2, values, slopes })
-    }
-
-    /// Along speed on every pressure grid line: values and speed derivatives.
-    fn lines(&self, w: f64, along: &mut [f64], along_d: &mut [f64]) {
-        let (n1, n2) = (self.u1.len(), self.u2.len());
-        let mut column = [0.0; MAX_GRID];
-        for j in 0..n2 {
-            for i in 0..n1 {
-                column[i] = self.values[i * n2 + j];
-            }
-            let (v, d) = hermite(&self.u1, &column[..n1], &self.slopes[j * n1..(j + 1) * n1], w);
-            along[j] = v;
-            along_d[j] = d;
-        }
-    }
-
-    fn value(&self, w: f64, dp: f64) -> f64 {
-        let n2 = self.u2.len();
-        let (mut along, mut along_d, mut s) = ([0.0; MAX_GRID], [0.0; MAX_GRID], [0.0; MAX_GRID]);
-        self.lines(w, &mut along, &mut along_d);
-        akima_slopes(&self.u2, &along[..n2], &mut s);
-        hermite(&self.u2, &along[..n2], &s[..n2], dp).0
-    }
-
-    /// Value, d/dw and d/d(dp).
-    fn with_partials(&self, w: f64, dp: f64) -> (f64, f64, f64) {
-        let n2 = self.u2.len();
-        let (mut along, mut along_d, mut s) = ([0.0; MAX_GRID], [0.0; MAX_GRID], [0.0; MAX_GRID]);
-        self.lines(w, &mut along, &mut along_d);
-        akima_slopes(&self.u2, &along[..n2], &mut s);
-        let (v, d_dp) = hermite(&self.u2, &along[..n2], &s[..n2], dp);
-        akima_slopes(&self.u2, &along_d[..n2], &mut s);
-        let (d_w, _) = hermite(&self.u2, &along_d[..n2], &s[..n2], dp);
-        (v, d_w, d_dp)
-    }
-}
-
 /// Discrete state of the controllers and noise sources.
 #[derive(Clone, Copy, Debug, Default)]
 struct Discrete {
@@ -384,8 +272,8 @@ pub struct HandEha {
     p: P,
     map: PumpMap,
     disc: Discrete,
-    /// Laminar regime of each line (the held relation `Re < Re_crit`).
-    laminar: [bool; 2],
+    /// The held value of each relation of [`RELATIONS`].
+    relations: [bool; RELATIONS.len()],
     sparsity: Sparsity,
     /// Position of `(row, col)` in the CSC values.
     pos: [[usize; N]; N],
@@ -395,11 +283,11 @@ const PATTERN: &[(usize, &[usize])] = &[
     (0, &[0, 13]),
     (1, &[1]),
     (2, &[2, 8]),
-    (3, &[3, 4, 6, 7, 8]),
-    (4, &[3, 4, 6, 7, 8]),
+    (3, &[3, 6, 7, 8, 17]),
+    (4, &[3, 4, 6, 7, 8, 17]),
     (5, &[5, 8]),
-    (6, &[3, 4, 6, 7, 8]),
-    (7, &[3, 4, 6, 7, 8]),
+    (6, &[3, 6, 7, 8, 17]),
+    (7, &[3, 4, 6, 7, 8, 17]),
     (8, &[6, 7, 8, 11, 12]),
     (9, &[9, 11, 14]),
     (10, &[10, 12, 15]),
@@ -409,18 +297,43 @@ const PATTERN: &[(usize, &[usize])] = &[
     (14, &[9, 13, 14, 16]),
     (15, &[10, 13, 15, 16]),
     (16, &[14, 15, 16]),
+    (17, &[8, 17]),
 ];
 
-/// Intermediate values of the power electronics shared by several rows.
-struct Drive {
-    /// Voltage commands before the limit, and their partials by (id, iq, w, xd, xq).
-    a: f64,
-    b: f64,
-    scale: f64,
-    vd: f64,
-    vq: f64,
-    iq_ref: f64,
+/// How a relation compares its root function with zero.
+#[derive(Clone, Copy, Debug)]
+enum Cmp {
+    Lt,
+    Le,
+    Ge,
+    Gt,
 }
+
+impl Cmp {
+    fn holds(self, g: f64) -> bool {
+        match self {
+            Cmp::Lt => g < 0.0,
+            Cmp::Le => g <= 0.0,
+            Cmp::Ge => g >= 0.0,
+            Cmp::Gt => g > 0.0,
+        }
+    }
+}
+
+/// The root functions (see [`HandEha::root_values`]).
+const ROOTS: usize = 5;
+
+/// The relations of the model's `if` conditions, which change only at events, as
+/// (root function, comparison): `Re < Re_crit` of line A and of line B; the field
+/// weakening's `id_fw >= 0`, `v_excess < 0`, `id_fw <= -id_fw_max`, `v_excess > 0`.
+const RELATIONS: [(usize, Cmp); 6] = [
+    (0, Cmp::Lt),
+    (1, Cmp::Lt),
+    (2, Cmp::Ge),
+    (3, Cmp::Lt),
+    (4, Cmp::Le),
+    (3, Cmp::Gt),
+];
 
 impl HandEha {
     fn new() -> Result<HandEha, String> {
@@ -443,7 +356,7 @@ impl HandEha {
             p: P::new(),
             map: PumpMap::load()?,
             disc: Discrete::default(),
-            laminar: [true; 2],
+            relations: [false; RELATIONS.len()],
             sparsity: Sparsity { col_start, row_index },
             pos,
         })
@@ -460,27 +373,20 @@ impl HandEha {
     }
 
     fn drive(&self, y: &[f64]) -> Drive {
-        let p = &self.p;
-        let (xd, xq, id, iq, w) = (y[3], y[4], y[6], y[7], y[8]);
-        let iq_ref = (self.disc.m / (1.5 * p.pp_pe * p.psi_pe)).max(-p.i_max).min(p.i_max);
-        let a = p.kp_d * -id + xd - p.ff * p.pp_pe * w * p.lq_pe * iq;
-        let b = p.kp_q * (iq_ref - iq) + xq + p.ff * p.pp_pe * w * (p.ld_pe * id + p.psi_pe);
-        let scale = 1f64.min(p.v_max / (a * a + b * b + 1e-18).sqrt());
-        Drive {
-            a,
-            b,
-            scale,
-            vd: scale * a,
-            vq: scale * b,
-            iq_ref,
-        }
+        drive::drive(&self.p, self.disc.m, y)
+    }
+
+    /// The field weakening's `if`: `id_fw` held at either end of its range.
+    fn field_held(&self) -> bool {
+        let r = &self.relations;
+        (r[2] && r[3]) || (r[4] && r[5])
     }
 
     /// Darcy-Weisbach loss of line `l` at flow `q` and its derivative.
     fn pipe(&self, l: usize, q: f64) -> (f64, f64) {
         let p = &self.p;
         let vel = q / p.line_area[l];
-        if self.laminar[l] {
+        if self.relations[l] {
             (p.lam[l] * q, p.lam[l])
         } else {
             let a = vel.abs();
@@ -543,9 +449,42 @@ impl HandEha {
     }
 
     /// Root function of line `l`: `Re - Re_crit`.
-    fn reynolds_margin(&self, l: usize, y: &[f64]) -> f64 {
+    /// The root functions of [`RELATIONS`]: `Re - Re_crit` of both lines, `id_fw`,
+    /// `v_excess`, `id_fw + id_fw_max`.
+    fn root_values(&self, y: &[f64]) -> [f64; ROOTS] {
         let p = &self.p;
-        (y[9 + l] / p.line_area[l]).abs() * p.line_d[l] / p.line_nu[l] - p.re_crit[l]
+        let margin = |l: usize| (y[9 + l] / p.line_area[l]).abs() * p.line_d[l] / p.line_nu[l] - p.re_crit[l];
+        [margin(0), margin(1), y[17], self.drive(y).v_excess, y[17] + p.id_fw_max]
+    }
+
+    /// The value each relation takes just after `(t, y, y')`, by ehac's rule
+    /// (`System::relations_after`): one that `crossed` its zero here keeps its side
+    /// unless its function is on the other side and heads further into it; one
+    /// exactly at zero takes the side the tangent moves into, or keeps its value;
+    /// any other has the sign of its function.
+    fn relations_after(&self, t: f64, y: &[f64], yp: &[f64], crossed: &[bool]) -> [bool; RELATIONS.len()] {
+        let dt = (1e-6 * T_END / 500.0).max(1e-9 * t.abs());
+        let ahead: Vec<f64> = y.iter().zip(yp).map(|(a, b)| a + dt * b).collect();
+        let (g0, g1) = (self.root_values(y), self.root_values(&ahead));
+        let mut out = self.relations;
+        for (r, &(k, op)) in RELATIONS.iter().enumerate() {
+            let (now, ahead, current) = (g0[k], g1[k], self.relations[r]);
+            out[r] = if crossed[r] {
+                let (side, heading) = (op.holds(now), op.holds(ahead));
+                if now != 0.0 && side != current && heading == side {
+                    side
+                } else {
+                    current
+                }
+            } else if now == 0.0 && ahead != 0.0 {
+                op.holds(ahead)
+            } else if now == 0.0 {
+                current
+            } else {
+                op.holds(now)
+            };
+        }
+        out
     }
 
     /// The clocked updates at `t`: `pid` for the 2 kHz controllers, `noise[i]` per source.
@@ -619,8 +558,8 @@ impl DaeSystem for HandEha {
         f[0] = yp[0] - p.w_filter * (s - p.x0 + noise - x_f);
         f[1] = p.t_set * yp[1] - (dc.u * p.speed_unit - w_set_f);
         f[2] = p.t_act * yp[2] - (w - w_f);
-        f[3] = yp[3] - (p.ki_c * -id + p.ki_c / p.kp_d * (dr.vd - dr.a));
-        f[4] = yp[4] - (p.ki_c * (dr.iq_ref - iq) + p.ki_c / p.kp_q * (dr.vq - dr.b));
+        f[3] = yp[3] - (p.ki_c * (dr.id_ref - id) + p.ki_c / p.kp_d * (dr.vd - dr.vd_u));
+        f[4] = yp[4] - (p.ki_c * (dr.iq_ref - iq) + p.ki_c / p.kp_q * (dr.vq - dr.vq_u));
         f[5] = w - yp[5];
         f[6] = dr.vd - (p.rs * id + p.ld * yp[6] - p.pp * w * p.lq * iq);
         f[7] = dr.vq - (p.rs * iq + p.lq * yp[7] + p.pp * w * (p.ld * id + p.psi));
@@ -642,6 +581,8 @@ impl DaeSystem for HandEha {
         f[15] = (p.v0_b + p.area * (p.stroke - s)) * yp[15] - p.beta * (q_b + p.area * v);
         let (fr, _) = self.tr_friction(v);
         f[16] = p.mass * yp[16] - (p_ca * p.area - p_cb * p.area - fr);
+        let id_fw_rate = if self.field_held() { 0.0 } else { -p.k_fw * dr.v_excess };
+        f[17] = yp[17] - id_fw_rate;
     }
 
     fn jacobian_sparsity(&self) -> &Sparsity {
@@ -651,74 +592,57 @@ impl DaeSystem for HandEha {
     fn jacobian(&mut self, _t: f64, y: &[f64], yp: &[f64], cj: f64, values: &mut [f64]) {
         let p = &self.p;
         let pos = &self.pos;
-        let mut set = |r: usize, c: usize, v: f64| values[pos[r][c]] = v;
         let (id, iq, w) = (y[6], y[7], y[8]);
         let (q_a, q_b, p_va, p_vb) = (y[9], y[10], y[11], y[12]);
         let (s, v) = (y[13], y[16]);
-        // x_f
+        // The drive, by the chain rule through its limits (columns `COLS`).
+        let dr = self.drive(y);
+        let g = drive::partials(p, self.disc.m, y, &dr);
+        let (kd, kq) = (p.ki_c / p.kp_d, p.ki_c / p.kp_q);
+        let mut row = |r: usize, grad: Grad| {
+            for (k, &c) in COLS.iter().enumerate() {
+                if pos[r][c] != usize::MAX {
+                    values[pos[r][c]] = grad[k];
+                }
+            }
+        };
+        let (mut r3, mut r4, mut r6, mut r7) = ([0.0; 6], [0.0; 6], [0.0; 6], [0.0; 6]);
+        for k in 0..6 {
+            r3[k] = -p.ki_c * g.id_ref[k] - kd * (g.vd[k] - g.vd_u[k]);
+            r4[k] = -p.ki_c * g.iq_ref[k] - kq * (g.vq[k] - g.vq_u[k]);
+            r6[k] = g.vd[k];
+            r7[k] = g.vq[k];
+        }
+        // The terms of the states themselves (xd, xq, id, iq, w = COLS[0..5]).
+        r3[0] += cj;
+        r4[1] += cj;
+        r3[2] += p.ki_c;
+        r4[3] += p.ki_c;
+        r6[2] -= p.rs + p.ld * cj;
+        r6[3] += p.pp * w * p.lq;
+        r6[4] += p.pp * p.lq * iq;
+        r7[2] -= p.pp * w * p.ld;
+        r7[3] -= p.rs + p.lq * cj;
+        r7[4] -= p.pp * (p.ld * id + p.psi);
+        let mut r17 = [0.0; 6];
+        if !self.field_held() {
+            for k in 0..6 {
+                r17[k] = p.k_fw * g.v_excess[k];
+            }
+        }
+        r17[5] += cj;
+        row(3, r3);
+        row(4, r4);
+        row(6, r6);
+        row(7, r7);
+        row(17, r17);
+        let mut set = |r: usize, c: usize, v: f64| values[pos[r][c]] = v;
+        // Filters.
         set(0, 0, cj + p.w_filter);
         set(0, 13, -p.w_filter);
         set(1, 1, cj * p.t_set + 1.0);
         set(2, 2, cj * p.t_act + 1.0);
         set(2, 8, -1.0);
-        // The drive: partials of a, b over (xd, xq, id, iq, w) = columns 3, 4, 6, 7, 8.
-        let dr = self.drive(y);
-        let cols = [3usize, 4, 6, 7, 8];
-        let da = [
-            1.0,
-            0.0,
-            -p.kp_d,
-            -p.ff * p.pp_pe * w * p.lq_pe,
-            -p.ff * p.pp_pe * p.lq_pe * iq,
-        ];
-        let db = [
-            0.0,
-            1.0,
-            p.ff * p.pp_pe * w * p.ld_pe,
-            -p.kp_q,
-            p.ff * p.pp_pe * (p.ld_pe * id + p.psi_pe),
-        ];
-        let rho2 = dr.a * dr.a + dr.b * dr.b + 1e-18;
-        let rho = rho2.sqrt();
-        let limited = p.v_max / rho < 1.0;
-        let (ds_da, ds_db) = if limited {
-            (-p.v_max * dr.a / (rho2 * rho), -p.v_max * dr.b / (rho2 * rho))
-        } else {
-            (0.0, 0.0)
-        };
-        let (kd, kq) = (p.ki_c / p.kp_d, p.ki_c / p.kp_q);
-        for k in 0..5 {
-            let ds = ds_da * da[k] + ds_db * db[k];
-            let dvd = dr.scale * da[k] + dr.a * ds;
-            let dvq = dr.scale * db[k] + dr.b * ds;
-            let c = cols[k];
-            let mut r3 = -kd * (dvd - da[k]);
-            let mut r4 = -kq * (dvq - db[k]);
-            let mut r6 = dvd;
-            let mut r7 = dvq;
-            match c {
-                3 => r3 += cj,
-                4 => r4 += cj,
-                6 => {
-                    r3 += p.ki_c;
-                    r6 -= p.rs + p.ld * cj;
-                    r7 -= p.pp * w * p.ld;
-                }
-                7 => {
-                    r4 += p.ki_c;
-                    r6 += p.pp * w * p.lq;
-                    r7 -= p.rs + p.lq * cj;
-                }
-                _ => {
-                    r6 += p.pp * p.lq * iq;
-                    r7 -= p.pp * (p.ld * id + p.psi);
-                }
-            }
-            set(3, c, r3);
-            set(4, c, r4);
-            set(6, c, r6);
-            set(7, c, r7);
-        }
         set(5, 5, -cj);
         set(5, 8, 1.0);
         // Rotor.
@@ -767,12 +691,11 @@ impl DaeSystem for HandEha {
     }
 
     fn root_count(&self) -> usize {
-        2
+        ROOTS
     }
 
     fn roots(&mut self, _t: f64, y: &[f64], _yp: &[f64], out: &mut [f64]) {
-        out[0] = self.reynolds_margin(0, y);
-        out[1] = self.reynolds_margin(1, y);
+        out.copy_from_slice(&self.root_values(y));
     }
 }
 
@@ -840,23 +763,30 @@ impl Run {
         }
     }
 
-    fn relations_at(&self, y: &[f64]) -> [bool; 2] {
-        let sys = self.ida.system();
-        [sys.reynolds_margin(0, y) < 0.0, sys.reynolds_margin(1, y) < 0.0]
+    /// Settles the relations at `t` after a restart; whether any changed.
+    fn settle(&mut self, t: f64, crossed: &[bool]) -> bool {
+        let (y, yp) = (self.ida.y().to_vec(), self.ida.yp().to_vec());
+        let settled = self.ida.system().relations_after(t, &y, &yp, crossed);
+        let sys = self.ida.system_mut();
+        let changed = settled != sys.relations;
+        sys.relations = settled;
+        changed
     }
 
-    fn handle_event(&mut self, t: f64, roots: Option<&[i32]>, record_before: bool) -> Result<(), String> {
-        if record_before {
+    /// One event at `t`, recording the state before and after it as asked.
+    fn handle_event(&mut self, t: f64, roots: Option<&[i32]>, before: bool, after: bool) -> Result<(), String> {
+        if before {
             self.record();
         }
         self.events += 1;
-        let mut fired = [false; 2];
+        let mut crossed = [false; RELATIONS.len()];
         if let Some(roots) = roots {
-            for l in 0..2 {
-                if roots[l] != 0 {
-                    fired[l] = true;
-                    // `Re < Re_crit` on the side the crossing goes to.
-                    self.ida.system_mut().laminar[l] = f64::from(roots[l]) < 0.0;
+            let sys = self.ida.system_mut();
+            for (r, &(k, op)) in RELATIONS.iter().enumerate() {
+                if roots[k] != 0 {
+                    // The side the crossing goes to.
+                    crossed[r] = true;
+                    sys.relations[r] = op.holds(f64::from(roots[k]));
                 }
             }
         }
@@ -877,23 +807,13 @@ impl Run {
         for _ in 0..20 {
             let (y, yp) = (self.ida.y().to_vec(), self.ida.yp().to_vec());
             self.ida.reinit(t, &y, &yp).map_err(err)?;
-            let step = INTERVAL.min(1e-3 * INTERVAL.max(t.abs()).max(1e-9)).max(1e-12);
+            let dt = T_END / 500.0;
+            let step = dt.min(1e-3 * dt.max(t.abs()).max(1e-9)).max(1e-12);
             self.ida.calc_ic(t + step).map_err(err)?;
-            let (y, yp) = (self.ida.y().to_vec(), self.ida.yp().to_vec());
-            let now = self.relations_at(&y);
-            let h = 1e-6 * INTERVAL;
-            let ahead: Vec<f64> = y.iter().zip(&yp).map(|(a, b)| a + h * b).collect();
-            let ahead = self.relations_at(&ahead);
-            let mut changed = false;
-            for l in 0..2 {
-                let value = if fired[l] { ahead[l] } else { now[l] };
-                if value != self.ida.system().laminar[l] {
-                    self.ida.system_mut().laminar[l] = value;
-                    changed = true;
+            if !self.settle(t, &crossed) {
+                if after {
+                    self.record();
                 }
-            }
-            if !changed {
-                self.record();
                 return Ok(());
             }
         }
@@ -927,21 +847,21 @@ fn run(t_end: f64) -> Result<Run, String> {
         time: Vec::new(),
         rows: Vec::new(),
     };
-    let laminar = r.relations_at(&y0);
-    r.ida.system_mut().laminar = laminar;
+    let g = r.ida.system().root_values(&y0);
+    r.ida.system_mut().relations = RELATIONS.map(|(k, op)| op.holds(g[k]));
     for _ in 0..5 {
         r.ida.calc_ic(INTERVAL.min(t_end)).map_err(err)?;
-        let y = r.ida.y().to_vec();
-        let now = r.relations_at(&y);
-        if now == r.ida.system().laminar {
+        if !r.settle(0.0, &[false; RELATIONS.len()]) {
             break;
         }
-        r.ida.system_mut().laminar = now;
     }
     // Every clock ticks at the start: an initial event.
-    r.handle_event(0.0, None, false)?;
+    r.handle_event(0.0, None, false, true)?;
     let steps = (t_end / INTERVAL).round().max(1.0) as usize;
     let reached = |t: f64, t_out: f64| t_out - t <= 1e-12 * t.abs().max(t_out.abs());
+    // A root a rounding after the last event is that instant again: no rows of its own.
+    let mut last_event = 0.0;
+    let same_instant = |t: f64, last: f64| (t - last).abs() <= 1e-12 * t.abs().max(last.abs());
     let mut k = 1;
     r.arm(0.0, t_end)?;
     while k <= steps {
@@ -952,17 +872,28 @@ fn run(t_end: f64) -> Result<Run, String> {
                 k += 1;
             }
             StepOutcome::StopTime { t } => {
-                r.handle_event(t, None, true)?;
+                let rows = !same_instant(t, last_event);
+                r.handle_event(t, None, rows, rows)?;
+                last_event = t;
                 r.arm(t, t_end)?;
                 if reached(t, t_out) {
                     k += 1;
                 }
             }
             StepOutcome::Root { t, roots } => {
-                let sys = r.ida.system();
-                let switches = (0..2).any(|l| roots[l] != 0 && (f64::from(roots[l]) < 0.0) != sys.laminar[l]);
+                let held = r.ida.system().relations;
+                let switches = RELATIONS
+                    .iter()
+                    .zip(held)
+                    .any(|(&(k, op), value)| roots[k] != 0 && op.holds(f64::from(roots[k])) != value);
                 if switches {
-                    r.handle_event(t, Some(&roots), true)?;
+                    let rows = !same_instant(t, last_event);
+                    r.handle_event(t, Some(&roots), rows, rows)?;
+                    last_event = t;
+                } else {
+                    // A zero the relation already stands for: restart past it, as ehac does.
+                    let (y, yp) = (r.ida.y().to_vec(), r.ida.yp().to_vec());
+                    r.ida.reinit(t, &y, &yp).map_err(err)?;
                 }
                 if reached(t, t_out) {
                     k += 1;
@@ -996,8 +927,12 @@ pub fn fixed_state(t: f64) -> Result<Ida<HandEha>, String> {
     Ok(run(t)?.ida)
 }
 
-/// Largest relative deviation of the analytic Jacobian from central differences
+/// Largest relative deviation of the analytic Jacobian from forward differences
 /// of the residual at the state of `t`, with the (row, col) where it occurs.
+/// Forward, because at a kink (`min(id_fw, 0)` with `id_fw` held at 0) the analytic
+/// partial is the one of the side `y + h` lies on, where a central difference
+/// would average both. Differences below 1e-6 of the row's largest partial are
+/// rounding (a residual of terms near 1e5 differenced over a small step), not counted.
 pub fn check_jacobian(t: f64) -> Result<(f64, usize, usize, f64, f64), String> {
     let mut ida = fixed_state(t)?;
     let n = ida.system().size();
@@ -1006,26 +941,25 @@ pub fn check_jacobian(t: f64) -> Result<(f64, usize, usize, f64, f64), String> {
     let cj = 1e4;
     let mut jac = vec![0.0; sys.sparsity.nnz()];
     sys.jacobian(t, &y, &yp, cj, &mut jac);
+    let pos = sys.pos;
+    let analytic = |r: usize, c: usize| if pos[r][c] == usize::MAX { 0.0 } else { jac[pos[r][c]] };
+    let row_max: Vec<f64> = (0..n)
+        .map(|r| (0..n).map(|c| analytic(r, c).abs()).fold(0.0, f64::max))
+        .collect();
     let mut worst = (0.0, 0, 0, 0.0, 0.0);
-    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+    let (mut f0, mut fp) = (vec![0.0; n], vec![0.0; n]);
+    sys.residual(t, &y, &yp, &mut f0);
     for c in 0..n {
-        let h = 1e-7 * y[c].abs().max(1e-3);
+        let h = 1e-5 * y[c].abs().max(1e-3);
         let (mut yu, mut ypu) = (y.clone(), yp.clone());
         yu[c] += h;
         ypu[c] += cj * h;
         sys.residual(t, &yu, &ypu, &mut fp);
-        yu[c] -= 2.0 * h;
-        ypu[c] -= 2.0 * cj * h;
-        sys.residual(t, &yu, &ypu, &mut fm);
         for r in 0..n {
-            let fd = (fp[r] - fm[r]) / (2.0 * h);
-            let an = if sys.pos[r][c] == usize::MAX {
-                0.0
-            } else {
-                jac[sys.pos[r][c]]
-            };
+            let fd = (fp[r] - f0[r]) / h;
+            let an = analytic(r, c);
             let dev = (fd - an).abs() / (fd.abs().max(an.abs()).max(1e-6));
-            if dev > worst.0 && (fd - an).abs() > 1e-9 {
+            if dev > worst.0 && (fd - an).abs() > 1e-6 * row_max[r] {
                 worst = (dev, r, c, fd, an);
             }
         }

@@ -679,11 +679,22 @@ fn print_eha(r: &Report, callgrind: bool) {
         mib(m("interp")),
         m("interp") / m("hand"),
     );
-    println!("   agreement at t = 0.5 s: {}", r.s("agreement"));
     println!(
-        "   largest deviation from hand over the run, relative to the signal's peak: {}",
-        r.s("trajectory_deviation")
+        "   ehac against hand up to t = {} s, largest deviation relative to the signal's peak (checked: at most {:.0e}): {}",
+        eha::AGREE_UNTIL,
+        eha::AGREE_TOL,
+        r.s("agreement.window")
     );
+    println!(
+        "   the same for ehac against itself at a tenfold tighter tolerance (what the tolerance determines): {}",
+        r.s("agreement.tolerance_window")
+    );
+    println!(
+        "   over the whole run (the limit cycle's phase is not determined, see bench/src/eha.rs): hand {}; ehac at the tighter tolerance {}",
+        r.s("trajectory_deviation"),
+        r.s("trajectory_deviation.tolerance")
+    );
+    println!("   final values at t = 0.5 s: {}", r.s("agreement"));
     println!("   {}", identical_text([("EHA".to_string(), r)]));
 }
 
