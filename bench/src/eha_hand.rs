@@ -197,6 +197,7 @@ impl P {
             rs_pe: 1.5,
             k_fw: 200.0,
             m_fw: 0.95,
+            // psi / Ld
             id_fw_max: 0.214 / 10e-3,
             pp_pe: 5.0,
             psi_pe: 0.214,
