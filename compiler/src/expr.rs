@@ -666,25 +666,26 @@ impl ExprPool {
     /// scratch space, cleared first: a caller differentiating many times passes
     /// the same map and allocates it once.
     pub fn diff(&mut self, root: ExprId, leaf: Node, memo: &mut HashMap<ExprId, ExprId>) -> ExprId {
-        memo.clear();
         let order = self.postorder_list(root);
+        self.diff_in_order(&order, leaf, memo)
+    }
+
+    /// [`ExprPool::diff`] of the last node of `order`, a postorder list of it: a
+    /// caller differentiating one root by many leaves walks it once. `memo` holds
+    /// only derivatives that are not the constant zero, so the nodes that do not
+    /// read `leaf`, most of a residual, cost a lookup of their operands and build
+    /// nothing.
+    pub fn diff_in_order(&mut self, order: &[ExprId], leaf: Node, memo: &mut HashMap<ExprId, ExprId>) -> ExprId {
+        memo.clear();
         let zero = self.constant(0.0);
         let one = self.constant(1.0);
-        for id in order {
-            if memo.contains_key(&id) {
-                continue;
-            }
-            let d = |memo: &HashMap<ExprId, ExprId>, e: ExprId| memo.get(&e).copied().unwrap_or(zero);
+        for &id in order {
             let node = self.node(id);
             let result = match node {
-                Node::Var(_) | Node::Der(_) => {
-                    if node == leaf {
-                        one
-                    } else {
-                        zero
-                    }
-                }
-                Node::Const(_)
+                Node::Var(_) | Node::Der(_) if node == leaf => one,
+                Node::Var(_)
+                | Node::Der(_)
+                | Node::Const(_)
                 | Node::Param(_)
                 | Node::Pre(_)
                 | Node::Time
@@ -692,12 +693,29 @@ impl ExprPool {
                 | Node::Cmp(..)
                 | Node::And(..)
                 | Node::Or(..)
-                | Node::Not(_) => zero,
-                _ => self.diff_node(node, id, |e| d(memo, e)),
+                | Node::Not(_) => continue,
+                _ if self.zero_preserving(node) && self.children(id).as_slice().iter().all(|e| !memo.contains_key(e)) => {
+                    continue
+                }
+                _ => self.diff_node(node, id, |e| memo.get(&e).copied().unwrap_or(zero)),
             };
-            memo.insert(id, result);
+            if result != zero {
+                memo.insert(id, result);
+            }
         }
-        memo.get(&root).copied().unwrap_or(zero)
+        order.last().and_then(|root| memo.get(root)).copied().unwrap_or(zero)
+    }
+
+    /// `true` if the chain rule gives `node` the constant zero whenever its operands'
+    /// derivatives are all zero. Not so for `a ^ b` and `atan2`, whose rules keep a
+    /// `0 / a` (NaN where `a` is 0), nor for a product with a constant that is not
+    /// finite (`0 * inf` is NaN).
+    fn zero_preserving(&self, node: Node) -> bool {
+        match node {
+            Node::Pow(..) | Node::F2(Func2::Atan2, ..) => false,
+            Node::Mul(a, b) => [a, b].iter().all(|&e| self.as_const(e).map_or(true, f64::is_finite)),
+            _ => true,
+        }
     }
 
     /// Total time derivative `d root / dt`: every variable `v` contributes
@@ -1129,5 +1147,57 @@ mod tests {
         assert_eq!(pool.node(difference), Node::Sub(b, a));
         let both = pool.sub(na, nb);
         assert_eq!(pool.node(both), Node::Sub(b, a));
+    }
+
+    /// Variables `x_k` at `values[k]`, no parameters or derivatives.
+    struct At(Vec<f64>);
+
+    impl EvalContext for At {
+        fn var(&self, v: VarId) -> f64 {
+            self.0[v.0 as usize]
+        }
+        fn der(&self, _: VarId) -> f64 {
+            f64::NAN
+        }
+        fn param(&self, _: ParamId) -> f64 {
+            f64::NAN
+        }
+        fn time(&self) -> f64 {
+            0.0
+        }
+        fn relation(&self, _: RelationId) -> bool {
+            false
+        }
+    }
+
+    #[test]
+    fn derivatives_skip_what_does_not_read_the_leaf_but_keep_its_nans() {
+        let mut pool = ExprPool::new();
+        let [x, y, z, w] = [0, 1, 2, 3].map(|k| pool.var(VarId(k)));
+        let leaf = Node::Var(VarId(0));
+        let mut memo = HashMap::default();
+        // d/dx (x y + sin z + w / z) is y itself: the other terms build nothing.
+        let xy = pool.mul(x, y);
+        let s = pool.f1(Func1::Sin, z);
+        let q = pool.div(w, z);
+        let t = pool.add(xy, s);
+        let f = pool.add(t, q);
+        let _ = (pool.constant(0.0), pool.constant(1.0));
+        let before = pool.len();
+        assert_eq!(pool.diff(f, leaf, &mut memo), y);
+        assert_eq!(pool.len(), before);
+        // d/dx (x + z^w) and d/dx (x + inf * y) are NaN where the chain rule of the
+        // other term reads 0 / z (z = 0) or 0 * inf, as they always were.
+        let at = At(vec![2.0, 3.0, 0.0, 1.5]);
+        let p = pool.pow(z, w);
+        let f = pool.add(x, p);
+        let d = pool.diff(f, leaf, &mut memo);
+        assert!(pool.eval(d, &at).is_nan());
+        assert_eq!(pool.eval(d, &At(vec![2.0, 3.0, 4.0, 1.5])), 1.0);
+        let inf = pool.constant(f64::INFINITY);
+        let g = pool.mul(inf, y);
+        let f = pool.add(x, g);
+        let d = pool.diff(f, leaf, &mut memo);
+        assert!(pool.eval(d, &at).is_nan());
     }
 }

@@ -245,13 +245,14 @@ fn jacobian_parts(pool: &mut ExprPool, residuals: &[ExprId], slots: &Slots) -> P
         // One memo for the derivatives of one residual: clearing it costs what
         // the residual is, where one for all would cost what the largest is.
         let mut memo = HashMap::default();
+        let order = pool.postorder_list(residual);
         let mut cells: Vec<(u32, Option<ExprId>, Option<ExprId>)> = Vec::new();
         for (v, is_der) in pool.variables(residual) {
             let Some((col, through_yp)) = slots.place(v, is_der) else {
                 continue;
             };
             let leaf = if is_der { Node::Der(v) } else { Node::Var(v) };
-            let d = pool.diff(residual, leaf, &mut memo);
+            let d = pool.diff_in_order(&order, leaf, &mut memo);
             if pool.as_const(d) == Some(0.0) {
                 continue;
             }
