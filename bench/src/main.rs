@@ -711,6 +711,11 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
             let text = chain::eham(chain::Kind::parse(&arg::<String>(args, 1)?)?, arg(args, 2)?);
             stages::run_text("chain.eham", &text, None, r)
         }
+        // The model text itself, for `ehac check` and `/usr/bin/time` by hand.
+        Some("chain-eham") => {
+            print!("{}", chain::eham(chain::Kind::parse(&arg::<String>(args, 1)?)?, arg(args, 2)?));
+            Ok(())
+        }
         Some("chain-time") => chain::time_child(chain::Kind::parse(&arg::<String>(args, 1)?)?, arg(args, 2)?, arg(args, 3)?, r),
         Some("chain-mem") => chain::mem_child(
             chain::Kind::parse(&arg::<String>(args, 1)?)?,
