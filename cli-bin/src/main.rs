@@ -62,6 +62,13 @@ enum Command {
         /// Absolute tolerance, scaled per variable by its `nominal` (default: tolerance x 0.01)
         #[arg(long)]
         atol: Option<f64>,
+        /// Integrator: ida (default), dopri5, erk:<TABLE>, esdirk, cvode-bdf, cvode-adams
+        #[arg(long)]
+        solver: Option<String>,
+        /// Fixed step of an explicit method, in seconds or with a unit (`100us`);
+        /// it must divide every sample clock's period
+        #[arg(long)]
+        step: Option<String>,
         /// Record only at these times: comma-separated (`0.1,0.4,2ms`), or a file of
         /// times separated by commas or lines
         #[arg(long, value_name = "T1,T2,...|FILE")]
@@ -217,6 +224,8 @@ fn run(command: Command) -> Result<(), Failure> {
             interval,
             tolerance,
             atol,
+            solver,
+            step,
             times,
             params,
             param_files,
@@ -267,6 +276,8 @@ fn run(command: Command) -> Result<(), Failure> {
                 interval: interval.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
                 tolerance,
                 atol,
+                solver: solver.as_deref().map(str::parse).transpose().map_err(Failure::Message)?,
+                step: step.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
                 times: times.as_deref().map(output_times).transpose().map_err(Failure::Message)?,
                 outputs: vars
                     .map(|v| v.split(',').map(|s| s.trim().to_string()).collect())

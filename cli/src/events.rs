@@ -6,10 +6,10 @@
 use ehac_compiler::lower::BranchTrigger;
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
-use ehac_solver::Ida;
 
-use crate::sim::{compare, solver_error, Recorder, System};
-use crate::{init, params};
+use crate::driver::Driver;
+use crate::params;
+use crate::sim::{compare, Recorder, System};
 
 /// More rounds than this at one instant means the model's events never settle.
 const MAX_EVENT_ITERATIONS: usize = 20;
@@ -94,6 +94,27 @@ impl Events {
         })
     }
 
+    /// Refuses a fixed step `h` that does not put every clock tick from `t0` on a
+    /// step boundary: a tick inside a step would cut it short and restart.
+    pub fn check_step(&self, model: &CompiledModel, h: f64, t0: f64) -> Result<(), Diagnostic> {
+        let whole = |v: f64| (v - v.round()).abs() <= 1e-9 * v.abs().max(1.0);
+        for (c, (&start, &period)) in self.clock_start.iter().zip(&self.clock_period).enumerate() {
+            if whole(period / h) && whole((start - t0) / h) {
+                continue;
+            }
+            let mut d = Diagnostic::error(
+                "E0719",
+                format!("the fixed step {h} s does not divide the sample clock (start {start} s, period {period} s)"),
+            )
+            .with_note("with a fixed step, every sample time must be a step boundary");
+            if let Some(b) = model.whens.iter().flatten().find(|b| b.trigger == BranchTrigger::Clock(c)) {
+                d = d.at(b.span, "this clock");
+            }
+            return Err(d.with_help(format!("choose a step of {period} s divided by a whole number")));
+        }
+        Ok(())
+    }
+
     fn tick_time(&self, c: usize, k: u64) -> f64 {
         self.clock_start[c] + k as f64 * self.clock_period[c]
     }
@@ -148,7 +169,7 @@ impl Events {
             .collect()
     }
 
-    pub fn evaluate_conditions(&mut self, ida: &Ida<System>, t: f64) -> Vec<bool> {
+    pub fn evaluate_conditions<'m>(&mut self, ida: &impl Driver<'m>, t: f64) -> Vec<bool> {
         let sys = ida.system();
         sys.model.conditions.eval(
             &sys.inputs(t, ida.y(), ida.yp()),
@@ -197,8 +218,8 @@ pub(crate) struct Moment<'a> {
 /// relations, fires `when` branches (clock ticks, conditions that became true),
 /// re-initializes, and repeats while relations or conditions keep changing; then
 /// records the state after (`record_after`).
-pub(crate) fn handle_event(
-    ida: &mut Ida<System>,
+pub(crate) fn handle_event<'m>(
+    ida: &mut impl Driver<'m>,
     rec: &mut Recorder,
     events: &mut Events,
     at: &Moment,
@@ -245,7 +266,7 @@ pub(crate) fn handle_event(
             zeno(model, events, k, at)?;
         }
         first = false;
-        init::after_event(ida, t, at.scale)?;
+        ida.after_event(t, at.scale)?;
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
         let settled = sys.relations_after(t, &y, &yp, &crossed, at.scale);
@@ -343,8 +364,8 @@ fn zeno(model: &CompiledModel, events: &mut Events, branch: usize, at: &Moment) 
 /// Runs the `when` branches that fire: for each `when`, the first branch whose clock
 /// ticks or whose condition has just become true; `reinit`s go into the solver's
 /// state. Returns the last condition branch that fired (its index over all `when`s).
-fn fire_branches(
-    ida: &mut Ida<System>,
+fn fire_branches<'m>(
+    ida: &mut impl Driver<'m>,
     events: &mut Events,
     now: &[bool],
     ticking: &[bool],
@@ -402,7 +423,7 @@ fn fire_branches(
         }
     }
     if acted {
-        ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
+        ida.reinit(t, &y, &yp)?;
     }
     Ok(condition_branch)
 }

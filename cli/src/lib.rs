@@ -13,11 +13,13 @@
 pub mod compare;
 pub mod csv;
 mod doc;
+mod driver;
 mod events;
 pub mod files;
 mod init;
 pub mod limits;
 mod loader;
+mod ode_form;
 pub mod mat;
 mod params;
 pub mod plot;
@@ -34,6 +36,7 @@ use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
 
 pub use ehac_compiler::dump;
 pub use ehac_solver::{LinearSolverKind, SolverStats};
+pub use driver::Solver;
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;
 pub use sim::{Native, SimOptions, SimResult, System, INTERRUPTED};

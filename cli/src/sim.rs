@@ -13,8 +13,9 @@ use ehac_dsl::Diagnostic;
 use ehac_jit::NativeTape;
 use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, SolverStats, Sparsity, StepOutcome};
 
+use crate::driver::{Driver, Solver};
 use crate::events::{handle_event, Events, Moment};
-use crate::{init, params};
+use crate::{driver, init, params};
 
 /// Settings of one run; `None` takes the model's `experiment` value.
 #[derive(Clone, Debug, Default)]
@@ -30,6 +31,11 @@ pub struct SimOptions {
     /// `interval`; rows before and after events are then not added.
     pub times: Option<Vec<f64>>,
     pub linear_solver: LinearSolverKind,
+    /// The integrator; `None` takes the experiment's, else IDA.
+    pub solver: Option<Solver>,
+    /// A fixed step for an explicit method; `None` takes the experiment's, else
+    /// the method adapts its step.
+    pub step: Option<f64>,
     /// Output name patterns (`*` matches any run of characters); empty: all outputs.
     pub outputs: Vec<String>,
     /// Set from elsewhere (a Ctrl-C handler) to stop the run; the rows recorded
@@ -99,6 +105,7 @@ impl SimResult {
 }
 
 /// Values the tapes read besides `t`, `y` and `y'`.
+#[derive(Clone)]
 pub(crate) struct State {
     pub p: Vec<f64>,
     pub relations: Vec<bool>,
@@ -443,22 +450,21 @@ pub(crate) struct Recorder<'m> {
 
 impl Recorder<'_> {
     /// Records the solver's current state at `t`.
-    pub fn record(&mut self, ida: &Ida<System>, t: f64) -> Result<(), Diagnostic> {
+    pub fn record<'m>(&mut self, ida: &impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
         let inp = ida.system().inputs(t, ida.y(), ida.yp());
         self.tape.eval(&inp, &mut self.regs, &mut self.values);
         self.push(ida, t)
     }
 
     /// Records the solution at `t` inside the last step, interpolated by IDA.
-    fn record_between(&mut self, ida: &mut Ida<System>, t: f64) -> Result<(), Diagnostic> {
-        ida.solution_at(t, &mut self.y, &mut self.yp)
-            .map_err(|e| solver_error(self.model, e))?;
+    fn record_between<'m>(&mut self, ida: &mut impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
+        ida.solution_at(t, &mut self.y, &mut self.yp)?;
         let inp = ida.system().inputs(t, &self.y, &self.yp);
         self.tape.eval(&inp, &mut self.regs, &mut self.values);
         self.push(ida, t)
     }
 
-    fn push(&mut self, ida: &Ida<System>, t: f64) -> Result<(), Diagnostic> {
+    fn push<'m>(&mut self, ida: &impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
         if let Some(k) = self.values.iter().position(|v| !v.is_finite()) {
             let output = &self.model.outputs[self.selected[k]];
             return Err(not_a_number(ida, &output.name, self.values[k], t, Some(output.span)));
@@ -471,7 +477,7 @@ impl Recorder<'_> {
 
 /// A variable that is NaN or infinite at `t`, with the equations whose residual
 /// is not finite there either, else where it is `declared`.
-fn not_a_number(ida: &Ida<System>, name: &str, value: f64, t: f64, declared: Option<ehac_dsl::Span>) -> Diagnostic {
+fn not_a_number<'m>(ida: &impl Driver<'m>, name: &str, value: f64, t: f64, declared: Option<ehac_dsl::Span>) -> Diagnostic {
     let model = ida.system().model;
     let mut d = Diagnostic::error("E0714", format!("`{name}` is {value} at t = {t} s"));
     let mut residual = vec![0.0; model.size()];
@@ -541,6 +547,8 @@ struct Settings {
     rtol: f64,
     atol: f64,
     linear_solver: LinearSolverKind,
+    solver: Solver,
+    step: Option<f64>,
     grid: Grid,
 }
 
@@ -559,6 +567,13 @@ impl Settings {
             )
             .with_help("stop must be after start, and interval and tolerances positive"));
         }
+        let solver = options.solver.clone().unwrap_or(Solver::Ida);
+        if let Some(h) = options.step {
+            if !(h > 0.0 && h.is_finite()) || !matches!(solver, Solver::Explicit(_)) {
+                return Err(Diagnostic::error("E0701", format!("bad fixed step {h} s for solver `{solver}`"))
+                    .with_help("a fixed step is a positive time, for an explicit method: dopri5 or erk:<TABLE>"));
+            }
+        }
         if let Some(times) = &options.times {
             let ordered = times.windows(2).all(|w| w[0] < w[1]);
             let inside = times.iter().all(|&t| t >= t0 && t <= t_end);
@@ -573,6 +588,8 @@ impl Settings {
             rtol,
             atol,
             linear_solver: options.linear_solver,
+            solver,
+            step: options.step,
             grid: Grid {
                 t0,
                 t_end,
@@ -698,6 +715,9 @@ fn run(
     let (t0, t_end) = (settings.t0, settings.t_end);
     let scale = t_end - t0;
     let mut events = Events::new(model, p, t0)?;
+    if let Some(h) = settings.step {
+        events.check_step(model, h, t0)?;
+    }
     let mut sys = System::new(model, native, p.to_vec());
     let (y0, yp0) = init::initial_guess(&mut sys, t0, scale)?;
     let ida_options = IdaOptions {
@@ -708,14 +728,28 @@ fn run(
         ..IdaOptions::default()
     };
     let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
-    let result = integrate(&mut ida, &mut events, settings, interrupt, rec);
-    *stats = ida.stats();
+    // Every solver starts from IDA's consistent initialization.
+    init::consistent(&mut ida, t0, scale)?;
+    let result = match settings.solver.ode_method(settings.step, settings.linear_solver) {
+        None => {
+            let result = integrate(&mut ida, &mut events, settings, interrupt, rec);
+            *stats = ida.stats();
+            result
+        }
+        Some(method) => {
+            let mut ode = driver::ode_driver(&ida, native, p, method, &ida_options, scale)?;
+            drop(ida);
+            let result = integrate(&mut ode, &mut events, settings, interrupt, rec);
+            *stats = ode.stats();
+            result
+        }
+    };
     *event_count = events.count;
     result
 }
 
-fn integrate(
-    ida: &mut Ida<System>,
+fn integrate<'m>(
+    ida: &mut impl Driver<'m>,
     events: &mut Events,
     settings: &mut Settings,
     interrupt: Option<&AtomicBool>,
@@ -725,7 +759,6 @@ fn integrate(
     let (t0, t_end) = (settings.t0, settings.t_end);
     let scale = t_end - t0;
     let grid = &mut settings.grid;
-    init::consistent(ida, t0, scale)?;
     events.conditions = events.evaluate_conditions(ida, t0);
     let event_rows = grid.event_rows();
     // Clocks that tick at the start act before the first output, like an initial event.
@@ -751,8 +784,8 @@ fn integrate(
         // The next time event, or the stop time, is always armed as IDA's stop
         // time, so the integrator never steps past it.
         let stop = events.next_time_event(ida.system(), ida.t()).map_or(t_end, |te| te.min(t_end));
-        ida.set_stop_time(stop).map_err(|e| solver_error(model, e))?;
-        let outcome = ida.step_one(t_end).map_err(|e| solver_error(model, e))?;
+        ida.set_stop_time(stop)?;
+        let outcome = ida.step_one(t_end)?;
         let (t, event) = match outcome {
             StepOutcome::Reached { t } => (t, None),
             StepOutcome::StopTime { t } => {
@@ -766,7 +799,7 @@ fn integrate(
                     // zero it was sitting on): restart, so IDA does not find the
                     // same zero again right after it.
                     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-                    ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
+                    ida.reinit(t, &y, &yp)?;
                 }
                 (t, event)
             }
@@ -822,8 +855,8 @@ fn integrate(
 
 /// Records every output time up to the solver's time `t` (through it when
 /// `inclusive`, short of it otherwise) from the last step; whether any was.
-fn record_through(
-    ida: &mut Ida<System>,
+fn record_through<'m>(
+    ida: &mut impl Driver<'m>,
     rec: &mut Recorder,
     grid: &mut Grid,
     t: f64,

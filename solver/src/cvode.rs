@@ -12,6 +12,7 @@ use crate::{Multistep, SolverStats};
 pub(crate) static BACKEND: Backend = Backend {
     name: "CVODE",
     evolve,
+    get_dky: sys::CVodeGetDky,
     reinit,
     read_stats,
     ss_tolerances: sys::CVodeSStolerances,
@@ -51,8 +52,8 @@ pub(crate) unsafe fn create(ctx: sys::SUNContext, y0: sys::N_Vector, t0: f64, fa
     mem
 }
 
-unsafe fn evolve(mem: Mem, tout: f64, y: sys::N_Vector, t: *mut f64) -> c_int {
-    sys::CVode(mem, tout, y, t, sys::CV_NORMAL)
+unsafe fn evolve(mem: Mem, tout: f64, y: sys::N_Vector, t: *mut f64, mode: c_int) -> c_int {
+    sys::CVode(mem, tout, y, t, mode)
 }
 
 unsafe fn reinit(mem: Mem, _rhs: Rhs, t: f64, y: sys::N_Vector) -> c_int {

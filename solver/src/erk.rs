@@ -8,7 +8,7 @@ use std::ffi::{c_char, c_int, c_long, c_void};
 use sundials_sys as sys;
 
 use crate::ffi::{self, counter};
-use crate::ode::{Backend, ErrHandlerFn, Mem, Rhs, RhsFn, RootFn, ARK_NORMAL};
+use crate::ode::{Backend, ErrHandlerFn, Mem, Rhs, RhsFn, RootFn};
 use crate::{SolverError, SolverStats};
 
 /// ARKODE's explicit tables, by their SUNDIALS names without the `ARKODE_` prefix;
@@ -52,6 +52,7 @@ extern "C" {
     fn ERKStepSetStopTime(mem: Mem, t: f64) -> c_int;
     fn ERKStepRootInit(mem: Mem, count: c_int, g: RootFn) -> c_int;
     fn ERKStepEvolve(mem: Mem, tout: f64, y: sys::N_Vector, t: *mut f64, task: c_int) -> c_int;
+    fn ERKStepGetDky(mem: Mem, t: f64, k: c_int, dky: sys::N_Vector) -> c_int;
     fn ERKStepGetRootInfo(mem: Mem, roots: *mut c_int) -> c_int;
     fn ERKStepGetNumSteps(mem: Mem, value: *mut c_long) -> c_int;
     fn ERKStepGetNumRhsEvals(mem: Mem, value: *mut c_long) -> c_int;
@@ -67,6 +68,7 @@ extern "C" {
 pub(crate) static BACKEND: Backend = Backend {
     name: "ERKStep",
     evolve,
+    get_dky: ERKStepGetDky,
     reinit,
     read_stats,
     ss_tolerances: ERKStepSStolerances,
@@ -109,8 +111,8 @@ pub(crate) unsafe fn set_fixed_step(mem: Mem, h: f64) -> c_int {
     ERKStepSetFixedStep(mem, h)
 }
 
-unsafe fn evolve(mem: Mem, tout: f64, y: sys::N_Vector, t: *mut f64) -> c_int {
-    ERKStepEvolve(mem, tout, y, t, ARK_NORMAL)
+unsafe fn evolve(mem: Mem, tout: f64, y: sys::N_Vector, t: *mut f64, mode: c_int) -> c_int {
+    ERKStepEvolve(mem, tout, y, t, mode)
 }
 
 unsafe fn reinit(mem: Mem, rhs: Rhs, t: f64, y: sys::N_Vector) -> c_int {

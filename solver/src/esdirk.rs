@@ -8,7 +8,7 @@ use std::ffi::{c_char, c_int, c_long, c_void};
 use sundials_sys as sys;
 
 use crate::ffi::{self, counter};
-use crate::ode::{Backend, ErrHandlerFn, JacFn, LinearApi, Mem, Rhs, RhsFn, RootFn, ARK_NORMAL};
+use crate::ode::{Backend, ErrHandlerFn, JacFn, LinearApi, Mem, Rhs, RhsFn, RootFn};
 use crate::{SolverError, SolverStats};
 
 /// ARKODE's diagonally implicit tables, by their SUNDIALS names without the `ARKODE_`
@@ -60,6 +60,7 @@ extern "C" {
     fn ARKStepSetLinearSolver(mem: Mem, ls: sys::SUNLinearSolver, a: sys::SUNMatrix) -> c_int;
     fn ARKStepSetJacFn(mem: Mem, jac: JacFn) -> c_int;
     fn ARKStepEvolve(mem: Mem, tout: f64, y: sys::N_Vector, t: *mut f64, task: c_int) -> c_int;
+    fn ARKStepGetDky(mem: Mem, t: f64, k: c_int, dky: sys::N_Vector) -> c_int;
     fn ARKStepGetRootInfo(mem: Mem, roots: *mut c_int) -> c_int;
     fn ARKStepGetNumSteps(mem: Mem, value: *mut c_long) -> c_int;
     fn ARKStepGetNumRhsEvals(mem: Mem, fe: *mut c_long, fi: *mut c_long) -> c_int;
@@ -80,6 +81,7 @@ extern "C" {
 pub(crate) static BACKEND: Backend = Backend {
     name: "ARKStep",
     evolve,
+    get_dky: ARKStepGetDky,
     reinit,
     read_stats,
     ss_tolerances: ARKStepSStolerances,
@@ -132,8 +134,8 @@ pub(crate) unsafe fn refactor_every_step(mem: Mem) -> c_int {
     ARKStepSetLSetupFrequency(mem, 1)
 }
 
-unsafe fn evolve(mem: Mem, tout: f64, y: sys::N_Vector, t: *mut f64) -> c_int {
-    ARKStepEvolve(mem, tout, y, t, ARK_NORMAL)
+unsafe fn evolve(mem: Mem, tout: f64, y: sys::N_Vector, t: *mut f64, mode: c_int) -> c_int {
+    ARKStepEvolve(mem, tout, y, t, mode)
 }
 
 unsafe fn reinit(mem: Mem, rhs: Rhs, t: f64, y: sys::N_Vector) -> c_int {

@@ -24,15 +24,20 @@ pub(crate) type ErrHandlerFn = sys::CVErrHandlerFn;
 
 pub(crate) type Mem = *mut c_void;
 
-/// `ARK_NORMAL` of `arkode.h`: evolve to the output time and interpolate there.
+/// `ARK_NORMAL` of `arkode.h` (CVODE's `CV_NORMAL` has the same value): evolve to
+/// the output time and interpolate there.
 pub(crate) const ARK_NORMAL: c_int = 1;
+/// `ARK_ONE_STEP` (CVODE's `CV_ONE_STEP`): take one internal step and return.
+pub(crate) const ARK_ONE_STEP: c_int = 2;
 
 /// The C functions of one integrator package that the shared core calls.
 pub(crate) struct Backend {
     /// The package's name in errors: `ERKStep`, `ARKStep` or `CVODE`.
     pub(crate) name: &'static str,
-    /// One `*Evolve`/`CVode` call in normal mode.
-    pub(crate) evolve: unsafe fn(Mem, f64, sys::N_Vector, *mut f64) -> c_int,
+    /// One `*Evolve`/`CVode` call in the given mode ([`ARK_NORMAL`], [`ARK_ONE_STEP`]).
+    pub(crate) evolve: unsafe fn(Mem, f64, sys::N_Vector, *mut f64, c_int) -> c_int,
+    /// `*GetDky`: the `k`-th derivative of the interpolant at a time in the last step.
+    pub(crate) get_dky: unsafe extern "C" fn(Mem, f64, c_int, sys::N_Vector) -> c_int,
     /// Restart at `(t, y)`, keeping every setting; the packages ask for the rhs again.
     pub(crate) reinit: unsafe fn(Mem, Rhs, f64, sys::N_Vector) -> c_int,
     pub(crate) read_stats: unsafe fn(Mem) -> SolverStats,
@@ -401,10 +406,38 @@ impl<S: OdeSystem> OdeSolver<S> {
 
     /// Integrates towards `tout`, stopping early at a root or at the stop time.
     pub fn step_to(&mut self, tout: f64) -> Result<StepOutcome, SolverError> {
+        self.solve(tout, ARK_NORMAL)
+    }
+
+    /// Takes one internal step towards `tout`, ending early at a root or the stop
+    /// time; [`StepOutcome::Reached`] carries the time reached, and
+    /// [`OdeSolver::solution_at`] interpolates within the step.
+    pub fn step_one(&mut self, tout: f64) -> Result<StepOutcome, SolverError> {
+        self.solve(tout, ARK_ONE_STEP)
+    }
+
+    /// The solution at `t` within the last step, from the method's interpolant.
+    pub fn solution_at(&mut self, t: f64, y: &mut [f64]) -> Result<(), SolverError> {
+        check_len("y", y, self.n)?;
+        self.shared_mut().begin_call();
+        // SAFETY: the clone has the layout of `y` and is destroyed before return.
+        let flag = unsafe {
+            let v = non_null(sys::N_VClone(self.y), "an output vector")?;
+            let flag = (self.backend.get_dky)(self.mem, t, 0, v);
+            if flag >= 0 {
+                y.copy_from_slice(values(v, self.n));
+            }
+            sys::N_VDestroy(v);
+            flag
+        };
+        self.check("GetDky", flag)
+    }
+
+    fn solve(&mut self, tout: f64, mode: c_int) -> Result<StepOutcome, SolverError> {
         self.shared_mut().begin_call();
         let mut t = self.t;
         // SAFETY: `mem` and `y` are live and sized as the solver was set up.
-        let flag = unsafe { (self.backend.evolve)(self.mem, tout, self.y, &mut t) };
+        let flag = unsafe { (self.backend.evolve)(self.mem, tout, self.y, &mut t, mode) };
         self.t = t;
         // SAFETY: `mem` is a live solver memory.
         self.segment = unsafe { (self.backend.read_stats)(self.mem) };
