@@ -797,7 +797,11 @@ fn integrate<'m>(
                 if event.is_none() {
                     // The crossing confirms a value the relation already took (a
                     // zero it was sitting on): restart, so IDA does not find the
-                    // same zero again right after it.
+                    // same zero again right after it. The output times inside the
+                    // step are recorded first, since a restart forgets the step.
+                    if record_through(ida, rec, grid, t, true)? {
+                        steps_since_output = 0;
+                    }
                     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
                     ida.reinit(t, &y, &yp)?;
                 }
