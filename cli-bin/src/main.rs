@@ -276,9 +276,17 @@ fn run(command: Command) -> Result<(), Failure> {
                 interval: interval.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
                 tolerance,
                 atol,
-                solver: solver.as_deref().map(str::parse).transpose().map_err(Failure::Message)?,
+                solver: solver
+                    .as_deref()
+                    .map(str::parse)
+                    .transpose()
+                    .map_err(Failure::Message)?,
                 step: step.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
-                times: times.as_deref().map(output_times).transpose().map_err(Failure::Message)?,
+                times: times
+                    .as_deref()
+                    .map(output_times)
+                    .transpose()
+                    .map_err(Failure::Message)?,
                 outputs: vars
                     .map(|v| v.split(',').map(|s| s.trim().to_string()).collect())
                     .unwrap_or_default(),
@@ -313,6 +321,10 @@ fn run(command: Command) -> Result<(), Failure> {
             let model = Model::compile_file(&source.file, &options(&source))?;
             eprint!("{}", model.warnings());
             emit(&ehac::dump::summary(model.compiled()));
+            match model.solvers() {
+                Ok(()) => emit("solvers: ida (default), dopri5, erk:<TABLE>, esdirk, cvode-bdf, cvode-adams\n"),
+                Err(why) => emit(&format!("solvers: ida only ({why})\n")),
+            }
             Ok(())
         }
         Command::Doc { filter, libraries } => {

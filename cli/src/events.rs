@@ -107,7 +107,12 @@ impl Events {
                 format!("the fixed step {h} s does not divide the sample clock (start {start} s, period {period} s)"),
             )
             .with_note("with a fixed step, every sample time must be a step boundary");
-            if let Some(b) = model.whens.iter().flatten().find(|b| b.trigger == BranchTrigger::Clock(c)) {
+            if let Some(b) = model
+                .whens
+                .iter()
+                .flatten()
+                .find(|b| b.trigger == BranchTrigger::Clock(c))
+            {
                 d = d.at(b.span, "this clock");
             }
             return Err(d.with_help(format!("choose a step of {period} s divided by a whole number")));
@@ -405,7 +410,12 @@ fn fire_branches<'m>(
                 .assigns
                 .iter()
                 .map(|&slot| model.discrete[slot as usize].0.clone())
-                .chain(branch.reinits.iter().map(|&(col, _)| model.column_names[col as usize].clone()));
+                .chain(
+                    branch
+                        .reinits
+                        .iter()
+                        .map(|&(col, _)| model.column_names[col as usize].clone()),
+                );
             if let Some((value, name)) = out.iter().zip(names).find(|(v, _)| !v.is_finite()) {
                 return Err(Diagnostic::error(
                     "E0713",

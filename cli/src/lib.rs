@@ -19,8 +19,8 @@ pub mod files;
 mod init;
 pub mod limits;
 mod loader;
-mod ode_form;
 pub mod mat;
+mod ode_form;
 mod params;
 pub mod plot;
 pub mod render;
@@ -34,9 +34,9 @@ use std::sync::Arc;
 use ehac_compiler::CompiledModel;
 use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
 
+pub use driver::Solver;
 pub use ehac_compiler::dump;
 pub use ehac_solver::{LinearSolverKind, SolverStats};
-pub use driver::Solver;
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;
 pub use sim::{Native, SimOptions, SimResult, System, INTERRUPTED};
@@ -248,6 +248,12 @@ impl Model {
     pub fn parameter(&self, name: &str) -> Option<f64> {
         let i = self.compiled.param_index(name)?;
         Some(self.parameter_values()[i.0 as usize])
+    }
+
+    /// The solvers this model runs with: IDA always, the ODE solvers when the model
+    /// has an ODE form; the reason when it has not.
+    pub fn solvers(&self) -> Result<(), String> {
+        ode_form::admits(&self.compiled).map_err(|d| d.message)
     }
 
     /// Runs one simulation. A run that stops early returns the error with the rows

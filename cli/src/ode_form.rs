@@ -64,24 +64,7 @@ impl<'m> OdeForm<'m> {
     pub fn new(sys: System<'m>, rtol: f64, atol: &[f64], resolution: f64) -> Result<Self, Diagnostic> {
         let model = sys.model;
         let n = model.size();
-        let diagonal = matrix_is_diagonal(model);
-        if !diagonal && n > DENSE_MAX {
-            return Err(Diagnostic::error(
-                "E0718",
-                format!("the ODE form solves its {n} unknowns with a dense factorization, at most {DENSE_MAX}"),
-            )
-            .with_help("run this model with `--solver ida`"));
-        }
-        if let Some(unmatched) = structurally_singular(model) {
-            return Err(Diagnostic::error(
-                "E0718",
-                format!(
-                    "this model has only a DAE form: its equations cannot be solved for the derivatives and algebraic variables (nothing determines `{}`)",
-                    describe(model, unmatched)
-                ),
-            )
-            .with_help("run this model with `--solver ida`"));
-        }
+        admits(model)?;
         let tolerance = (0..n)
             .map(|c| {
                 let a = atol[c] * NEWTON_TOLERANCE;
@@ -100,7 +83,7 @@ impl<'m> OdeForm<'m> {
             solved: None,
             tolerance,
             rtol: rtol * NEWTON_TOLERANCE,
-            diagonal,
+            diagonal: matrix_is_diagonal(model),
             factor: None,
             residual: vec![0.0; n],
             jac0: vec![0.0; nnz],
@@ -147,7 +130,9 @@ impl<'m> OdeForm<'m> {
             converged = self.iterate(t)?;
         }
         if !converged {
-            return Err(format!("Newton's method on the equations did not converge at t = {t:.6e} s"));
+            return Err(format!(
+                "Newton's method on the equations did not converge at t = {t:.6e} s"
+            ));
         }
         self.solved = Some((t, x.to_vec()));
         Ok(())
@@ -179,7 +164,11 @@ impl<'m> OdeForm<'m> {
             }
             let mut norm: f64 = 0.0;
             for (c, &step) in dz.iter().enumerate() {
-                let z = if model.differential[c] { &mut self.yp[c] } else { &mut self.y[c] };
+                let z = if model.differential[c] {
+                    &mut self.yp[c]
+                } else {
+                    &mut self.y[c]
+                };
                 *z += step;
                 norm = norm.max(step.abs() / (self.tolerance[c] + self.rtol * z.abs()));
             }
@@ -278,6 +267,35 @@ impl OdeSystem for OdeForm<'_> {
             }
         }
     }
+}
+
+/// Whether the model has an ODE form the ODE solvers can run, or why not.
+pub fn admits(model: &CompiledModel) -> Result<(), Diagnostic> {
+    let n = model.size();
+    if !model.differential.contains(&true) {
+        return Err(
+            Diagnostic::error("E0718", "this model has no states for an ODE solver to integrate")
+                .with_help("run this model with `--solver ida`"),
+        );
+    }
+    if !matrix_is_diagonal(model) && n > DENSE_MAX {
+        return Err(Diagnostic::error(
+            "E0718",
+            format!("the ODE form solves its {n} unknowns with a dense factorization, at most {DENSE_MAX}"),
+        )
+        .with_help("run this model with `--solver ida`"));
+    }
+    if let Some(unmatched) = structurally_singular(model) {
+        return Err(Diagnostic::error(
+                "E0718",
+                format!(
+                    "this model has only a DAE form: its equations cannot be solved for the derivatives and algebraic variables (nothing determines `{}`)",
+                    describe(model, unmatched)
+                ),
+            )
+            .with_help("run this model with `--solver ida`"));
+    }
+    Ok(())
 }
 
 /// The name of an unknown of the solve: `der(x)` for a state, else the variable.

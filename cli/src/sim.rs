@@ -325,14 +325,7 @@ impl<'m> System<'m> {
     ///   clutch breaking loose at zero acceleration), it keeps its value, which
     ///   the event iteration changes only where the other value moves it away;
     /// - any other relation has the sign of its function.
-    pub(crate) fn relations_after(
-        &mut self,
-        t: f64,
-        y: &[f64],
-        yp: &[f64],
-        crossed: &[bool],
-        span: f64,
-    ) -> Vec<bool> {
+    pub(crate) fn relations_after(&mut self, t: f64, y: &[f64], yp: &[f64], crossed: &[bool], span: f64) -> Vec<bool> {
         let g0 = self.roots.eval(&self.state.inputs(t, y, yp)).to_vec();
         let dt = (STEP_OFF * resolution(span)).max(1e-9 * t.abs());
         let ahead: Vec<f64> = y.iter().zip(yp).map(|(a, b)| a + dt * b).collect();
@@ -477,7 +470,13 @@ impl Recorder<'_> {
 
 /// A variable that is NaN or infinite at `t`, with the equations whose residual
 /// is not finite there either, else where it is `declared`.
-fn not_a_number<'m>(ida: &impl Driver<'m>, name: &str, value: f64, t: f64, declared: Option<ehac_dsl::Span>) -> Diagnostic {
+fn not_a_number<'m>(
+    ida: &impl Driver<'m>,
+    name: &str,
+    value: f64,
+    t: f64,
+    declared: Option<ehac_dsl::Span>,
+) -> Diagnostic {
     let model = ida.system().model;
     let mut d = Diagnostic::error("E0714", format!("`{name}` is {value} at t = {t} s"));
     let mut residual = vec![0.0; model.size()];
@@ -567,19 +566,33 @@ impl Settings {
             )
             .with_help("stop must be after start, and interval and tolerances positive"));
         }
-        let solver = options.solver.clone().unwrap_or(Solver::Ida);
-        if let Some(h) = options.step {
+        let solver = match (&options.solver, &exp.solver) {
+            (Some(solver), _) => solver.clone(),
+            (None, Some((name, span))) => name
+                .parse()
+                .map_err(|why: String| Diagnostic::error("E0701", why).at(*span, "in the experiment"))?,
+            (None, None) => Solver::Ida,
+        };
+        // The experiment's step goes with an explicit method only, so that another
+        // solver chosen on the command line runs without it.
+        let step = options
+            .step
+            .or(exp.step.filter(|_| matches!(solver, Solver::Explicit(_))));
+        if let Some(h) = step {
             if !(h > 0.0 && h.is_finite()) || !matches!(solver, Solver::Explicit(_)) {
-                return Err(Diagnostic::error("E0701", format!("bad fixed step {h} s for solver `{solver}`"))
-                    .with_help("a fixed step is a positive time, for an explicit method: dopri5 or erk:<TABLE>"));
+                return Err(
+                    Diagnostic::error("E0701", format!("bad fixed step {h} s for solver `{solver}`"))
+                        .with_help("a fixed step is a positive time, for an explicit method: dopri5 or erk:<TABLE>"),
+                );
             }
         }
         if let Some(times) = &options.times {
             let ordered = times.windows(2).all(|w| w[0] < w[1]);
             let inside = times.iter().all(|&t| t >= t0 && t <= t_end);
             if times.is_empty() || !ordered || !inside {
-                return Err(Diagnostic::error("E0701", "bad output times")
-                    .with_help(format!("give ascending times between the start ({t0} s) and the stop ({t_end} s)")));
+                return Err(Diagnostic::error("E0701", "bad output times").with_help(format!(
+                    "give ascending times between the start ({t0} s) and the stop ({t_end} s)"
+                )));
             }
         }
         Ok(Settings {
@@ -589,7 +602,7 @@ impl Settings {
             atol,
             linear_solver: options.linear_solver,
             solver,
-            step: options.step,
+            step,
             grid: Grid {
                 t0,
                 t_end,
@@ -779,11 +792,16 @@ fn integrate<'m>(
     let mut last_event: Option<f64> = None;
     loop {
         if interrupt.is_some_and(|flag| flag.load(Ordering::Relaxed)) {
-            return Err(Diagnostic::error(INTERRUPTED, format!("interrupted at t = {} s", ida.t())));
+            return Err(Diagnostic::error(
+                INTERRUPTED,
+                format!("interrupted at t = {} s", ida.t()),
+            ));
         }
         // The next time event, or the stop time, is always armed as IDA's stop
         // time, so the integrator never steps past it.
-        let stop = events.next_time_event(ida.system(), ida.t()).map_or(t_end, |te| te.min(t_end));
+        let stop = events
+            .next_time_event(ida.system(), ida.t())
+            .map_or(t_end, |te| te.min(t_end));
         ida.set_stop_time(stop)?;
         let outcome = ida.step_one(t_end)?;
         let (t, event) = match outcome {

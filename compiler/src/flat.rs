@@ -108,6 +108,12 @@ pub struct Experiment {
     pub atol: Option<f64>,
     /// Output interval; `None` lets the run choose (stop - start) / 500.
     pub interval: Option<f64>,
+    /// The integrator by its `--solver` name (`solver = cvode_bdf` reads
+    /// `cvode-bdf`, `erk_VERNER_8_5_6` reads `erk:VERNER_8_5_6`), checked by the
+    /// run, which knows the solvers; `None` is IDA.
+    pub solver: Option<(String, Span)>,
+    /// A fixed step for an explicit method.
+    pub step: Option<f64>,
 }
 
 impl Default for Experiment {
@@ -118,6 +124,8 @@ impl Default for Experiment {
             tolerance: 1e-6,
             atol: None,
             interval: None,
+            solver: None,
+            step: None,
         }
     }
 }

@@ -886,7 +886,10 @@ impl<'a> Flattener<'a> {
         let all: Vec<PendingMod<'a>> = local.chain(outer.collect::<Vec<_>>().into_iter().rev()).collect();
         for m in all {
             if m.rest() != 1 {
-                self.attribute_error(&m, "expected an attribute: `start`, `fixed`, `nominal` or `stateSelect`");
+                self.attribute_error(
+                    &m,
+                    "expected an attribute: `start`, `fixed`, `nominal` or `stateSelect`",
+                );
                 continue;
             }
             match m.head() {
@@ -919,8 +922,11 @@ impl<'a> Flattener<'a> {
         match choice {
             Some(choice) => self.vars[var.0 as usize].state_select = choice,
             None => self.diags.push(
-                Diagnostic::error("E0230", "`stateSelect` must be `never`, `avoid`, `default`, `prefer` or `always`")
-                    .at(value.span, "not a state selection"),
+                Diagnostic::error(
+                    "E0230",
+                    "`stateSelect` must be `never`, `avoid`, `default`, `prefer` or `always`",
+                )
+                .at(value.span, "not a state selection"),
             ),
         }
     }
@@ -1984,6 +1990,23 @@ impl<'a> Flattener<'a> {
         let Some(section) = &decl.experiment else { return exp };
         let seconds = units::parse_unit("s").map(|u| u.dim).unwrap_or(Dim::NONE);
         for s in &section.settings {
+            if s.name.name == "solver" {
+                match &s.value.kind {
+                    ExprKind::Path(path) if path.parts.len() == 1 => {
+                        let name = &path.parts[0].name;
+                        let name = match name.strip_prefix("erk_") {
+                            Some(table) => format!("erk:{table}"),
+                            None => name.replace('_', "-"),
+                        };
+                        exp.solver = Some((name, s.value.span));
+                    }
+                    _ => self.report(
+                        Diagnostic::error("E0218", "the solver is a name, e.g. `solver = dopri5`")
+                            .at(s.value.span, "not a solver name"),
+                    ),
+                }
+                continue;
+            }
             let Some((value, ty)) = self.lower(
                 top,
                 &s.value,
@@ -2022,10 +2045,11 @@ impl<'a> Flattener<'a> {
                 "tolerance" => exp.tolerance = v,
                 "atol" => exp.atol = Some(v),
                 "interval" => exp.interval = Some(v),
+                "step" => exp.step = Some(v),
                 other => self.report(
                     Diagnostic::error("E0218", format!("unknown experiment setting `{other}`"))
                         .at(s.name.span, "unknown")
-                        .with_help("the settings are start, stop, tolerance, atol and interval"),
+                        .with_help("the settings are start, stop, tolerance, atol, interval, solver and step"),
                 ),
             }
         }

@@ -4,7 +4,7 @@
 //! a fixed step of Dormand–Prince, and the fixed steps and models it refuses.
 
 use ehac::{SimOptions, SimResult, Solver};
-use ehac_tests::{compile, compile_error, max_error, simulate_with};
+use ehac_tests::{compile, max_error, simulate_with};
 
 /// The ODE solvers, adaptive, each run at the model's tolerance.
 const SOLVERS: [&str; 5] = ["dopri5", "erk:VERNER_8_5_6", "esdirk", "cvode-bdf", "cvode-adams"];
@@ -32,14 +32,24 @@ end
 "#;
 
 fn check_rc(result: &SimResult, what: &str, bound: f64) {
-    let exact = |t: f64| if t < 1e-3 { 0.0 } else { 5.0 * (1.0 - (-(t - 1e-3) / 1e-3).exp()) };
+    let exact = |t: f64| {
+        if t < 1e-3 {
+            0.0
+        } else {
+            5.0 * (1.0 - (-(t - 1e-3) / 1e-3).exp())
+        }
+    };
     let (err, at) = max_error(result, "c.v", 5.0, exact);
     assert!(err < bound, "{what}: capacitor voltage off by {err:e} at t = {at}");
     // The algebraic current jumps to V/R at the step; both sides are recorded.
     let i = result.column("r.i").unwrap_or_default();
     let k = result.time.iter().position(|&t| t == 1e-3).expect("a row at the step");
     assert!(i[k].abs() < 1e-12, "{what}: current before the step is {}", i[k]);
-    assert!((i[k + 1] - 5e-3).abs() < 1e-9, "{what}: current after the step is {}", i[k + 1]);
+    assert!(
+        (i[k + 1] - 5e-3).abs() < 1e-9,
+        "{what}: current after the step is {}",
+        i[k + 1]
+    );
     assert_eq!(result.events, 1, "{what}");
 }
 
@@ -87,7 +97,10 @@ fn every_solver_follows_the_underdamped_oscillation() {
     for solver in SOLVERS {
         let result = simulate_with(&model, &with(solver));
         let (err, at) = max_error(&result, "mass.s", x0, |t| 1.6 + x(t));
-        assert!(err < 1e-5, "{solver}: position off by {err:e} of the amplitude at t = {at}");
+        assert!(
+            err < 1e-5,
+            "{solver}: position off by {err:e} of the amplitude at t = {at}"
+        );
         let (err, at) = max_error(&result, "damper.f", d * omega * x0, |t| d * v(t));
         assert!(err < 1e-5, "{solver}: damper force off by {err:e} at t = {at}");
     }
@@ -128,13 +141,22 @@ fn every_solver_finds_the_bounces_at_the_analytical_times() {
     for solver in SOLVERS.into_iter().filter(|&s| s != "cvode-adams") {
         let result = simulate_with(&model, &with(solver));
         let seen: Vec<f64> = result.time.windows(2).filter(|w| w[0] == w[1]).map(|w| w[0]).collect();
-        assert_eq!(seen.len(), expected.len(), "{solver}: bounces at {seen:?}, expected {expected:?}");
+        assert_eq!(
+            seen.len(),
+            expected.len(),
+            "{solver}: bounces at {seen:?}, expected {expected:?}"
+        );
         for (s, x) in seen.iter().zip(&expected) {
             assert!((s - x).abs() < 1e-8, "{solver}: bounce at {s}, expected {x}");
         }
         let vs = result.column("v").unwrap_or_default();
         let k = result.time.iter().position(|&t| t == seen[0]).unwrap_or_default();
-        assert!((vs[k + 1] + e * vs[k]).abs() < 1e-9, "{solver}: v before {} after {}", vs[k], vs[k + 1]);
+        assert!(
+            (vs[k + 1] + e * vs[k]).abs() < 1e-9,
+            "{solver}: v before {} after {}",
+            vs[k],
+            vs[k + 1]
+        );
     }
 }
 
@@ -184,8 +206,16 @@ fn check_pid(result: &SimResult, what: &str, bound: f64) {
             .iter()
             .rposition(|&rt| (rt - t).abs() < 1e-12)
             .expect("a row at each sample");
-        assert!((u_sim[row] - u).abs() < bound, "{what}: u at t = {t}: {} against {u}", u_sim[row]);
-        assert!((x_sim[row] - x).abs() < bound, "{what}: x at t = {t}: {} against {x}", x_sim[row]);
+        assert!(
+            (u_sim[row] - u).abs() < bound,
+            "{what}: u at t = {t}: {} against {u}",
+            u_sim[row]
+        );
+        assert!(
+            (x_sim[row] - x).abs() < bound,
+            "{what}: x at t = {t}: {} against {x}",
+            x_sim[row]
+        );
         x = u + (x - u) * a;
         e_prev = e;
         unlimited_prev = unlimited;
@@ -218,7 +248,11 @@ fn a_fixed_step_that_does_not_divide_a_sample_period_is_refused() {
     };
     let err = model.simulate(&options).err().expect("a refusal");
     assert_eq!(err.codes(), ["E0719"], "{}", err.render());
-    assert!(err.render().contains("does not divide the sample clock"), "{}", err.render());
+    assert!(
+        err.render().contains("does not divide the sample clock"),
+        "{}",
+        err.render()
+    );
     // A fixed step is for an explicit method only.
     let options = SimOptions {
         step: Some(25e-6),
@@ -236,5 +270,26 @@ fn solver_names_parse_and_unknown_ones_are_refused() {
     assert!(bad.contains("DORMAND_PRINCE_7_4_5"), "{bad}");
     let bad = "rk4".parse::<Solver>().err().unwrap_or_default();
     assert!(bad.contains("unknown solver `rk4`"), "{bad}");
-    let _ = compile_error;
+}
+
+#[test]
+fn the_experiment_chooses_the_solver_and_its_step() {
+    let text = PID.replace("interval = 0.5 ms", "interval = 0.5 ms, solver = dopri5, step = 25 us");
+    let result = ehac_tests::simulate(&compile(&text));
+    check_pid(&result, "experiment dopri5 fixed", 1e-7);
+    assert_eq!(result.stats.steps, 800, "the experiment's fixed step");
+    // The command line's solver wins, and runs without the explicit method's step.
+    let result = simulate_with(&compile(&text), &with("cvode-bdf"));
+    check_pid(&result, "cvode-bdf over the experiment", 1e-7);
+    let err = model_error(&PID.replace("interval = 0.5 ms", "interval = 0.5 ms, solver = rk4"));
+    assert_eq!(err.codes(), ["E0701"], "{}", err.render());
+    assert!(err.render().contains("unknown solver `rk4`"), "{}", err.render());
+}
+
+/// The error of a model that compiles but does not run.
+fn model_error(text: &str) -> ehac::Error {
+    compile(text)
+        .simulate(&SimOptions::default())
+        .err()
+        .expect("a refused run")
 }
