@@ -9,6 +9,8 @@
 //! stop = 20.0                     # overrides of the model's experiment (s)
 //! # interval = 0.01
 //! # tolerance = 1e-6
+//! # solver = "dopri5"            # as `ehac run --solver`; default the model's
+//! # solver_step = 25e-6           # a fixed step for an explicit solver (s)
 //! # start = "model"               # default "ziegler_nichols"
 //!
 //! [step]                          # the setpoint step the model applies
@@ -177,6 +179,8 @@ struct RawStudy {
     stop: Option<f64>,
     interval: Option<f64>,
     tolerance: Option<f64>,
+    solver: Option<String>,
+    solver_step: Option<f64>,
     #[serde(default)]
     start: Start,
     step: Step,
@@ -414,6 +418,12 @@ impl Study {
             return Err(loc.error(0, "the study starts from Ziegler–Nichols but no parameter has `role = \"kp\"`: add the roles, or `start = \"model\"`"));
         }
         check_bounded(&loc, &raw, &loops)?;
+        let solver = raw
+            .solver
+            .as_deref()
+            .map(str::parse)
+            .transpose()
+            .map_err(|why: String| loc.error(text.find("solver").unwrap_or(0), why))?;
         if raw.ziegler_nichols.ku.is_some() != raw.ziegler_nichols.tu.is_some() {
             return Err(loc.error(
                 text.find("[ziegler_nichols]").unwrap_or(0),
@@ -433,6 +443,8 @@ impl Study {
                 stop: raw.stop,
                 interval: raw.interval,
                 tolerance: raw.tolerance,
+                solver,
+                step: raw.solver_step,
                 outputs: criteria.recorded_signals(),
                 ..SimOptions::default()
             },
@@ -541,6 +553,7 @@ fn check_bounded(loc: &Locator, raw: &RawStudy, loops: &[Loop]) -> Result<(), Er
         ("stop", raw.stop),
         ("interval", raw.interval),
         ("tolerance", raw.tolerance),
+        ("solver_step", raw.solver_step),
     ] {
         if let Some(v) = value {
             if !(positive(v) && v.is_finite()) {
@@ -879,6 +892,19 @@ target = 5.8e-3
         assert!(message(&both).contains("not both"));
         let zero = text.replace("target = 5.8e-3", "target = 0.0");
         assert!(message(&zero).contains("finite and non-zero"));
+    }
+
+    #[test]
+    fn the_solver_and_its_step_reach_the_runs() {
+        let text = MINIMAL.replace("model = \"plant.eham\"", "model = \"plant.eham\"\nsolver = \"dopri5\"\nsolver_step = 25e-6");
+        let s = parse(&text).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.sim.solver, Some("dopri5".parse().unwrap_or(ehac::Solver::Ida)));
+        assert_eq!(s.sim.step, Some(25e-6));
+        let bad = MINIMAL.replace("model = \"plant.eham\"", "model = \"plant.eham\"\nsolver = \"rk4\"");
+        let m = message(&bad);
+        assert!(m.contains("unknown solver `rk4`") && m.contains(":3:"), "{m}");
+        let zero = MINIMAL.replace("model = \"plant.eham\"", "model = \"plant.eham\"\nsolver_step = 0.0");
+        assert!(message(&zero).contains("`solver_step = 0`"), "{}", message(&zero));
     }
 
     #[test]
