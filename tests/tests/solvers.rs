@@ -293,3 +293,25 @@ fn model_error(text: &str) -> ehac::Error {
         .err()
         .expect("a refused run")
 }
+
+#[test]
+fn a_model_without_an_ode_form_keeps_ida_and_says_why() {
+    let text = r#"
+model Implicit "one algebraic unknown, no states"
+  variable x: Real(start = 0)
+equations
+  x^3 + x = time / (1 s)
+experiment
+  stop = 1 s, tolerance = 1e-8
+end
+"#;
+    let model = compile(text);
+    let why = model.solvers().err().expect("no ODE form");
+    assert!(why.contains("no states"), "{why}");
+    let err = model.simulate(&with("dopri5")).err().expect("a refused run");
+    assert_eq!(err.codes(), ["E0718"], "{}", err.render());
+    // IDA runs it: x^3 + x = 1 at t = 1 has the real root 0.6823278038...
+    let x = ehac_tests::simulate(&model).final_value("x").unwrap_or(f64::NAN);
+    assert!((x - 0.682_327_803_828_019_3).abs() < 1e-7, "x(1) = {x}");
+    assert_eq!(compile(RC).solvers(), Ok(()));
+}
