@@ -221,6 +221,23 @@ impl<'a> Flattener<'a> {
         let Some(section) = &decl.experiment else { return exp };
         let seconds = units::parse_unit("s").map(|u| u.dim).unwrap_or(Dim::NONE);
         for s in &section.settings {
+            if s.name.name == "solver" {
+                match &s.value.kind {
+                    ExprKind::Path(path) if path.parts.len() == 1 => {
+                        let name = &path.parts[0].name;
+                        let name = match name.strip_prefix("erk_") {
+                            Some(table) => format!("erk:{table}"),
+                            None => name.replace('_', "-"),
+                        };
+                        exp.solver = Some((name, s.value.span));
+                    }
+                    _ => self.report(
+                        Diagnostic::error("E0218", "the solver is a name, e.g. `solver = dopri5`")
+                            .at(s.value.span, "not a solver name"),
+                    ),
+                }
+                continue;
+            }
             let Some((value, ty)) = self.lower(
                 top,
                 &s.value,
@@ -259,10 +276,11 @@ impl<'a> Flattener<'a> {
                 "tolerance" => exp.tolerance = v,
                 "atol" => exp.atol = Some(v),
                 "interval" => exp.interval = Some(v),
+                "step" => exp.step = Some(v),
                 other => self.report(
                     Diagnostic::error("E0218", format!("unknown experiment setting `{other}`"))
                         .at(s.name.span, "unknown")
-                        .with_help("the settings are start, stop, tolerance, atol and interval"),
+                        .with_help("the settings are start, stop, tolerance, atol, interval, solver and step"),
                 ),
             }
         }
