@@ -13,14 +13,39 @@ use crate::{init, params};
 
 /// More rounds than this at one instant means the model's events never settle.
 const MAX_EVENT_ITERATIONS: usize = 20;
-/// This many state events in a row, each closer than `CHATTER_SPAN` of the run to
-/// the previous one, is chattering.
+/// This many state events in a row, each closer than `CHATTER_SPAN` of the time
+/// (at least of a millionth of the run) to the previous one, is chattering; a fast
+/// cycle of a long run is not.
 const CHATTER_EVENTS: usize = 200;
 const CHATTER_SPAN: f64 = 1e-9;
-/// A `when` that fires this many times in a row, each interval shorter than the one
-/// before, with the intervals' geometric sum ending before the stop time, is an
-/// accumulation of events (the bouncing ball coming to rest).
-const ZENO_EVENTS: usize = 20;
+/// A `when` branch whose intervals between firings each shrink by at least this
+/// ratio, until the last is `ZENO_SHRINK` of the first, with their geometric sum
+/// ending before the stop time, is an accumulation of events (a bouncing ball
+/// coming to rest). Intervals that shrink slowly (an accelerating shaft, a
+/// sawtooth of rising frequency) or only for a while (a ball with a rest
+/// threshold) are not.
+const ZENO_RATIO: f64 = 0.99;
+const ZENO_SHRINK: f64 = 1e-6;
+
+/// The firings of one `when` branch, for Zeno detection.
+#[derive(Clone, Copy, Default)]
+struct Firings {
+    last: Option<f64>,
+    /// The last interval, and the first of the run of ever shorter ones it ends.
+    gap: f64,
+    first_gap: f64,
+    /// How many intervals that run has.
+    shrinking: usize,
+}
+
+/// A `when` branch that re-initialized the solution at a located crossing: its
+/// condition, and the relations that crossed, with the magnitude of their
+/// function right after the event.
+struct Exit {
+    branch: usize,
+    condition: usize,
+    watched: Vec<(usize, f64)>,
+}
 
 /// Discrete-time bookkeeping of a run: clocks, `when` conditions, chattering.
 pub(crate) struct Events {
@@ -36,10 +61,10 @@ pub(crate) struct Events {
     branch_out: Vec<Vec<f64>>,
     close_events: usize,
     last_state_event: f64,
-    /// The condition branch (in declaration order over all `when`s) that fired at
-    /// the last events, and those events' times, for Zeno detection.
-    accumulating: Option<usize>,
-    firing_times: Vec<f64>,
+    /// By condition branch, in declaration order over all `when`s.
+    firings: Vec<Firings>,
+    /// Branches whose `reinit` must take the solution out of their condition.
+    exits: Vec<Exit>,
     pub count: usize,
 }
 
@@ -66,11 +91,20 @@ impl Events {
             }
             return Err(d);
         }
-        // The first tick at or after the start of the run.
+        // The first tick at or after the start of the run; one a rounding before
+        // it is at the start (2.1 s / 0.3 s is 7.000000000000001).
         let next_tick = clock_start
             .iter()
             .zip(&clock_period)
-            .map(|(&s, &period)| if t0 <= s { 0 } else { ((t0 - s) / period).ceil() as u64 })
+            .map(|(&s, &period)| {
+                let k = if t0 <= s { 0 } else { ((t0 - s) / period).ceil() as u64 };
+                let earlier = s + k.saturating_sub(1) as f64 * period;
+                if k > 0 && ticks_at(earlier, t0, period) {
+                    k - 1
+                } else {
+                    k
+                }
+            })
             .collect();
         Ok(Events {
             next_tick,
@@ -88,8 +122,8 @@ impl Events {
                 .collect(),
             close_events: 0,
             last_state_event: f64::NEG_INFINITY,
-            accumulating: None,
-            firing_times: Vec::new(),
+            firings: vec![Firings::default(); model.whens.iter().flatten().count()],
+            exits: Vec::new(),
             count: 0,
         })
     }
@@ -101,7 +135,7 @@ impl Events {
     /// Whether a clock ticks at `t0`: such a tick acts before the first output,
     /// like an initial event.
     pub fn ticks_at(&self, t0: f64) -> bool {
-        (0..self.next_tick.len()).any(|c| self.tick_time(c, self.next_tick[c]) == t0)
+        (0..self.next_tick.len()).any(|c| self.due(c, t0))
     }
 
     /// The next scheduled event after `t`: a relation with `time` or a clock tick.
@@ -131,8 +165,7 @@ impl Events {
     }
 
     fn due(&self, c: usize, t: f64) -> bool {
-        let due = self.tick_time(c, self.next_tick[c]);
-        (due - t).abs() <= 1e-12 * t.abs().max(self.clock_period[c])
+        ticks_at(self.tick_time(c, self.next_tick[c]), t, self.clock_period[c])
     }
 
     /// Clocks that tick at `t` (advancing them past it).
@@ -159,27 +192,57 @@ impl Events {
     }
 
     /// Notes that condition branch `branch` fired at `t`; the accumulation point
-    /// when its last firings come ever faster and would pile up before `t_end`.
+    /// when its firings come ever faster and would pile up before `t_end`.
     fn accumulation(&mut self, branch: usize, t: f64, t_end: f64) -> Option<f64> {
-        if self.accumulating != Some(branch) {
-            self.accumulating = Some(branch);
-            self.firing_times.clear();
+        let f = &mut self.firings[branch];
+        let last = f.last.replace(t)?;
+        let gap = t - last;
+        if f.shrinking > 0 && gap > 0.0 && gap < ZENO_RATIO * f.gap {
+            f.shrinking += 1;
+        } else if f.gap > 0.0 && gap > 0.0 && gap < ZENO_RATIO * f.gap {
+            (f.first_gap, f.shrinking) = (f.gap, 1);
+        } else {
+            f.shrinking = 0;
         }
-        self.firing_times.push(t);
-        if self.firing_times.len() > ZENO_EVENTS + 1 {
-            self.firing_times.remove(0);
-        }
-        if self.firing_times.len() <= ZENO_EVENTS {
+        f.gap = gap;
+        if f.shrinking == 0 || !(gap < ZENO_SHRINK * f.first_gap) {
             return None;
         }
-        let gaps: Vec<f64> = self.firing_times.windows(2).map(|w| w[1] - w[0]).collect();
-        if gaps.windows(2).any(|g| !(g[1] < g[0])) || !(gaps[0] > 0.0) {
-            return None;
+        let ratio = (gap / f.first_gap).powf(1.0 / f.shrinking as f64);
+        let t_inf = t + gap * ratio / (1.0 - ratio);
+        (t_inf <= t_end).then_some(t_inf)
+    }
+
+    /// After the first step past an event whose `reinit` left its `when`
+    /// condition true: an error if the solution moved further into it. The `when`
+    /// cannot fire again before its condition falls, so the state passes through
+    /// the boundary the `reinit` keeps it from (a ball whose rebound speed is too
+    /// small to lift it, a state reset onto a boundary it keeps crossing).
+    pub fn check_exits(&mut self, ida: &mut Ida<System>, t: f64) -> Result<(), Diagnostic> {
+        if self.exits.is_empty() {
+            return Ok(());
         }
-        let last = gaps[gaps.len() - 1];
-        let ratio = (last / gaps[0]).powf(1.0 / (gaps.len() - 1) as f64);
-        let t_inf = t + last * ratio / (1.0 - ratio);
-        (ratio < 1.0 && t_inf <= t_end).then_some(t_inf)
+        let exits = std::mem::take(&mut self.exits);
+        let now = self.evaluate_conditions(ida, t);
+        let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+        let sys = ida.system_mut();
+        let g = sys.relation_functions(t, &y, &yp);
+        let model = sys.model;
+        let deeper = |&(r, g0): &(usize, f64)| {
+            compare(model.relations[r].op, g[r]) == sys.state.relations[r] && g[r].abs() > 2.0 * g0
+        };
+        let Some(exit) = exits.iter().find(|e| now[e.condition] && e.watched.iter().any(deeper)) else {
+            return Ok(());
+        };
+        let mut d = Diagnostic::error(
+            "E0712",
+            format!("events accumulate: after its `reinit`, this `when`'s condition is still true and the solution moves further into it at t = {t:.9} s"),
+        )
+        .with_note("the `when` cannot fire again before its condition falls: the state would pass through the boundary the `reinit` keeps it from (Zeno behaviour, or a `reinit` onto a boundary the solution keeps crossing)");
+        if let Some(b) = model.whens.iter().flatten().nth(exit.branch) {
+            d = d.at(b.span, "its `reinit` does not take the solution out");
+        }
+        Err(d.with_help("give the model a state that ends the switching (e.g. a ball at rest once its rebound speed is below a threshold), or end the run before that time"))
     }
 }
 
@@ -189,7 +252,10 @@ pub(crate) struct Moment<'a> {
     pub t: f64,
     /// IDA's root information (+1 rising, -1 falling, 0 none), for a state event.
     pub roots: Option<&'a [i32]>,
+    /// The run's span.
     pub scale: f64,
+    /// The time scale the solution is resolved on here: the last step.
+    pub step: f64,
     pub t_end: f64,
 }
 
@@ -236,19 +302,30 @@ pub(crate) fn handle_event(
     let ticking = events.ticking(t);
     ida.system_mut().state.pre = ida.system().state.d.clone();
     let mut first = true;
+    let mut reinitialized = Vec::new();
     let mut last_changed: Vec<usize> = Vec::new();
     for _ in 0..MAX_EVENT_ITERATIONS {
         let now = events.evaluate_conditions(ida, t);
-        let branch = fire_branches(ida, events, &now, if first { &ticking } else { &[] })?;
+        let fired = fire_branches(ida, events, &now, if first { &ticking } else { &[] })?;
         events.conditions = now;
-        if let Some(k) = branch.filter(|_| first) {
-            zeno(model, events, k, at)?;
+        for &k in &fired {
+            if first {
+                zeno(model, events, k, at)?;
+            }
+            if !model.whens.iter().flatten().nth(k).is_some_and(|b| b.reinits.is_empty()) {
+                reinitialized.push(k);
+            }
         }
         first = false;
         init::after_event(ida, t, at.scale)?;
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
-        let settled = sys.relations_after(t, &y, &yp, &crossed, at.scale);
+        // The next round reads this round's discrete values as `pre`, and so do
+        // the relations on them, whose functions are piecewise constant: IDA
+        // never reports their change.
+        let discrete_changed = sys.state.pre != sys.state.d;
+        sys.state.pre = sys.state.d.clone();
+        let settled = sys.relations_after(t, &y, &yp, &crossed, at.step);
         let mut changed_relations = Vec::new();
         for (r, rel) in model.relations.iter().enumerate() {
             if rel.root.is_some() && settled[r] != sys.state.relations[r] {
@@ -263,9 +340,8 @@ pub(crate) fn handle_event(
             .any(|(&n, &o)| n && !o);
         let changed = !changed_relations.is_empty();
         last_changed = changed_relations;
-        if !changed && !rising {
-            let sys = ida.system_mut();
-            sys.state.pre = sys.state.d.clone();
+        if !changed && !rising && !discrete_changed {
+            watch_exits(ida, events, &reinitialized, &crossed);
             if record_after {
                 rec.record(ida, t)?;
             }
@@ -288,10 +364,37 @@ pub(crate) fn handle_event(
     Err(d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase"))
 }
 
+/// Notes the branches that re-initialized the solution at this event's crossings
+/// while their condition stays true, for [`Events::check_exits`] after the next
+/// step; forgets those whose condition has fallen.
+fn watch_exits(ida: &mut Ida<System>, events: &mut Events, reinitialized: &[usize], crossed: &[bool]) {
+    let model = ida.system().model;
+    events.exits.retain(|e| events.conditions[e.condition]);
+    let (t, y, yp) = (ida.t(), ida.y().to_vec(), ida.yp().to_vec());
+    let g = ida.system_mut().relation_functions(t, &y, &yp);
+    let watched: Vec<(usize, f64)> = (0..crossed.len()).filter(|&r| crossed[r]).map(|r| (r, g[r].abs())).collect();
+    if watched.is_empty() {
+        return;
+    }
+    let branches: Vec<_> = model.whens.iter().flatten().collect();
+    for &k in reinitialized {
+        if let BranchTrigger::Condition(o) = branches[k].trigger {
+            if events.conditions[o] {
+                events.exits.push(Exit {
+                    branch: k,
+                    condition: o,
+                    watched: watched.clone(),
+                });
+            }
+        }
+    }
+}
+
 /// Reports a relation that fires again and again at nearly the same instant.
 fn chattering(events: &mut Events, sys: &System, at: &Moment) -> Result<(), Diagnostic> {
     let t = at.t;
-    if t - events.last_state_event < CHATTER_SPAN * at.scale {
+    let close = CHATTER_SPAN * t.abs().max(1e-6 * at.scale);
+    if t - events.last_state_event < close {
         events.close_events += 1;
     } else {
         events.close_events = 0;
@@ -310,7 +413,7 @@ fn chattering(events: &mut Events, sys: &System, at: &Moment) -> Result<(), Diag
         "E0710",
         format!(
             "chattering: {CHATTER_EVENTS} events within {:.1e} s near t = {t:.9} s",
-            CHATTER_SPAN * at.scale * CHATTER_EVENTS as f64
+            close * CHATTER_EVENTS as f64
         ),
     );
     if let Some(span) = fired.and_then(|r| sys.model.relation_spans.get(r).copied().flatten()) {
@@ -329,7 +432,7 @@ fn zeno(model: &CompiledModel, events: &mut Events, branch: usize, at: &Moment) 
     let mut d = Diagnostic::error(
         "E0712",
         format!(
-            "events accumulate: this `when` fired {ZENO_EVENTS} times at ever shorter intervals, the last at t = {:.9} s; they pile up at t = {t_inf:.9} s",
+            "events accumulate: this `when` fires at ever shorter intervals, the last at t = {:.9} s; they pile up at t = {t_inf:.9} s",
             at.t
         ),
     )
@@ -342,17 +445,17 @@ fn zeno(model: &CompiledModel, events: &mut Events, branch: usize, at: &Moment) 
 
 /// Runs the `when` branches that fire: for each `when`, the first branch whose clock
 /// ticks or whose condition has just become true; `reinit`s go into the solver's
-/// state. Returns the last condition branch that fired (its index over all `when`s).
+/// state. Returns the condition branches that fired (their index over all `when`s).
 fn fire_branches(
     ida: &mut Ida<System>,
     events: &mut Events,
     now: &[bool],
     ticking: &[bool],
-) -> Result<Option<usize>, Diagnostic> {
+) -> Result<Vec<usize>, Diagnostic> {
     let model = ida.system().model;
     let t = ida.t();
     let mut acted = false;
-    let mut condition_branch = None;
+    let mut condition_branches = Vec::new();
     let mut index = 0;
     let mut y = ida.y().to_vec();
     let yp = ida.yp().to_vec();
@@ -371,7 +474,7 @@ fn fire_branches(
             done = true;
             acted = true;
             if matches!(branch.trigger, BranchTrigger::Condition(_)) {
-                condition_branch = Some(k);
+                condition_branches.push(k);
             }
             let sys = ida.system_mut();
             branch.tape.eval(
@@ -404,5 +507,10 @@ fn fire_branches(
     if acted {
         ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
     }
-    Ok(condition_branch)
+    Ok(condition_branches)
+}
+
+/// Whether a clock's tick at `tick` is at `t`, up to roundoff in the tick's time.
+fn ticks_at(tick: f64, t: f64, period: f64) -> bool {
+    (tick - t).abs() <= 1e-12 * t.abs().max(period)
 }

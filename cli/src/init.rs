@@ -30,7 +30,7 @@ pub fn initial_guess(sys: &mut System, t0: f64, span: f64) -> Result<(Vec<f64>, 
     }
     let none = vec![false; model.relations.len()];
     sys.state.relations = sys.evaluate_relations(t0, &y, &yp);
-    sys.state.relations = sys.relations_after(t0, &y, &yp, &none, span);
+    sys.state.relations = sys.relations_after(t0, &y, &yp, &none, resolution(span));
     Ok((y, yp))
 }
 
@@ -49,7 +49,7 @@ pub fn consistent(ida: &mut Ida<System>, t0: f64, span: f64) -> Result<(), Diagn
         }
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
-        let now = sys.relations_after(t0, &y, &yp, &none, span);
+        let now = sys.relations_after(t0, &y, &yp, &none, resolution(span));
         if now == sys.state.relations {
             return algebraic_derivatives(ida, t0, span);
         }

@@ -301,22 +301,24 @@ impl<'m> System<'m> {
     }
 
     /// The value each relation takes just after `(t, y, y')`, the start of a run or
-    /// the end of an event:
+    /// the end of an event; `scale` is the time scale the solution is resolved on
+    /// there (the solver's last step, or the run's [`resolution`] at its start):
     /// - a relation that `crossed` a zero at this event (a located root) keeps its
     ///   value while its function agrees with it or is about zero (the crossing's
     ///   side, to begin with); it changes only when its function is on the other
     ///   side and heads further into it (the event made it jump). A look along
     ///   the tangent cannot overrule a value its function agrees with: a diode
     ///   switched on at zero current grows its current only in the second
-    ///   derivative. Should the solution leave that side, IDA finds the root
-    ///   right after the restart; if neither value agrees with its function, the
-    ///   event does not settle (a sliding mode);
+    ///   derivative. Should the solution leave that side, the run sees the
+    ///   relation disagree with its function after the next step
+    ///   ([`System::disagreeing`]) and handles that as an event here;
     /// - a relation whose function is exactly zero takes the side it moves into,
-    ///   followed along the tangent `y + dt y'` for a step `dt` far below the
-    ///   run's [`resolution`] (of its `span`) but far above the time error of a
-    ///   located root (100 roundoffs of `t`); not moving (a speed held at zero, a
-    ///   clutch breaking loose at zero acceleration), it keeps its value, which
-    ///   the event iteration changes only where the other value moves it away;
+    ///   followed along the tangent `y + dt y'` for a step `dt` far below `scale`
+    ///   but far above the time error of a located root (`1e-12 |t|`); not moving
+    ///   (a speed held at zero, a clutch breaking loose at zero acceleration), it
+    ///   keeps its value, which the event iteration changes only where the other
+    ///   value moves it away, and the step that follows corrects where the
+    ///   solution leaves it by a higher derivative;
     /// - any other relation has the sign of its function.
     pub(crate) fn relations_after(
         &mut self,
@@ -324,10 +326,10 @@ impl<'m> System<'m> {
         y: &[f64],
         yp: &[f64],
         crossed: &[bool],
-        span: f64,
+        scale: f64,
     ) -> Vec<bool> {
         let g0 = self.roots.eval(&self.state.inputs(t, y, yp)).to_vec();
-        let dt = (STEP_OFF * resolution(span)).max(1e-9 * t.abs());
+        let dt = (STEP_OFF * scale).max(1e-12 * t.abs());
         let ahead: Vec<f64> = y.iter().zip(yp).map(|(a, b)| a + dt * b).collect();
         let g1 = self.roots.eval(&self.state.inputs(t + dt, &ahead, yp)).to_vec();
         let mut values: Vec<bool> = (0..self.model.relations.len())
@@ -357,6 +359,67 @@ impl<'m> System<'m> {
             values[r] = value;
         }
         values
+    }
+
+    /// The value of each state relation's zero-crossing function at `(t, y, y')`,
+    /// by relation (`NaN` for the others).
+    pub(crate) fn relation_functions(&mut self, t: f64, y: &[f64], yp: &[f64]) -> Vec<f64> {
+        let g = self.roots.eval(&self.state.inputs(t, y, yp));
+        self.model
+            .relations
+            .iter()
+            .map(|rel| rel.root.map_or(f64::NAN, |k| g[k]))
+            .collect()
+    }
+
+    /// The state relations whose function at `(t, y, y')` is off zero on the side
+    /// opposite their value, by more than the solver's tolerance `tol` on `y`
+    /// makes it uncertain, and heads further into it along the tangent over `dt`
+    /// (the last step), with the value it stands for: the solution left a zero
+    /// without a sign change IDA could see (it restarted exactly on it, or left
+    /// it by a higher derivative). A function on the wrong side within its
+    /// uncertainty, or heading back, is the integration error of a relation
+    /// switched at its zero (a diode whose current grows in its second
+    /// derivative), not a crossing. `skip` marks relations whose roots the step
+    /// located.
+    pub(crate) fn disagreeing(
+        &mut self,
+        t: f64,
+        (y, yp): (&[f64], &[f64]),
+        skip: &[bool],
+        dt: f64,
+        tol: &[f64],
+    ) -> Vec<(usize, bool)> {
+        let g = self.relation_functions(t, y, yp);
+        let mut candidates: Vec<usize> = self
+            .root_relations
+            .iter()
+            .copied()
+            .filter(|&r| !skip[r] && g[r] != 0.0 && compare(self.model.relations[r].op, g[r]) != self.state.relations[r])
+            .collect();
+        if candidates.is_empty() {
+            return Vec::new();
+        }
+        let ahead: Vec<f64> = y.iter().zip(yp).map(|(a, b)| a + dt * b).collect();
+        let g1 = self.relation_functions(t + dt, &ahead, yp);
+        candidates.retain(|&r| (g1[r] - g[r]) * g[r] > 0.0);
+        // The uncertainty of each function: how far moving each unknown by its
+        // tolerance moves it.
+        let mut uncertainty = vec![0.0; g.len()];
+        let mut moved = y.to_vec();
+        for (i, &w) in tol.iter().enumerate().filter(|_| !candidates.is_empty()) {
+            moved[i] = y[i] + w;
+            let gi = self.relation_functions(t, &moved, yp);
+            for &r in &candidates {
+                uncertainty[r] += (gi[r] - g[r]).abs();
+            }
+            moved[i] = y[i];
+        }
+        candidates
+            .into_iter()
+            .filter(|&r| g[r].abs() > uncertainty[r])
+            .map(|r| (r, compare(self.model.relations[r].op, g[r])))
+            .collect()
     }
 }
 
@@ -456,6 +519,20 @@ impl Recorder<'_> {
         let inp = ida.system().inputs(t, &self.y, &self.yp);
         self.tape.eval(&inp, &mut self.regs, &mut self.values);
         self.push(ida, t)
+    }
+
+    /// The time of the last row.
+    pub fn last_time(&self) -> Option<f64> {
+        self.time.last().copied()
+    }
+
+    /// Drops the last row if it is at `t`: a state after an event that the run
+    /// corrected at the same instant.
+    pub fn retract(&mut self, t: f64) {
+        if self.last_time() == Some(t) {
+            self.time.pop();
+            self.rows.pop();
+        }
     }
 
     fn push(&mut self, ida: &Ida<System>, t: f64) -> Result<(), Diagnostic> {
@@ -678,9 +755,14 @@ pub fn simulate(
     }
 }
 
-/// More internal steps than this without reaching an output time or an event is
-/// a run that does not advance (IDA's `mxstep` for one output step).
-const MAX_STEPS_BETWEEN_OUTPUTS: u64 = 100_000;
+/// A relation that a return to a step's start switched and that crosses back
+/// within this many of the redone step's length is a sliding mode.
+const SLIDING_STEPS: f64 = 10.0;
+
+/// This many steps in a row, each shorter than `STALL` of the time reached (or
+/// of the run), is a run that does not advance, wherever its outputs are.
+const MAX_STALLED_STEPS: u64 = 10_000;
+const STALL: f64 = 1e-12;
 
 /// Initializes and integrates to the stop time, recording into `rec`; `stats` and
 /// `event_count` are kept current so that a failed run still reports them.
@@ -700,24 +782,29 @@ fn run(
     let mut events = Events::new(model, p, t0)?;
     let mut sys = System::new(model, native, p.to_vec());
     let (y0, yp0) = init::initial_guess(&mut sys, t0, scale)?;
+    let atol_vector = settings.atol_vector(model, p)?;
     let ida_options = IdaOptions {
         rtol: settings.rtol,
         atol: settings.atol,
-        atol_vector: settings.atol_vector(model, p)?,
+        atol_vector: atol_vector.clone(),
         linear_solver: settings.linear_solver,
         ..IdaOptions::default()
     };
     let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
-    let result = integrate(&mut ida, &mut events, settings, interrupt, rec);
+    let atol = atol_vector.unwrap_or_else(|| vec![settings.atol; model.size()]);
+    let result = integrate(&mut ida, &mut events, settings, &atol, interrupt, rec);
     *stats = ida.stats();
     *event_count = events.count;
     result
 }
 
+/// Integrates from the consistent start to the stop time; `atol` is the absolute
+/// tolerance of each unknown.
 fn integrate(
     ida: &mut Ida<System>,
     events: &mut Events,
     settings: &mut Settings,
+    atol: &[f64],
     interrupt: Option<&AtomicBool>,
     rec: &mut Recorder,
 ) -> Result<(), Diagnostic> {
@@ -734,6 +821,7 @@ fn integrate(
             t: t0,
             roots: None,
             scale,
+            step: resolution(scale),
             t_end,
         };
         handle_event(ida, rec, events, &at, false, event_rows)?;
@@ -742,8 +830,14 @@ fn integrate(
         }
     }
     record_through(ida, rec, grid, t0, true)?;
-    let mut steps_since_output = 0;
+    let mut stalled = 0;
     let mut last_event: Option<f64> = None;
+    // The point the current step starts from, and the last such point the run
+    // returned to because a relation disagreed with its function after the step.
+    let mut start = Point::of(ida, resolution(scale));
+    let mut returned_to: Option<f64> = None;
+    // The relation the last return switched, its value, when, and the step redone.
+    let mut switched_back: Option<(usize, bool, f64, f64)> = None;
     loop {
         if interrupt.is_some_and(|flag| flag.load(Ordering::Relaxed)) {
             return Err(Diagnostic::error(INTERRUPTED, format!("interrupted at t = {} s", ida.t())));
@@ -753,6 +847,8 @@ fn integrate(
         let stop = events.next_time_event(ida.system(), ida.t()).map_or(t_end, |te| te.min(t_end));
         ida.set_stop_time(stop).map_err(|e| solver_error(model, e))?;
         let outcome = ida.step_one(t_end).map_err(|e| solver_error(model, e))?;
+        let mut located = vec![false; model.relations.len()];
+        let mut restart = false;
         let (t, event) = match outcome {
             StepOutcome::Reached { t } => (t, None),
             StepOutcome::StopTime { t } => {
@@ -760,25 +856,75 @@ fn integrate(
                 (t, timed.then_some(None))
             }
             StepOutcome::Root { t, roots } => {
-                let event = switches(ida.system(), &roots).then_some(Some(roots));
-                if event.is_none() {
-                    // The crossing confirms a value the relation already took (a
-                    // zero it was sitting on): restart, so IDA does not find the
-                    // same zero again right after it.
-                    let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-                    ida.reinit(t, &y, &yp).map_err(|e| solver_error(model, e))?;
+                for (&r, &dir) in ida.system().root_relations.iter().zip(&roots) {
+                    located[r] = dir != 0;
+                    // Crossing straight back to the side the return left: each
+                    // side drives the solution into the other.
+                    if let Some((back, value, at, h)) = switched_back {
+                        let side = compare(model.relations[r].op, f64::from(dir));
+                        if r == back && dir != 0 && side != value && t - at < SLIDING_STEPS * h {
+                            return Err(sliding(model, t, &[(r, side)]));
+                        }
+                    }
                 }
-                (t, event)
+                // A crossing that confirms a value the relation already took (a
+                // zero it was sitting on) restarts IDA once the step is recorded,
+                // so IDA does not find the same zero again right after it.
+                restart = !switches(ida.system(), &roots);
+                (t, (!restart).then_some(Some(roots)))
             }
         };
         if let Some(k) = ida.y().iter().position(|v| !v.is_finite()) {
             return Err(not_a_number(ida, &model.column_names[k], ida.y()[k], t, None));
         }
+        let end = Point::of(ida, t - start.t);
+        let tol: Vec<f64> = end.y.iter().zip(atol).map(|(v, a)| settings.rtol * v.abs() + a).collect();
+        let wrong = ida.system_mut().disagreeing(t, (&end.y, &end.yp), &located, end.step, &tol);
+        if !wrong.is_empty() {
+            // The solution left a relation's zero during this step without a sign
+            // change IDA could see: the relation switches where the step started,
+            // and the step is taken again from there.
+            if returned_to == Some(start.t) {
+                return Err(sliding(model, start.t, &wrong));
+            }
+            returned_to = Some(start.t);
+            switched_back = wrong.first().map(|&(r, value)| (r, value, start.t, t - start.t));
+            ida.reinit(start.t, &start.y, &start.yp).map_err(|e| solver_error(model, e))?;
+            let roots: Vec<i32> = ida
+                .system()
+                .root_relations
+                .iter()
+                .map(|&r| match wrong.iter().find(|w| w.0 == r) {
+                    Some(&(_, value)) if compare(model.relations[r].op, 1.0) == value => 1,
+                    Some(_) => -1,
+                    None => 0,
+                })
+                .collect();
+            let at = Moment {
+                t: start.t,
+                roots: Some(&roots),
+                scale,
+                step: start.step,
+                t_end,
+            };
+            // An event at that instant recorded its state after with the relation
+            // on the wrong side: that row is replaced.
+            if event_rows && last_event == Some(start.t) {
+                rec.retract(start.t);
+            }
+            let before = event_rows && rec.last_time() != Some(start.t);
+            handle_event(ida, rec, events, &at, before, event_rows)?;
+            last_event = Some(start.t);
+            start = Point::of(ida, start.step);
+            continue;
+        }
         match event {
             None => {
-                steps_since_output += 1;
-                if record_through(ida, rec, grid, t, true)? {
-                    steps_since_output = 0;
+                record_through(ida, rec, grid, t, true)?;
+                if restart {
+                    ida.reinit(t, &end.y, &end.yp).map_err(|e| solver_error(model, e))?;
+                } else {
+                    events.check_exits(ida, t)?;
                 }
             }
             Some(roots) => {
@@ -787,6 +933,7 @@ fn integrate(
                     t,
                     roots: roots.as_deref(),
                     scale,
+                    step: (t - start.t).min(resolution(scale)),
                     t_end,
                 };
                 // A root a rounding after the last event is that event's relation
@@ -795,7 +942,6 @@ fn integrate(
                 let rows = event_rows && !last_event.is_some_and(|last| reached(t, last));
                 handle_event(ida, rec, events, &at, rows, rows)?;
                 last_event = Some(t);
-                steps_since_output = 0;
                 if event_rows {
                     // The rows before and after the event stand for an output time
                     // that falls on it.
@@ -810,14 +956,48 @@ fn integrate(
         if reached(t, t_end) {
             return Ok(());
         }
-        if steps_since_output > MAX_STEPS_BETWEEN_OUTPUTS {
+        let h = t - start.t;
+        stalled = if h < STALL * t.abs().max(scale) { stalled + 1 } else { 0 };
+        if stalled > MAX_STALLED_STEPS {
             return Err(Diagnostic::error(
                 "E0703",
-                format!("simulation failed at t = {t:.6e} s: {MAX_STEPS_BETWEEN_OUTPUTS} steps without reaching the next output time"),
+                format!("simulation failed at t = {t:.6e} s: {MAX_STALLED_STEPS} steps in a row, each shorter than {STALL:.0e} of the time"),
             )
             .with_help("the solution needs ever smaller steps here: check the model near that time, or loosen the tolerance"));
         }
+        start = Point::of(ida, h.min(resolution(scale)));
     }
+}
+
+/// A point of the solution: where a step starts, with the size of the step that
+/// reached it (the local time scale the event logic looks ahead on).
+struct Point {
+    t: f64,
+    y: Vec<f64>,
+    yp: Vec<f64>,
+    step: f64,
+}
+
+impl Point {
+    fn of(ida: &Ida<System>, step: f64) -> Point {
+        Point {
+            t: ida.t(),
+            y: ida.y().to_vec(),
+            yp: ida.yp().to_vec(),
+            step,
+        }
+    }
+}
+
+/// Relations that disagree with their functions again after the run switched
+/// them to agree at the same instant: neither side holds (a sliding mode).
+fn sliding(model: &CompiledModel, t: f64, wrong: &[(usize, bool)]) -> Diagnostic {
+    let mut d = Diagnostic::error("E0705", format!("chattering: a relation cannot stay on either side at t = {t} s"))
+        .with_note("each side of this condition drives the solution back to the other one");
+    if let Some(span) = wrong.iter().find_map(|&(r, _)| model.relation_spans.get(r).copied().flatten()) {
+        d = d.at(span, "this condition keeps switching");
+    }
+    d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase")
 }
 
 /// Records every output time up to the solver's time `t` (through it when

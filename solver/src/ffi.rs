@@ -39,8 +39,9 @@ pub(crate) struct Shared<S> {
     pub(crate) messages: String,
     /// A panic caught inside a callback during the current call.
     pub(crate) panic: Option<String>,
-    /// The last residual (right-hand side) component that was not finite during the
-    /// current call, so a failure can name its equation.
+    /// The first residual (right-hand side) component that was not finite during the
+    /// current call, so a failure can name its equation: later evaluations of the
+    /// same call read values the first NaN has already spread into.
     pub(crate) non_finite: Option<usize>,
 }
 
@@ -56,7 +57,7 @@ impl<S> Shared<S> {
     /// remembering the first component that was not.
     pub(crate) fn note_non_finite(&mut self, values: &[f64]) -> c_int {
         let bad = values.iter().position(|v| !v.is_finite());
-        if bad.is_some() {
+        if self.non_finite.is_none() {
             self.non_finite = bad;
         }
         c_int::from(bad.is_some())
