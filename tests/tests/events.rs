@@ -532,3 +532,92 @@ fn an_interrupted_run_returns_the_rows_it_has() {
     assert_eq!(partial.time, vec![0.0]);
     assert_eq!(partial.final_value("x"), Some(1.0));
 }
+
+#[test]
+fn a_root_that_switches_nothing_keeps_the_output_rows_before_it() {
+    // x = 1 - cos t - 0.05 t² from rest: x > 0 touches and leaves zero at the
+    // start; the restart after a root that switches nothing must not lose the
+    // interpolated rows before it.
+    let model = compile(
+        r#"
+model G1
+  variable x: Real(start = 0)
+  variable v: Real(start = 0)
+  variable y: Real
+equations
+  der(x) = v / 1 s
+  der(v) = (cos(time / 1 s) - 0.1) / 1 s
+  y = if x > 0 then 1 else -1
+experiment
+  stop = 10 s, interval = 0.01 s
+end
+"#,
+    );
+    let r = simulate(&model);
+    for t in [1.0, 4.55, 6.0, 10.0] {
+        let exact = 1.0 - f64::cos(t) - 0.05 * t * t;
+        let x = value(&r, "x", t);
+        assert!((x - exact).abs() < 1e-4, "x({t}) = {x}, exact {exact}");
+        assert_eq!(value(&r, "y", t), if exact > 0.0 { 1.0 } else { -1.0 }, "y({t})");
+    }
+}
+
+#[test]
+fn a_sample_tick_at_the_start_a_rounding_off_the_grid_fires() {
+    // 2.1 / 0.3 is 7.000000000000001: the tick at 2.1 s is still a tick.
+    let model = compile(
+        r#"
+model K2
+  variable x: Real(start = 0)
+  discrete variable k: Real(start = 0)
+  discrete variable first: Real(start = -1)
+equations
+  der(x) = 1 / 1 s
+  when sample(0 s, 0.3 s) then
+    k = pre(k) + 1
+    first = if pre(first) < 0 then time / 1 s else pre(first)
+  end
+experiment
+  start = 2.1 s, stop = 3 s, interval = 0.1 s
+end
+"#,
+    );
+    let r = simulate(&model);
+    assert_eq!(r.final_value("k"), Some(4.0));
+    assert_eq!(r.final_value("first"), Some(2.1));
+}
+
+#[test]
+fn a_long_run_succeeds_whatever_its_output_times() {
+    // An oscillator over 2e4 s takes about 3e5 steps: only steps that make no
+    // progress end a run, not the number between two output times.
+    let model = compile(
+        r#"
+model S1
+  variable x: Real(start = 1)
+  variable v: Real(start = 0)
+equations
+  der(x) = v / 1 s
+  der(v) = -x / 1 s
+experiment
+  stop = 20000 s
+end
+"#,
+    );
+    for options in [
+        SimOptions::default(),
+        SimOptions {
+            interval: Some(20000.0),
+            ..SimOptions::default()
+        },
+        SimOptions {
+            times: Some(vec![10000.0, 20000.0]),
+            ..SimOptions::default()
+        },
+    ] {
+        let r = simulate_with(&model, &options);
+        let x = r.final_value("x").unwrap_or(f64::NAN);
+        assert!((x - 20000f64.cos()).abs() < 0.05, "x(2e4) = {x}, exact {}", 20000f64.cos());
+        assert_eq!(r.time.last(), Some(&20000.0));
+    }
+}

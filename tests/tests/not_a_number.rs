@@ -125,3 +125,32 @@ end
         assert!((x - exact).abs() < 1e-3, "x({t}) = {x}, exact {exact}");
     }
 }
+
+#[test]
+fn the_first_equation_to_become_not_a_number_is_named() {
+    // dp = 0.5 + sin t is negative from t = 7 pi / 6: sqrt(dp) in der(V) fails
+    // there, after equations that stay finite.
+    let e = stopped(
+        r#"
+model N7
+  variable a: Real(start = 0)
+  variable b: Real(start = 0)
+  variable dp: Real(start = 0.5)
+  variable V: Real(start = 0)
+equations
+  der(a) = 1 / 1 s
+  der(b) = 2 / 1 s
+  der(dp) = cos(time / 1 s) / 1 s
+  der(V) = sqrt(dp) / 1 s
+experiment
+  stop = 10 s
+end
+"#,
+    );
+    let text = e.render();
+    assert_eq!(e.codes(), ["E0703"], "{text}");
+    assert!(text.contains("test.eham:11:3"), "the failing equation is not named:\n{text}");
+    let t_neg = 7.0 * std::f64::consts::PI / 6.0;
+    let last = e.partial.as_deref().and_then(|p| p.time.last().copied()).unwrap_or_default();
+    assert!(last <= t_neg && last > t_neg - 0.1, "rows up to {last} s, dp < 0 from {t_neg} s");
+}
