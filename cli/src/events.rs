@@ -191,6 +191,21 @@ impl Events {
         self.condition_out.iter().map(|&c| c != 0.0).collect()
     }
 
+    /// The `when` conditions with every relation as written at `t` (`time > 0` is
+    /// false at `t = 0`), not the side the solution moves into: what the
+    /// conditions are compared with at the start of a run, so that one which
+    /// becomes true right after the start fires there and one already true at
+    /// the start does not, as in Modelica.
+    pub fn literal_conditions(&mut self, ida: &mut Ida<System>, t: f64) -> Vec<bool> {
+        let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+        let sys = ida.system_mut();
+        let literal = sys.evaluate_relations(t, &y, &yp);
+        let after = std::mem::replace(&mut sys.state.relations, literal);
+        let conditions = self.evaluate_conditions(ida, t);
+        ida.system_mut().state.relations = after;
+        conditions
+    }
+
     /// Notes that condition branch `branch` fired at `t`; the accumulation point
     /// when its firings come ever faster and would pile up before `t_end`.
     fn accumulation(&mut self, branch: usize, t: f64, t_end: f64) -> Option<f64> {
@@ -272,9 +287,22 @@ pub(crate) fn handle_event(
     record_after: bool,
 ) -> Result<(), Diagnostic> {
     let t = at.t;
-    if record_before {
-        rec.record(ida, t)?;
+    // A located root is a rounding on the far side of its zero: a branch guarded
+    // by the relation (`if dp > 0 then sqrt(dp)`) may have no value there, and
+    // the state before is then recorded with the relations it crossed switched.
+    let mut before = record_before.then(|| rec.record(ida, t));
+    if let (Some(Err(_)), Some(roots)) = (&before, at.roots) {
+        let sys = ida.system_mut();
+        let saved = sys.state.relations.clone();
+        for (&r, &dir) in sys.root_relations.iter().zip(roots) {
+            if dir != 0 {
+                sys.state.relations[r] = compare(sys.model.relations[r].op, f64::from(dir));
+            }
+        }
+        before = Some(rec.record(ida, t));
+        ida.system_mut().state.relations = saved;
     }
+    before.transpose()?;
     events.count += 1;
     if at.roots.is_some() {
         chattering(events, ida.system(), at)?;

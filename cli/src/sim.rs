@@ -813,10 +813,16 @@ fn integrate(
     let scale = t_end - t0;
     let grid = &mut settings.grid;
     init::consistent(ida, t0, scale)?;
-    events.conditions = events.evaluate_conditions(ida, t0);
+    events.conditions = events.literal_conditions(ida, t0);
     let event_rows = grid.event_rows();
-    // Clocks that tick at the start act before the first output, like an initial event.
-    if events.ticks_at(t0) {
+    let rising = events
+        .evaluate_conditions(ida, t0)
+        .iter()
+        .zip(&events.conditions)
+        .any(|(&n, &o)| n && !o);
+    // Clocks that tick at the start, and conditions that become true right after
+    // it, act before the first output, like an initial event.
+    if events.ticks_at(t0) || rising {
         let at = Moment {
             t: t0,
             roots: None,

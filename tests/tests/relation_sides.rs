@@ -226,3 +226,87 @@ end
         }
     }
 }
+
+#[test]
+fn a_when_condition_at_the_start_is_compared_with_its_value_there() {
+    // As in Modelica: `time > 0` and `x > 0` (x = sin t) are false at t = 0 and
+    // true right after, so they fire at the start; `time >= 0` and `x >= 0` are
+    // already true there and do not. `time > 0.5 s` fires once, as `time > 0 s`.
+    let timed = simulate(&compile(
+        r#"
+model I1
+  variable x: Real(start = 0)
+  discrete variable n: Real(start = 0)
+  discrete variable m: Real(start = 0)
+  discrete variable k: Real(start = 0)
+equations
+  der(x) = 1 / 1 s
+  when time > 0 s then
+    n = pre(n) + 1
+  end
+  when time >= 0 s then
+    m = pre(m) + 1
+  end
+  when time > 0.5 s then
+    k = pre(k) + 1
+  end
+experiment
+  stop = 1 s, interval = 0.25 s
+end
+"#,
+    ));
+    assert_eq!(timed.final_value("n"), Some(1.0));
+    assert_eq!(timed.final_value("m"), Some(0.0));
+    assert_eq!(timed.final_value("k"), Some(1.0));
+    assert_eq!(timed.value_at("n", 0.25), Some(1.0));
+    // x = sin t: x > 0 becomes true at 0+ and 2 pi; x >= 0 falls at pi and
+    // rises at 2 pi.
+    let state = simulate(&compile(
+        r#"
+model W1
+  variable x: Real(start = 0)
+  discrete variable n: Real(start = 0)
+  discrete variable m: Real(start = 0)
+equations
+  der(x) = cos(time / 1 s) / 1 s
+  when x > 0 then
+    n = pre(n) + 1
+  end
+  when x >= 0 then
+    m = pre(m) + 1
+  end
+experiment
+  stop = 10 s
+end
+"#,
+    ));
+    assert_eq!(state.value_at("n", 1.0), Some(1.0));
+    assert_eq!(state.final_value("n"), Some(2.0));
+    assert_eq!(state.value_at("m", 6.0), Some(0.0));
+    assert_eq!(state.final_value("m"), Some(1.0));
+}
+
+#[test]
+fn a_branch_guarded_by_its_relation_is_not_evaluated_past_the_crossing() {
+    // dp = 0.5 + sin t crosses 0 at 7 pi / 6: the row before that event is at a
+    // located root a rounding past the zero, where sqrt(dp) has no value.
+    let r = simulate(&compile(
+        r#"
+model N3
+  variable dp: Real(start = 0.5)
+  variable q: Real
+equations
+  der(dp) = cos(time / 1 s) / 1 s
+  q = if dp > 0 then sqrt(dp) else -sqrt(-dp)
+experiment
+  stop = 10 s
+end
+"#,
+    ));
+    for (t, q) in r.time.iter().zip(column(&r, "q")) {
+        // q |q| = dp, which the root's time error does not magnify near zero.
+        let dp = 0.5 + t.sin();
+        assert!(q.is_finite() && (q * q.abs() - dp).abs() < 1e-4, "q({t}) = {q}, dp = {dp}");
+    }
+    assert_eq!(r.events, 3);
+}
