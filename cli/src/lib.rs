@@ -20,6 +20,7 @@ pub mod limits;
 mod loader;
 pub mod mat;
 mod params;
+mod relations;
 pub mod plot;
 pub mod render;
 pub mod results;
