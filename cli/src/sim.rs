@@ -638,11 +638,12 @@ fn integrate(
     init::consistent(ida, t0, scale)?;
     events.conditions = events.literal_conditions(ida, t0);
     let event_rows = grid.event_rows();
-    let rising = events
-        .evaluate_conditions(ida, t0)
-        .iter()
-        .zip(&events.conditions)
-        .any(|(&n, &o)| n && !o);
+    let after = events.evaluate_conditions(ida, t0);
+    let rising = after.iter().zip(&events.conditions).any(|(&n, &o)| n && !o);
+    if !rising {
+        // A condition that falls right after the start fires when it next rises.
+        events.conditions = after;
+    }
     // Clocks that tick at the start, and conditions that become true right after
     // it, act before the first output, like an initial event.
     if events.ticks_at(t0) || rising {
@@ -766,10 +767,13 @@ fn integrate(
                     t_end,
                 };
                 // A root a rounding after the last event is that event's relation
-                // leaving the side it crossed to (a bounce): the same instant, whose
-                // rows are already recorded.
-                let rows = event_rows && !last_event.is_some_and(|last| reached(t, last));
-                handle_event(ida, rec, events, &at, rows, rows)?;
+                // leaving the side it crossed to (a bounce), or a crossing due at
+                // the same instant: its state after replaces that event's.
+                let again = last_event.filter(|&last| reached(t, last));
+                if let Some(last) = again.filter(|_| event_rows) {
+                    rec.retract(last);
+                }
+                handle_event(ida, rec, events, &at, event_rows && again.is_none(), event_rows)?;
                 last_event = Some(t);
                 if event_rows {
                     // The rows before and after the event stand for an output time

@@ -621,3 +621,33 @@ end
         assert_eq!(r.time.last(), Some(&20000.0));
     }
 }
+
+#[test]
+fn a_crossing_a_rounding_after_a_time_event_shows_in_that_events_row() {
+    // x = t - 0.5 crosses 0 a rounding after the time event `time >= 0.5 s`: the
+    // row after the event at 0.5 s already has n = 1 and y = 1.
+    let model = compile(
+        r#"
+model C1
+  variable x: Real(start = -0.5)
+  variable y: Real
+  discrete variable n: Real(start = 0)
+equations
+  der(x) = 1 / 1 s
+  y = if time >= 0.5 s then 1 else 0
+  when x > 0 then
+    n = pre(n) + 1
+  end
+experiment
+  stop = 1 s, interval = 0.25 s
+end
+"#,
+    );
+    let r = simulate(&model);
+    let at_half: Vec<usize> = (0..r.time.len()).filter(|&k| (r.time[k] - 0.5).abs() < 1e-12).collect();
+    let (n, y) = (r.column("n").unwrap_or_default(), r.column("y").unwrap_or_default());
+    let (&first, &last) = (at_half.first().expect("rows at 0.5 s"), at_half.last().expect("rows at 0.5 s"));
+    assert_eq!((n[first], y[first]), (0.0, 0.0), "before the event");
+    assert_eq!((n[last], y[last]), (1.0, 1.0), "after the event");
+    assert_eq!(r.final_value("n"), Some(1.0));
+}
