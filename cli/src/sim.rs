@@ -358,6 +358,14 @@ impl Recorder<'_> {
         }
     }
 
+    /// Gives the last row the time `t`: a state after an event recorded a
+    /// rounding after it stands for that instant.
+    pub fn restamp(&mut self, t: f64) {
+        if let Some(last) = self.time.last_mut() {
+            *last = t;
+        }
+    }
+
     fn push(&mut self, ida: &Ida<System>, t: f64) -> Result<(), Diagnostic> {
         if let Some(k) = self.values.iter().position(|v| !v.is_finite()) {
             let output = &self.model.outputs[self.selected[k]];
@@ -774,6 +782,9 @@ fn integrate(
                     rec.retract(last);
                 }
                 handle_event(ida, rec, events, &at, event_rows && again.is_none(), event_rows)?;
+                if let Some(last) = again.filter(|_| event_rows) {
+                    rec.restamp(last);
+                }
                 last_event = Some(t);
                 if event_rows {
                     // The rows before and after the event stand for an output time
