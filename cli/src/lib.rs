@@ -22,6 +22,7 @@ mod loader;
 pub mod mat;
 mod ode_form;
 mod params;
+mod relations;
 pub mod plot;
 pub mod render;
 pub mod results;

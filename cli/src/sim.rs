@@ -6,7 +6,6 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use ehac_compiler::expr::CmpOp;
 use ehac_compiler::tape::{Inputs, Tape};
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
@@ -15,6 +14,7 @@ use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, Sol
 
 use crate::driver::{Driver, Solver};
 use crate::events::{handle_event, Events, Moment};
+pub(crate) use crate::relations::compare;
 use crate::{driver, init, params};
 
 /// Settings of one run; `None` takes the model's `experiment` value.
@@ -150,7 +150,7 @@ impl Native {
 
 /// One program with its scratch space: native code where it was generated, the
 /// tape interpreter otherwise. Both compute the same bits.
-struct Program<'m> {
+pub(crate) struct Program<'m> {
     tape: &'m Tape,
     native: Option<&'m NativeTape>,
     scratch: Vec<f64>,
@@ -175,7 +175,7 @@ impl<'m> Program<'m> {
     }
 
     /// The outputs, in the program's own buffer.
-    fn eval(&mut self, inp: &Inputs) -> &[f64] {
+    pub(crate) fn eval(&mut self, inp: &Inputs) -> &[f64] {
         match self.native {
             Some(code) => code.eval(inp, &mut self.scratch, &mut self.out),
             None => self.tape.eval(inp, &mut self.scratch, &mut self.out),
@@ -191,7 +191,7 @@ pub struct System<'m> {
     pub(crate) state: State,
     residual: Program<'m>,
     jacobian: Program<'m>,
-    roots: Program<'m>,
+    pub(crate) roots: Program<'m>,
     /// The relation behind each root function.
     pub(crate) root_relations: Vec<usize>,
     sparsity: Sparsity,
@@ -258,113 +258,6 @@ impl<'m> System<'m> {
     pub fn set_relations(&mut self, t: f64, y: &[f64], yp: &[f64]) {
         self.state.relations = self.evaluate_relations(t, y, yp);
     }
-
-    /// The value each relation has at this point, from its zero-crossing function
-    /// (state events) or the clock (time events).
-    pub(crate) fn evaluate_relations(&mut self, t: f64, y: &[f64], yp: &[f64]) -> Vec<bool> {
-        let g = self.roots.eval(&self.state.inputs(t, y, yp)).to_vec();
-        (0..self.model.relations.len())
-            .map(|r| self.relation_at(r, t, &g))
-            .collect()
-    }
-
-    fn relation_at(&self, r: usize, t: f64, g: &[f64]) -> bool {
-        let rel = &self.model.relations[r];
-        let g = match (rel.root, rel.time_event) {
-            (Some(k), _) => g[k],
-            (None, Some((at, rising))) => {
-                let t_event = params::eval(self.model, at, &self.state.p);
-                if rising {
-                    t - t_event
-                } else {
-                    t_event - t
-                }
-            }
-            (None, None) => 0.0,
-        };
-        compare(rel.op, g)
-    }
-
-    /// Relations between `time` and parameters, with the value each takes just
-    /// after `t`: one whose event is at `t` is on its far side.
-    pub(crate) fn time_relations(&self, t: f64) -> Vec<(usize, bool)> {
-        let model = self.model;
-        model
-            .relations
-            .iter()
-            .enumerate()
-            .filter_map(|(r, rel)| {
-                let (at, rising) = rel.time_event?;
-                let te = params::eval(model, at, &self.state.p);
-                let g = match (t == te, rising) {
-                    (true, true) => 1.0,
-                    (true, false) => -1.0,
-                    (false, true) => t - te,
-                    (false, false) => te - t,
-                };
-                Some((r, compare(rel.op, g)))
-            })
-            .collect()
-    }
-
-    /// The value each relation takes just after `(t, y, y')`, the start of a run or
-    /// the end of an event:
-    /// - a relation that `crossed` a zero at this event (a located root) keeps its
-    ///   value while its function agrees with it or is about zero (the crossing's
-    ///   side, to begin with); it changes only when its function is on the other
-    ///   side and heads further into it (the event made it jump). A look along
-    ///   the tangent cannot overrule a value its function agrees with: a diode
-    ///   switched on at zero current grows its current only in the second
-    ///   derivative. Should the solution leave that side, IDA finds the root
-    ///   right after the restart; if neither value agrees with its function, the
-    ///   event does not settle (a sliding mode);
-    /// - a relation whose function is exactly zero takes the side it moves into,
-    ///   followed along the tangent `y + dt y'` for a step `dt` far below the
-    ///   run's [`resolution`] (of its `span`) but far above the time error of a
-    ///   located root (100 roundoffs of `t`); not moving (a speed held at zero, a
-    ///   clutch breaking loose at zero acceleration), it keeps its value, which
-    ///   the event iteration changes only where the other value moves it away;
-    /// - any other relation has the sign of its function.
-    pub(crate) fn relations_after(&mut self, t: f64, y: &[f64], yp: &[f64], crossed: &[bool], span: f64) -> Vec<bool> {
-        let g0 = self.roots.eval(&self.state.inputs(t, y, yp)).to_vec();
-        let dt = (STEP_OFF * resolution(span)).max(1e-9 * t.abs());
-        let ahead: Vec<f64> = y.iter().zip(yp).map(|(a, b)| a + dt * b).collect();
-        let g1 = self.roots.eval(&self.state.inputs(t + dt, &ahead, yp)).to_vec();
-        let mut values: Vec<bool> = (0..self.model.relations.len())
-            .map(|r| {
-                let rel = &self.model.relations[r];
-                let Some(k) = rel.root else {
-                    return self.relation_at(r, t, &g0);
-                };
-                let (now, ahead) = (g0[k], g1[k]);
-                match crossed[r] {
-                    true => {
-                        let current = self.state.relations[r];
-                        let (side, heading) = (compare(rel.op, now), compare(rel.op, ahead));
-                        if now != 0.0 && side != current && heading == side {
-                            side
-                        } else {
-                            current
-                        }
-                    }
-                    false if now == 0.0 && ahead != 0.0 => compare(rel.op, ahead),
-                    false if now == 0.0 => self.state.relations[r],
-                    false => compare(rel.op, now),
-                }
-            })
-            .collect();
-        for (r, value) in self.time_relations(t) {
-            values[r] = value;
-        }
-        values
-    }
-}
-
-/// How far past a zero, relative to the run's resolution, a relation is judged.
-const STEP_OFF: f64 = 1e-6;
-
-pub(crate) fn compare(op: CmpOp, g: f64) -> bool {
-    op.apply(g, 0.0)
 }
 
 impl DaeSystem for System<'_> {
@@ -455,6 +348,28 @@ impl Recorder<'_> {
         let inp = ida.system().inputs(t, &self.y, &self.yp);
         self.tape.eval(&inp, &mut self.regs, &mut self.values);
         self.push(ida, t)
+    }
+
+    /// The time of the last row.
+    pub fn last_time(&self) -> Option<f64> {
+        self.time.last().copied()
+    }
+
+    /// Drops the last row if it is at `t`: a state after an event that the run
+    /// corrected at the same instant.
+    pub fn retract(&mut self, t: f64) {
+        if self.last_time() == Some(t) {
+            self.time.pop();
+            self.rows.pop();
+        }
+    }
+
+    /// Gives the last row the time `t`: a state after an event recorded a
+    /// rounding after it stands for that instant.
+    pub fn restamp(&mut self, t: f64) {
+        if let Some(last) = self.time.last_mut() {
+            *last = t;
+        }
     }
 
     fn push<'m>(&mut self, ida: &impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
@@ -708,9 +623,14 @@ pub fn simulate(
     }
 }
 
-/// More internal steps than this without reaching an output time or an event is
-/// a run that does not advance (IDA's `mxstep` for one output step).
-const MAX_STEPS_BETWEEN_OUTPUTS: u64 = 100_000;
+/// A relation that a return to a step's start switched and that crosses back
+/// within this many of the redone step's length is a sliding mode.
+const SLIDING_STEPS: f64 = 10.0;
+
+/// This many steps in a row, each shorter than `STALL` of the time reached (or
+/// of the run), is a run that does not advance, wherever its outputs are.
+const MAX_STALLED_STEPS: u64 = 10_000;
+const STALL: f64 = 1e-12;
 
 /// Initializes and integrates to the stop time, recording into `rec`; `stats` and
 /// `event_count` are kept current so that a failed run still reports them.
@@ -733,26 +653,28 @@ fn run(
     }
     let mut sys = System::new(model, native, p.to_vec());
     let (y0, yp0) = init::initial_guess(&mut sys, t0, scale)?;
+    let atol_vector = settings.atol_vector(model, p)?;
     let ida_options = IdaOptions {
         rtol: settings.rtol,
         atol: settings.atol,
-        atol_vector: settings.atol_vector(model, p)?,
+        atol_vector: atol_vector.clone(),
         linear_solver: settings.linear_solver,
         ..IdaOptions::default()
     };
     let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
     // Every solver starts from IDA's consistent initialization.
     init::consistent(&mut ida, t0, scale)?;
+    let atol = atol_vector.unwrap_or_else(|| vec![settings.atol; model.size()]);
     let result = match settings.solver.ode_method(settings.step, settings.linear_solver) {
         None => {
-            let result = integrate(&mut ida, &mut events, settings, interrupt, rec);
+            let result = integrate(&mut ida, &mut events, settings, &atol, interrupt, rec);
             *stats = ida.stats();
             result
         }
         Some(method) => {
             let mut ode = driver::ode_driver(&ida, native, p, method, &ida_options, scale)?;
             drop(ida);
-            let result = integrate(&mut ode, &mut events, settings, interrupt, rec);
+            let result = integrate(&mut ode, &mut events, settings, &atol, interrupt, rec);
             *stats = ode.stats();
             result
         }
@@ -761,10 +683,13 @@ fn run(
     result
 }
 
+/// Integrates from the consistent start to the stop time; `atol` is the absolute
+/// tolerance of each unknown.
 fn integrate<'m>(
     ida: &mut impl Driver<'m>,
     events: &mut Events,
     settings: &mut Settings,
+    atol: &[f64],
     interrupt: Option<&AtomicBool>,
     rec: &mut Recorder,
 ) -> Result<(), Diagnostic> {
@@ -772,14 +697,22 @@ fn integrate<'m>(
     let (t0, t_end) = (settings.t0, settings.t_end);
     let scale = t_end - t0;
     let grid = &mut settings.grid;
-    events.conditions = events.evaluate_conditions(ida, t0);
+    events.conditions = events.literal_conditions(ida, t0);
     let event_rows = grid.event_rows();
-    // Clocks that tick at the start act before the first output, like an initial event.
-    if events.ticks_at(t0) {
+    let after = events.evaluate_conditions(ida, t0);
+    let rising = after.iter().zip(&events.conditions).any(|(&n, &o)| n && !o);
+    if !rising {
+        // A condition that falls right after the start fires when it next rises.
+        events.conditions = after;
+    }
+    // Clocks that tick at the start, and conditions that become true right after
+    // it, act before the first output, like an initial event.
+    if events.ticks_at(t0) || rising {
         let at = Moment {
             t: t0,
             roots: None,
             scale,
+            step: resolution(scale),
             t_end,
         };
         handle_event(ida, rec, events, &at, false, event_rows)?;
@@ -788,8 +721,14 @@ fn integrate<'m>(
         }
     }
     record_through(ida, rec, grid, t0, true)?;
-    let mut steps_since_output = 0;
+    let mut stalled = 0;
     let mut last_event: Option<f64> = None;
+    // The point the current step starts from, and the last such point the run
+    // returned to because a relation disagreed with its function after the step.
+    let mut start = Point::of(ida, resolution(scale));
+    let mut returned_to: Option<f64> = None;
+    // The relation the last return switched, its value, when, and the step redone.
+    let mut switched_back: Option<(usize, bool, f64, f64)> = None;
     loop {
         if interrupt.is_some_and(|flag| flag.load(Ordering::Relaxed)) {
             return Err(Diagnostic::error(
@@ -799,11 +738,11 @@ fn integrate<'m>(
         }
         // The next time event, or the stop time, is always armed as IDA's stop
         // time, so the integrator never steps past it.
-        let stop = events
-            .next_time_event(ida.system(), ida.t())
-            .map_or(t_end, |te| te.min(t_end));
+        let stop = events.next_time_event(ida.system(), ida.t()).map_or(t_end, |te| te.min(t_end));
         ida.set_stop_time(stop)?;
         let outcome = ida.step_one(t_end)?;
+        let mut located = vec![false; model.relations.len()];
+        let mut restart = false;
         let (t, event) = match outcome {
             StepOutcome::Reached { t } => (t, None),
             StepOutcome::StopTime { t } => {
@@ -811,29 +750,75 @@ fn integrate<'m>(
                 (t, timed.then_some(None))
             }
             StepOutcome::Root { t, roots } => {
-                let event = switches(ida.system(), &roots).then_some(Some(roots));
-                if event.is_none() {
-                    // The crossing confirms a value the relation already took (a
-                    // zero it was sitting on): restart, so IDA does not find the
-                    // same zero again right after it. The output times inside the
-                    // step are recorded first, since a restart forgets the step.
-                    if record_through(ida, rec, grid, t, true)? {
-                        steps_since_output = 0;
+                for (&r, &dir) in ida.system().root_relations.iter().zip(&roots) {
+                    located[r] = dir != 0;
+                    // Crossing straight back to the side the return left: each
+                    // side drives the solution into the other.
+                    if let Some((back, value, at, h)) = switched_back {
+                        let side = compare(model.relations[r].op, f64::from(dir));
+                        if r == back && dir != 0 && side != value && t - at < SLIDING_STEPS * h {
+                            return Err(sliding(model, t, &[(r, side)]));
+                        }
                     }
-                    let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-                    ida.reinit(t, &y, &yp)?;
                 }
-                (t, event)
+                // A crossing that confirms a value the relation already took (a
+                // zero it was sitting on) restarts IDA once the step is recorded,
+                // so IDA does not find the same zero again right after it.
+                restart = !switches(ida.system(), &roots);
+                (t, (!restart).then_some(Some(roots)))
             }
         };
         if let Some(k) = ida.y().iter().position(|v| !v.is_finite()) {
             return Err(not_a_number(ida, &model.column_names[k], ida.y()[k], t, None));
         }
+        let end = Point::of(ida, t - start.t);
+        let tol: Vec<f64> = end.y.iter().zip(atol).map(|(v, a)| settings.rtol * v.abs() + a).collect();
+        let wrong = ida.system_mut().disagreeing(t, (&end.y, &end.yp), &located, end.step, &tol);
+        if !wrong.is_empty() {
+            // The solution left a relation's zero during this step without a sign
+            // change IDA could see: the relation switches where the step started,
+            // and the step is taken again from there.
+            if returned_to == Some(start.t) {
+                return Err(sliding(model, start.t, &wrong));
+            }
+            returned_to = Some(start.t);
+            switched_back = wrong.first().map(|&(r, value)| (r, value, start.t, t - start.t));
+            ida.reinit(start.t, &start.y, &start.yp)?;
+            let roots: Vec<i32> = ida
+                .system()
+                .root_relations
+                .iter()
+                .map(|&r| match wrong.iter().find(|w| w.0 == r) {
+                    Some(&(_, value)) if compare(model.relations[r].op, 1.0) == value => 1,
+                    Some(_) => -1,
+                    None => 0,
+                })
+                .collect();
+            let at = Moment {
+                t: start.t,
+                roots: Some(&roots),
+                scale,
+                step: start.step,
+                t_end,
+            };
+            // An event at that instant recorded its state after with the relation
+            // on the wrong side: that row is replaced.
+            if event_rows && last_event == Some(start.t) {
+                rec.retract(start.t);
+            }
+            let before = event_rows && rec.last_time() != Some(start.t);
+            handle_event(ida, rec, events, &at, before, event_rows)?;
+            last_event = Some(start.t);
+            start = Point::of(ida, start.step);
+            continue;
+        }
         match event {
             None => {
-                steps_since_output += 1;
-                if record_through(ida, rec, grid, t, true)? {
-                    steps_since_output = 0;
+                record_through(ida, rec, grid, t, true)?;
+                if restart {
+                    ida.reinit(t, &end.y, &end.yp)?;
+                } else {
+                    events.check_exits(ida, t)?;
                 }
             }
             Some(roots) => {
@@ -842,15 +827,21 @@ fn integrate<'m>(
                     t,
                     roots: roots.as_deref(),
                     scale,
+                    step: (t - start.t).min(resolution(scale)),
                     t_end,
                 };
                 // A root a rounding after the last event is that event's relation
-                // leaving the side it crossed to (a bounce): the same instant, whose
-                // rows are already recorded.
-                let rows = event_rows && !last_event.is_some_and(|last| reached(t, last));
-                handle_event(ida, rec, events, &at, rows, rows)?;
+                // leaving the side it crossed to (a bounce), or a crossing due at
+                // the same instant: its state after replaces that event's.
+                let again = last_event.filter(|&last| reached(t, last));
+                if let Some(last) = again.filter(|_| event_rows) {
+                    rec.retract(last);
+                }
+                handle_event(ida, rec, events, &at, event_rows && again.is_none(), event_rows)?;
+                if let Some(last) = again.filter(|_| event_rows) {
+                    rec.restamp(last);
+                }
                 last_event = Some(t);
-                steps_since_output = 0;
                 if event_rows {
                     // The rows before and after the event stand for an output time
                     // that falls on it.
@@ -865,14 +856,48 @@ fn integrate<'m>(
         if reached(t, t_end) {
             return Ok(());
         }
-        if steps_since_output > MAX_STEPS_BETWEEN_OUTPUTS {
+        let h = t - start.t;
+        stalled = if h < STALL * t.abs().max(scale) { stalled + 1 } else { 0 };
+        if stalled > MAX_STALLED_STEPS {
             return Err(Diagnostic::error(
                 "E0703",
-                format!("simulation failed at t = {t:.6e} s: {MAX_STEPS_BETWEEN_OUTPUTS} steps without reaching the next output time"),
+                format!("simulation failed at t = {t:.6e} s: {MAX_STALLED_STEPS} steps in a row, each shorter than {STALL:.0e} of the time"),
             )
             .with_help("the solution needs ever smaller steps here: check the model near that time, or loosen the tolerance"));
         }
+        start = Point::of(ida, h.min(resolution(scale)));
     }
+}
+
+/// A point of the solution: where a step starts, with the size of the step that
+/// reached it (the local time scale the event logic looks ahead on).
+struct Point {
+    t: f64,
+    y: Vec<f64>,
+    yp: Vec<f64>,
+    step: f64,
+}
+
+impl Point {
+    fn of<'m>(ida: &impl Driver<'m>, step: f64) -> Point {
+        Point {
+            t: ida.t(),
+            y: ida.y().to_vec(),
+            yp: ida.yp().to_vec(),
+            step,
+        }
+    }
+}
+
+/// Relations that disagree with their functions again after the run switched
+/// them to agree at the same instant: neither side holds (a sliding mode).
+fn sliding(model: &CompiledModel, t: f64, wrong: &[(usize, bool)]) -> Diagnostic {
+    let mut d = Diagnostic::error("E0705", format!("chattering: a relation cannot stay on either side at t = {t} s"))
+        .with_note("each side of this condition drives the solution back to the other one");
+    if let Some(span) = wrong.iter().find_map(|&(r, _)| model.relation_spans.get(r).copied().flatten()) {
+        d = d.at(span, "this condition keeps switching");
+    }
+    d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase")
 }
 
 /// Records every output time up to the solver's time `t` (through it when
