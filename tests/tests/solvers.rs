@@ -140,7 +140,13 @@ fn every_solver_finds_the_bounces_at_the_analytical_times() {
     // relation at an exact zero is the open question, not the integrator.
     for solver in SOLVERS.into_iter().filter(|&s| s != "cvode-adams") {
         let result = simulate_with(&model, &with(solver));
-        let seen: Vec<f64> = result.time.windows(2).filter(|w| w[0] == w[1]).map(|w| w[0]).collect();
+        // A bounce is an event whose rows show the speed reversed; the relation
+        // `h < 0` switching back a rounding later is an event without one.
+        let v = result.column("v").expect("v is recorded");
+        let seen: Vec<f64> = (1..result.time.len())
+            .filter(|&k| result.time[k] == result.time[k - 1] && v[k - 1] < 0.0 && v[k] > 0.0)
+            .map(|k| result.time[k])
+            .collect();
         assert_eq!(
             seen.len(),
             expected.len(),
