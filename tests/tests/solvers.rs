@@ -134,11 +134,7 @@ fn every_solver_finds_the_bounces_at_the_analytical_times() {
         expected.push(last + 2.0 * e.powi(k as i32) * v1 / g);
     }
     expected.retain(|&t| t < 3.0);
-    // Not CVODE's Adams method: it locates the third impact with `h` exactly 0, a
-    // zero the restart does not see the ball leave (the relation keeps `h < 0`),
-    // so the fourth impact switches nothing. The event logic's rule for a crossed
-    // relation at an exact zero is the open question, not the integrator.
-    for solver in SOLVERS.into_iter().filter(|&s| s != "cvode-adams") {
+    for solver in SOLVERS {
         let result = simulate_with(&model, &with(solver));
         // A bounce is an event whose rows show the speed reversed; the relation
         // `h < 0` switching back a rounding later is an event without one.
