@@ -89,10 +89,9 @@ class _Source:
         )
 
 
-def _options(
-    start: Optional[float], stop: Optional[float], interval: Optional[float], tolerance: Optional[float], outputs
-) -> "_ehac.Options":
-    return _ehac.Options(start=start, stop=stop, interval=interval, tolerance=tolerance, outputs=_outputs(outputs))
+def _settings(outputs, times, **given) -> Dict[str, Any]:
+    """The keyword arguments of `_ehac.Options`, as plain data (Dask sends them)."""
+    return dict(given, outputs=_outputs(outputs), times=None if times is None else [float(t) for t in times])
 
 
 class Model:
@@ -184,13 +183,23 @@ class Model:
         interval: Optional[float] = None,
         tolerance: Optional[float] = None,
         outputs: Union[str, Sequence[str], None] = None,
+        atol: Optional[float] = None,
+        times: Optional[Sequence[float]] = None,
+        solver: Optional[str] = None,
+        step: Optional[float] = None,
     ) -> "Result":
         """Simulates with the current parameters; unset options come from the
         model's `experiment` section. `outputs` are name patterns with `*` (default:
-        every variable). Releases the GIL while it runs; raises `SimulationError`.
+        every variable). `atol` is the absolute tolerance (scaled by each unknown's
+        `nominal`), `times` records only at these times, `solver` is `ida` (default),
+        `dopri5`, `erk:TABLE`, `esdirk`, `cvode-bdf` or `cvode-adams`, and `step` the
+        fixed step of an explicit method. Releases the GIL while it runs; raises
+        `SimulationError` (and `ValueError` for an unknown solver).
         """
-        options = _options(start, stop, interval, tolerance, outputs)
-        return Result(self._native.simulate(options))
+        settings = _settings(
+            outputs, times, start=start, stop=stop, interval=interval, tolerance=tolerance, atol=atol, solver=solver, step=step
+        )
+        return Result(self._native.simulate(_ehac.Options(**settings)))
 
     def sweep(
         self,
@@ -204,6 +213,10 @@ class Model:
         interval: Optional[float] = None,
         tolerance: Optional[float] = None,
         outputs: Union[str, Sequence[str], None] = None,
+        atol: Optional[float] = None,
+        times: Optional[Sequence[float]] = None,
+        solver: Optional[str] = None,
+        step: Optional[float] = None,
     ) -> List[Union["Result", SimulationError]]:
         """One simulation per parameter set (each on top of the current values), in
         the order given.
@@ -212,10 +225,13 @@ class Model:
         given a `dask.distributed.Client` as `client`, to its workers, each of which
         compiles the model once from its text and keeps it. A failed run raises its
         `SimulationError` (its `run` attribute is the index), or with `keep_errors`
-        stands in the list in the run's place.
+        stands in the list in the run's place. The other options are `simulate`'s.
         """
         runs = [dict(r) for r in runs]
-        options = _options(start, stop, interval, tolerance, outputs)
+        settings = _settings(
+            outputs, times, start=start, stop=stop, interval=interval, tolerance=tolerance, atol=atol, solver=solver, step=step
+        )
+        options = _ehac.Options(**settings)
         if client is None:
             items = [list(r.items()) for r in runs]
             return [_wrap(x) for x in self._native.sweep(items, options, threads, keep_errors)]
@@ -225,7 +241,6 @@ class Model:
         probe = self.copy()
         for run in runs:
             probe.update(run)
-        settings = dict(start=start, stop=stop, interval=interval, tolerance=tolerance, outputs=_outputs(outputs))
         return _dask.sweep(client, self, runs, settings, keep_errors)
 
 

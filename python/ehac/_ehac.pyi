@@ -26,6 +26,10 @@ class Options:
         interval: Optional[float] = None,
         tolerance: Optional[float] = None,
         outputs: Sequence[str] = (),
+        atol: Optional[float] = None,
+        times: Optional[Sequence[float]] = None,
+        solver: Optional[str] = None,
+        step: Optional[float] = None,
     ) -> None: ...
 
 class Model:

@@ -105,22 +105,35 @@ struct Options(SimOptions);
 #[pymethods]
 impl Options {
     #[new]
-    #[pyo3(signature = (*, start=None, stop=None, interval=None, tolerance=None, outputs=Vec::new()))]
+    #[pyo3(signature = (*, start=None, stop=None, interval=None, tolerance=None, outputs=Vec::new(), atol=None, times=None, solver=None, step=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         start: Option<f64>,
         stop: Option<f64>,
         interval: Option<f64>,
         tolerance: Option<f64>,
         outputs: Vec<String>,
-    ) -> Options {
-        Options(SimOptions {
+        atol: Option<f64>,
+        times: Option<Vec<f64>>,
+        solver: Option<String>,
+        step: Option<f64>,
+    ) -> PyResult<Options> {
+        let solver = solver
+            .map(|name| name.parse::<ehac::Solver>())
+            .transpose()
+            .map_err(PyValueError::new_err)?;
+        Ok(Options(SimOptions {
             start,
             stop,
             interval,
             tolerance,
             outputs,
+            atol,
+            times,
+            solver,
+            step,
             ..SimOptions::default()
-        })
+        }))
     }
 }
 

@@ -131,3 +131,16 @@ def test_metrics_of_a_first_order_step(examples):
     assert m["overshoot"] == pytest.approx(0.0, abs=1e-6)
     assert m["itse"] == pytest.approx(25 * tau**2 / 4, rel=2e-3)
     assert list(m) == ["itse", "rise_time", "settling_time", "overshoot"]
+
+
+def test_times_atol_and_the_ode_solvers_reach_the_run(examples):
+    m = ehac.compile(examples / "rc.eham")
+    times = [2e-3, 4e-3, 8e-3]
+    for solver in ("ida", "dopri5", "cvode-bdf"):
+        r = m.simulate(stop=0.01, times=times, atol=1e-10, tolerance=1e-8, solver=solver, outputs="c.v")
+        np.testing.assert_allclose(r.time, times)
+        np.testing.assert_allclose(r["c.v"], charged(r.time, 1e-3), atol=1e-5)
+    r = m.simulate(stop=0.01, solver="dopri5", step=1e-6, outputs="c.v")
+    np.testing.assert_allclose(r["c.v"], charged(r.time, 1e-3), atol=1e-6)
+    with pytest.raises(ValueError):
+        m.simulate(solver="rk99")
