@@ -99,7 +99,10 @@ pub fn eham(kind: Kind, n: usize) -> String {
     let _ = writeln!(s, "  connect(m{n}.flange_b, force.flange)");
     let _ = writeln!(s, "  connect(source.y, force.{input})");
     let _ = writeln!(s, "experiment");
-    let _ = writeln!(s, "  stop = {STOP} s, tolerance = {TOLERANCE:e}, interval = {INTERVAL} s");
+    let _ = writeln!(
+        s,
+        "  stop = {STOP} s, tolerance = {TOLERANCE:e}, interval = {INTERVAL} s"
+    );
     let _ = writeln!(s, "end");
     s
 }
@@ -146,7 +149,11 @@ impl DaeSystem for Chain {
     fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
         let n = self.n;
         let force = |i: usize| {
-            let (s0, v0) = if i == 0 { (0.0, 0.0) } else { (y[2 * i - 2], y[2 * i - 1]) };
+            let (s0, v0) = if i == 0 {
+                (0.0, 0.0)
+            } else {
+                (y[2 * i - 2], y[2 * i - 1])
+            };
             C * (y[2 * i] - s0) + D * (y[2 * i + 1] - v0)
         };
         let mut f_in = force(0);
@@ -302,7 +309,20 @@ pub fn run(kind: Kind, sizes: &[usize], reps: impl Fn(usize) -> usize) {
     }
     println!(
         "{:>7} {:>8} {:>8} {:>7} {:>12} {:>10} {:>10} {:>6} {:>6} {:>6} {:>9} {:>9} {:>9} {:>9}",
-        "N", "unknowns", "states", "nnz", "compile [s]", "ehac [ms]", "hand [ms]", "ratio", "steps", "steps h", "max |ds|", "ehac MiB", "hand MiB", "KiB/inst"
+        "N",
+        "unknowns",
+        "states",
+        "nnz",
+        "compile [s]",
+        "ehac [ms]",
+        "hand [ms]",
+        "ratio",
+        "steps",
+        "steps h",
+        "max |ds|",
+        "ehac MiB",
+        "hand MiB",
+        "KiB/inst"
     );
     for (n, r) in &rows {
         let kib = r.f("mem.ehac.hwm_kib") - r.f("mem.ehac.base_kib");

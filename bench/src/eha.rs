@@ -29,7 +29,9 @@ fn signals(res: &ehac::SimResult) -> Result<Vec<[f64; 4]>, String> {
         .iter()
         .map(|n| res.column(n).ok_or_else(|| format!("`{n}` is not among the outputs")))
         .collect::<Result<Vec<_>, String>>()?;
-    Ok((0..res.time.len()).map(|i| [cols[0][i], cols[1][i], cols[2][i], cols[3][i]]).collect())
+    Ok((0..res.time.len())
+        .map(|i| [cols[0][i], cols[1][i], cols[2][i], cols[3][i]])
+        .collect())
 }
 
 /// Largest deviation of each signal between two runs, relative to its peak, over
@@ -221,12 +223,25 @@ pub fn time_child(reps: usize, r: &mut Report) -> Result<(), String> {
     r.set("agreement.window", text(&window));
     r.set(
         "agreement.tolerance_window",
-        text(&deviations((&res_e.time, &e_rows), (&tight.time, &t_rows), &peaks, AGREE_UNTIL)),
+        text(&deviations(
+            (&res_e.time, &e_rows),
+            (&tight.time, &t_rows),
+            &peaks,
+            AGREE_UNTIL,
+        )),
     );
-    r.set("trajectory_deviation", text(&deviations((&res_e.time, &e_rows), hand, &peaks, f64::INFINITY)));
+    r.set(
+        "trajectory_deviation",
+        text(&deviations((&res_e.time, &e_rows), hand, &peaks, f64::INFINITY)),
+    );
     r.set(
         "trajectory_deviation.tolerance",
-        text(&deviations((&res_e.time, &e_rows), (&tight.time, &t_rows), &peaks, f64::INFINITY)),
+        text(&deviations(
+            (&res_e.time, &e_rows),
+            (&tight.time, &t_rows),
+            &peaks,
+            f64::INFINITY,
+        )),
     );
     if !window.iter().all(|&d| d <= AGREE_TOL) {
         r.set(

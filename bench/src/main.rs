@@ -724,10 +724,18 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
         }
         // The model text itself, for `ehac check` and `/usr/bin/time` by hand.
         Some("chain-eham") => {
-            print!("{}", chain::eham(chain::Kind::parse(&arg::<String>(args, 1)?)?, arg(args, 2)?));
+            print!(
+                "{}",
+                chain::eham(chain::Kind::parse(&arg::<String>(args, 1)?)?, arg(args, 2)?)
+            );
             Ok(())
         }
-        Some("chain-time") => chain::time_child(chain::Kind::parse(&arg::<String>(args, 1)?)?, arg(args, 2)?, arg(args, 3)?, r),
+        Some("chain-time") => chain::time_child(
+            chain::Kind::parse(&arg::<String>(args, 1)?)?,
+            arg(args, 2)?,
+            arg(args, 3)?,
+            r,
+        ),
         Some("chain-mem") => chain::mem_child(
             chain::Kind::parse(&arg::<String>(args, 1)?)?,
             args.get(2).map_or("", String::as_str),

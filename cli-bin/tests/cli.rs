@@ -599,7 +599,11 @@ fn a_run_that_stops_early_writes_its_rows_to_a_partial_file_and_fails() {
     assert!(out.stderr.contains("out.partial.csv"), "{}", out.stderr);
     assert_eq!(dir.entries(), ["nan.eham", "out.partial.csv"]);
     let rows = std::fs::read_to_string(dir.0.join("out.partial.csv")).unwrap_or_default();
-    assert_eq!(rows.lines().count(), 12, "a header and the rows for t = 0 .. 1 s:\n{rows}");
+    assert_eq!(
+        rows.lines().count(),
+        12,
+        "a header and the rows for t = 0 .. 1 s:\n{rows}"
+    );
 }
 
 #[test]
@@ -611,7 +615,10 @@ fn run_records_at_the_given_times_with_the_given_absolute_tolerance() {
     );
     dir.write("times.txt", "0.1\n0.4\n750 ms\n");
     for times in ["0.1,0.4,750ms", "times.txt"] {
-        let out = ehac(&dir.0, &["run", "decay.eham", "--times", times, "--atol", "1e-9", "-o", "out.csv"]);
+        let out = ehac(
+            &dir.0,
+            &["run", "decay.eham", "--times", times, "--atol", "1e-9", "-o", "out.csv"],
+        );
         assert_eq!(out.code, Some(0), "{}", out.stderr);
         let text = std::fs::read_to_string(dir.0.join("out.csv")).unwrap_or_default();
         let rows: Vec<Vec<f64>> = text
@@ -619,7 +626,11 @@ fn run_records_at_the_given_times_with_the_given_absolute_tolerance() {
             .skip(1)
             .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
             .collect();
-        assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), [0.1, 0.4, 0.75], "{text}");
+        assert_eq!(
+            rows.iter().map(|r| r[0]).collect::<Vec<_>>(),
+            [0.1, 0.4, 0.75],
+            "{text}"
+        );
         for r in &rows {
             assert!((r[1] - (-r[0]).exp()).abs() < 1e-5, "x({}) = {}", r[0], r[1]);
         }

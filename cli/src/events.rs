@@ -366,7 +366,13 @@ pub(crate) fn handle_event<'m>(
             if first {
                 zeno(model, events, k, at)?;
             }
-            if !model.whens.iter().flatten().nth(k).is_some_and(|b| b.reinits.is_empty()) {
+            if !model
+                .whens
+                .iter()
+                .flatten()
+                .nth(k)
+                .is_some_and(|b| b.reinits.is_empty())
+            {
                 reinitialized.push(k);
             }
         }
@@ -426,7 +432,10 @@ fn watch_exits<'m>(ida: &mut impl Driver<'m>, events: &mut Events, reinitialized
     events.exits.retain(|e| events.conditions[e.condition]);
     let (t, y, yp) = (ida.t(), ida.y().to_vec(), ida.yp().to_vec());
     let g = ida.system_mut().relation_functions(t, &y, &yp);
-    let watched: Vec<(usize, f64)> = (0..crossed.len()).filter(|&r| crossed[r]).map(|r| (r, g[r].abs())).collect();
+    let watched: Vec<(usize, f64)> = (0..crossed.len())
+        .filter(|&r| crossed[r])
+        .map(|r| (r, g[r].abs()))
+        .collect();
     if watched.is_empty() {
         return;
     }

@@ -94,7 +94,9 @@ fn description(unit: &str) -> String {
 }
 
 fn header(out: &mut dyn Write, name: &str, kind: i32, rows: usize, cols: usize) -> io::Result<()> {
-    let too_large = |n: usize| i32::try_from(n).map_err(|_| io::Error::other(format!("`{name}` has too many rows or columns for MAT v4")));
+    let too_large = |n: usize| {
+        i32::try_from(n).map_err(|_| io::Error::other(format!("`{name}` has too many rows or columns for MAT v4")))
+    };
     let fields = [kind, too_large(rows)?, too_large(cols)?, 0, name.len() as i32 + 1];
     fields.iter().try_for_each(|v| out.write_all(&v.to_le_bytes()))?;
     out.write_all(name.as_bytes())?;
@@ -109,7 +111,12 @@ fn doubles(out: &mut dyn Write, values: impl Iterator<Item = f64>) -> io::Result
 /// `transposed` (the `binTrans` layout of `name` and `description`).
 fn text(out: &mut dyn Write, name: &str, strings: &[&str], transposed: bool) -> io::Result<()> {
     let width = strings.iter().map(|s| s.len()).max().unwrap_or(0).max(1);
-    let padded = |s: &str| s.bytes().chain(std::iter::repeat(b' ')).take(width).collect::<Vec<u8>>();
+    let padded = |s: &str| {
+        s.bytes()
+            .chain(std::iter::repeat(b' '))
+            .take(width)
+            .collect::<Vec<u8>>()
+    };
     let strings: Vec<Vec<u8>> = strings.iter().map(|s| padded(s)).collect();
     // Column-major: with one string per column its characters are contiguous.
     let bytes: Vec<u8> = if transposed {
@@ -147,7 +154,9 @@ mod tests {
     }
 
     fn as_f64(data: &[u8]) -> Vec<f64> {
-        data.chunks(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect()
+        data.chunks(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect()
     }
 
     #[test]
@@ -183,7 +192,10 @@ mod tests {
 
         let (_, kind, rows, cols, info) = &m[3];
         assert_eq!((*kind, *rows, *cols), (INT32, 4, 4));
-        let info: Vec<i32> = info.chunks(4).map(|c| i32::from_le_bytes(c.try_into().unwrap())).collect();
+        let info: Vec<i32> = info
+            .chunks(4)
+            .map(|c| i32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
         assert_eq!(info, [0, 1, 0, -1, 2, 2, 0, -1, 2, 3, 0, -1, 1, 2, 0, 0]);
 
         assert_eq!((m[4].2, m[4].3), (2, 2));

@@ -76,14 +76,7 @@ impl System<'_> {
     ///   value moves it away, and the step that follows corrects where the
     ///   solution leaves it by a higher derivative;
     /// - any other relation has the sign of its function.
-    pub(crate) fn relations_after(
-        &mut self,
-        t: f64,
-        y: &[f64],
-        yp: &[f64],
-        crossed: &[bool],
-        scale: f64,
-    ) -> Vec<bool> {
+    pub(crate) fn relations_after(&mut self, t: f64, y: &[f64], yp: &[f64], crossed: &[bool], scale: f64) -> Vec<bool> {
         let g0 = self.roots.eval(&self.state.inputs(t, y, yp)).to_vec();
         let dt = (STEP_OFF * scale).max(1e-12 * t.abs());
         let ahead: Vec<f64> = y.iter().zip(yp).map(|(a, b)| a + dt * b).collect();
@@ -151,7 +144,9 @@ impl System<'_> {
             .root_relations
             .iter()
             .copied()
-            .filter(|&r| !skip[r] && g[r] != 0.0 && compare(self.model.relations[r].op, g[r]) != self.state.relations[r])
+            .filter(|&r| {
+                !skip[r] && g[r] != 0.0 && compare(self.model.relations[r].op, g[r]) != self.state.relations[r]
+            })
             .collect();
         if candidates.is_empty() {
             return Vec::new();

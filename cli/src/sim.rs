@@ -738,7 +738,9 @@ fn integrate<'m>(
         }
         // The next time event, or the stop time, is always armed as IDA's stop
         // time, so the integrator never steps past it.
-        let stop = events.next_time_event(ida.system(), ida.t()).map_or(t_end, |te| te.min(t_end));
+        let stop = events
+            .next_time_event(ida.system(), ida.t())
+            .map_or(t_end, |te| te.min(t_end));
         ida.set_stop_time(stop)?;
         let outcome = ida.step_one(t_end)?;
         let mut located = vec![false; model.relations.len()];
@@ -772,8 +774,15 @@ fn integrate<'m>(
             return Err(not_a_number(ida, &model.column_names[k], ida.y()[k], t, None));
         }
         let end = Point::of(ida, t - start.t);
-        let tol: Vec<f64> = end.y.iter().zip(atol).map(|(v, a)| settings.rtol * v.abs() + a).collect();
-        let wrong = ida.system_mut().disagreeing(t, (&end.y, &end.yp), &located, end.step, &tol);
+        let tol: Vec<f64> = end
+            .y
+            .iter()
+            .zip(atol)
+            .map(|(v, a)| settings.rtol * v.abs() + a)
+            .collect();
+        let wrong = ida
+            .system_mut()
+            .disagreeing(t, (&end.y, &end.yp), &located, end.step, &tol);
         if !wrong.is_empty() {
             // The solution left a relation's zero during this step without a sign
             // change IDA could see: the relation switches where the step started,
@@ -892,9 +901,15 @@ impl Point {
 /// Relations that disagree with their functions again after the run switched
 /// them to agree at the same instant: neither side holds (a sliding mode).
 fn sliding(model: &CompiledModel, t: f64, wrong: &[(usize, bool)]) -> Diagnostic {
-    let mut d = Diagnostic::error("E0705", format!("chattering: a relation cannot stay on either side at t = {t} s"))
-        .with_note("each side of this condition drives the solution back to the other one");
-    if let Some(span) = wrong.iter().find_map(|&(r, _)| model.relation_spans.get(r).copied().flatten()) {
+    let mut d = Diagnostic::error(
+        "E0705",
+        format!("chattering: a relation cannot stay on either side at t = {t} s"),
+    )
+    .with_note("each side of this condition drives the solution back to the other one");
+    if let Some(span) = wrong
+        .iter()
+        .find_map(|&(r, _)| model.relation_spans.get(r).copied().flatten())
+    {
         d = d.at(span, "this condition keeps switching");
     }
     d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase")

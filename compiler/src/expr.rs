@@ -694,7 +694,9 @@ impl ExprPool {
                 | Node::And(..)
                 | Node::Or(..)
                 | Node::Not(_) => continue,
-                _ if self.zero_preserving(node) && self.children(id).as_slice().iter().all(|e| !memo.contains_key(e)) => {
+                _ if self.zero_preserving(node)
+                    && self.children(id).as_slice().iter().all(|e| !memo.contains_key(e)) =>
+                {
                     continue
                 }
                 _ => self.diff_node(node, id, |e| memo.get(&e).copied().unwrap_or(zero)),
@@ -767,7 +769,11 @@ impl ExprPool {
                 // (a' b - a b') / b^2 written as a'/b - (a/b) b'/b to reuse `id`;
                 // a part whose derivative is zero drops out.
                 let (da, db) = (d(a), d(b));
-                let l = if self.as_const(da) == Some(0.0) { da } else { self.div(da, b) };
+                let l = if self.as_const(da) == Some(0.0) {
+                    da
+                } else {
+                    self.div(da, b)
+                };
                 if self.as_const(db) == Some(0.0) {
                     return l;
                 }

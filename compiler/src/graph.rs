@@ -138,7 +138,11 @@ fn match_forced(adj: &[Vec<usize>], allowed: &dyn Fn(usize) -> bool, m: &mut Mat
         if m.col_of_row[r].is_some() {
             continue;
         }
-        let Some(c) = adj[r].iter().copied().find(|&c| allowed(c) && m.row_of_col[c].is_none()) else {
+        let Some(c) = adj[r]
+            .iter()
+            .copied()
+            .find(|&c| allowed(c) && m.row_of_col[c].is_none())
+        else {
             continue;
         };
         m.col_of_row[r] = Some(c);

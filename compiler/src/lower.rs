@@ -601,12 +601,14 @@ fn report(s: &Structured, column_names: &[String]) -> StructureReport {
             .zip(&s.columns)
             .zip(&s.differential)
             .filter(|(_, &d)| d == want)
-            .map(|((n, v), _)| match flat_vars.get(v.0 as usize).map(|f| f.state_select) {
-                Some(choice) if want && choice != StateSelect::Default => {
-                    format!("{n} (stateSelect = {})", choice.name())
-                }
-                _ => n.clone(),
-            })
+            .map(
+                |((n, v), _)| match flat_vars.get(v.0 as usize).map(|f| f.state_select) {
+                    Some(choice) if want && choice != StateSelect::Default => {
+                        format!("{n} (stateSelect = {})", choice.name())
+                    }
+                    _ => n.clone(),
+                },
+            )
             .collect()
     };
     StructureReport {
@@ -645,8 +647,14 @@ fn state_warnings(s: &Structured) -> Diagnostics {
         let state = s.vars[i].derivative.is_some_and(|d| !s.vars[d.0 as usize].dummy);
         if state && s.vars[i].kept && var.state_select == StateSelect::Never {
             out.push(
-                Diagnostic::warning("W0510", format!("`{}` is a state despite `stateSelect = never`", var.name))
-                    .at(var.span, "no other variable of its constraints could be integrated instead"),
+                Diagnostic::warning(
+                    "W0510",
+                    format!("`{}` is a state despite `stateSelect = never`", var.name),
+                )
+                .at(
+                    var.span,
+                    "no other variable of its constraints could be integrated instead",
+                ),
             );
         }
         let demoted = s.vars[i].derivative.is_some_and(|d| s.vars[d.0 as usize].dummy);

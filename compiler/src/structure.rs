@@ -443,9 +443,12 @@ fn check_state_select(flat: &[FlatVar], vars: &[SVar]) -> Result<(), Diagnostics
             Some(_) => continue,
         };
         diags.push(
-            Diagnostic::error("E0510", format!("`{}` has `stateSelect = always` but cannot be a state", var.name))
-                .at(var.span, why)
-                .with_help("use `prefer` to ask for it as a state where possible"),
+            Diagnostic::error(
+                "E0510",
+                format!("`{}` has `stateSelect = always` but cannot be a state", var.name),
+            )
+            .at(var.span, why)
+            .with_help("use `prefer` to ask for it as a state where possible"),
         );
     }
     if diags.is_empty() {

@@ -321,7 +321,9 @@ impl Criteria {
                 Kind::Extreme { signal, stat } => extreme(&column(r, signal)?, *stat),
                 Kind::Period => {
                     let horizon = t.last().map_or(0.0, |&end| end - t_s);
-                    zn::oscillation(t, &y, t_s, self.step.height()).period.unwrap_or(horizon)
+                    zn::oscillation(t, &y, t_s, self.step.height())
+                        .period
+                        .unwrap_or(horizon)
                 }
                 Kind::Growth => zn::oscillation(t, &y, t_s, self.step.height()).growth,
             };
@@ -454,7 +456,10 @@ pub fn overshoot_over_settled(time: &[f64], y: &[f64], step: &Step) -> f64 {
         return overshoot(time, y, step.to, step);
     }
     let start = time.partition_point(|&t| t < step.time);
-    y[start..].iter().map(|y| (y - settled) / displacement).fold(0.0, f64::max)
+    y[start..]
+        .iter()
+        .map(|y| (y - settled) / displacement)
+        .fold(0.0, f64::max)
 }
 
 /// `Σ|Δu|` over consecutive samples at or after `t_s`.
@@ -605,7 +610,10 @@ mod tests {
         assert_eq!(settling_from_overshoot(&t, &small, &STEP, from_step), 0.0);
         // Never settled: the rest of the run, as from the step.
         let flat = vec![0.5; t.len()];
-        assert_eq!(settling_from_overshoot(&t, &flat, &STEP, settling_time(&t, &flat, 1.0, &STEP, 0.1)), 30.0);
+        assert_eq!(
+            settling_from_overshoot(&t, &flat, &STEP, settling_time(&t, &flat, 1.0, &STEP, 0.1)),
+            30.0
+        );
     }
 
     #[test]
@@ -617,7 +625,11 @@ mod tests {
         close(overshoot_over_settled(&t, &y, &STEP), 0.5, 1e-12);
         close(overshoot(&t, &y, 1.0, &STEP), 0.2, 1e-12);
         // From 2 to 3, settling at 2.8 after a peak at 3.2: relative to the 0.8 moved.
-        let step = Step { from: 2.0, to: 3.0, ..STEP };
+        let step = Step {
+            from: 2.0,
+            to: 3.0,
+            ..STEP
+        };
         let y = vec![2.0, 3.2, 2.9, 2.8];
         close(overshoot_over_settled(&t, &y, &step), 0.5, 1e-12);
     }
@@ -626,7 +638,10 @@ mod tests {
     fn oscillation_criteria_of_a_sustained_sine() {
         // y = 1 + 0.1 sin(2 pi t / 0.02) after the step: period 20 ms, no growth.
         let t = grid(0.5, 50_000);
-        let y: Vec<f64> = t.iter().map(|&t| 1.0 + 0.1 * (2.0 * std::f64::consts::PI * t / 0.02).sin()).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&t| 1.0 + 0.1 * (2.0 * std::f64::consts::PI * t / 0.02).sin())
+            .collect();
         let r = SimResult {
             names: vec!["y".into()],
             units: vec![String::new()],
@@ -635,7 +650,16 @@ mod tests {
             stats: Default::default(),
             events: 0,
         };
-        let mut c = Criteria::standard(STEP, Signals { output: "y".into(), setpoint: None, control: None }, 0.02, FinalValue::Setpoint);
+        let mut c = Criteria::standard(
+            STEP,
+            Signals {
+                output: "y".into(),
+                setpoint: None,
+                control: None,
+            },
+            0.02,
+            FinalValue::Setpoint,
+        );
         c.add_oscillation();
         let v = c.evaluate(&r).unwrap();
         close(v[c.index(PERIOD).unwrap()], 0.02, 1e-7);

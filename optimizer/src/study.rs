@@ -651,11 +651,19 @@ fn resolve_loop(
     let main = criterion_index(loc, criteria, &raw.main)?;
     let shape = match (raw.g, raw.target) {
         (Some(_), Some(_)) => {
-            return Err(loc.spanned(&raw.main, "give `g` (relative to the reference) or `target` (absolute), not both"))
+            return Err(loc.spanned(
+                &raw.main,
+                "give `g` (relative to the reference) or `target` (absolute), not both",
+            ))
         }
         (Some(g), None) => Shape::Valley { g },
         (None, Some(value)) if value.is_finite() && value != 0.0 => Shape::Target { value },
-        (None, Some(_)) => return Err(loc.spanned(&raw.main, "a `target` must be finite and non-zero: it normalizes the criterion")),
+        (None, Some(_)) => {
+            return Err(loc.spanned(
+                &raw.main,
+                "a `target` must be finite and non-zero: it normalizes the criterion",
+            ))
+        }
         (None, None) => Shape::Minimize,
     };
     let secondary = match &raw.secondary {
@@ -886,7 +894,11 @@ target = 5.8e-3
         assert_eq!(l.cost.main[0].criterion, period);
         assert_eq!(l.cost.main[0].shape, Shape::Target { value: 5.8e-3 });
         // The oscillation criteria are no default secondaries: the built-in five less `period`'s none.
-        assert!(l.cost.secondary.iter().all(|c| c.criterion != growth && c.criterion < 5));
+        assert!(l
+            .cost
+            .secondary
+            .iter()
+            .all(|c| c.criterion != growth && c.criterion < 5));
         assert_eq!(l.cost.bounds[0].criterion, growth);
         let both = text.replace("target = 5.8e-3", "target = 5.8e-3\ng = 0.8");
         assert!(message(&both).contains("not both"));
@@ -896,7 +908,10 @@ target = 5.8e-3
 
     #[test]
     fn the_solver_and_its_step_reach_the_runs() {
-        let text = MINIMAL.replace("model = \"plant.eham\"", "model = \"plant.eham\"\nsolver = \"dopri5\"\nsolver_step = 25e-6");
+        let text = MINIMAL.replace(
+            "model = \"plant.eham\"",
+            "model = \"plant.eham\"\nsolver = \"dopri5\"\nsolver_step = 25e-6",
+        );
         let s = parse(&text).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(s.sim.solver, Some("dopri5".parse().unwrap_or(ehac::Solver::Ida)));
         assert_eq!(s.sim.step, Some(25e-6));

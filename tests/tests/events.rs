@@ -126,7 +126,13 @@ end
     );
     let r = simulate(&model);
     let pi = std::f64::consts::PI;
-    for (t, n) in [(3.0, 0.0), (pi + 0.05, 1.0), (3.0 * pi - 0.05, 1.0), (3.0 * pi + 0.05, 2.0), (10.0, 2.0)] {
+    for (t, n) in [
+        (3.0, 0.0),
+        (pi + 0.05, 1.0),
+        (3.0 * pi - 0.05, 1.0),
+        (3.0 * pi + 0.05, 2.0),
+        (10.0, 2.0),
+    ] {
         assert_eq!(value(&r, "n", t), n, "n at t = {t}");
     }
     let first = r
@@ -191,8 +197,16 @@ fn initialization_and_results_do_not_depend_on_the_output_interval() {
     let at_100 = &runs[2];
     let y1 = (-4.0f64).exp();
     let y2 = (0.04 * y1 / 3e7).sqrt();
-    assert!((value(at_100, "y1", 100.0) - y1).abs() < 1e-5 * y1, "y1(100) = {}", value(at_100, "y1", 100.0));
-    assert!((value(at_100, "y2", 100.0) - y2).abs() < 1e-3 * y2, "y2(100) = {}", value(at_100, "y2", 100.0));
+    assert!(
+        (value(at_100, "y1", 100.0) - y1).abs() < 1e-5 * y1,
+        "y1(100) = {}",
+        value(at_100, "y1", 100.0)
+    );
+    assert!(
+        (value(at_100, "y2", 100.0) - y2).abs() < 1e-3 * y2,
+        "y2(100) = {}",
+        value(at_100, "y2", 100.0)
+    );
 }
 
 #[test]
@@ -275,8 +289,15 @@ end
     let t_inf = t1 * (1.0 + 2.0 * 0.8 / 0.2);
     let partial = e.partial.as_deref().expect("the rows computed before the error");
     let last = *partial.time.last().unwrap_or(&0.0);
-    assert!(last < t_inf && last > t_inf - 0.05, "last row at {last}, accumulation at {t_inf}");
-    let h_min = partial.column("h").unwrap_or_default().into_iter().fold(f64::INFINITY, f64::min);
+    assert!(
+        last < t_inf && last > t_inf - 0.05,
+        "last row at {last}, accumulation at {t_inf}"
+    );
+    let h_min = partial
+        .column("h")
+        .unwrap_or_default()
+        .into_iter()
+        .fold(f64::INFINITY, f64::min);
     assert!(h_min > -1e-6, "the ball fell through the floor to h = {h_min}");
 }
 
@@ -423,7 +444,11 @@ fn a_rectifier_with_a_conditional_diode_law_matches_the_curve_parameter_form() {
         for d in diodes {
             let v = a.column(&format!("{d}.v")).unwrap_or_default();
             for (k, &v) in v.iter().enumerate().filter(|&(k, _)| !at_event[k]) {
-                assert!(v < 0.1, "{d} forward-biased to {v} V at t = {} s ({tolerance:?})", a.time[k]);
+                assert!(
+                    v < 0.1,
+                    "{d} forward-biased to {v} V at t = {} s ({tolerance:?})",
+                    a.time[k]
+                );
             }
         }
         // The two formulations are one law: the same currents and voltages.
@@ -432,8 +457,14 @@ fn a_rectifier_with_a_conditional_diode_law_matches_the_curve_parameter_form() {
             _ => 0.05,
         };
         for name in ["la.i", "lb.i", "lc.i", "c1.v", "c2.v"] {
-            let (x, y) = (a.final_value(name).unwrap_or_default(), b.final_value(name).unwrap_or_default());
-            assert!((x - y).abs() < band, "{name}: {x} with the conditional law, {y} with the curve parameter ({tolerance:?})");
+            let (x, y) = (
+                a.final_value(name).unwrap_or_default(),
+                b.final_value(name).unwrap_or_default(),
+            );
+            assert!(
+                (x - y).abs() < band,
+                "{name}: {x} with the conditional law, {y} with the curve parameter ({tolerance:?})"
+            );
         }
     }
 }
@@ -485,7 +516,10 @@ end
         );
         for (&t, w) in r.time.iter().zip(r.column("j.w").unwrap_or_default()) {
             let exact = if t <= 2.0 { 0.0 } else { (t - 2.0).powi(2) / 2.0 };
-            assert!((w - exact).abs() < 1e-5, "w({t}) = {w}, exact {exact} (interval {interval:?})");
+            assert!(
+                (w - exact).abs() < 1e-5,
+                "w({t}) = {w}, exact {exact} (interval {interval:?})"
+            );
         }
         let tau = r.final_value("c.tau").unwrap_or_default();
         assert!((tau - 2.0).abs() < 1e-6, "sliding forward against +tau_c, not {tau}");
@@ -497,9 +531,7 @@ fn nominal_scales_the_absolute_tolerance_of_a_small_variable() {
     // x = 1e-6 exp(-t): at the default absolute tolerance (1e-8) x is barely
     // resolved; `nominal = 1e-6` makes its absolute tolerance 1e-14.
     let text = |attrs: &str| {
-        format!(
-            "model M\n  variable x: Real({attrs})\nequations\n  der(x) = -x / 1 s\nexperiment\n  stop = 5 s\nend\n"
-        )
+        format!("model M\n  variable x: Real({attrs})\nequations\n  der(x) = -x / 1 s\nexperiment\n  stop = 5 s\nend\n")
     };
     let error = |attrs: &str| {
         let r = simulate(&compile(&text(attrs)));
@@ -511,7 +543,10 @@ fn nominal_scales_the_absolute_tolerance_of_a_small_variable() {
     };
     let (plain, scaled) = (error("start = 1e-6"), error("start = 1e-6, nominal = 1e-6"));
     assert!(scaled < 1e-4, "relative error {scaled} with nominal");
-    assert!(plain > 10.0 * scaled, "relative error {plain} without nominal, {scaled} with");
+    assert!(
+        plain > 10.0 * scaled,
+        "relative error {plain} without nominal, {scaled} with"
+    );
 }
 
 #[test]
@@ -617,7 +652,11 @@ end
     ] {
         let r = simulate_with(&model, &options);
         let x = r.final_value("x").unwrap_or(f64::NAN);
-        assert!((x - 20000f64.cos()).abs() < 0.05, "x(2e4) = {x}, exact {}", 20000f64.cos());
+        assert!(
+            (x - 20000f64.cos()).abs() < 0.05,
+            "x(2e4) = {x}, exact {}",
+            20000f64.cos()
+        );
         assert_eq!(r.time.last(), Some(&20000.0));
     }
 }
@@ -646,7 +685,10 @@ end
     let r = simulate(&model);
     let at_half: Vec<usize> = (0..r.time.len()).filter(|&k| (r.time[k] - 0.5).abs() < 1e-12).collect();
     let (n, y) = (r.column("n").unwrap_or_default(), r.column("y").unwrap_or_default());
-    let (&first, &last) = (at_half.first().expect("rows at 0.5 s"), at_half.last().expect("rows at 0.5 s"));
+    let (&first, &last) = (
+        at_half.first().expect("rows at 0.5 s"),
+        at_half.last().expect("rows at 0.5 s"),
+    );
     assert_eq!((n[first], y[first]), (0.0, 0.0), "before the event");
     assert_eq!((n[last], y[last]), (1.0, 1.0), "after the event");
     assert_eq!(r.final_value("n"), Some(1.0));

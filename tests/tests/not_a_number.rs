@@ -69,7 +69,9 @@ end
 "#,
     );
     model.set("a", 2.0).unwrap_or_else(|e| panic!("{}", e.render()));
-    let r = model.simulate(&SimOptions::default()).unwrap_or_else(|e| panic!("{}", e.render()));
+    let r = model
+        .simulate(&SimOptions::default())
+        .unwrap_or_else(|e| panic!("{}", e.render()));
     assert_eq!(r.final_value("y"), Some(0.0));
 }
 
@@ -149,8 +151,18 @@ end
     );
     let text = e.render();
     assert_eq!(e.codes(), ["E0703"], "{text}");
-    assert!(text.contains("test.eham:11:3"), "the failing equation is not named:\n{text}");
+    assert!(
+        text.contains("test.eham:11:3"),
+        "the failing equation is not named:\n{text}"
+    );
     let t_neg = 7.0 * std::f64::consts::PI / 6.0;
-    let last = e.partial.as_deref().and_then(|p| p.time.last().copied()).unwrap_or_default();
-    assert!(last <= t_neg && last > t_neg - 0.1, "rows up to {last} s, dp < 0 from {t_neg} s");
+    let last = e
+        .partial
+        .as_deref()
+        .and_then(|p| p.time.last().copied())
+        .unwrap_or_default();
+    assert!(
+        last <= t_neg && last > t_neg - 0.1,
+        "rows up to {last} s, dp < 0 from {t_neg} s"
+    );
 }

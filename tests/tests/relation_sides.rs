@@ -41,7 +41,10 @@ end
         let t_slide = (0.3 - x0.parse::<f64>().unwrap_or_default()) / rate.parse::<f64>().unwrap_or(1.0);
         let partial = e.partial.as_deref().expect("the rows before the sliding mode");
         let last = partial.time.last().copied().unwrap_or_default();
-        assert!((last - t_slide).abs() < 1e-5, "stopped at {last} s, the sliding mode starts at {t_slide} s\n{text}");
+        assert!(
+            (last - t_slide).abs() < 1e-5,
+            "stopped at {last} s, the sliding mode starts at {t_slide} s\n{text}"
+        );
         for x in column(partial, "x") {
             // Within the tolerance the solution is known to (rtol 1e-6).
             assert!(x <= 0.3 + 1e-6, "x = {x} passed the sliding surface");
@@ -306,7 +309,10 @@ end
     for (t, q) in r.time.iter().zip(column(&r, "q")) {
         // q |q| = dp, which the root's time error does not magnify near zero.
         let dp = 0.5 + t.sin();
-        assert!(q.is_finite() && (q * q.abs() - dp).abs() < 1e-4, "q({t}) = {q}, dp = {dp}");
+        assert!(
+            q.is_finite() && (q * q.abs() - dp).abs() < 1e-4,
+            "q({t}) = {q}, dp = {dp}"
+        );
     }
     assert_eq!(r.events, 3);
 }

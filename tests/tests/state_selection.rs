@@ -46,12 +46,18 @@ fn a_start_value_on_a_constrained_position_is_kept() {
 fn plain_chain(n: usize, extra: &str) -> String {
     let mut text = String::from("model Chain\n  fixed = TranslationalFixed()\n");
     for i in 1..=n {
-        text += &format!("  m{i} = Mass(m = 1 kg)\n  sd{i} = TranslationalSpringDamper(c = 100 N/m, d = 20 N*s/m{extra})\n");
+        text += &format!(
+            "  m{i} = Mass(m = 1 kg)\n  sd{i} = TranslationalSpringDamper(c = 100 N/m, d = 20 N*s/m{extra})\n"
+        );
     }
     text += "  force = ConstantForce(f = 1 N)\nconnections\n  connect(fixed.flange, sd1.flange_a)\n";
     for i in 1..=n {
         text += &format!("  connect(sd{i}.flange_b, m{i}.flange_a)\n");
-        let next = if i < n { format!("sd{}.flange_a", i + 1) } else { "force.flange".into() };
+        let next = if i < n {
+            format!("sd{}.flange_a", i + 1)
+        } else {
+            "force.flange".into()
+        };
         text += &format!("  connect(m{i}.flange_b, {next})\n");
     }
     text + "experiment\n  stop = 60 s, tolerance = 1e-8\nend\n"
@@ -77,7 +83,10 @@ fn a_plain_chain_integrates_the_masses_positions_and_speeds() {
     states.sort();
     let mut expected: Vec<String> = (1..=n).flat_map(|i| [format!("m{i}.s"), format!("m{i}.v")]).collect();
     expected.sort();
-    assert_eq!(states, expected, "the bodies' absolute positions and speeds are the states");
+    assert_eq!(
+        states, expected,
+        "the bodies' absolute positions and speeds are the states"
+    );
     assert!(r.algebraic.is_empty(), "nothing implicit is left: {:?}", r.algebraic);
     // Each mass's row reads its own and its neighbours' states only: 2 + 4 + 2 entries
     // per interior mass (link rows: 2), so the Jacobian stays banded.
@@ -119,7 +128,10 @@ connections
 end
 "#;
     let message = ehac_tests::compile_error(text).render();
-    assert!(message.contains("E0510") && message.contains("`stateSelect = always`"), "{message}");
+    assert!(
+        message.contains("E0510") && message.contains("`stateSelect = always`"),
+        "{message}"
+    );
 }
 
 #[test]
@@ -160,22 +172,39 @@ end
 #[test]
 fn eliminating_a_long_chain_keeps_every_row_short() {
     let n = 40;
-    let mut text = String::from("model Loop\n  fixed = TranslationalFixed()\n  wall = TranslationalFixed()\n  force = ConstantForce(f = 1 N)\n");
+    let mut text = String::from(
+        "model Loop\n  fixed = TranslationalFixed()\n  wall = TranslationalFixed()\n  force = ConstantForce(f = 1 N)\n",
+    );
     for i in 1..=n + 1 {
         if i <= n {
             text += &format!("  m{i} = Mass(m = 1 kg)\n");
         }
-        text += &format!("  sd{i} = TranslationalSpringDamper(c = 100 N/m, d = 200 N*s/m, s_rel.stateSelect = prefer)\n");
+        text +=
+            &format!("  sd{i} = TranslationalSpringDamper(c = 100 N/m, d = 200 N*s/m, s_rel.stateSelect = prefer)\n");
     }
     text += "connections\n  connect(fixed.flange, sd1.flange_a)\n";
     for i in 1..=n {
         text += &format!("  connect(sd{i}.flange_b, m{i}.flange_a)\n");
-        let next = if i < n { format!("sd{}.flange_a", i + 1) } else { format!("sd{}.flange_a, force.flange", n + 1) };
+        let next = if i < n {
+            format!("sd{}.flange_a", i + 1)
+        } else {
+            format!("sd{}.flange_a, force.flange", n + 1)
+        };
         text += &format!("  connect(m{i}.flange_b, {next})\n");
     }
-    text += &format!("  connect(sd{}.flange_b, wall.flange)\nexperiment\n  stop = 60 s, tolerance = 1e-8\nend\n", n + 1);
+    text += &format!(
+        "  connect(sd{}.flange_b, wall.flange)\nexperiment\n  stop = 60 s, tolerance = 1e-8\nend\n",
+        n + 1
+    );
     let model = compile(&text);
-    let longest = model.compiled().report.equations.iter().map(String::len).max().unwrap_or(0);
+    let longest = model
+        .compiled()
+        .report
+        .equations
+        .iter()
+        .map(String::len)
+        .max()
+        .unwrap_or(0);
     assert!(longest < 600, "a row of {longest} characters");
     let result = simulate(&model);
     for i in [1, n / 2, n] {

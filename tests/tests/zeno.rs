@@ -38,19 +38,35 @@ fn a_bouncing_ball_stops_at_its_accumulation_point_at_any_restitution_and_tolera
                 ..SimOptions::default()
             };
             let err = match model.simulate(&options) {
-                Ok(r) => panic!("e = {e}, tolerance {tolerance}: ran to the end, h = {:?}", r.final_value("h")),
+                Ok(r) => panic!(
+                    "e = {e}, tolerance {tolerance}: ran to the end, h = {:?}",
+                    r.final_value("h")
+                ),
                 Err(err) => err,
             };
             let text = err.render();
             assert_eq!(err.codes(), ["E0712"], "e = {e}, tolerance {tolerance}\n{text}");
             // The impacts and the apexes between them both accumulate.
-            assert!(text.contains("when h < 0 m") || text.contains("when v < 0 m/s"), "no `when` is named:\n{text}");
+            assert!(
+                text.contains("when h < 0 m") || text.contains("when v < 0 m/s"),
+                "no `when` is named:\n{text}"
+            );
             let t_inf = t1 * (1.0 + 2.0 * e / (1.0 - e));
             let partial = err.partial.as_deref().expect("the rows before the accumulation point");
             let last = partial.time.last().copied().unwrap_or_default();
-            assert!(last < t_inf + 1e-6 && last > t_inf - 1e-3, "e = {e}, tolerance {tolerance}: last row at {last}, accumulation at {t_inf}");
-            let h_min = partial.column("h").unwrap_or_default().into_iter().fold(f64::INFINITY, f64::min);
-            assert!(h_min > -1e-6, "e = {e}, tolerance {tolerance}: the ball fell through the floor to h = {h_min}");
+            assert!(
+                last < t_inf + 1e-6 && last > t_inf - 1e-3,
+                "e = {e}, tolerance {tolerance}: last row at {last}, accumulation at {t_inf}"
+            );
+            let h_min = partial
+                .column("h")
+                .unwrap_or_default()
+                .into_iter()
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                h_min > -1e-6,
+                "e = {e}, tolerance {tolerance}: the ball fell through the floor to h = {h_min}"
+            );
         }
     }
 }

@@ -107,7 +107,10 @@ pub(super) fn partials(p: &P, m: f64, y: &[f64], dr: &Drive) -> DriveGrad {
         [0.0; 6]
     };
     let k_t = 1.5 * p.pp_pe * (p.psi_pe + (p.ld_pe - p.lq_pe) * dr.id_ref);
-    let demand = only(ID_FW, -m / (k_t * k_t) * 1.5 * p.pp_pe * (p.ld_pe - p.lq_pe) * id_ref[ID_FW]);
+    let demand = only(
+        ID_FW,
+        -m / (k_t * k_t) * 1.5 * p.pp_pe * (p.ld_pe - p.lq_pe) * id_ref[ID_FW],
+    );
     let iq_ref = limit_grad(dr.iq_demand, dr.iq_max, &demand, &iq_max);
     // v_excess reads w and, through both references, id_fw.
     let norm = (dr.ed * dr.ed + dr.eq * dr.eq).sqrt();

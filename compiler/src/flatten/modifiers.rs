@@ -105,7 +105,10 @@ impl<'a> Flattener<'a> {
         let all: Vec<PendingMod<'a>> = local.chain(outer.collect::<Vec<_>>().into_iter().rev()).collect();
         for m in all {
             if m.rest() != 1 {
-                self.attribute_error(&m, "expected an attribute: `start`, `fixed`, `nominal` or `stateSelect`");
+                self.attribute_error(
+                    &m,
+                    "expected an attribute: `start`, `fixed`, `nominal` or `stateSelect`",
+                );
                 continue;
             }
             match m.head() {
@@ -138,8 +141,11 @@ impl<'a> Flattener<'a> {
         match choice {
             Some(choice) => self.vars[var.0 as usize].state_select = choice,
             None => self.diags.push(
-                Diagnostic::error("E0233", "`stateSelect` must be `never`, `avoid`, `default`, `prefer` or `always`")
-                    .at(value.span, "not a state selection"),
+                Diagnostic::error(
+                    "E0233",
+                    "`stateSelect` must be `never`, `avoid`, `default`, `prefer` or `always`",
+                )
+                .at(value.span, "not a state selection"),
             ),
         }
     }
