@@ -1,6 +1,7 @@
 //! Shared helpers for the end-to-end tests: compile inline model text, simulate,
 //! and compare trajectories with analytical solutions.
 
+pub mod sampled_pid;
 pub mod validation;
 
 use ehac::{CompileOptions, Model, SimOptions, SimResult};

@@ -1,6 +1,7 @@
 //! Hybrid behaviour: state events with `reinit`, sampled controllers, several
 //! clocks, lookup tables, seeded noise and chattering detection.
 
+use ehac_tests::sampled_pid::{check_pid, PID};
 use ehac_tests::{compile, simulate};
 
 const BALL: &str = r#"
@@ -53,73 +54,10 @@ fn bouncing_ball_bounces_at_the_analytical_times() {
     );
 }
 
-const PID: &str = r#"
-model SampledPID "a discrete PID at 2 kHz on the first-order plant T dx/dt = -x + u"
-  parameter T: Time = 5 ms
-  pid = DiscretePID(Ts = 0.5 ms, Kp = 2, Ki = 300, Kd = 0.001, N = 500, uMax = 3, uMin = -3)
-  ref = Constant1(value = 1)
-  variable x: Real(start = 0)
-equations
-  T * der(x) = -x + pid.u
-  pid.y = x
-connections
-  connect(ref.y, pid.r)
-experiment
-  stop = 20 ms, tolerance = 1e-10, interval = 0.5 ms
-end
-
-component Constant1 "a constant signal"
-  parameter value: Real = 1
-  output y: Real
-equations
-  y = value
-end
-"#;
-
 #[test]
 fn discrete_pid_output_equals_the_hand_computed_recursion() {
-    let model =
-        ehac::Model::compile_str("pid.eham", PID, &Default::default()).unwrap_or_else(|e| panic!("{}", e.render()));
-    let result = simulate(&model);
-    let (ts, t_plant): (f64, f64) = (0.5e-3, 5e-3);
-    let (kp, ki, kd, n, umax) = (2.0, 300.0, 1e-3, 500.0, 3.0);
-    // Between samples u is held, so the plant is solved exactly: x_{k+1} = u_k + (x_k - u_k) a.
-    let a = (-ts / t_plant).exp();
-    let (mut x, mut e_prev, mut i, mut d, mut unlimited_prev) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
-    let u_sim = result.column("pid.u").unwrap_or_default();
-    let x_sim = result.column("x").unwrap_or_default();
-    let mut checked = 0;
-    for k in 0..40 {
-        let t = k as f64 * ts;
-        let e = 1.0 - x;
-        d = (d + kd * n * (e - e_prev)) / (1.0 + n * ts);
-        if !((unlimited_prev > umax && e > 0.0) || (unlimited_prev < -umax && e < 0.0)) {
-            i += ki * ts * e;
-        }
-        let unlimited = kp * e + i + d;
-        let u = unlimited.clamp(-umax, umax);
-        // The row after the event at t carries the new output.
-        let row = result
-            .time
-            .iter()
-            .rposition(|&rt| (rt - t).abs() < 1e-12)
-            .expect("a row at each sample");
-        assert!(
-            (u_sim[row] - u).abs() < 1e-7,
-            "u at t = {t}: simulated {}, recursion {u}",
-            u_sim[row]
-        );
-        assert!(
-            (x_sim[row] - x).abs() < 1e-7,
-            "x at t = {t}: simulated {}, exact {x}",
-            x_sim[row]
-        );
-        checked += 1;
-        x = u + (x - u) * a;
-        e_prev = e;
-        unlimited_prev = unlimited;
-    }
-    assert_eq!(checked, 40);
+    let model = compile(PID);
+    check_pid(&simulate(&model), "IDA", 1e-7);
 }
 
 const CLOCKS: &str = r#"
