@@ -151,13 +151,16 @@ fn partial_bases_do_not_balance_alone() {
 
 #[test]
 fn every_component_is_exercised_by_a_test() {
-    // Some test model instantiates each non-partial component (`name = Component(`).
-    let tests_dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests");
+    // Some test model instantiates each non-partial component (`name = Component(`),
+    // in a test file or in the models the tests share (`tests/src`).
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let mut text = String::new();
-    for entry in std::fs::read_dir(&tests_dir).expect("tests directory") {
-        let path = entry.expect("entry").path();
-        if path.extension().is_some_and(|e| e == "rs") {
-            text += &std::fs::read_to_string(&path).expect("test source");
+    for dir in ["tests", "src"] {
+        for entry in std::fs::read_dir(root.join(dir)).expect("test sources") {
+            let path = entry.expect("entry").path();
+            if path.extension().is_some_and(|e| e == "rs") {
+                text += &std::fs::read_to_string(&path).expect("test source");
+            }
         }
     }
     let missing: Vec<String> = components()
