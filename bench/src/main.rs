@@ -187,7 +187,7 @@ fn parent(sizes: &[usize], o: &ParentOptions) {
         "  cores: {}, build: release; times are medians of repeated runs (other processes may load the machine)",
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
-    println!("  IDA settings for all: rtol = experiment tolerance, atol = rtol * 1e-2, Auto linear solver (dense <= 40 unknowns, KLU above), as ehac::sim passes them");
+    println!("  IDA settings for all: rtol = experiment tolerance, atol = rtol * 1e-2, Auto linear solver (dense <= 40 unknowns, KLU above), as ehac_runtime passes them");
     if o.rc && !sizes.is_empty() {
         let mut rows: Vec<(usize, Report)> = Vec::new();
         for &n in sizes {

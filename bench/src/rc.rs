@@ -143,7 +143,7 @@ pub struct HandRun {
     pub rows: Vec<[f64; 2]>,
 }
 
-/// The options `ehac::sim::simulate` passes to IDA (its default linear solver
+/// The options `ehac_runtime::simulate` passes to IDA (its default linear solver
 /// choice, `Auto`). ehac no longer suppresses algebraic components in the error
 /// test; the hand-written systems are all differential, so that setting would not
 /// change them anyway.

@@ -386,7 +386,7 @@ fn metrics(
         )));
     };
     let table = ehac::compare::Table::read(path).map_err(Failure::Message)?;
-    let result = ehac::SimResult::from_table(&table);
+    let result = table.to_result();
     let signals = Signals {
         output,
         setpoint: None,

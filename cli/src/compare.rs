@@ -40,6 +40,22 @@ impl Table {
         }
     }
 
+    /// The table as a simulation result (units unknown, no solver statistics),
+    /// for the commands that take a CSV where a run's result goes.
+    pub fn to_result(&self) -> SimResult {
+        let rows = (0..self.time.len())
+            .map(|k| self.columns.iter().map(|c| c[k]).collect())
+            .collect();
+        SimResult {
+            names: self.names.clone(),
+            units: vec![String::new(); self.names.len()],
+            time: self.time.clone(),
+            rows,
+            stats: crate::SolverStats::default(),
+            events: 0,
+        }
+    }
+
     pub fn read(path: &Path) -> Result<Table, String> {
         let text = crate::files::read_text(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
         Table::parse(&text).map_err(|e| format!("{}: {e}", path.display()))

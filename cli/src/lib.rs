@@ -13,20 +13,12 @@
 pub mod compare;
 pub mod csv;
 mod doc;
-mod driver;
-mod events;
 pub mod files;
-mod init;
-pub mod limits;
 mod loader;
 pub mod mat;
-mod ode_form;
-mod params;
 pub mod plot;
-mod relations;
 pub mod render;
 pub mod results;
-mod sim;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -35,12 +27,11 @@ use std::sync::Arc;
 use ehac_compiler::CompiledModel;
 use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
 
-pub use driver::Solver;
 pub use ehac_compiler::dump;
-pub use ehac_solver::{LinearSolverKind, SolverStats};
+use ehac_runtime::params;
+pub use ehac_runtime::{limits, LinearSolverKind, Native, SimOptions, SimResult, Solver, SolverStats, System, INTERRUPTED};
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;
-pub use sim::{Native, SimOptions, SimResult, System, INTERRUPTED};
 
 static COMPILATIONS: AtomicUsize = AtomicUsize::new(0);
 
@@ -254,14 +245,14 @@ impl Model {
     /// The solvers this model runs with: IDA always, the ODE solvers when the model
     /// has an ODE form; the reason when it has not.
     pub fn solvers(&self) -> Result<(), String> {
-        ode_form::admits(&self.compiled).map_err(|d| d.message)
+        ehac_runtime::admits(&self.compiled).map_err(|d| d.message)
     }
 
     /// Runs one simulation. A run that stops early returns the error with the rows
     /// it recorded until then in [`Error::partial`].
     pub fn simulate(&self, options: &SimOptions) -> Result<SimResult, Error> {
         let p = self.parameter_values();
-        sim::simulate(&self.compiled, self.native.as_deref(), &p, options).map_err(|stopped| Error {
+        ehac_runtime::simulate(&self.compiled, self.native.as_deref(), &p, options).map_err(|stopped| Error {
             partial: stopped.partial.map(Box::new),
             ..self.error(stopped.diagnostic)
         })

@@ -56,21 +56,6 @@ pub struct SimResult {
 }
 
 impl SimResult {
-    /// A result read back from a CSV file (units unknown, no solver statistics).
-    pub fn from_table(table: &crate::compare::Table) -> SimResult {
-        let rows = (0..table.time.len())
-            .map(|k| table.columns.iter().map(|c| c[k]).collect())
-            .collect();
-        SimResult {
-            names: table.names.clone(),
-            units: vec![String::new(); table.names.len()],
-            time: table.time.clone(),
-            rows,
-            stats: SolverStats::default(),
-            events: 0,
-        }
-    }
-
     pub fn column_index(&self, name: &str) -> Option<usize> {
         self.names.iter().position(|n| n == name)
     }
@@ -198,7 +183,7 @@ pub struct System<'m> {
 }
 
 impl<'m> System<'m> {
-    pub(crate) fn new(model: &'m CompiledModel, native: Option<&'m Native>, p: Vec<f64>) -> Self {
+    pub fn new(model: &'m CompiledModel, native: Option<&'m Native>, p: Vec<f64>) -> Self {
         let root_relations = model
             .relations
             .iter()
