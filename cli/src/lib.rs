@@ -19,6 +19,7 @@ pub mod mat;
 pub mod plot;
 pub mod render;
 pub mod results;
+mod stepping;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -29,9 +30,12 @@ use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
 
 pub use ehac_compiler::dump;
 use ehac_runtime::params;
-pub use ehac_runtime::{limits, LinearSolverKind, Native, SimOptions, SimResult, Solver, SolverStats, System, INTERRUPTED};
+pub use ehac_runtime::{
+    limits, LinearSolverKind, Native, SimOptions, SimResult, Solver, SolverStats, System, INTERRUPTED,
+};
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;
+pub use stepping::Simulation;
 
 static COMPILATIONS: AtomicUsize = AtomicUsize::new(0);
 

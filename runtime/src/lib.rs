@@ -1,6 +1,6 @@
 //! The simulation runtime: a compiled model as a problem for the solvers, its
-//! consistent initialization (`init`), the one event loop (`sim`, with `events`
-//! and `relations`) and the solver drivers it runs on (`driver`: IDA on the
+//! consistent initialization (`init`), the one event loop (`simulation`, over
+//! `sim`'s system and recorder, with `events` and `relations`) and the solver drivers it runs on (`driver`: IDA on the
 //! residual, the ODE solvers on the model's `ode_form`). It knows nothing of
 //! source files or the command line; the `ehac` library builds its API on it.
 
@@ -12,8 +12,10 @@ mod ode_form;
 pub mod params;
 mod relations;
 mod sim;
+mod simulation;
 
 pub use driver::Solver;
 pub use ehac_solver::{LinearSolverKind, SolverStats};
 pub use ode_form::admits;
-pub use sim::{matches, simulate, solver_error, Native, SimOptions, SimResult, Stopped, System, INTERRUPTED};
+pub use sim::{matches, solver_error, Native, SimOptions, SimResult, System};
+pub use simulation::{simulate, Simulation, Stopped, INTERRUPTED};

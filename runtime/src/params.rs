@@ -1,9 +1,10 @@
 //! The parameter table at run time: lookup by name, values with units from text,
 //! and evaluation of derived parameters after overrides.
 
-use ehac_compiler::expr::{EvalContext, ParamId, RelationId, VarId};
+use ehac_compiler::expr::{EvalContext, ExprId, Node, ParamId, RelationId, VarId};
 use ehac_compiler::library::within_edits;
 use ehac_compiler::lower::ParamInfo;
+use ehac_compiler::tape::Op;
 use ehac_compiler::CompiledModel;
 use ehac_dsl::units;
 use ehac_dsl::Diagnostic;
@@ -136,6 +137,42 @@ pub fn values(model: &CompiledModel, overrides: &[Option<f64>]) -> Vec<f64> {
 }
 
 /// Evaluates a start-value expression over parameter values.
-pub fn eval(model: &CompiledModel, e: ehac_compiler::expr::ExprId, p: &[f64]) -> f64 {
+pub fn eval(model: &CompiledModel, e: ExprId, p: &[f64]) -> f64 {
     model.pool.as_const(e).unwrap_or_else(|| model.pool.eval(e, &Params(p)))
+}
+
+/// Which parameters a run can take new values of between its steps: not the
+/// structural ones, and not those that act only when the run starts (a clock's
+/// start or period, a start or nominal value, an initial equation), nor the
+/// parameters their defaults are computed from.
+pub fn tunable(model: &CompiledModel) -> Vec<bool> {
+    let n = model.params.len();
+    let mut fixed: Vec<bool> = model.params.iter().map(|p| p.structural).collect();
+    let mut roots: Vec<ExprId> = model.clocks.iter().flat_map(|c| [c.start, c.period]).collect();
+    roots.extend(model.start.iter().filter_map(|(s, _)| *s));
+    roots.extend(model.nominal.iter().flatten());
+    roots.extend(model.discrete.iter().filter_map(|(_, s)| *s));
+    let mark = |fixed: &mut Vec<bool>, roots: &[ExprId]| {
+        model.pool.postorder(roots, |e| {
+            if let Node::Param(p) = model.pool.node(e) {
+                fixed[p.0 as usize] = true;
+            }
+        });
+    };
+    mark(&mut fixed, &roots);
+    for op in &model.initial.ops {
+        if let Op::P(k) = *op {
+            if (k as usize) < n {
+                fixed[k as usize] = true;
+            }
+        }
+    }
+    // Dependents come after what they read in `param_order`: walking it backwards
+    // passes a fixed parameter's fixedness to its dependencies.
+    for &id in model.param_order.iter().rev() {
+        if fixed[id.0 as usize] {
+            mark(&mut fixed, &[model.params[id.0 as usize].default]);
+        }
+    }
+    fixed.iter().map(|f| !f).collect()
 }

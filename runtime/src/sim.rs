@@ -3,19 +3,18 @@
 //! handled in `events`) and the results, recorded at the output times by
 //! interpolation so that the output grid never changes the steps taken.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use ehac_compiler::tape::{Inputs, Tape};
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
 use ehac_jit::NativeTape;
-use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, SolverStats, Sparsity, StepOutcome};
+use ehac_solver::{DaeSystem, LinearSolverKind, SolverError, SolverStats, Sparsity};
 
 use crate::driver::{Driver, Solver};
-use crate::events::{handle_event, Events, Moment};
+use crate::params;
 pub(crate) use crate::relations::compare;
-use crate::{driver, init, params};
 
 /// Settings of one run; `None` takes the model's `experiment` value.
 #[derive(Clone, Debug, Default)]
@@ -319,7 +318,45 @@ pub(crate) struct Recorder<'m> {
     rows: Vec<Vec<f64>>,
 }
 
-impl Recorder<'_> {
+impl<'r> Recorder<'r> {
+    /// Records the `selected` outputs (indices into [`CompiledModel::outputs`]).
+    pub fn new(model: &'r CompiledModel, selected: Vec<usize>) -> Self {
+        let tape = model.output_tape.restricted(&selected);
+        Recorder {
+            model,
+            regs: tape.scratch(),
+            values: vec![0.0; selected.len()],
+            selected,
+            tape,
+            y: vec![0.0; model.size()],
+            yp: vec![0.0; model.size()],
+            time: Vec::new(),
+            rows: Vec::new(),
+        }
+    }
+
+    /// The rows so far as a result, with the run's statistics.
+    pub fn result(&self, stats: SolverStats, events: usize) -> SimResult {
+        SimResult {
+            time: self.time.clone(),
+            rows: self.rows.clone(),
+            ..Recorder::new(self.model, self.selected.clone()).into_result(stats, events)
+        }
+    }
+
+    /// The rows as a result, moved out.
+    pub fn into_result(self, stats: SolverStats, events: usize) -> SimResult {
+        let outputs = &self.model.outputs;
+        SimResult {
+            names: self.selected.iter().map(|&j| outputs[j].name.clone()).collect(),
+            units: self.selected.iter().map(|&j| outputs[j].dim.to_string()).collect(),
+            time: self.time,
+            rows: self.rows,
+            stats,
+            events,
+        }
+    }
+
     /// Records the solver's current state at `t`.
     pub fn record<'m>(&mut self, ida: &impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
         let inp = ida.system().inputs(t, ida.y(), ida.yp());
@@ -328,7 +365,7 @@ impl Recorder<'_> {
     }
 
     /// Records the solution at `t` inside the last step, interpolated by IDA.
-    fn record_between<'m>(&mut self, ida: &mut impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
+    pub fn record_between<'m>(&mut self, ida: &mut impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
         ida.solution_at(t, &mut self.y, &mut self.yp)?;
         let inp = ida.system().inputs(t, &self.y, &self.yp);
         self.tape.eval(&inp, &mut self.regs, &mut self.values);
@@ -370,7 +407,7 @@ impl Recorder<'_> {
 
 /// A variable that is NaN or infinite at `t`, with the equations whose residual
 /// is not finite there either, else where it is `declared`.
-fn not_a_number<'m>(
+pub(crate) fn not_a_number<'m>(
     ida: &impl Driver<'m>,
     name: &str,
     value: f64,
@@ -406,17 +443,17 @@ pub(crate) fn resolution(span: f64) -> f64 {
 
 /// The output times: every `interval` from the start and the stop time, or the
 /// times asked for.
-struct Grid {
-    t0: f64,
-    t_end: f64,
-    interval: f64,
+pub(crate) struct Grid {
+    pub t0: f64,
+    pub t_end: f64,
+    pub interval: f64,
     times: Option<Vec<f64>>,
     next: usize,
 }
 
 impl Grid {
     /// The next output time still to record.
-    fn peek(&self) -> Option<f64> {
+    pub(crate) fn peek(&self) -> Option<f64> {
         if let Some(times) = &self.times {
             return times.get(self.next).copied();
         }
@@ -429,30 +466,30 @@ impl Grid {
         (self.next == 0 || last < self.t_end && !reached(last, self.t_end)).then_some(self.t_end)
     }
 
-    fn advance(&mut self) {
+    pub(crate) fn advance(&mut self) {
         self.next += 1;
     }
 
     /// Whether rows before and after each event are recorded.
-    fn event_rows(&self) -> bool {
+    pub(crate) fn event_rows(&self) -> bool {
         self.times.is_none()
     }
 }
 
 /// The run's settings, checked.
-struct Settings {
-    t0: f64,
-    t_end: f64,
-    rtol: f64,
-    atol: f64,
-    linear_solver: LinearSolverKind,
-    solver: Solver,
-    step: Option<f64>,
-    grid: Grid,
+pub(crate) struct Settings {
+    pub t0: f64,
+    pub t_end: f64,
+    pub rtol: f64,
+    pub atol: f64,
+    pub linear_solver: LinearSolverKind,
+    pub solver: Solver,
+    pub step: Option<f64>,
+    pub grid: Grid,
 }
 
 impl Settings {
-    fn new(model: &CompiledModel, options: &SimOptions) -> Result<Settings, Diagnostic> {
+    pub fn new(model: &CompiledModel, options: &SimOptions) -> Result<Settings, Diagnostic> {
         let exp = &model.experiment;
         let t0 = options.start.unwrap_or(exp.start);
         let t_end = options.stop.unwrap_or(exp.stop);
@@ -514,7 +551,7 @@ impl Settings {
     }
 
     /// Absolute tolerances: `atol` scaled by each unknown's `nominal` magnitude.
-    fn atol_vector(&self, model: &CompiledModel, p: &[f64]) -> Result<Option<Vec<f64>>, Diagnostic> {
+    pub fn atol_vector(&self, model: &CompiledModel, p: &[f64]) -> Result<Option<Vec<f64>>, Diagnostic> {
         if model.nominal.iter().all(Option::is_none) {
             return Ok(None);
         }
@@ -534,412 +571,11 @@ impl Settings {
     }
 }
 
-/// The code of the error a run stops with when [`SimOptions::interrupt`] is set.
-pub const INTERRUPTED: &str = "E0715";
-
-/// A run that stopped early: why, and the rows it recorded before.
-pub struct Stopped {
-    pub diagnostic: Diagnostic,
-    pub partial: Option<SimResult>,
-}
-
-pub fn simulate(
-    model: &CompiledModel,
-    native: Option<&Native>,
-    p: &[f64],
-    options: &SimOptions,
-) -> Result<SimResult, Stopped> {
-    let early = |diagnostic| Stopped {
-        diagnostic,
-        partial: None,
-    };
-    let mut settings = Settings::new(model, options).map_err(early)?;
-    let selected: Vec<usize> = (0..model.outputs.len())
-        .filter(|&j| {
-            options.outputs.is_empty() || options.outputs.iter().any(|pat| matches(pat, &model.outputs[j].name))
-        })
-        .collect();
-    if selected.is_empty() {
-        return Err(early(
-            Diagnostic::error("E0702", format!("no variable matches `{}`", options.outputs.join(",")))
-                .with_help("patterns use `*` as a wildcard, e.g. `c.*` or `*.v`"),
-        ));
-    }
-    let grid = &settings.grid;
-    crate::limits::check_run(model, p, (grid.t0, grid.t_end, grid.interval), selected.len()).map_err(early)?;
-    let tape = model.output_tape.restricted(&selected);
-    let mut rec = Recorder {
-        model,
-        selected: selected.clone(),
-        regs: tape.scratch(),
-        values: vec![0.0; selected.len()],
-        tape,
-        y: vec![0.0; model.size()],
-        yp: vec![0.0; model.size()],
-        time: Vec::new(),
-        rows: Vec::new(),
-    };
-    let mut stats = SolverStats::default();
-    let mut events_count = 0;
-    let outcome = run(
-        model,
-        native,
-        p,
-        &mut settings,
-        options.interrupt.as_deref(),
-        &mut rec,
-        &mut stats,
-        &mut events_count,
-    );
-    let result = SimResult {
-        names: selected.iter().map(|&j| model.outputs[j].name.clone()).collect(),
-        units: selected.iter().map(|&j| model.outputs[j].dim.to_string()).collect(),
-        time: rec.time,
-        rows: rec.rows,
-        stats,
-        events: events_count,
-    };
-    match outcome {
-        Ok(()) => Ok(result),
-        Err(diagnostic) => Err(Stopped {
-            diagnostic,
-            partial: (!result.time.is_empty()).then_some(result),
-        }),
-    }
-}
-
-/// A relation that a return to a step's start switched and that crosses back
-/// within this many of the redone step's length is a sliding mode.
-const SLIDING_STEPS: f64 = 10.0;
-
-/// This many steps in a row, each shorter than `STALL` of the time reached (or
-/// of the run), is a run that does not advance, wherever its outputs are.
-const MAX_STALLED_STEPS: u64 = 10_000;
-const STALL: f64 = 1e-12;
-
-/// Initializes and integrates to the stop time, recording into `rec`; `stats` and
-/// `event_count` are kept current so that a failed run still reports them.
-#[allow(clippy::too_many_arguments)]
-fn run(
-    model: &CompiledModel,
-    native: Option<&Native>,
-    p: &[f64],
-    settings: &mut Settings,
-    interrupt: Option<&AtomicBool>,
-    rec: &mut Recorder,
-    stats: &mut SolverStats,
-    event_count: &mut usize,
-) -> Result<(), Diagnostic> {
-    let (t0, t_end) = (settings.t0, settings.t_end);
-    let scale = t_end - t0;
-    let mut events = Events::new(model, p, t0)?;
-    if let Some(h) = settings.step {
-        events.check_step(model, h, t0)?;
-    }
-    let mut sys = System::new(model, native, p.to_vec());
-    let (y0, yp0) = init::initial_guess(&mut sys, t0, scale)?;
-    let atol_vector = settings.atol_vector(model, p)?;
-    let ida_options = IdaOptions {
-        rtol: settings.rtol,
-        atol: settings.atol,
-        atol_vector: atol_vector.clone(),
-        linear_solver: settings.linear_solver,
-        ..IdaOptions::default()
-    };
-    let mut ida = Ida::new(sys, t0, &y0, &yp0, &ida_options).map_err(|e| solver_error(model, e))?;
-    // Every solver starts from IDA's consistent initialization.
-    init::consistent(&mut ida, t0, scale)?;
-    let atol = atol_vector.unwrap_or_else(|| vec![settings.atol; model.size()]);
-    let result = match settings.solver.ode_method(settings.step, settings.linear_solver) {
-        None => {
-            let result = integrate(&mut ida, &mut events, settings, &atol, interrupt, rec);
-            *stats = ida.stats();
-            result
-        }
-        Some(method) => {
-            let mut ode = driver::ode_driver(&ida, native, p, method, &ida_options, scale)?;
-            drop(ida);
-            let result = integrate(&mut ode, &mut events, settings, &atol, interrupt, rec);
-            *stats = ode.stats();
-            result
-        }
-    };
-    *event_count = events.count;
-    result
-}
-
-/// Integrates from the consistent start to the stop time; `atol` is the absolute
-/// tolerance of each unknown.
-fn integrate<'m>(
-    ida: &mut impl Driver<'m>,
-    events: &mut Events,
-    settings: &mut Settings,
-    atol: &[f64],
-    interrupt: Option<&AtomicBool>,
-    rec: &mut Recorder,
-) -> Result<(), Diagnostic> {
-    let model = ida.system().model;
-    let (t0, t_end) = (settings.t0, settings.t_end);
-    let scale = t_end - t0;
-    let grid = &mut settings.grid;
-    events.conditions = events.literal_conditions(ida, t0);
-    let event_rows = grid.event_rows();
-    let after = events.evaluate_conditions(ida, t0);
-    let rising = after.iter().zip(&events.conditions).any(|(&n, &o)| n && !o);
-    if !rising {
-        // A condition that falls right after the start fires when it next rises.
-        events.conditions = after;
-    }
-    // Clocks that tick at the start, and conditions that become true right after
-    // it, act before the first output, like an initial event.
-    if events.ticks_at(t0) || rising {
-        let at = Moment {
-            t: t0,
-            roots: None,
-            scale,
-            step: resolution(scale),
-            t_end,
-        };
-        handle_event(ida, rec, events, &at, false, event_rows)?;
-        if event_rows {
-            grid.advance();
-        }
-    }
-    record_through(ida, rec, grid, t0, true)?;
-    let mut stalled = 0;
-    let mut last_event: Option<f64> = None;
-    // The point the current step starts from, and the last such point the run
-    // returned to because a relation disagreed with its function after the step.
-    let mut start = Point::of(ida, resolution(scale));
-    let mut returned_to: Option<f64> = None;
-    // The relation the last return switched, its value, when, and the step redone.
-    let mut switched_back: Option<(usize, bool, f64, f64)> = None;
-    loop {
-        if interrupt.is_some_and(|flag| flag.load(Ordering::Relaxed)) {
-            return Err(Diagnostic::error(
-                INTERRUPTED,
-                format!("interrupted at t = {} s", ida.t()),
-            ));
-        }
-        // The next time event, or the stop time, is always armed as IDA's stop
-        // time, so the integrator never steps past it.
-        let stop = events
-            .next_time_event(ida.system(), ida.t())
-            .map_or(t_end, |te| te.min(t_end));
-        ida.set_stop_time(stop)?;
-        let outcome = ida.step_one(t_end)?;
-        let mut located = vec![false; model.relations.len()];
-        let mut restart = false;
-        let (t, event) = match outcome {
-            StepOutcome::Reached { t } => (t, None),
-            StepOutcome::StopTime { t } => {
-                let timed = events.is_time_event(ida.system(), t);
-                (t, timed.then_some(None))
-            }
-            StepOutcome::Root { t, roots } => {
-                for (&r, &dir) in ida.system().root_relations.iter().zip(&roots) {
-                    located[r] = dir != 0;
-                    // Crossing straight back to the side the return left: each
-                    // side drives the solution into the other.
-                    if let Some((back, value, at, h)) = switched_back {
-                        let side = compare(model.relations[r].op, f64::from(dir));
-                        if r == back && dir != 0 && side != value && t - at < SLIDING_STEPS * h {
-                            return Err(sliding(model, t, &[(r, side)]));
-                        }
-                    }
-                }
-                // A crossing that confirms a value the relation already took (a
-                // zero it was sitting on) restarts IDA once the step is recorded,
-                // so IDA does not find the same zero again right after it.
-                restart = !switches(ida.system(), &roots);
-                (t, (!restart).then_some(Some(roots)))
-            }
-        };
-        if let Some(k) = ida.y().iter().position(|v| !v.is_finite()) {
-            return Err(not_a_number(ida, &model.column_names[k], ida.y()[k], t, None));
-        }
-        let end = Point::of(ida, t - start.t);
-        let tol: Vec<f64> = end
-            .y
-            .iter()
-            .zip(atol)
-            .map(|(v, a)| settings.rtol * v.abs() + a)
-            .collect();
-        let wrong = ida
-            .system_mut()
-            .disagreeing(t, (&end.y, &end.yp), &located, end.step, &tol);
-        if !wrong.is_empty() {
-            // The solution left a relation's zero during this step without a sign
-            // change IDA could see: the relation switches where the step started,
-            // and the step is taken again from there.
-            if returned_to == Some(start.t) {
-                return Err(sliding(model, start.t, &wrong));
-            }
-            returned_to = Some(start.t);
-            switched_back = wrong.first().map(|&(r, value)| (r, value, start.t, t - start.t));
-            ida.reinit(start.t, &start.y, &start.yp)?;
-            let roots: Vec<i32> = ida
-                .system()
-                .root_relations
-                .iter()
-                .map(|&r| match wrong.iter().find(|w| w.0 == r) {
-                    Some(&(_, value)) if compare(model.relations[r].op, 1.0) == value => 1,
-                    Some(_) => -1,
-                    None => 0,
-                })
-                .collect();
-            let at = Moment {
-                t: start.t,
-                roots: Some(&roots),
-                scale,
-                step: start.step,
-                t_end,
-            };
-            // An event at that instant recorded its state after with the relation
-            // on the wrong side: that row is replaced.
-            if event_rows && last_event == Some(start.t) {
-                rec.retract(start.t);
-            }
-            let before = event_rows && rec.last_time() != Some(start.t);
-            handle_event(ida, rec, events, &at, before, event_rows)?;
-            last_event = Some(start.t);
-            start = Point::of(ida, start.step);
-            continue;
-        }
-        match event {
-            None => {
-                record_through(ida, rec, grid, t, true)?;
-                if restart {
-                    ida.reinit(t, &end.y, &end.yp)?;
-                } else {
-                    events.check_exits(ida, t)?;
-                }
-            }
-            Some(roots) => {
-                record_through(ida, rec, grid, t, false)?;
-                let at = Moment {
-                    t,
-                    roots: roots.as_deref(),
-                    scale,
-                    step: (t - start.t).min(resolution(scale)),
-                    t_end,
-                };
-                // A root a rounding after the last event is that event's relation
-                // leaving the side it crossed to (a bounce), or a crossing due at
-                // the same instant: its state after replaces that event's.
-                let again = last_event.filter(|&last| reached(t, last));
-                if let Some(last) = again.filter(|_| event_rows) {
-                    rec.retract(last);
-                }
-                handle_event(ida, rec, events, &at, event_rows && again.is_none(), event_rows)?;
-                if let Some(last) = again.filter(|_| event_rows) {
-                    rec.restamp(last);
-                }
-                last_event = Some(t);
-                if event_rows {
-                    // The rows before and after the event stand for an output time
-                    // that falls on it.
-                    while grid.peek().is_some_and(|g| reached(g, t)) {
-                        grid.advance();
-                    }
-                } else {
-                    record_through(ida, rec, grid, t, true)?;
-                }
-            }
-        }
-        if reached(t, t_end) {
-            return Ok(());
-        }
-        let h = t - start.t;
-        stalled = if h < STALL * t.abs().max(scale) { stalled + 1 } else { 0 };
-        if stalled > MAX_STALLED_STEPS {
-            return Err(Diagnostic::error(
-                "E0703",
-                format!("simulation failed at t = {t:.6e} s: {MAX_STALLED_STEPS} steps in a row, each shorter than {STALL:.0e} of the time"),
-            )
-            .with_help("the solution needs ever smaller steps here: check the model near that time, or loosen the tolerance"));
-        }
-        start = Point::of(ida, h.min(resolution(scale)));
-    }
-}
-
-/// A point of the solution: where a step starts, with the size of the step that
-/// reached it (the local time scale the event logic looks ahead on).
-struct Point {
-    t: f64,
-    y: Vec<f64>,
-    yp: Vec<f64>,
-    step: f64,
-}
-
-impl Point {
-    fn of<'m>(ida: &impl Driver<'m>, step: f64) -> Point {
-        Point {
-            t: ida.t(),
-            y: ida.y().to_vec(),
-            yp: ida.yp().to_vec(),
-            step,
-        }
-    }
-}
-
-/// Relations that disagree with their functions again after the run switched
-/// them to agree at the same instant: neither side holds (a sliding mode).
-fn sliding(model: &CompiledModel, t: f64, wrong: &[(usize, bool)]) -> Diagnostic {
-    let mut d = Diagnostic::error(
-        "E0705",
-        format!("chattering: a relation cannot stay on either side at t = {t} s"),
-    )
-    .with_note("each side of this condition drives the solution back to the other one");
-    if let Some(span) = wrong
-        .iter()
-        .find_map(|&(r, _)| model.relation_spans.get(r).copied().flatten())
-    {
-        d = d.at(span, "this condition keeps switching");
-    }
-    d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase")
-}
-
-/// Records every output time up to the solver's time `t` (through it when
-/// `inclusive`, short of it otherwise) from the last step; whether any was.
-fn record_through<'m>(
-    ida: &mut impl Driver<'m>,
-    rec: &mut Recorder,
-    grid: &mut Grid,
-    t: f64,
-    inclusive: bool,
-) -> Result<bool, Diagnostic> {
-    let mut any = false;
-    while let Some(g) = grid.peek() {
-        if reached(g, t) {
-            if !inclusive {
-                break;
-            }
-            rec.record(ida, g)?;
-        } else if g < t {
-            rec.record_between(ida, g)?;
-        } else {
-            break;
-        }
-        grid.advance();
-        any = true;
-    }
-    Ok(any)
-}
-
 /// Whether time `t` also stands for `t_out`: output times are `t0 + k interval`,
 /// so one can differ from an event time such as `startTime + duration` by
 /// rounding only.
-fn reached(t: f64, t_out: f64) -> bool {
+pub(crate) fn reached(t: f64, t_out: f64) -> bool {
     (t_out - t).abs() <= 1e-12 * t.abs().max(t_out.abs())
-}
-
-/// Whether a root changes any relation's value.
-fn switches(sys: &System, roots: &[i32]) -> bool {
-    sys.root_relations
-        .iter()
-        .zip(roots)
-        .any(|(&r, &dir)| dir != 0 && compare(sys.model.relations[r].op, f64::from(dir)) != sys.state.relations[r])
 }
 
 /// A solver failure as a diagnostic naming the time and the variable to blame.

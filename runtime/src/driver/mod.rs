@@ -11,8 +11,8 @@ use std::str::FromStr;
 use ehac_dsl::Diagnostic;
 use ehac_solver::{LinearSolverKind, Multistep, OdeMethod, SolverStats, StepOutcome, ERK_TABLES};
 
-pub(crate) use ode::ode_driver;
 use crate::sim::System;
+pub(crate) use ode::ode_driver;
 
 /// The integrator of a run.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -104,4 +104,41 @@ pub(crate) trait Driver<'m> {
     /// unknowns and derivatives are found again.
     fn after_event(&mut self, t: f64, span: f64) -> Result<(), Diagnostic>;
     fn stats(&self) -> SolverStats;
+}
+
+/// A run holds its driver boxed, whichever solver it is.
+impl<'m> Driver<'m> for Box<dyn Driver<'m> + 'm> {
+    fn system(&self) -> &System<'m> {
+        self.as_ref().system()
+    }
+    fn system_mut(&mut self) -> &mut System<'m> {
+        self.as_mut().system_mut()
+    }
+    fn t(&self) -> f64 {
+        self.as_ref().t()
+    }
+    fn y(&self) -> &[f64] {
+        self.as_ref().y()
+    }
+    fn yp(&self) -> &[f64] {
+        self.as_ref().yp()
+    }
+    fn step_one(&mut self, tout: f64) -> Result<StepOutcome, Diagnostic> {
+        self.as_mut().step_one(tout)
+    }
+    fn set_stop_time(&mut self, t_stop: f64) -> Result<(), Diagnostic> {
+        self.as_mut().set_stop_time(t_stop)
+    }
+    fn solution_at(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Result<(), Diagnostic> {
+        self.as_mut().solution_at(t, y, yp)
+    }
+    fn reinit(&mut self, t: f64, y: &[f64], yp: &[f64]) -> Result<(), Diagnostic> {
+        self.as_mut().reinit(t, y, yp)
+    }
+    fn after_event(&mut self, t: f64, span: f64) -> Result<(), Diagnostic> {
+        self.as_mut().after_event(t, span)
+    }
+    fn stats(&self) -> SolverStats {
+        self.as_ref().stats()
+    }
 }

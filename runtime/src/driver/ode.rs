@@ -3,7 +3,9 @@
 
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
-use ehac_solver::{Ida, IdaOptions, Integrator, OdeMethod, OdeOptions, OdeSolver, SolverError, SolverStats, StepOutcome};
+use ehac_solver::{
+    Ida, IdaOptions, Integrator, OdeMethod, OdeOptions, OdeSolver, SolverError, SolverStats, StepOutcome,
+};
 
 use super::Driver;
 use crate::ode_form::OdeForm;
