@@ -93,6 +93,18 @@ enum Command {
         #[arg(long, value_name = "a,b;c")]
         plot_vars: Option<String>,
     },
+    /// Export a model as an FMI 2.0 Co-Simulation FMU for Linux x86_64 (sources, parameters and
+    /// solver inside; it compiles the model when instantiated)
+    Fmu {
+        #[command(flatten)]
+        source: Source,
+        /// A parameter file whose values become the FMU's defaults
+        #[arg(long = "params", value_name = "FILE")]
+        param_file: Option<PathBuf>,
+        /// The FMU file to write
+        #[arg(long, short)]
+        out: PathBuf,
+    },
     /// Compile a model and print its equations, states, algebraic variables and parameters
     Check {
         #[command(flatten)]
@@ -314,6 +326,23 @@ fn run(command: Command) -> Result<(), Failure> {
                 &out,
                 compiled_in.as_secs_f64(),
                 simulated_in.as_secs_f64(),
+            );
+            Ok(())
+        }
+        Command::Fmu {
+            source,
+            param_file,
+            out,
+        } => {
+            let runtime = ehac::fmu::runtime_library().map_err(Failure::Message)?;
+            let options = options(&source);
+            let fmu = ehac::fmu::export(&source.file, &options, param_file.as_deref(), &runtime, &out)?;
+            println!(
+                "wrote {} (model identifier {}, {} variables, GUID {})",
+                out.display(),
+                fmu.identifier,
+                fmu.variables,
+                fmu.guid
             );
             Ok(())
         }

@@ -14,6 +14,7 @@ pub mod compare;
 pub mod csv;
 mod doc;
 pub mod files;
+pub mod fmu;
 mod loader;
 pub mod mat;
 pub mod plot;
@@ -241,6 +242,12 @@ impl Model {
         params::values(&self.compiled, &self.overrides)
     }
 
+    /// Whether parameter `index` was set (by `set`, `set_text` or `set_file`)
+    /// rather than left at its default.
+    pub fn is_overridden(&self, index: usize) -> bool {
+        self.overrides.get(index).is_some_and(Option::is_some)
+    }
+
     pub fn parameter(&self, name: &str) -> Option<f64> {
         let i = self.compiled.param_index(name)?;
         Some(self.parameter_values()[i.0 as usize])
@@ -264,6 +271,11 @@ impl Model {
 
     fn error(&self, d: Diagnostic) -> Error {
         Error::new(d, (*self.sources).clone())
+    }
+
+    /// A failure outside the model's text (a file that cannot be read or written).
+    fn message(&self, message: String) -> Error {
+        self.error(Diagnostic::error("E0001", message))
     }
 }
 
