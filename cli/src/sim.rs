@@ -168,18 +168,12 @@ impl<'m> Program<'m> {
     }
 
     fn eval_into(&mut self, inp: &Inputs, out: &mut [f64]) {
-        match self.native {
-            Some(code) => code.eval(inp, &mut self.scratch, out),
-            None => self.tape.eval(inp, &mut self.scratch, out),
-        }
+        evaluate(self.tape, self.native, inp, &mut self.scratch, out);
     }
 
     /// The outputs, in the program's own buffer.
     pub(crate) fn eval(&mut self, inp: &Inputs) -> &[f64] {
-        match self.native {
-            Some(code) => code.eval(inp, &mut self.scratch, &mut self.out),
-            None => self.tape.eval(inp, &mut self.scratch, &mut self.out),
-        }
+        evaluate(self.tape, self.native, inp, &mut self.scratch, &mut self.out);
         &self.out
     }
 }
@@ -324,6 +318,8 @@ pub(crate) struct Recorder<'m> {
     model: &'m CompiledModel,
     /// The output tape cut to the selected outputs and what they read.
     tape: Tape,
+    /// Native code for `tape` when the model runs on native code: the same bits.
+    native: Option<NativeTape>,
     /// The output each value of `tape` is.
     selected: Vec<usize>,
     regs: Vec<f64>,
@@ -338,15 +334,19 @@ impl Recorder<'_> {
     /// Records the solver's current state at `t`.
     pub fn record<'m>(&mut self, ida: &impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
         let inp = ida.system().inputs(t, ida.y(), ida.yp());
-        self.tape.eval(&inp, &mut self.regs, &mut self.values);
+        self.eval(&inp);
         self.push(ida, t)
+    }
+
+    fn eval(&mut self, inp: &Inputs) {
+        evaluate(&self.tape, self.native.as_ref(), inp, &mut self.regs, &mut self.values);
     }
 
     /// Records the solution at `t` inside the last step, interpolated by IDA.
     fn record_between<'m>(&mut self, ida: &mut impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
         ida.solution_at(t, &mut self.y, &mut self.yp)?;
         let inp = ida.system().inputs(t, &self.y, &self.yp);
-        self.tape.eval(&inp, &mut self.regs, &mut self.values);
+        evaluate(&self.tape, self.native.as_ref(), &inp, &mut self.regs, &mut self.values);
         self.push(ida, t)
     }
 
@@ -380,6 +380,14 @@ impl Recorder<'_> {
         self.time.push(t);
         self.rows.push(self.values.clone());
         Ok(())
+    }
+}
+
+/// Runs `tape` on its native code where there is some: the same bits either way.
+fn evaluate(tape: &Tape, native: Option<&NativeTape>, inp: &Inputs, scratch: &mut [f64], out: &mut [f64]) {
+    match native {
+        Some(code) => code.eval(inp, scratch, out),
+        None => tape.eval(inp, scratch, out),
     }
 }
 
@@ -583,12 +591,15 @@ pub fn simulate(
     let grid = &settings.grid;
     crate::limits::check_run(model, p, (grid.t0, grid.t_end, grid.interval), selected.len()).map_err(early)?;
     let tape = model.output_tape.restricted(&selected);
+    // Where no native code can be made the interpreter computes the same bits.
+    let native_outputs = native.and_then(|_| NativeTape::compile(&tape).ok());
     let mut rec = Recorder {
         model,
         selected: selected.clone(),
-        regs: tape.scratch(),
+        regs: native_outputs.as_ref().map_or_else(|| tape.scratch(), NativeTape::scratch),
         values: vec![0.0; selected.len()],
         tape,
+        native: native_outputs,
         y: vec![0.0; model.size()],
         yp: vec![0.0; model.size()],
         time: Vec::new(),
