@@ -1,4 +1,6 @@
-//! The topology benchmark's chains: `n` bodies joined by spring-dampers.
+//! The topology benchmark: chains of `n` bodies joined by spring-dampers, and
+//! the other topologies of `topology.rs` (tree, hydraulic line, RC grid), each
+//! against hand-written code.
 //!
 //! ```text
 //!  fixed ─ sd1 ─ m1 ─ sd2 ─ m2 ─ ... ─ sdn ─ mn ─ force (Sine)
@@ -19,6 +21,7 @@ use ehac_solver::{DaeSystem, Ida, Sparsity, StepOutcome};
 
 use crate::measure::{keep, median, time, vm_kib, Report};
 use crate::rc::ida_options;
+use crate::topology::{self, Linear};
 
 pub const M: f64 = 1.0;
 pub const C: f64 = 1e4;
@@ -30,39 +33,97 @@ pub const STOP: f64 = 1.0;
 pub const INTERVAL: f64 = 1e-2;
 pub const TOLERANCE: f64 = 1e-6;
 
-/// Which library a chain is written from.
+/// Which topology, and for a chain which library it is written from.
 #[derive(Clone, Copy)]
 pub enum Kind {
     Translational,
     Rotational,
+    Tree,
+    Line,
+    Grid,
 }
 
 impl Kind {
+    pub const ALL: [Kind; 5] = [
+        Kind::Translational,
+        Kind::Rotational,
+        Kind::Tree,
+        Kind::Line,
+        Kind::Grid,
+    ];
+
     pub fn parse(name: &str) -> Result<Self, String> {
-        match name {
-            "translational" => Ok(Kind::Translational),
-            "rotational" => Ok(Kind::Rotational),
-            other => Err(format!("unknown chain `{other}`")),
-        }
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == name)
+            .ok_or_else(|| format!("unknown topology `{name}`"))
     }
 
     pub fn name(self) -> &'static str {
         match self {
             Kind::Translational => "translational",
             Kind::Rotational => "rotational",
+            Kind::Tree => "tree",
+            Kind::Line => "line",
+            Kind::Grid => "grid",
         }
     }
 
-    /// The body's position variable, as outputs name it.
-    fn position(self, k: usize) -> String {
+    fn title(self) -> &'static str {
         match self {
-            Kind::Translational => format!("m{k}.s"),
-            Kind::Rotational => format!("m{k}.phi"),
+            Kind::Translational => "mass chain: fixed flange, N x (spring-damper, mass), Sine force on the last",
+            Kind::Rotational => "inertia chain: fixed flange, N x (rotational spring-damper, inertia), Sine torque on the last",
+            Kind::Tree => "mass tree: N masses in a binary tree of spring-dampers from a fixed flange, Sine force on the last",
+            Kind::Line => "hydraulic line: Sine pressure source, N x (FluidInertance, Volume), closed end",
+            Kind::Grid => "RC grid: sqrt(N) x sqrt(N) capacitors to ground, resistors between neighbours, SineVoltage into the corner",
+        }
+    }
+
+    /// The two variables recorded, as outputs name them, and their unknowns in the
+    /// hand-written system.
+    fn recorded(self, n: usize) -> [(String, usize); 2] {
+        match self {
+            Kind::Translational | Kind::Tree => [("m1.s".into(), 0), (format!("m{n}.s"), 2 * n - 2)],
+            Kind::Rotational => [("m1.phi".into(), 0), (format!("m{n}.phi"), 2 * n - 2)],
+            Kind::Line => [("vol1.p".into(), 1), (format!("vol{n}.p"), 2 * n - 1)],
+            Kind::Grid => {
+                let g = topology::grid_side(n);
+                [("c1_1.v".into(), 0), (format!("c{g}_{g}.v"), g * g - 1)]
+            }
+        }
+    }
+
+    /// Component instances of the model text.
+    fn instances(self, n: usize) -> usize {
+        match self {
+            Kind::Translational | Kind::Rotational | Kind::Tree => 2 * n + 3,
+            Kind::Line => 2 * n + 2,
+            Kind::Grid => {
+                let g = topology::grid_side(n);
+                g * g + 2 * g * (g - 1) + 3
+            }
+        }
+    }
+
+    fn stop_interval(self) -> (f64, f64) {
+        match self {
+            Kind::Grid => (topology::GRID_STOP, topology::GRID_INTERVAL),
+            Kind::Line => (topology::LINE_STOP, topology::LINE_INTERVAL),
+            _ => (STOP, INTERVAL),
         }
     }
 }
 
 pub fn eham(kind: Kind, n: usize) -> String {
+    match kind {
+        Kind::Translational | Kind::Rotational => chain_eham(kind, n),
+        Kind::Tree => topology::tree_eham(n),
+        Kind::Line => topology::line_eham(n),
+        Kind::Grid => topology::grid_eham(n),
+    }
+}
+
+fn chain_eham(kind: Kind, n: usize) -> String {
     let (fixed, body, element, source, input) = match kind {
         Kind::Translational => (
             "TranslationalFixed()".to_string(),
@@ -78,6 +139,7 @@ pub fn eham(kind: Kind, n: usize) -> String {
             "TorqueSource()",
             "tau_ref",
         ),
+        _ => unreachable!("not a chain"),
     };
     let mut s = String::with_capacity(160 * n + 400);
     let _ = writeln!(s, "model Chain{n} \"{n} bodies joined by spring-dampers\"");
@@ -196,17 +258,35 @@ impl DaeSystem for Chain {
     }
 }
 
-/// Simulates the hand-written chain as ehac runs a model, recording `s_1` and `s_n`.
-pub fn simulate_hand(n: usize) -> Result<(ehac_solver::SolverStats, Vec<[f64; 2]>), String> {
-    let (y0, yp0) = (vec![0.0; 2 * n], vec![0.0; 2 * n]);
-    let mut ida = Ida::new(Chain::new(n), 0.0, &y0, &yp0, &ida_options(TOLERANCE)).map_err(|e| e.to_string())?;
-    ida.calc_ic(INTERVAL.min(STOP)).map_err(|e| e.to_string())?;
-    let mut rows = vec![[ida.y()[0], ida.y()[2 * n - 2]]];
-    let steps = (STOP / INTERVAL).round() as usize;
+/// Simulates the hand-written model as ehac runs one, recording the two
+/// variables of [`Kind::recorded`].
+pub fn simulate_hand(kind: Kind, n: usize) -> Result<(ehac_solver::SolverStats, Vec<[f64; 2]>), String> {
+    let picked = kind.recorded(n).map(|(_, unknown)| unknown);
+    match kind {
+        Kind::Translational | Kind::Rotational => simulate(Chain::new(n), kind, picked),
+        Kind::Tree => simulate(Linear::tree(n), kind, picked),
+        Kind::Line => simulate(Linear::line(n), kind, picked),
+        Kind::Grid => simulate(Linear::grid(n), kind, picked),
+    }
+}
+
+fn simulate<S: DaeSystem>(
+    sys: S,
+    kind: Kind,
+    picked: [usize; 2],
+) -> Result<(ehac_solver::SolverStats, Vec<[f64; 2]>), String> {
+    let (stop, interval) = kind.stop_interval();
+    let size = sys.size();
+    let (y0, yp0) = (vec![0.0; size], vec![0.0; size]);
+    let mut ida = Ida::new(sys, 0.0, &y0, &yp0, &ida_options(TOLERANCE)).map_err(|e| e.to_string())?;
+    ida.calc_ic(interval.min(stop)).map_err(|e| e.to_string())?;
+    let row = |y: &[f64]| [y[picked[0]], y[picked[1]]];
+    let mut rows = vec![row(ida.y())];
+    let steps = (stop / interval).round() as usize;
     for k in 1..=steps {
-        let t_out = if k == steps { STOP } else { INTERVAL * k as f64 };
+        let t_out = if k == steps { stop } else { interval * k as f64 };
         match ida.step_to(t_out).map_err(|e| e.to_string())? {
-            StepOutcome::Reached { .. } => rows.push([ida.y()[0], ida.y()[2 * n - 2]]),
+            StepOutcome::Reached { .. } => rows.push(row(ida.y())),
             other => return Err(format!("unexpected {other:?}")),
         }
     }
@@ -219,7 +299,7 @@ fn compile(kind: Kind, n: usize) -> Result<ehac::Model, String> {
 
 fn options(kind: Kind, n: usize) -> ehac::SimOptions {
     ehac::SimOptions {
-        outputs: vec![kind.position(1), kind.position(n)],
+        outputs: kind.recorded(n).map(|(name, _)| name).into(),
         ..Default::default()
     }
 }
@@ -245,7 +325,7 @@ pub fn time_child(kind: Kind, n: usize, reps: usize, r: &mut Report) -> Result<(
     for _ in 0..reps {
         let (a, res) = time(|| model.simulate(&options));
         let res = res.map_err(|e| e.render())?;
-        let (b, hand) = time(|| simulate_hand(n));
+        let (b, hand) = time(|| simulate_hand(kind, n));
         let hand = hand?;
         t_e.push(a);
         t_h.push(b);
@@ -259,9 +339,11 @@ pub fn time_child(kind: Kind, n: usize, reps: usize, r: &mut Report) -> Result<(
     crate::stats_into(r, "ehac", &res.stats);
     crate::stats_into(r, "hand", &stats_h);
     let last_h = rows_h.last().copied().unwrap_or([f64::NAN; 2]);
-    let s1 = res.final_value(&kind.position(1)).unwrap_or(f64::NAN);
-    let sn = res.final_value(&kind.position(n)).unwrap_or(f64::NAN);
+    let [(first, _), (last, _)] = kind.recorded(n);
+    let s1 = res.final_value(&first).unwrap_or(f64::NAN);
+    let sn = res.final_value(&last).unwrap_or(f64::NAN);
     r.set("final_deviation", (s1 - last_h[0]).abs().max((sn - last_h[1]).abs()));
+    r.set("final_scale", s1.abs().max(sn.abs()));
     r.set("final_sn", sn);
     Ok(())
 }
@@ -276,7 +358,7 @@ pub fn mem_child(kind: Kind, which: &str, n: usize, r: &mut Report) -> Result<()
             keep(&model.simulate(&options(kind, n)).map_err(|e| e.render())?);
         }
         "hand" => {
-            keep(&simulate_hand(n)?.1);
+            keep(&simulate_hand(kind, n)?.1);
         }
         other => return Err(format!("chain-mem: unknown `{other}`")),
     }
@@ -291,19 +373,25 @@ pub fn run(kind: Kind, sizes: &[usize], reps: impl Fn(usize) -> usize) {
     let mut rows = Vec::new();
     let k = kind.name().to_string();
     for &n in sizes {
-        eprintln!("{k} chain N = {n}");
+        eprintln!("{k} N = {n}");
         let ns = n.to_string();
         let mut r = crate::run_child(&["chain-time".into(), k.clone(), ns.clone(), reps(n).to_string()]);
         for which in ["ehac", "hand"] {
             let m = crate::run_child(&["chain-mem".into(), k.clone(), which.into(), ns.clone()]);
             r.set(&format!("mem.{which}.hwm_kib"), m.s("hwm_kib"));
             r.set(&format!("mem.{which}.base_kib"), m.s("base_kib"));
+            r.set(&format!("mem.{which}.compile_kib"), m.s("after_compile_kib"));
         }
         rows.push((n, r));
     }
     println!();
-    println!("== {k} chain: ehac vs hand-written (ratio = ehac / hand; > 1: slower than hand) ==");
-    println!("   model: fixed flange, N x (spring-damper c = {C}, d = {D}, body {M}), Sine {AMPLITUDE} {FREQUENCY} Hz into a force or torque source on the last; stop {STOP} s, interval {INTERVAL} s, tolerance {TOLERANCE:e}");
+    let (stop, interval) = kind.stop_interval();
+    println!("== {k}: ehac vs hand-written (ratio = ehac / hand; > 1: slower than hand) ==");
+    println!(
+        "   model: {}; stop {stop} s, interval {interval} s, tolerance {TOLERANCE:e}",
+        kind.title()
+    );
+    println!("   dev: largest difference of the two recorded final values over the larger of them; KiB/inst: peak memory of the compile over the instances");
     for (n, r) in &rows {
         crate::print_errors(&format!("N = {n}"), r);
     }
@@ -319,13 +407,13 @@ pub fn run(kind: Kind, sizes: &[usize], reps: impl Fn(usize) -> usize) {
         "ratio",
         "steps",
         "steps h",
-        "max |ds|",
+        "dev",
         "ehac MiB",
         "hand MiB",
         "KiB/inst"
     );
     for (n, r) in &rows {
-        let kib = r.f("mem.ehac.hwm_kib") - r.f("mem.ehac.base_kib");
+        let kib = r.f("mem.ehac.compile_kib") - r.f("mem.ehac.base_kib");
         println!(
             "{:>7} {:>8} {:>8} {:>7} {:>12.3} {:>10.1} {:>10.1} {:>6.2} {:>6} {:>6} {:>9.1e} {:>9.1} {:>9.1} {:>9.2}",
             n,
@@ -338,11 +426,10 @@ pub fn run(kind: Kind, sizes: &[usize], reps: impl Fn(usize) -> usize) {
             r.f("sim.ratio"),
             r.s("ehac.steps"),
             r.s("hand.steps"),
-            r.f("final_deviation"),
+            r.f("final_deviation") / r.f("final_scale"),
             r.f("mem.ehac.hwm_kib") / 1024.0,
             r.f("mem.hand.hwm_kib") / 1024.0,
-            // Instances: 2 per mass (mass, spring-damper) plus the four others.
-            kib / (2 * n + 4) as f64,
+            kib / kind.instances(*n) as f64,
         );
     }
     for pair in rows.windows(2) {

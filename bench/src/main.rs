@@ -21,6 +21,7 @@ mod eha_hand;
 mod measure;
 mod rc;
 mod stages;
+mod topology;
 
 use std::process::Command;
 
@@ -43,7 +44,7 @@ fn main() {
         return;
     }
     if args.iter().any(|a| a == "--help" || a == "-h") {
-        println!("usage: ehac-bench [--quick] [--sizes 10,100,...] [--no-eha] [--no-rc] [--no-chain] [--callgrind] [--timeout SECONDS_PER_CHILD]");
+        println!("usage: ehac-bench [--quick] [--sizes 10,100,...] [--no-eha] [--no-rc] [--no-chain] [--topologies translational,rotational,tree,line,grid] [--callgrind] [--timeout SECONDS_PER_CHILD]");
         return;
     }
     let quick = args.iter().any(|a| a == "--quick");
@@ -75,6 +76,19 @@ fn main() {
         rc: !args.iter().any(|a| a == "--no-rc"),
         eha: !args.iter().any(|a| a == "--no-eha"),
         chain: !args.iter().any(|a| a == "--no-chain"),
+        topologies: match args.iter().position(|a| a == "--topologies") {
+            Some(i) => match args
+                .get(i + 1)
+                .map_or(Ok(Vec::new()), |s| s.split(',').map(chain::Kind::parse).collect())
+            {
+                Ok(kinds) => kinds,
+                Err(e) => {
+                    eprintln!("ehac-bench: {e}");
+                    std::process::exit(2);
+                }
+            },
+            None => chain::Kind::ALL.to_vec(),
+        },
     };
     parent(&sizes, &options);
 }
@@ -85,6 +99,8 @@ struct ParentOptions {
     rc: bool,
     eha: bool,
     chain: bool,
+    /// The topologies the chain section runs.
+    topologies: Vec<chain::Kind>,
 }
 
 /// Repetitions (compile, simulation) for a ladder of `n` stages.
@@ -221,7 +237,7 @@ fn parent(sizes: &[usize], o: &ParentOptions) {
         print_rc(&rows, o.callgrind);
     }
     if o.chain && !sizes.is_empty() {
-        for kind in [chain::Kind::Translational, chain::Kind::Rotational] {
+        for &kind in &o.topologies {
             chain::run(kind, sizes, |n| reps_for(n, o.quick));
         }
     }
