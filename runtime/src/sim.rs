@@ -152,18 +152,12 @@ impl<'m> Program<'m> {
     }
 
     fn eval_into(&mut self, inp: &Inputs, out: &mut [f64]) {
-        match self.native {
-            Some(code) => code.eval(inp, &mut self.scratch, out),
-            None => self.tape.eval(inp, &mut self.scratch, out),
-        }
+        evaluate(self.tape, self.native, inp, &mut self.scratch, out);
     }
 
     /// The outputs, in the program's own buffer.
     pub(crate) fn eval(&mut self, inp: &Inputs) -> &[f64] {
-        match self.native {
-            Some(code) => code.eval(inp, &mut self.scratch, &mut self.out),
-            None => self.tape.eval(inp, &mut self.scratch, &mut self.out),
-        }
+        evaluate(self.tape, self.native, inp, &mut self.scratch, &mut self.out);
         &self.out
     }
 }
@@ -308,6 +302,8 @@ pub(crate) struct Recorder<'m> {
     model: &'m CompiledModel,
     /// The output tape cut to the selected outputs and what they read.
     tape: Tape,
+    /// Native code for `tape` when the model runs on native code: the same bits.
+    native: Option<NativeTape>,
     /// The output each value of `tape` is.
     selected: Vec<usize>,
     regs: Vec<f64>,
@@ -320,14 +316,18 @@ pub(crate) struct Recorder<'m> {
 
 impl<'r> Recorder<'r> {
     /// Records the `selected` outputs (indices into [`CompiledModel::outputs`]).
-    pub fn new(model: &'r CompiledModel, selected: Vec<usize>) -> Self {
+    /// With `native`, the cut tape runs on native code too (where none can be
+    /// made the interpreter computes the same bits).
+    pub fn new(model: &'r CompiledModel, selected: Vec<usize>, native: bool) -> Self {
         let tape = model.output_tape.restricted(&selected);
+        let native = native.then(|| NativeTape::compile(&tape).ok()).flatten();
         Recorder {
             model,
-            regs: tape.scratch(),
+            regs: native.as_ref().map_or_else(|| tape.scratch(), NativeTape::scratch),
             values: vec![0.0; selected.len()],
             selected,
             tape,
+            native,
             y: vec![0.0; model.size()],
             yp: vec![0.0; model.size()],
             time: Vec::new(),
@@ -337,21 +337,22 @@ impl<'r> Recorder<'r> {
 
     /// The rows so far as a result, with the run's statistics.
     pub fn result(&self, stats: SolverStats, events: usize) -> SimResult {
-        SimResult {
-            time: self.time.clone(),
-            rows: self.rows.clone(),
-            ..Recorder::new(self.model, self.selected.clone()).into_result(stats, events)
-        }
+        self.shaped(self.time.clone(), self.rows.clone(), stats, events)
     }
 
     /// The rows as a result, moved out.
-    pub fn into_result(self, stats: SolverStats, events: usize) -> SimResult {
+    pub fn into_result(mut self, stats: SolverStats, events: usize) -> SimResult {
+        let (time, rows) = (std::mem::take(&mut self.time), std::mem::take(&mut self.rows));
+        self.shaped(time, rows, stats, events)
+    }
+
+    fn shaped(&self, time: Vec<f64>, rows: Vec<Vec<f64>>, stats: SolverStats, events: usize) -> SimResult {
         let outputs = &self.model.outputs;
         SimResult {
             names: self.selected.iter().map(|&j| outputs[j].name.clone()).collect(),
             units: self.selected.iter().map(|&j| outputs[j].dim.to_string()).collect(),
-            time: self.time,
-            rows: self.rows,
+            time,
+            rows,
             stats,
             events,
         }
@@ -360,15 +361,19 @@ impl<'r> Recorder<'r> {
     /// Records the solver's current state at `t`.
     pub fn record<'m>(&mut self, ida: &impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
         let inp = ida.system().inputs(t, ida.y(), ida.yp());
-        self.tape.eval(&inp, &mut self.regs, &mut self.values);
+        self.eval(&inp);
         self.push(ida, t)
+    }
+
+    fn eval(&mut self, inp: &Inputs) {
+        evaluate(&self.tape, self.native.as_ref(), inp, &mut self.regs, &mut self.values);
     }
 
     /// Records the solution at `t` inside the last step, interpolated by IDA.
     pub fn record_between<'m>(&mut self, ida: &mut impl Driver<'m>, t: f64) -> Result<(), Diagnostic> {
         ida.solution_at(t, &mut self.y, &mut self.yp)?;
         let inp = ida.system().inputs(t, &self.y, &self.yp);
-        self.tape.eval(&inp, &mut self.regs, &mut self.values);
+        evaluate(&self.tape, self.native.as_ref(), &inp, &mut self.regs, &mut self.values);
         self.push(ida, t)
     }
 
@@ -402,6 +407,14 @@ impl<'r> Recorder<'r> {
         self.time.push(t);
         self.rows.push(self.values.clone());
         Ok(())
+    }
+}
+
+/// Runs `tape` on its native code where there is some: the same bits either way.
+fn evaluate(tape: &Tape, native: Option<&NativeTape>, inp: &Inputs, scratch: &mut [f64], out: &mut [f64]) {
+    match native {
+        Some(code) => code.eval(inp, scratch, out),
+        None => tape.eval(inp, scratch, out),
     }
 }
 

@@ -109,7 +109,7 @@ impl<'m> Simulation<'m> {
         }
         let grid = &settings.grid;
         limits::check_run(model, p, (grid.t0, grid.t_end, grid.interval), selected.len()).map_err(early)?;
-        let rec = Recorder::new(model, selected);
+        let rec = Recorder::new(model, selected, native.is_some());
         let (driver, events, atol) = start(model, native, p, &settings).map_err(early)?;
         let start = Point::of(&driver, resolution(settings.t_end - settings.t0));
         let mut sim = Simulation {
