@@ -9,6 +9,8 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand};
 
+mod linearize;
+
 use ehac::{CompileOptions, Error, Model, SimOptions};
 use ehac_dsl::Diagnostic;
 
@@ -92,6 +94,46 @@ enum Command {
         /// (default: every written variable in its own panel, up to 8)
         #[arg(long, value_name = "a,b;c")]
         plot_vars: Option<String>,
+    },
+    /// Linearize a model about an operating point: A, B, C, D for its declared inputs
+    /// and outputs (the states where it declares none), the eigenvalues with natural
+    /// frequency and damping, and the frequency response of one input to one output
+    Linearize {
+        #[command(flatten)]
+        source: Source,
+        /// Simulate to this time (seconds, or with a unit: `200ms`) and linearize there
+        #[arg(long, conflicts_with = "steady", required_unless_present = "steady")]
+        at: Option<String>,
+        /// Linearize at the steady state Newton's method finds from the initialized start
+        #[arg(long)]
+        steady: bool,
+        /// Relative tolerance of the run to the operating point
+        #[arg(long)]
+        tolerance: Option<f64>,
+        /// Absolute tolerance of that run
+        #[arg(long)]
+        atol: Option<f64>,
+        /// Integrator of that run: ida (default), dopri5, erk:<TABLE>, esdirk, cvode-bdf, cvode-adams
+        #[arg(long)]
+        solver: Option<String>,
+        /// Set a parameter: NAME=VALUE, the value with an optional unit (`r.R=2kOhm`)
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// Apply a parameter file (`name = value` lines; repeatable, before --param)
+        #[arg(long = "params", value_name = "FILE")]
+        param_files: Vec<PathBuf>,
+        /// The input of the frequency response (default: the first)
+        #[arg(long)]
+        input: Option<String>,
+        /// The output of the frequency response (default: the first)
+        #[arg(long)]
+        output: Option<String>,
+        /// Write the Bode plot of that pair as SVG
+        #[arg(long, value_name = "FILE.svg")]
+        bode: Option<PathBuf>,
+        /// Frequency band of the response in Hz, FROM:TO (default: a decade around the modes)
+        #[arg(long, value_name = "FROM:TO")]
+        band: Option<String>,
     },
     /// Compile a model and print its equations, states, algebraic variables and parameters
     Check {
@@ -242,35 +284,7 @@ fn run(command: Command) -> Result<(), Failure> {
             let mut model = Model::compile_file(&source.file, &options(&source))?;
             eprint!("{}", model.warnings());
             let compiled_in = started.elapsed();
-            for file in &param_files {
-                model.set_file(file)?;
-            }
-            for (k, p) in params.iter().enumerate() {
-                let Some((name, value)) = p.split_once('=') else {
-                    let d = Diagnostic::error(
-                        "E0604",
-                        format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm"),
-                    );
-                    return Err(Failure::Diagnostics(Error {
-                        diagnostics: d.into(),
-                        sources: model.sources().clone(),
-                        partial: None,
-                    }));
-                };
-                if params[..k]
-                    .iter()
-                    .any(|q| q.split_once('=').is_some_and(|(n, _)| n.trim() == name.trim()))
-                {
-                    let d = Diagnostic::error("E0607", format!("`{}` is set twice by --param", name.trim()))
-                        .with_help("give each parameter once");
-                    return Err(Failure::Diagnostics(Error {
-                        diagnostics: d.into(),
-                        sources: model.sources().clone(),
-                        partial: None,
-                    }));
-                }
-                model.set_text(name.trim(), value)?;
-            }
+            set_parameters(&mut model, &param_files, &params)?;
             let sim = SimOptions {
                 stop: stop.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
                 interval: interval.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
@@ -317,6 +331,70 @@ fn run(command: Command) -> Result<(), Failure> {
             );
             Ok(())
         }
+        Command::Linearize {
+            source,
+            at,
+            steady,
+            tolerance,
+            atol,
+            solver,
+            params,
+            param_files,
+            input,
+            output,
+            bode,
+            band,
+        } => {
+            if let Some(path) = &bode {
+                ehac::plot::check_format(path).map_err(Failure::Message)?;
+            }
+            let mut model = Model::compile_file(&source.file, &options(&source))?;
+            eprint!("{}", model.warnings());
+            set_parameters(&mut model, &param_files, &params)?;
+            let point = match at.as_deref().map(seconds).transpose().map_err(Failure::Message)? {
+                Some(t) if !steady => ehac::OperatingPoint::At(t),
+                _ => ehac::OperatingPoint::Steady,
+            };
+            let sim = SimOptions {
+                tolerance,
+                atol,
+                solver: solver
+                    .as_deref()
+                    .map(str::parse)
+                    .transpose()
+                    .map_err(Failure::Message)?,
+                interrupt: Some(interrupt_flag()?),
+                ..SimOptions::default()
+            };
+            let lin = model.linearize(point, &sim)?;
+            let modes = lin.modes().map_err(Failure::Message)?;
+            emit(&linearize::report(&lin, &modes));
+            if lin.inputs.is_empty() {
+                if input.is_some() || bode.is_some() {
+                    return Err(Failure::Message(
+                        "no frequency response: the model declares no inputs (declare one with `input NAME` and an equation giving it)".into(),
+                    ));
+                }
+                return Ok(());
+            }
+            let pick = |names: &[String], wanted: &Option<String>, kind: &str| match wanted {
+                None => Ok(0),
+                Some(w) => names
+                    .iter()
+                    .position(|n| n == w)
+                    .ok_or_else(|| Failure::Message(format!("no {kind} `{w}`; the {kind}s are {}", names.join(", ")))),
+            };
+            let pair = (
+                pick(&lin.inputs, &input, "input")?,
+                pick(&lin.outputs, &output, "output")?,
+            );
+            let band = match band.as_deref() {
+                None => linearize::band(&modes),
+                Some(text) => frequency_band(text).map_err(Failure::Message)?,
+            };
+            emit(&linearize::bode(&lin, pair, band, bode.as_deref()).map_err(Failure::Message)?);
+            Ok(())
+        }
         Command::Check { source } => {
             let model = Model::compile_file(&source.file, &options(&source))?;
             eprint!("{}", model.warnings());
@@ -355,6 +433,55 @@ fn run(command: Command) -> Result<(), Failure> {
             band,
             paper,
         } => metrics(&result, output, &step, control, band, paper),
+    }
+}
+
+/// Applies `--params` files, then `--param NAME=VALUE` settings, each name once.
+fn set_parameters(model: &mut Model, param_files: &[PathBuf], params: &[String]) -> Result<(), Failure> {
+    for file in param_files {
+        model.set_file(file)?;
+    }
+    for (k, p) in params.iter().enumerate() {
+        let Some((name, value)) = p.split_once('=') else {
+            let d = Diagnostic::error(
+                "E0604",
+                format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm"),
+            );
+            return Err(Failure::Diagnostics(Error {
+                diagnostics: d.into(),
+                sources: model.sources().clone(),
+                partial: None,
+            }));
+        };
+        if params[..k]
+            .iter()
+            .any(|q| q.split_once('=').is_some_and(|(n, _)| n.trim() == name.trim()))
+        {
+            let d = Diagnostic::error("E0607", format!("`{}` is set twice by --param", name.trim()))
+                .with_help("give each parameter once");
+            return Err(Failure::Diagnostics(Error {
+                diagnostics: d.into(),
+                sources: model.sources().clone(),
+                partial: None,
+            }));
+        }
+        model.set_text(name.trim(), value)?;
+    }
+    Ok(())
+}
+
+/// `FROM:TO` in Hz, both positive and ascending.
+fn frequency_band(text: &str) -> Result<(f64, f64), String> {
+    let bad = || format!("bad --band `{text}`: expected FROM:TO in Hz, e.g. 1:1000");
+    let (a, b) = text.split_once(':').ok_or_else(bad)?;
+    let (a, b): (f64, f64) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if a > 0.0 && b > a && b.is_finite() {
+        Ok((a, b))
+    } else {
+        Err(bad())
     }
 }
 

@@ -639,3 +639,73 @@ fn run_records_at_the_given_times_with_the_given_absolute_tolerance() {
     assert_eq!(bad.code, Some(1), "{}", bad.stderr);
     assert!(bad.stderr.contains("E0701"), "{}", bad.stderr);
 }
+
+/// An RC low-pass driven through its declared input: the pole at -1/RC, and the
+/// corner of the Bode table at 1/(2 pi RC) with -3.01 dB and -45 degrees.
+const RC_LOWPASS: &str = "model LowPass
+  input u: Voltage
+  output vc: Voltage
+  source = VoltageSource()
+  r = Resistor(R = 1 kOhm)
+  c = Capacitor(C = 1 uF, v.start = 0 V)
+  gnd = Ground()
+equations
+  u = 1 V
+  vc = c.v
+connections
+  connect(u, source.v_ref)
+  connect(source.p, r.p)
+  connect(r.n, c.p)
+  connect(c.n, source.n, gnd.p)
+experiment
+  stop = 10 ms
+end
+";
+
+#[test]
+fn linearize_prints_the_pole_and_the_bode_table_and_plots_it() {
+    let dir = Scratch::new("linearize");
+    dir.write("lowpass.eham", RC_LOWPASS);
+    let out = ehac(
+        &dir.0,
+        &["linearize", "lowpass.eham", "--at", "2ms", "--bode", "bode.svg"],
+    );
+    assert_eq!(
+        out.code,
+        Some(0),
+        "--- stdout\n{}--- stderr\n{}",
+        out.stdout,
+        out.stderr
+    );
+    assert!(out.stdout.contains("linearized at t = 0.002 s"), "{}", out.stdout);
+    assert!(out.stdout.contains("-1.000000e3"), "the pole -1/RC:\n{}", out.stdout);
+    let corner = out
+        .stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("1.591549e2"))
+        .unwrap_or_else(|| panic!("no row at the corner frequency:\n{}", out.stdout));
+    assert!(corner.contains("-3.0103") && corner.contains("-45.0000"), "{corner}");
+    let svg = std::fs::read_to_string(dir.0.join("bode.svg")).unwrap_or_default();
+    assert!(
+        svg.starts_with("<svg") && svg.contains("phase [deg]"),
+        "an SVG Bode plot"
+    );
+}
+
+#[test]
+fn linearize_refuses_a_bad_time_and_an_unknown_output() {
+    let dir = Scratch::new("linearize-bad");
+    dir.write("lowpass.eham", RC_LOWPASS);
+    let out = ehac(&dir.0, &["linearize", "lowpass.eham", "--at=-1s"]);
+    assert_failed(&out, "E0750");
+    let out = ehac(
+        &dir.0,
+        &["linearize", "lowpass.eham", "--at", "1ms", "--output", "nothing"],
+    );
+    assert!(matches!(out.code, Some(c) if c != 0), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("no output `nothing`; the outputs are vc"),
+        "{}",
+        out.stderr
+    );
+}

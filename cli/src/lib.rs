@@ -18,6 +18,7 @@ mod events;
 pub mod files;
 mod init;
 pub mod limits;
+mod linearize;
 mod loader;
 pub mod mat;
 mod ode_form;
@@ -38,6 +39,9 @@ use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
 pub use driver::Solver;
 pub use ehac_compiler::dump;
 pub use ehac_solver::{LinearSolverKind, SolverStats};
+/// The dense linear algebra of [`Linearization`]'s matrices.
+pub use faer;
+pub use linearize::{Linearization, Mode, OperatingPoint};
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;
 pub use sim::{Native, SimOptions, SimResult, System, INTERRUPTED};
@@ -265,6 +269,14 @@ impl Model {
             partial: stopped.partial.map(Box::new),
             ..self.error(stopped.diagnostic)
         })
+    }
+
+    /// The linear model `A, B, C, D` of the model's declared inputs and outputs (the
+    /// states as outputs where it declares none) about `point`, reached with the run
+    /// settings of `options`.
+    pub fn linearize(&self, point: OperatingPoint, options: &SimOptions) -> Result<Linearization, Error> {
+        let p = self.parameter_values();
+        linearize::linearize(&self.compiled, self.native.as_deref(), &p, point, options).map_err(|d| self.error(d))
     }
 
     fn error(&self, d: Diagnostic) -> Error {

@@ -111,3 +111,46 @@ fn draw(result: &SimResult, groups: &[Vec<String>], title: &str, svg: &mut Strin
     }
     root.present().map_err(|e| e.to_string())
 }
+
+/// Writes a Bode diagram, `(f [Hz], gain [dB], phase [deg])` points, as SVG: the gain
+/// above the phase, over a logarithmic frequency axis.
+pub fn bode(points: &[(f64, f64, f64)], title: &str, path: &Path) -> Result<(), String> {
+    check_format(path)?;
+    let mut svg = String::new();
+    draw_bode(points, title, &mut svg)?;
+    crate::files::write(path, svg.as_bytes()).map_err(|e| format!("cannot write `{}`: {e}", path.display()))
+}
+
+fn draw_bode(points: &[(f64, f64, f64)], title: &str, svg: &mut String) -> Result<(), String> {
+    let root = SVGBackend::with_string(svg, (900, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
+    let panels = root.split_evenly((2, 1));
+    let (f0, f1) = (points.first().map_or(1e-2, |p| p.0), points.last().map_or(1e2, |p| p.0));
+    let panes: [(&str, fn(&(f64, f64, f64)) -> f64); 2] = [("gain [dB]", |p| p.1), ("phase [deg]", |p| p.2)];
+    for (panel, (label, value)) in panels.iter().zip(panes) {
+        let finite = || points.iter().map(value).filter(|v| v.is_finite());
+        let lo = finite().fold(f64::INFINITY, f64::min);
+        let hi = finite().fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 1.0) };
+        let pad = if hi > lo { 0.05 * (hi - lo) } else { 1.0 };
+        let mut chart = ChartBuilder::on(panel)
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(80)
+            .build_cartesian_2d((f0..f1).log_scale(), (lo - pad)..(hi + pad))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("frequency [Hz]")
+            .y_desc(label)
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let line = points.iter().map(|p| (p.0, value(p))).filter(|p| p.1.is_finite());
+        chart
+            .draw_series(LineSeries::new(line, COLORS[0].stroke_width(2)))
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}

@@ -42,6 +42,13 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
     let mut parent: Vec<usize> = (0..n).collect();
     let mut sign = vec![1.0; n];
     let mut bound: Vec<Option<ExprId>> = vec![None; n];
+    // Per set root: whether the set holds one of the model's inputs or outputs. Such
+    // a set is never bound to a value nor merged with another such set, and its
+    // interface variable represents it, so each stays an unknown of its own name.
+    let mut pinned = vec![false; n];
+    for &v in flat.inputs.iter().chain(&flat.outputs) {
+        pinned[v.0 as usize] = true;
+    }
     let mut keep = Vec::new();
     let mut removed = 0;
     for eq in std::mem::take(&mut flat.equations) {
@@ -51,17 +58,19 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
                 let (ra, sa) = find(&mut parent, &mut sign, a.0 as usize);
                 let (rb, sb) = find(&mut parent, &mut sign, b.0 as usize);
                 // a = s * b  =>  sa * A = s * sb * B
-                if ra == rb || (bound[ra].is_some() && bound[rb].is_some()) {
+                let fixed = |r: usize| bound[r].is_some() || pinned[r];
+                if ra == rb || (fixed(ra) && fixed(rb)) {
                     false
                 } else {
                     let rel = s * sb * sa;
-                    let (child, root) = if prefer(&flat, &differentiated, ra, rb) {
+                    let (child, root) = if pinned[ra] || (!pinned[rb] && prefer(&flat, &differentiated, ra, rb)) {
                         (rb, ra)
                     } else {
                         (ra, rb)
                     };
                     parent[child] = root;
                     sign[child] = rel;
+                    pinned[root] |= pinned[child];
                     if let Some(value) = bound[child].take() {
                         // child = rel * root, so root = child / rel = rel * child.
                         let k = flat.pool.constant(rel);
@@ -74,7 +83,7 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
             Some(Shape::Bind { var, sign: s, rest }) => {
                 // s * var + rest = 0  =>  var = -rest / s
                 let (r, sr) = find(&mut parent, &mut sign, var.0 as usize);
-                if bound[r].is_some() {
+                if bound[r].is_some() || pinned[r] {
                     false
                 } else {
                     let k = flat.pool.constant(-1.0 / (s * sr));

@@ -171,6 +171,11 @@ pub struct FlatModel {
     /// Every node's across variables, for the check that each has a reference.
     pub nodes: Vec<FlatNode>,
     pub experiment: Experiment,
+    /// The model's own `input` and `output` declarations: its interface, which
+    /// alias and explicit elimination keep as unknowns so that linearization can
+    /// differentiate by them and read them.
+    pub inputs: Vec<VarId>,
+    pub outputs: Vec<VarId>,
 }
 
 impl FlatModel {

@@ -116,6 +116,17 @@ pub struct CompiledModel {
     pub report: StructureReport,
     /// Things worth knowing that do not stop the model (ignored start values).
     pub warnings: Diagnostics,
+    /// The model's own inputs and outputs, which stay unknowns (see [`Interface`]).
+    pub interface: Interface,
+}
+
+/// The names of the variables a model declares `input` and `output` itself, in
+/// declaration order. Each continuous one is a column of its own: elimination
+/// leaves it, so its equations stay rows that linearization differentiates.
+#[derive(Clone, Debug, Default)]
+pub struct Interface {
+    pub inputs: Vec<String>,
+    pub outputs: Vec<String>,
 }
 
 /// A `sample(start, period)` clock: ticks at `start + k period`.
@@ -519,6 +530,11 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
             .map(|&v| s.simplified.flat.vars.get(v.0 as usize).and_then(|f| f.nominal))
             .collect();
         let column_names: Vec<String> = s.columns.iter().map(|&v| s.vars[v.0 as usize].name.clone()).collect();
+        let names = |vs: &[VarId]| vs.iter().map(|&v| s.vars[v.0 as usize].name.clone()).collect();
+        let interface = Interface {
+            inputs: names(&s.simplified.flat.inputs),
+            outputs: names(&s.simplified.flat.outputs),
+        };
         let report = report(&s, &column_names);
         let warnings = state_warnings(&s);
         let (output_tape, initial, initial_jac_tape, initial_jac) =
@@ -569,6 +585,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
             relation_spans,
             report,
             warnings,
+            interface,
         })
     })?;
     compiled.pool = std::mem::take(&mut s.simplified.flat.pool);

@@ -154,7 +154,11 @@ pub fn analyze(mut simplified: Simplified) -> Result<Structured, Diagnostics> {
     let keep = state_wish(&flat.vars, &vars, original);
     select_dummies(&mut vars, &equations, &adj, &keep);
     check_state_select(&flat.vars, &vars)?;
-    let (columns, differential, slot, rows, blocks, solved) = order(pool, &mut vars, &mut equations)?;
+    let mut interface = vec![false; vars.len()];
+    for &v in flat.inputs.iter().chain(&flat.outputs) {
+        interface[v.0 as usize] = true;
+    }
+    let (columns, differential, slot, rows, blocks, solved) = order(pool, &mut vars, &mut equations, &interface)?;
     Ok(Structured {
         simplified,
         vars,
@@ -540,7 +544,14 @@ type Ordering = (
 
 /// Assigns IDA components, adds link equations for states whose derivative is
 /// itself a state, and orders rows and columns block-lower-triangular.
-fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquation>) -> Result<Ordering, Diagnostics> {
+/// `interface` marks the model's inputs and outputs (by variable), which stay
+/// unknowns: no explicit solution replaces them.
+fn order(
+    pool: &mut ExprPool,
+    vars: &mut Vec<SVar>,
+    equations: &mut Vec<SEquation>,
+    interface: &[bool],
+) -> Result<Ordering, Diagnostics> {
     let intact = |v: &SVar| v.integral.is_some() && !v.dummy;
     let is_state = |v: &SVar| v.derivative.is_some_and(|d| !vars[d.0 as usize].dummy);
     let mut column_var: Vec<VarId> = Vec::new();
@@ -647,7 +658,7 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
     for comp in &comps {
         if let [r] = comp[..] {
             let v = column_var[col_of_row[r].unwrap_or_default()];
-            if equations[r].link || is_state(&vars[v.0 as usize]) {
+            if equations[r].link || is_state(&vars[v.0 as usize]) || interface[v.0 as usize] {
                 continue;
             }
             if let Some(solution) = linear_solution(pool, equations[r].residual, v) {
@@ -656,7 +667,9 @@ fn order(pool: &mut ExprPool, vars: &mut Vec<SVar>, equations: &mut Vec<SEquatio
             }
         } else if comp.len() <= MAX_ELIMINATION_BLOCK {
             let algebraic = |v: VarId| {
-                col_of_var[v.0 as usize].is_some_and(|c| column_var[c] == v) && !is_state(&vars[v.0 as usize])
+                col_of_var[v.0 as usize].is_some_and(|c| column_var[c] == v)
+                    && !is_state(&vars[v.0 as usize])
+                    && !interface[v.0 as usize]
             };
             let mut eliminated = eliminate_in_block(pool, equations, comp, &mut col_of_row, &column_var, &algebraic);
             for &(r, _) in &eliminated {

@@ -75,6 +75,7 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
     f.connect_all();
     let experiment = f.experiment(decl, top);
     f.check_balance(top);
+    let (inputs, outputs) = f.interface(top);
     let nodes: Vec<FlatNode> = f
         .nodes
         .iter()
@@ -105,6 +106,8 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
         relation_spans,
         nodes,
         experiment,
+        inputs,
+        outputs,
     })
 }
 
@@ -256,6 +259,19 @@ impl<'a> Flattener<'a> {
 
     fn inst(&self, id: InstId) -> &Instance<'a> {
         &self.instances[id.0 as usize]
+    }
+
+    /// The top instance's own inputs and outputs, in declaration order.
+    fn interface(&self, top: InstId) -> (Vec<VarId>, Vec<VarId>) {
+        let (mut inputs, mut outputs) = (Vec::new(), Vec::new());
+        for (_, member) in self.inst(top).members.iter() {
+            match member {
+                Member::Var(v, Role::Input) => inputs.push(v),
+                Member::Var(v, Role::Output) => outputs.push(v),
+                _ => {}
+            }
+        }
+        (inputs, outputs)
     }
 
     fn inst_mut(&mut self, id: InstId) -> &mut Instance<'a> {
