@@ -5,6 +5,7 @@
 //! cargo run --release -p ehac-bench -- --quick      # CI size (N = 10 .. 1 000, fewer repetitions)
 //! cargo run --release -p ehac-bench -- --sizes 10,1000 --no-eha
 //! cargo run --release -p ehac-bench -- --callgrind  # adds instruction counts per evaluation (valgrind)
+//! cargo run --release -p ehac-bench -- --solvers    # only the solvers' size series (`solvers.rs`)
 //! ```
 //! Every measurement of one size runs in child processes of this binary (the same
 //! executable with `--child ...`), so peak memory (`VmHWM`) is per size and per
@@ -20,6 +21,7 @@ mod eha;
 mod eha_hand;
 mod measure;
 mod rc;
+mod solvers;
 mod stages;
 
 use std::process::Command;
@@ -43,7 +45,7 @@ fn main() {
         return;
     }
     if args.iter().any(|a| a == "--help" || a == "-h") {
-        println!("usage: ehac-bench [--quick] [--sizes 10,100,...] [--no-eha] [--no-rc] [--no-chain] [--callgrind] [--timeout SECONDS_PER_CHILD]");
+        println!("usage: ehac-bench [--quick] [--sizes 10,100,...] [--no-eha] [--no-rc] [--no-chain] [--callgrind] [--solvers] [--timeout SECONDS_PER_CHILD]");
         return;
     }
     let quick = args.iter().any(|a| a == "--quick");
@@ -69,6 +71,10 @@ fn main() {
         None if quick => vec![10, 100, 1000],
         None => vec![10, 100, 1000, 10_000, 100_000],
     };
+    if args.iter().any(|a| a == "--solvers") {
+        solvers::run(&sizes, |n| if quick || n >= 10_000 { 1 } else { 3 });
+        return;
+    }
     let options = ParentOptions {
         quick,
         callgrind: args.iter().any(|a| a == "--callgrind"),
@@ -742,6 +748,7 @@ fn child(args: &[String], r: &mut Report) -> Result<(), String> {
             arg(args, 3)?,
             r,
         ),
+        Some("solvers-time") => solvers::time_child(&arg::<String>(args, 1)?, arg(args, 2)?, arg(args, 3)?, r),
         Some("eha-stages") => {
             let path = eha::model_path();
             let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;

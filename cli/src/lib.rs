@@ -22,6 +22,7 @@ mod linearize;
 mod loader;
 pub mod mat;
 mod ode_form;
+mod ode_jacobian;
 mod params;
 pub mod plot;
 mod relations;

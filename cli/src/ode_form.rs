@@ -9,8 +9,9 @@ use nalgebra::{DMatrix, DVector, Dyn, LU};
 
 use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
-use ehac_solver::{DaeSystem, OdeSystem};
+use ehac_solver::{DaeSystem, OdeSystem, Sparsity};
 
+use crate::ode_jacobian::OdeJacobian;
 use crate::sim::System;
 
 /// Unknowns the dense factorization takes; a larger model needs a diagonal matrix
@@ -55,6 +56,8 @@ pub struct OdeForm<'m> {
     jac1: Vec<f64>,
     /// Why the last solve failed, for the run's error.
     pub(crate) failure: Option<String>,
+    /// `df/dx` for the implicit solvers.
+    jacobian: Option<OdeJacobian>,
 }
 
 impl<'m> OdeForm<'m> {
@@ -76,8 +79,10 @@ impl<'m> OdeForm<'m> {
             })
             .collect();
         let nnz = model.row_index.len();
+        let states: Vec<usize> = (0..n).filter(|&c| model.differential[c]).collect();
         Ok(OdeForm {
-            states: (0..n).filter(|&c| model.differential[c]).collect(),
+            jacobian: OdeJacobian::new(model, &states),
+            states,
             y: vec![0.0; n],
             yp: vec![0.0; n],
             solved: None,
@@ -254,6 +259,23 @@ impl OdeSystem for OdeForm<'_> {
         }
     }
 
+    fn jacobian_sparsity(&self) -> Option<&Sparsity> {
+        self.jacobian.as_ref().map(|j| &j.sparsity)
+    }
+
+    fn jacobian(&mut self, t: f64, x: &[f64], values: &mut [f64]) {
+        let filled = self.solve(t, x).and_then(|()| {
+            DaeSystem::jacobian(&mut self.sys, t, &self.y, &self.yp, 0.0, &mut self.jac0);
+            DaeSystem::jacobian(&mut self.sys, t, &self.y, &self.yp, 1.0, &mut self.jac1);
+            let jacobian = self.jacobian.as_ref().ok_or("the ODE form has no Jacobian")?;
+            jacobian.values(self.sys.model, &self.states, &self.jac0, &self.jac1, values)
+        });
+        if let Err(message) = filled {
+            self.failure = Some(message);
+            values.fill(f64::NAN);
+        }
+    }
+
     fn root_count(&self) -> usize {
         DaeSystem::root_count(&self.sys)
     }
@@ -285,7 +307,7 @@ pub fn admits(model: &CompiledModel) -> Result<(), Diagnostic> {
         )
         .with_help("run this model with `--solver ida`"));
     }
-    if let Some(unmatched) = structurally_singular(model) {
+    if let Err(unmatched) = matching(model) {
         return Err(Diagnostic::error(
                 "E0718",
                 format!(
@@ -310,7 +332,7 @@ fn describe(model: &CompiledModel, c: usize) -> String {
 
 /// Whether an entry of the Jacobian's pattern is part of the Newton matrix: the
 /// `dF/dy'` part on a state's column, the `dF/dy` part on an algebraic one.
-fn in_matrix(model: &CompiledModel, e: &ehac_compiler::lower::JacEntry) -> bool {
+pub(crate) fn in_matrix(model: &CompiledModel, e: &ehac_compiler::lower::JacEntry) -> bool {
     if model.differential[e.col as usize] {
         e.dyp.is_some()
     } else {
@@ -319,7 +341,7 @@ fn in_matrix(model: &CompiledModel, e: &ehac_compiler::lower::JacEntry) -> bool 
 }
 
 /// Whether the Newton matrix has one entry per column, on the diagonal.
-fn matrix_is_diagonal(model: &CompiledModel) -> bool {
+pub(crate) fn matrix_is_diagonal(model: &CompiledModel) -> bool {
     let mut count = vec![0usize; model.size()];
     for e in model.jac_entries.iter().filter(|e| in_matrix(model, e)) {
         if e.row != e.col {
@@ -330,10 +352,11 @@ fn matrix_is_diagonal(model: &CompiledModel) -> bool {
     count.iter().all(|&k| k == 1)
 }
 
-/// An unknown no equation can be matched to in the Newton matrix's pattern, if
-/// any: the model then cannot be solved for its derivatives (augmenting paths,
-/// run only on models the dense factorization takes or diagonal ones).
-fn structurally_singular(model: &CompiledModel) -> Option<usize> {
+/// The unknown of the solve each row is matched to in the Newton matrix's pattern,
+/// or an unknown no row can be matched to: the model then cannot be solved for its
+/// derivatives (augmenting paths, run only on models the dense factorization takes
+/// or diagonal ones).
+pub(crate) fn matching(model: &CompiledModel) -> Result<Vec<usize>, usize> {
     let n = model.size();
     let mut rows_of = vec![Vec::new(); n];
     for e in model.jac_entries.iter().filter(|e| in_matrix(model, e)) {
@@ -365,12 +388,12 @@ fn structurally_singular(model: &CompiledModel) -> Option<usize> {
             stack.push((row_match[row], 0));
         }
         if !found {
-            return Some(c);
+            return Err(c);
         }
         // Flip the path: each row on it takes the column that reached it.
         for (&(col, _), &row) in stack.iter().zip(&path) {
             row_match[row] = col;
         }
     }
-    None
+    Ok(row_match)
 }
