@@ -34,6 +34,9 @@ use ehac_runtime::params;
 pub use ehac_runtime::{
     limits, LinearSolverKind, Native, SimOptions, SimResult, Solver, SolverStats, System, INTERRUPTED,
 };
+/// The dense linear algebra of [`Linearization`]'s matrices.
+pub use ehac_runtime::faer;
+pub use ehac_runtime::{Linearization, Mode, OperatingPoint};
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;
 pub use stepping::Simulation;
@@ -267,6 +270,14 @@ impl Model {
             partial: stopped.partial.map(Box::new),
             ..self.error(stopped.diagnostic)
         })
+    }
+
+    /// The linear model `A, B, C, D` of the model's declared inputs and outputs (the
+    /// states as outputs where it declares none) about `point`, reached with the run
+    /// settings of `options`.
+    pub fn linearize(&self, point: OperatingPoint, options: &SimOptions) -> Result<Linearization, Error> {
+        let p = self.parameter_values();
+        ehac_runtime::linearize(&self.compiled, self.native.as_deref(), &p, point, options).map_err(|d| self.error(d))
     }
 
     fn error(&self, d: Diagnostic) -> Error {

@@ -8,13 +8,18 @@ mod driver;
 mod events;
 mod init;
 pub mod limits;
+mod linearize;
 mod ode_form;
+mod ode_jacobian;
 pub mod params;
 mod relations;
 mod sim;
 mod simulation;
 
 pub use driver::Solver;
+/// The dense linear algebra of [`Linearization`]'s matrices.
+pub use faer;
+pub use linearize::{linearize, Linearization, Mode, OperatingPoint};
 pub use ehac_solver::{LinearSolverKind, SolverStats};
 pub use ode_form::admits;
 pub use sim::{matches, solver_error, Native, SimOptions, SimResult, System};
