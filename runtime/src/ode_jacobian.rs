@@ -181,17 +181,25 @@ impl OdeJacobian {
 mod tests {
     use ehac_solver::OdeSystem;
 
+    use ehac_compiler::Library;
+
     use crate::ode_form::OdeForm;
-    use crate::{CompileOptions, Model};
+    use crate::{params, System};
 
     /// `df/dx` against central differences of `f` at the start, every entry the
     /// differences see inside the pattern, and the pattern of `nnz` entries.
     fn check(text: &str, nnz: usize) {
-        let model = Model::compile_str("test.eham", text, &CompileOptions::default())
-            .unwrap_or_else(|e| panic!("{}", e.render()));
-        let sys = model.system();
+        let file = ehac_dsl::parse_file(ehac_dsl::FileId(0), text).unwrap_or_else(|d| panic!("{d:?}"));
+        let name = file.items.iter().find_map(|item| match item {
+            ehac_dsl::ast::Item::Component(c) => Some(c.name.name.clone()),
+            _ => None,
+        });
+        let mut library = Library::new();
+        library.add_file(file).unwrap_or_else(|d| panic!("{d:?}"));
+        let model = ehac_compiler::compile(library, &name.expect("a model")).unwrap_or_else(|d| panic!("{d:?}"));
+        let sys = System::new(&model, None, params::values(&model, &vec![None; model.params.len()]));
         let (y, yp) = sys.start();
-        let n = model.compiled().size();
+        let n = model.size();
         let mut form = OdeForm::new(sys, 1e-12, &vec![1e-14; n], 1.0).expect("an ODE form");
         form.set_point(&y, &yp);
         let x = form.states_of(&y);
@@ -229,7 +237,7 @@ mod tests {
     #[test]
     fn a_diagonal_newton_matrix_gives_the_model_s_own_pattern() {
         check(
-            "model Ladder\n  source = ConstantVoltage(V = 1 V)\n  gnd = Ground()\n  r1 = Resistor(R = 1 kOhm)\n  c1 = Capacitor(C = 1 uF, v.start = 0.3 V)\n  r2 = Resistor(R = 2 kOhm)\n  c2 = Capacitor(C = 3 uF, v.start = 0.1 V)\nconnections\n  connect(source.p, r1.p)\n  connect(source.n, gnd.p)\n  connect(r1.n, c1.p, r2.p)\n  connect(r2.n, c2.p)\n  connect(c1.n, c2.n, gnd.p)\nend\n",
+            "model Ladder\n  parameter R1: Resistance = 1 kOhm\n  parameter R2: Resistance = 2 kOhm\n  parameter C1: Capacitance = 1 uF\n  parameter C2: Capacitance = 3 uF\n  variable v1: Voltage(start = 0.3 V, fixed = true)\n  variable v2: Voltage(start = 0.1 V, fixed = true)\n  variable i1: Current\n  variable i2: Current\nequations\n  i1 = (1 V - v1) / R1\n  i2 = (v1 - v2) / R2\n  C1 * der(v1) = i1 - i2\n  C2 * der(v2) = i2\nend\n",
             4,
         );
     }
