@@ -93,8 +93,8 @@ enum Command {
         #[arg(long, value_name = "a,b;c")]
         plot_vars: Option<String>,
     },
-    /// Export a model as an FMI 2.0 Co-Simulation FMU for Linux x86_64 (sources, parameters and
-    /// solver inside; it compiles the model when instantiated)
+    /// Export a model as an FMI 2.0 FMU for Linux x86_64, Co-Simulation and (with an ODE form)
+    /// Model Exchange (sources, parameters and solver inside; it compiles the model when instantiated)
     Fmu {
         #[command(flatten)]
         source: Source,
@@ -337,8 +337,12 @@ fn run(command: Command) -> Result<(), Failure> {
             let runtime = ehac::fmu::runtime_library().map_err(Failure::Message)?;
             let options = options(&source);
             let fmu = ehac::fmu::export(&source.file, &options, param_file.as_deref(), &runtime, &out)?;
+            let interfaces = match &fmu.co_simulation_only {
+                None => "Co-Simulation and Model Exchange".to_string(),
+                Some(why) => format!("Co-Simulation only: {why}"),
+            };
             println!(
-                "wrote {} (model identifier {}, {} variables, GUID {})",
+                "wrote {} (model identifier {}, {} variables, GUID {}; {interfaces})",
                 out.display(),
                 fmu.identifier,
                 fmu.variables,

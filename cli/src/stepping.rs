@@ -14,18 +14,34 @@ pub struct Simulation<'a> {
     run: ehac_runtime::Simulation<'a>,
 }
 
+/// A constructor of the runtime's simulation.
+type Start<'a> = fn(
+    &'a ehac_compiler::CompiledModel,
+    Option<&'a ehac_runtime::Native>,
+    &[f64],
+    &SimOptions,
+) -> Result<ehac_runtime::Simulation<'a>, ehac_runtime::Stopped>;
+
 impl Model {
     /// Initializes a run with the current parameters, standing at its start time
     /// with the events due there handled.
     pub fn start(&self, options: &SimOptions) -> Result<Simulation<'_>, Error> {
+        self.begin(options, ehac_runtime::Simulation::new)
+    }
+
+    /// Initializes a run whose states the caller integrates (FMI Model
+    /// Exchange): see [`Simulation::set_continuous`] and [`Simulation::event`].
+    /// The model needs an ODE form ([`Model::solvers`]).
+    pub fn exchange(&self, options: &SimOptions) -> Result<Simulation<'_>, Error> {
+        self.begin(options, ehac_runtime::Simulation::exchange)
+    }
+
+    fn begin<'a>(&'a self, options: &SimOptions, new: Start<'a>) -> Result<Simulation<'a>, Error> {
         let p = self.parameter_values();
-        let run =
-            ehac_runtime::Simulation::new(&self.compiled, self.native.as_deref(), &p, options).map_err(|stopped| {
-                Error {
-                    partial: stopped.partial.map(Box::new),
-                    ..self.error(stopped.diagnostic)
-                }
-            })?;
+        let run = new(&self.compiled, self.native.as_deref(), &p, options).map_err(|stopped| Error {
+            partial: stopped.partial.map(Box::new),
+            ..self.error(stopped.diagnostic)
+        })?;
         Ok(Simulation {
             model: self,
             overrides: self.overrides.clone(),
@@ -85,6 +101,34 @@ impl Simulation<'_> {
     /// `outputs`.
     pub fn outputs(&mut self) -> &[f64] {
         self.run.outputs()
+    }
+
+    /// The states the caller integrates (a run from [`Model::exchange`]).
+    pub fn continuous_states(&mut self) -> Result<Vec<f64>, Error> {
+        self.run.continuous_states().map_err(|d| self.model.error(d))
+    }
+
+    /// Moves the run to time `t` and states `x` (each when given).
+    pub fn set_continuous(&mut self, t: Option<f64>, x: Option<&[f64]>) -> Result<(), Error> {
+        self.run.set_continuous(t, x).map_err(|d| self.model.error(d))
+    }
+
+    pub fn derivatives(&mut self) -> Result<Vec<f64>, Error> {
+        self.run.derivatives().map_err(|d| self.model.error(d))
+    }
+
+    pub fn event_indicators(&mut self) -> Result<Vec<f64>, Error> {
+        self.run.event_indicators().map_err(|d| self.model.error(d))
+    }
+
+    pub fn completed_step(&mut self) -> Result<(), Error> {
+        self.run.completed_step().map_err(|d| self.model.error(d))
+    }
+
+    /// An event at the current time where one is due; whether the states
+    /// changed, and the next time event.
+    pub fn event(&mut self) -> Result<(bool, Option<f64>), Error> {
+        self.run.event().map_err(|d| self.model.error(d))
     }
 
     /// The rows recorded so far (as the options' output grid asks).

@@ -1,7 +1,7 @@
-//! The FMI 2.0 C API for Co-Simulation. Every function checks its pointers,
-//! catches a panic (none may unwind into the importer), hands the call to the
-//! [`Instance`], and reports a failure through the importer's logger with
-//! `fmi2Error`. Model Exchange is not offered: `fmi2Instantiate` refuses it.
+//! The FMI 2.0 C API, Co-Simulation and Model Exchange. Every function checks
+//! its pointers, catches a panic (none may unwind into the importer), hands the
+//! call to the [`Instance`], and reports a failure through the importer's logger
+//! with `fmi2Error`.
 
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -14,6 +14,7 @@ const OK: Status = 0;
 const DISCARD: Status = 2;
 const ERROR: Status = 3;
 const FATAL: Status = 4;
+const MODEL_EXCHANGE: c_int = 0;
 const CO_SIMULATION: c_int = 1;
 /// `fmi2StatusKind`'s `fmi2LastSuccessfulTime`.
 const LAST_SUCCESSFUL_TIME: c_int = 2;
@@ -152,12 +153,12 @@ pub extern "C" fn fmi2Instantiate(
     };
     let name = CString::new(text(name).unwrap_or_default().replace('\0', " ")).unwrap_or_default();
     let instance = catch_unwind(|| -> Result<Instance, String> {
-        if kind != CO_SIMULATION {
-            return Err("this FMU is for Co-Simulation only: ehac exports no Model Exchange interface yet".into());
+        if kind != CO_SIMULATION && kind != MODEL_EXCHANGE {
+            return Err(format!("unknown FMU type {kind}"));
         }
         let guid = text(guid).unwrap_or_default();
         let dir = resource_dir(&text(resources).ok_or("no resource location given")?)?;
-        Instance::new(&dir, &guid)
+        Instance::new(&dir, &guid, kind == MODEL_EXCHANGE)
     });
     let instance = match instance {
         Ok(Ok(instance)) => instance,
@@ -456,4 +457,127 @@ pub extern "C" fn fmi2DeSerializeFMUstate(
     _state: *mut *mut c_void,
 ) -> Status {
     unsupported(c, "fmi2DeSerializeFMUstate")
+}
+
+/// `fmi2EventInfo`.
+#[repr(C)]
+pub struct EventInfo {
+    new_discrete_states_needed: c_int,
+    terminate_simulation: c_int,
+    nominals_changed: c_int,
+    values_changed: c_int,
+    next_event_time_defined: c_int,
+    next_event_time: f64,
+}
+
+/// The importer's array of `n` values, to read.
+fn input<'a>(values: *const f64, n: usize) -> Result<&'a [f64], String> {
+    if n == 0 {
+        return Ok(&[]);
+    }
+    if values.is_null() {
+        return Err("null value array".into());
+    }
+    // SAFETY: the importer passes `n` values.
+    Ok(unsafe { std::slice::from_raw_parts(values, n) })
+}
+
+/// Copies `source` into the importer's array of `n` values.
+fn output(source: &[f64], values: *mut f64, n: usize) -> Result<Status, String> {
+    if n != source.len() {
+        return Err(format!("{n} values asked for, the model has {}", source.len()));
+    }
+    if n > 0 {
+        if values.is_null() {
+            return Err("null value array".into());
+        }
+        // SAFETY: the importer passes room for `n` values.
+        unsafe { std::slice::from_raw_parts_mut(values, n) }.copy_from_slice(source);
+    }
+    Ok(OK)
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2EnterEventMode(c: *mut c_void) -> Status {
+    call(c, |_| Ok(OK))
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2NewDiscreteStates(c: *mut c_void, info: *mut EventInfo) -> Status {
+    call(c, |comp| {
+        if info.is_null() {
+            return Err("null event info".into());
+        }
+        let (changed, next) = comp.instance.event()?;
+        // SAFETY: a non-null pointer to the importer's event info.
+        let info = unsafe { &mut *info };
+        // The event iterates to a consistent point itself: no second round.
+        info.new_discrete_states_needed = 0;
+        info.terminate_simulation = 0;
+        info.nominals_changed = 0;
+        info.values_changed = c_int::from(changed);
+        info.next_event_time_defined = c_int::from(next.is_some());
+        info.next_event_time = next.unwrap_or(0.0);
+        Ok(OK)
+    })
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2EnterContinuousTimeMode(c: *mut c_void) -> Status {
+    call(c, |_| Ok(OK))
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2CompletedIntegratorStep(
+    c: *mut c_void,
+    _no_set_prior: c_int,
+    enter_event_mode: *mut c_int,
+    terminate: *mut c_int,
+) -> Status {
+    call(c, |comp| {
+        comp.instance.completed_step()?;
+        for flag in [enter_event_mode, terminate] {
+            if !flag.is_null() {
+                // SAFETY: a non-null pointer to the importer's flag.
+                unsafe { *flag = 0 };
+            }
+        }
+        Ok(OK)
+    })
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2SetTime(c: *mut c_void, t: f64) -> Status {
+    call(c, |comp| comp.instance.set_continuous(Some(t), None).map(|()| OK))
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2SetContinuousStates(c: *mut c_void, x: *const f64, n: usize) -> Status {
+    call(c, |comp| {
+        let x = input(x, n)?;
+        comp.instance.set_continuous(None, Some(x)).map(|()| OK)
+    })
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetContinuousStates(c: *mut c_void, x: *mut f64, n: usize) -> Status {
+    call(c, |comp| output(&comp.instance.states()?, x, n))
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetDerivatives(c: *mut c_void, dx: *mut f64, n: usize) -> Status {
+    call(c, |comp| output(&comp.instance.derivatives()?, dx, n))
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetEventIndicators(c: *mut c_void, g: *mut f64, n: usize) -> Status {
+    call(c, |comp| output(&comp.instance.event_indicators()?, g, n))
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetNominalsOfContinuousStates(c: *mut c_void, x: *mut f64, n: usize) -> Status {
+    call(c, |comp| {
+        let states = comp.instance.states()?.len();
+        output(&vec![1.0; states], x, n)
+    })
 }

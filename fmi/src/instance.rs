@@ -28,12 +28,14 @@ pub struct Instance {
     variables: Vec<Variable>,
     options: SimOptions,
     pub phase: Phase,
+    /// Model Exchange: the importer integrates the states.
+    exchange: bool,
 }
 
 impl Instance {
     /// Compiles the FMU's model from `resources` (the directory, decoded from
     /// the location URI) and checks that it is the one `guid` names.
-    pub fn new(resources: &Path, guid: &str) -> Result<Instance, String> {
+    pub fn new(resources: &Path, guid: &str, exchange: bool) -> Result<Instance, String> {
         let path = resources.join(fmu::MANIFEST);
         let text = std::fs::read_to_string(&path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
         let manifest = Manifest::parse(&text)?;
@@ -44,6 +46,11 @@ impl Instance {
             ));
         }
         let model = manifest.load(resources).map_err(|e| e.render())?;
+        if let (true, Err(why)) = (exchange, model.solvers()) {
+            return Err(format!(
+                "Model Exchange needs the model's ODE form, and this model has none ({why}): use the FMU for Co-Simulation"
+            ));
+        }
         let variables = fmu::layout(&model);
         Ok(Instance {
             sim: None,
@@ -52,6 +59,7 @@ impl Instance {
             variables,
             options: SimOptions::default(),
             phase: Phase::Instantiated,
+            exchange,
         })
     }
 
@@ -78,7 +86,12 @@ impl Instance {
             // `Some` (every change first sets `sim` to `None`), and `sim` is
             // declared before `model`, so it is dropped first.
             let model: &'static Model = unsafe { &*(model as *const Model) };
-            let sim = model.start(&self.options).map_err(|e| e.render())?;
+            let sim = if self.exchange {
+                model.exchange(&self.options)
+            } else {
+                model.start(&self.options)
+            };
+            let sim = sim.map_err(|e| e.render())?;
             self.sim = Some(sim);
         }
         self.sim
@@ -113,6 +126,8 @@ impl Instance {
                 Some(sim) => sim.parameter_values()[index],
                 None => self.model.parameter_values()[index],
             }),
+            Kind::State { index } => Ok(self.states()?[index]),
+            Kind::Derivative { index, .. } => Ok(self.derivatives()?[index]),
         }
     }
 
@@ -121,6 +136,9 @@ impl Instance {
         let name = &variable.name;
         match variable.kind {
             Kind::Output { .. } => Err(format!("`{name}` is an output: it cannot be set")),
+            Kind::State { .. } | Kind::Derivative { .. } => Err(format!(
+                "`{name}` is a state or its derivative: states are set by fmi2SetContinuousStates"
+            )),
             Kind::Parameter { structural: true, .. } => {
                 Err(format!("`{name}` is structural: it is fixed when the FMU is exported"))
             }
@@ -161,6 +179,43 @@ impl Instance {
                 Err(e.render())
             }
         }
+    }
+
+    /// Model Exchange: the states, in the order of the `Derivatives` list.
+    pub fn states(&mut self) -> Result<Vec<f64>, String> {
+        self.start()?.continuous_states().map_err(|e| e.render())
+    }
+
+    pub fn derivatives(&mut self) -> Result<Vec<f64>, String> {
+        self.start()?.derivatives().map_err(|e| e.render())
+    }
+
+    pub fn event_indicators(&mut self) -> Result<Vec<f64>, String> {
+        self.start()?.event_indicators().map_err(|e| e.render())
+    }
+
+    pub fn set_continuous(&mut self, t: Option<f64>, x: Option<&[f64]>) -> Result<(), String> {
+        self.start()?.set_continuous(t, x).map_err(|e| e.render())
+    }
+
+    pub fn completed_step(&mut self) -> Result<(), String> {
+        let done = self.start()?.completed_step();
+        self.fail_on(done)
+    }
+
+    /// An event at the current time; whether the states changed, and the next
+    /// time event.
+    pub fn event(&mut self) -> Result<(bool, Option<f64>), String> {
+        let done = self.start()?.event();
+        self.fail_on(done)
+    }
+
+    /// A failure of the run stops the instance.
+    fn fail_on<T>(&mut self, done: Result<T, ehac::Error>) -> Result<T, String> {
+        done.map_err(|e| {
+            self.phase = Phase::Failed;
+            e.render()
+        })
     }
 
     /// The time the simulation stands at, once it runs.

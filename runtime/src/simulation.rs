@@ -12,7 +12,7 @@ use ehac_compiler::CompiledModel;
 use ehac_dsl::Diagnostic;
 use ehac_solver::{Ida, IdaOptions, StepOutcome};
 
-use crate::driver::{self, Driver};
+use crate::driver::{self, Driver, HostDriver};
 use crate::events::{handle_event, Events, Moment};
 use crate::sim::{
     compare, matches, not_a_number, reached, resolution, solver_error, Grid, Native, Recorder, Settings, SimOptions,
@@ -91,6 +91,29 @@ impl<'m> Simulation<'m> {
         p: &[f64],
         options: &SimOptions,
     ) -> Result<Simulation<'m>, Stopped> {
+        Self::with_driver(model, native, p, options, false)
+    }
+
+    /// A run whose states the importer integrates (FMI Model Exchange): it sets
+    /// the time and states ([`Simulation::set_continuous`]), reads derivatives and
+    /// event indicators, and calls [`Simulation::event`] at events. The model
+    /// needs an ODE form.
+    pub fn exchange(
+        model: &'m CompiledModel,
+        native: Option<&'m Native>,
+        p: &[f64],
+        options: &SimOptions,
+    ) -> Result<Simulation<'m>, Stopped> {
+        Self::with_driver(model, native, p, options, true)
+    }
+
+    fn with_driver(
+        model: &'m CompiledModel,
+        native: Option<&'m Native>,
+        p: &[f64],
+        options: &SimOptions,
+        host: bool,
+    ) -> Result<Simulation<'m>, Stopped> {
         let early = |diagnostic| Stopped {
             diagnostic,
             partial: None,
@@ -110,7 +133,7 @@ impl<'m> Simulation<'m> {
         let grid = &settings.grid;
         limits::check_run(model, p, (grid.t0, grid.t_end, grid.interval), selected.len()).map_err(early)?;
         let rec = Recorder::new(model, selected);
-        let (driver, events, atol) = start(model, native, p, &settings).map_err(early)?;
+        let (driver, events, atol) = start(model, native, p, &settings, host).map_err(early)?;
         let start = Point::of(&driver, resolution(settings.t_end - settings.t0));
         let mut sim = Simulation {
             model,
@@ -221,6 +244,99 @@ impl<'m> Simulation<'m> {
         self.last_event = Some(t);
         self.start = Point::of(&self.driver, self.start.step);
         Ok(())
+    }
+
+    /// The importer's integrator, or an error for a run with a solver of its own.
+    fn host(&mut self) -> Result<&mut HostDriver<'m>, Diagnostic> {
+        self.driver
+            .host()
+            .ok_or_else(|| Diagnostic::error("E0701", "this run integrates with its own solver"))
+    }
+
+    /// The states the importer integrates, in the order of the model's
+    /// differential columns.
+    pub fn continuous_states(&mut self) -> Result<Vec<f64>, Diagnostic> {
+        Ok(self.host()?.states().to_vec())
+    }
+
+    /// Moves the run to time `t` with the states `x` (given or kept), as the
+    /// importer's integrator asks; the relations keep their values until the next
+    /// [`Simulation::event`].
+    pub fn set_continuous(&mut self, t: Option<f64>, x: Option<&[f64]>) -> Result<(), Diagnostic> {
+        let host = self.host()?;
+        if let Some(t) = t {
+            host.set_time(t);
+        }
+        if let Some(x) = x {
+            if x.len() != host.states().len() {
+                return Err(Diagnostic::error(
+                    "E0701",
+                    format!("{} states given, the model has {}", x.len(), host.states().len()),
+                ));
+            }
+            host.set_states(x);
+        }
+        Ok(())
+    }
+
+    /// The states' derivatives at the current time and states.
+    pub fn derivatives(&mut self) -> Result<Vec<f64>, Diagnostic> {
+        self.host()?.derivatives()
+    }
+
+    /// The zero-crossing functions there: a relation switches where one crosses zero.
+    pub fn event_indicators(&mut self) -> Result<Vec<f64>, Diagnostic> {
+        self.host()?.indicators()
+    }
+
+    /// After a step the importer accepted: a `reinit` that could not take the
+    /// solution out of its `when` condition is found here (E0712), as after a
+    /// step of ehac's own.
+    pub fn completed_step(&mut self) -> Result<(), Diagnostic> {
+        self.host()?.complete()?;
+        let t = self.driver.t();
+        self.events.check_exits(&mut self.driver, t)
+    }
+
+    /// An event at the current time, when a zero-crossing function is on the
+    /// other side of its relation's value (the importer located its crossing), or
+    /// a time event is due: relations switch,
+    /// `when` branches fire and `reinit`s apply, as in a run of ehac's own. Whether
+    /// the states changed, and the next time event.
+    pub fn event(&mut self) -> Result<(bool, Option<f64>), Diagnostic> {
+        let t = self.driver.t();
+        let g = self.event_indicators()?;
+        let sys = self.driver.system();
+        let roots: Vec<i32> = sys
+            .root_relations
+            .iter()
+            .zip(&g)
+            .map(|(&r, &g)| {
+                let crossed = compare(self.model.relations[r].op, g) != sys.state.relations[r];
+                match crossed {
+                    true if g > 0.0 => 1,
+                    true if g < 0.0 => -1,
+                    _ => 0,
+                }
+            })
+            .collect();
+        let crossed = roots.iter().any(|&r| r != 0);
+        let timed = self.events.is_time_event(self.driver.system(), t);
+        let x = self.continuous_states()?;
+        if crossed || timed {
+            let scale = self.settings.t_end - self.settings.t0;
+            let at = Moment {
+                t,
+                roots: crossed.then_some(&roots[..]),
+                scale,
+                step: resolution(scale),
+                t_end: self.settings.t_end,
+            };
+            handle_event(&mut self.driver, &mut self.rec, &mut self.events, &at, false, false)?;
+        }
+        let changed = self.continuous_states()? != x;
+        let next = self.events.next_time_event(self.driver.system(), t);
+        Ok((changed, next))
     }
 
     /// The events due at the start (clock ticks, conditions that become true
@@ -442,12 +558,14 @@ impl<'m> Simulation<'m> {
 
 /// The solver of a run at its consistent start, with the run's events and the
 /// absolute tolerance of each unknown. Every solver starts from IDA's
-/// initialization; an ODE solver then takes over from its point.
+/// initialization; an ODE solver, or the importer's (`host`), then takes over
+/// from its point.
 fn start<'m>(
     model: &'m CompiledModel,
     native: Option<&'m Native>,
     p: &[f64],
     settings: &Settings,
+    host: bool,
 ) -> Result<(Box<dyn Driver<'m> + 'm>, Events, Vec<f64>), Diagnostic> {
     let (t0, t_end) = (settings.t0, settings.t_end);
     let scale = t_end - t0;
@@ -469,6 +587,7 @@ fn start<'m>(
     init::consistent(&mut ida, t0, scale)?;
     let atol = atol_vector.unwrap_or_else(|| vec![settings.atol; model.size()]);
     let driver: Box<dyn Driver<'m> + 'm> = match settings.solver.ode_method(settings.step, settings.linear_solver) {
+        _ if host => Box::new(HostDriver::new(&ida, native, p, &ida_options, scale)?),
         None => Box::new(ida),
         Some(method) => Box::new(driver::ode_driver(&ida, native, p, method, &ida_options, scale)?),
     };

@@ -19,11 +19,20 @@ fn a_clock_period_is_fixed_gains_are_tunable_and_outputs_come_first() {
     let model = ehac_tests::compile(PID);
     let variables = fmu::layout(&model);
     let outputs = model.compiled().outputs.len();
-    assert!(variables[..outputs].iter().all(|v| matches!(v.kind, Kind::Output { .. })));
+    assert!(variables[..outputs]
+        .iter()
+        .all(|v| matches!(v.kind, Kind::Output { .. })));
     assert!(matches!(kind(&model, "pid.Ts"), Kind::Parameter { tunable: false, .. }));
     for name in ["pid.Kp", "pid.Ki", "T", "ref.value"] {
         assert!(
-            matches!(kind(&model, name), Kind::Parameter { tunable: true, derived: false, .. }),
+            matches!(
+                kind(&model, name),
+                Kind::Parameter {
+                    tunable: true,
+                    derived: false,
+                    ..
+                }
+            ),
             "{name}: {:?}",
             kind(&model, name)
         );

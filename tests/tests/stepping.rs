@@ -165,3 +165,92 @@ fn parameters_that_act_at_the_start_and_steps_back_in_time_are_refused() {
     advance(&mut sim, 20e-3);
     check_pid(&sim.result(), "after refusals", 1e-7);
 }
+
+/// The value, or a panic with the rendered error.
+fn ok<T>(result: Result<T, ehac::Error>) -> T {
+    result.unwrap_or_else(|e| panic!("{}", e.render()))
+}
+
+/// Integrates a run from `Model::exchange` to `stop` with classical Runge–Kutta
+/// steps of `h`, stopping at its time events and handling its state events as
+/// an FMI importer does: an event where a zero-crossing function changes sign
+/// within a step, located by bisection.
+fn integrate_as_importer(sim: &mut Simulation, stop: f64, h: f64) {
+    let (_, mut next) = ok(sim.event());
+    let mut t = sim.time();
+    while t < stop - 1e-15 {
+        let end = next.map_or(stop, |te| te.min(stop)).min(t + h);
+        let x0 = ok(sim.continuous_states());
+        let g0 = ok(sim.event_indicators());
+        let step = |sim: &mut Simulation, dt: f64| -> Vec<f64> {
+            let f = |sim: &mut Simulation, s: f64, x: &[f64]| {
+                ok(sim.set_continuous(Some(t + s), Some(x)));
+                ok(sim.derivatives())
+            };
+            let k1 = f(sim, 0.0, &x0);
+            let x1: Vec<f64> = x0.iter().zip(&k1).map(|(x, k)| x + 0.5 * dt * k).collect();
+            let k2 = f(sim, 0.5 * dt, &x1);
+            let x2: Vec<f64> = x0.iter().zip(&k2).map(|(x, k)| x + 0.5 * dt * k).collect();
+            let k3 = f(sim, 0.5 * dt, &x2);
+            let x3: Vec<f64> = x0.iter().zip(&k3).map(|(x, k)| x + dt * k).collect();
+            let k4 = f(sim, dt, &x3);
+            let x: Vec<f64> = (0..x0.len())
+                .map(|i| x0[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+                .collect();
+            ok(sim.set_continuous(Some(t + dt), Some(&x)));
+            x
+        };
+        step(sim, end - t);
+        let crossed = |g: &[f64]| g.iter().zip(&g0).any(|(a, b)| a * b < 0.0);
+        let mut reached = end;
+        if crossed(&ok(sim.event_indicators())) {
+            // The crossing's time, to a rounding: the right end of the bracket.
+            let (mut lo, mut hi) = (0.0, end - t);
+            while hi - lo > 1e-14 * t.abs().max(1.0) {
+                let mid = 0.5 * (lo + hi);
+                step(sim, mid);
+                if crossed(&ok(sim.event_indicators())) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            step(sim, hi);
+            reached = t + hi;
+        }
+        t = reached;
+        ok(sim.completed_step());
+        next = ok(sim.event()).1;
+    }
+}
+
+#[test]
+fn an_importer_integrating_the_states_meets_the_time_events_and_the_bounces() {
+    let model = compile(RC);
+    let mut sim = model
+        .exchange(&SimOptions::default())
+        .unwrap_or_else(|e| panic!("{}", e.render()));
+    integrate_as_importer(&mut sim, 6e-3, 2e-6);
+    let exact = 5.0 * (1.0 - (-5.0f64).exp());
+    let v = sim.value("c.v").expect("c.v is an output");
+    assert!((v - exact).abs() < 1e-8, "c.v = {v}, expected {exact}");
+
+    let model = compile(BALL);
+    let mut sim = model
+        .exchange(&SimOptions::default())
+        .unwrap_or_else(|e| panic!("{}", e.render()));
+    let (g, v1): (f64, f64) = (9.81, (2.0f64 * 9.81).sqrt());
+    let t1 = (2.0 / g).sqrt();
+    // Just after the second bounce: rising at 0.64 v1, less what gravity took since.
+    let t2 = t1 + 2.0 * 0.8 * v1 / g;
+    integrate_as_importer(&mut sim, t2 + 0.01, 1e-3);
+    let v = sim.value("v").expect("v is an output");
+    let exact = 0.64 * v1 - g * 0.01;
+    assert!(
+        (v - exact).abs() < 1e-6,
+        "v = {v} after the second bounce, expected {exact}"
+    );
+    // A run with a solver of its own takes no states from outside.
+    let mut own = started(&model, &SimOptions::default());
+    assert_eq!(own.continuous_states().err().map(|e| e.codes()), Some(vec!["E0701"]));
+}

@@ -47,13 +47,22 @@ pub fn write(model: &Model, variables: &[Variable], id: &str, guid: &str) -> Str
     let values = model.parameter_values();
     let mut x = String::new();
     let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let exchange = variables.iter().any(|v| matches!(v.kind, Kind::Derivative { .. }));
+    let indicators = compiled.relations.iter().filter(|r| r.root.is_some()).count();
     let _ = writeln!(
         x,
-        r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{}" generationTool="ehac {}" variableNamingConvention="flat">"#,
+        r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{}" generationTool="ehac {}" variableNamingConvention="flat" numberOfEventIndicators="{}">"#,
         escape(&compiled.name),
         guid,
-        env!("CARGO_PKG_VERSION")
+        env!("CARGO_PKG_VERSION"),
+        if exchange { indicators } else { 0 }
     );
+    if exchange {
+        let _ = writeln!(
+            x,
+            r#"  <ModelExchange modelIdentifier="{id}" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
+        );
+    }
     let _ = writeln!(
         x,
         r#"  <CoSimulation modelIdentifier="{id}" canHandleVariableCommunicationStepSize="true" canNotUseMemoryManagementFunctions="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
@@ -95,10 +104,16 @@ pub fn write(model: &Model, variables: &[Variable], id: &str, guid: &str) -> Str
     let _ = writeln!(x, "/>");
     let _ = writeln!(x, "  <ModelVariables>");
     for (vr, v) in variables.iter().enumerate() {
+        let mut derivative = None;
         let (attributes, start) = match v.kind {
             Kind::Output { discrete, .. } => {
                 let variability = if discrete { "discrete" } else { "continuous" };
                 (format!(r#"causality="output" variability="{variability}""#), None)
+            }
+            Kind::State { .. } => (r#"causality="local" variability="continuous""#.to_string(), None),
+            Kind::Derivative { state, .. } => {
+                derivative = Some(state + 1);
+                (r#"causality="local" variability="continuous""#.to_string(), None)
             }
             Kind::Parameter {
                 structural: true,
@@ -126,6 +141,9 @@ pub fn write(model: &Model, variables: &[Variable], id: &str, guid: &str) -> Str
             }
         };
         let mut real = String::from("<Real");
+        if let Some(state) = derivative {
+            let _ = write!(real, r#" derivative="{state}""#);
+        }
         if let Some(u) = unit_name(v.dim) {
             let _ = write!(real, r#" unit="{}""#, escape(&u));
         }
@@ -144,15 +162,22 @@ pub fn write(model: &Model, variables: &[Variable], id: &str, guid: &str) -> Str
     let outputs: Vec<usize> = (0..variables.len())
         .filter(|&k| matches!(variables[k].kind, Kind::Output { .. }))
         .collect();
+    let derivatives: Vec<usize> = (0..variables.len())
+        .filter(|&k| matches!(variables[k].kind, Kind::Derivative { .. }))
+        .collect();
     let initial: Vec<usize> = (0..variables.len())
         .filter(|&k| match variables[k].kind {
-            Kind::Output { .. } => true,
+            Kind::Output { .. } | Kind::State { .. } | Kind::Derivative { .. } => true,
             Kind::Parameter {
                 derived, structural, ..
             } => derived && !structural,
         })
         .collect();
-    for (tag, list) in [("Outputs", &outputs), ("InitialUnknowns", &initial)] {
+    for (tag, list) in [
+        ("Outputs", &outputs),
+        ("Derivatives", &derivatives),
+        ("InitialUnknowns", &initial),
+    ] {
         if list.is_empty() {
             continue;
         }

@@ -1,4 +1,5 @@
-//! FMI 2.0 Co-Simulation export. An FMU holds the model's sources (the file, the
+//! FMI 2.0 export, Co-Simulation and (for a model with an ODE form) Model
+//! Exchange. An FMU holds the model's sources (the file, the
 //! `lib` directory beside it, the `--lib` directories, the tables they read) and a
 //! parameter file in `resources/`, `modelDescription.xml`, and the runtime
 //! (`ehac-fmi`, a shared library with every `fmi2*` function) as
@@ -93,6 +94,12 @@ pub enum Kind {
         tunable: bool,
         structural: bool,
     },
+    /// State `index` of the model's ODE form (a differential column that is no
+    /// output of its own), for Model Exchange.
+    State { index: usize },
+    /// The derivative of state `index`, whose variable is `state` (a position in
+    /// the layout).
+    Derivative { index: usize, state: usize },
 }
 
 /// One scalar variable of the FMU; its value reference is its position.
@@ -104,8 +111,55 @@ pub struct Variable {
 }
 
 /// The FMU's variables: the model's outputs first, then its parameters, each
-/// with its position as value reference.
+/// with its position as value reference; for a model with an ODE form (Model
+/// Exchange), then its states that are no outputs and their derivatives.
 pub fn layout(model: &Model) -> Vec<Variable> {
+    let mut variables = causal(model);
+    if model.solvers().is_err() {
+        return variables;
+    }
+    let compiled = model.compiled();
+    let states: Vec<usize> = (0..compiled.size()).filter(|&c| compiled.differential[c]).collect();
+    let mut positions = Vec::with_capacity(states.len());
+    for (index, &c) in states.iter().enumerate() {
+        let name = &compiled.column_names[c];
+        let position = match variables.iter().position(|v| &v.name == name) {
+            Some(k) => k,
+            None => {
+                variables.push(Variable {
+                    name: name.clone(),
+                    kind: Kind::State { index },
+                    dim: Dim::NONE,
+                });
+                variables.len() - 1
+            }
+        };
+        positions.push(position);
+    }
+    for (index, &state) in positions.iter().enumerate() {
+        let dim = variables[state].dim.div(Dim([0, 0, 1, 0, 0, 0, 0]));
+        variables.push(Variable {
+            name: format!("der({})", variables[state].name),
+            kind: Kind::Derivative { index, state },
+            dim,
+        });
+    }
+    variables
+}
+
+/// The states of the model's ODE form in the layout, in order: their positions.
+pub fn state_positions(variables: &[Variable]) -> Vec<usize> {
+    variables
+        .iter()
+        .filter_map(|v| match v.kind {
+            Kind::Derivative { state, .. } => Some(state),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The outputs and parameters.
+fn causal(model: &Model) -> Vec<Variable> {
     let compiled = model.compiled();
     let tunable = ehac_runtime::params::tunable(compiled);
     let outputs = compiled.outputs.iter().enumerate().map(|(index, o)| Variable {
@@ -165,6 +219,8 @@ pub struct Exported {
     pub identifier: String,
     pub guid: String,
     pub variables: usize,
+    /// Why the FMU has no Model Exchange interface (the model has no ODE form).
+    pub co_simulation_only: Option<String>,
 }
 
 /// Writes the Co-Simulation FMU of the model in `path` (with `options` and the
@@ -209,6 +265,7 @@ pub fn export(
         identifier: id,
         guid: manifest.guid,
         variables: variables.len(),
+        co_simulation_only: model.solvers().err(),
     })
 }
 

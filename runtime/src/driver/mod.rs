@@ -3,6 +3,7 @@
 //! [`Driver`]; a solver is one implementation of it, a module of its own (`ida`,
 //! `ode`), so that adding a solver is one new module.
 
+mod host;
 mod ida;
 mod ode;
 
@@ -12,6 +13,7 @@ use ehac_dsl::Diagnostic;
 use ehac_solver::{LinearSolverKind, Multistep, OdeMethod, SolverStats, StepOutcome, ERK_TABLES};
 
 use crate::sim::System;
+pub(crate) use host::HostDriver;
 pub(crate) use ode::ode_driver;
 
 /// The integrator of a run.
@@ -104,6 +106,11 @@ pub(crate) trait Driver<'m> {
     /// unknowns and derivatives are found again.
     fn after_event(&mut self, t: f64, span: f64) -> Result<(), Diagnostic>;
     fn stats(&self) -> SolverStats;
+    /// The importer's integrator, when the run has no solver of its own (FMI
+    /// Model Exchange).
+    fn host(&mut self) -> Option<&mut HostDriver<'m>> {
+        None
+    }
 }
 
 /// A run holds its driver boxed, whichever solver it is.
@@ -140,5 +147,8 @@ impl<'m> Driver<'m> for Box<dyn Driver<'m> + 'm> {
     }
     fn stats(&self) -> SolverStats {
         self.as_ref().stats()
+    }
+    fn host(&mut self) -> Option<&mut HostDriver<'m>> {
+        self.as_mut().host()
     }
 }

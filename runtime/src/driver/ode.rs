@@ -22,14 +22,7 @@ pub(crate) fn ode_driver<'m>(
     span: f64,
 ) -> Result<OdeDriver<'m>, Diagnostic> {
     let model = ida.system().model;
-    let mut sys = System::new(model, native, p.to_vec());
-    sys.state = ida.system().state.clone();
-    let atol = ida_options
-        .atol_vector
-        .clone()
-        .unwrap_or_else(|| vec![ida_options.atol; model.size()]);
-    let mut form = OdeForm::new(sys, ida_options.rtol, &atol, resolution(span))?;
-    form.set_point(ida.y(), ida.yp());
+    let (form, atol) = ode_form(ida, native, p, ida_options, span)?;
     let x0 = form.states_of(ida.y());
     let options = OdeOptions {
         method,
@@ -40,6 +33,28 @@ pub(crate) fn ode_driver<'m>(
     };
     let solver = OdeSolver::new(form, ida.t(), &x0, &options).map_err(|e| solver_error(model, e))?;
     Ok(OdeDriver::new(solver, ida.y(), ida.yp()))
+}
+
+/// The model's ODE form at the point IDA's initialization reached, on a system
+/// of its own in the same discrete state, with the absolute tolerance of each
+/// unknown.
+pub(crate) fn ode_form<'m>(
+    ida: &Ida<System<'m>>,
+    native: Option<&'m Native>,
+    p: &[f64],
+    ida_options: &IdaOptions,
+    span: f64,
+) -> Result<(OdeForm<'m>, Vec<f64>), Diagnostic> {
+    let model = ida.system().model;
+    let mut sys = System::new(model, native, p.to_vec());
+    sys.state = ida.system().state.clone();
+    let atol = ida_options
+        .atol_vector
+        .clone()
+        .unwrap_or_else(|| vec![ida_options.atol; model.size()]);
+    let mut form = OdeForm::new(sys, ida_options.rtol, &atol, resolution(span))?;
+    form.set_point(ida.y(), ida.yp());
+    Ok((form, atol))
 }
 
 /// An ODE solver on the model's ODE form, with the full `y` and `y'` at its
@@ -110,7 +125,7 @@ impl<'m> OdeDriver<'m> {
 }
 
 /// A solve of the ODE form that failed outside a step (at an output or an event).
-fn newton_error(t: f64, message: String) -> Diagnostic {
+pub(crate) fn newton_error(t: f64, message: String) -> Diagnostic {
     Diagnostic::error("E0703", format!("simulation failed at t = {t:.6e} s: {message}"))
         .with_help("the equations have no solution for the algebraic variables near this point: check the model near that time, or run it with `--solver ida`")
 }
