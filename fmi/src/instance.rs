@@ -121,7 +121,13 @@ impl Instance {
     pub fn get_real(&mut self, vr: u32) -> Result<f64, String> {
         let variable = self.variable(vr)?.clone();
         match variable.kind {
-            Kind::Output { index, .. } => Ok(self.start()?.outputs()[index]),
+            Kind::Output { index, .. } => {
+                if self.exchange {
+                    // The outputs read the point solved for the time and states set.
+                    self.derivatives()?;
+                }
+                Ok(self.start()?.outputs()[index])
+            }
             Kind::Parameter { index, .. } => Ok(match &self.sim {
                 Some(sim) => sim.parameter_values()[index],
                 None => self.model.parameter_values()[index],

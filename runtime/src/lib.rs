@@ -1,8 +1,10 @@
 //! The simulation runtime: a compiled model as a problem for the solvers, its
 //! consistent initialization (`init`), the one event loop (`simulation`, over
-//! `sim`'s system and recorder, with `events` and `relations`) and the solver drivers it runs on (`driver`: IDA on the
-//! residual, the ODE solvers on the model's `ode_form`). It knows nothing of
-//! source files or the command line; the `ehac` library builds its API on it.
+//! `sim`'s system and recorder, with `events` and `relations`) and the drivers it
+//! runs on (`driver`: IDA on the residual, the ODE solvers on the model's
+//! `ode_form`, or an importer's integrator for FMI Model Exchange). It knows
+//! nothing of source files or the command line; the `ehac` library builds its API
+//! on it.
 
 mod driver;
 mod events;

@@ -556,6 +556,9 @@ impl<'m> Simulation<'m> {
     }
 }
 
+/// A run's driver, its events and the absolute tolerance of each unknown.
+type Started<'m> = (Box<dyn Driver<'m> + 'm>, Events, Vec<f64>);
+
 /// The solver of a run at its consistent start, with the run's events and the
 /// absolute tolerance of each unknown. Every solver starts from IDA's
 /// initialization; an ODE solver, or the importer's (`host`), then takes over
@@ -566,7 +569,7 @@ fn start<'m>(
     p: &[f64],
     settings: &Settings,
     host: bool,
-) -> Result<(Box<dyn Driver<'m> + 'm>, Events, Vec<f64>), Diagnostic> {
+) -> Result<Started<'m>, Diagnostic> {
     let (t0, t_end) = (settings.t0, settings.t_end);
     let scale = t_end - t0;
     let events = Events::new(model, p, t0)?;

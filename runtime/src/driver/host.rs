@@ -107,8 +107,17 @@ impl<'m> Driver<'m> for HostDriver<'m> {
     fn set_stop_time(&mut self, _t_stop: f64) -> Result<(), Diagnostic> {
         Ok(())
     }
+    /// The importer keeps no steps to interpolate in: only the current point.
     fn solution_at(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Result<(), Diagnostic> {
-        self.set_time(t);
+        if t != self.t {
+            return Err(Diagnostic::error(
+                "E0701",
+                format!(
+                    "no values at t = {t} s: the importer's integrator stands at {} s",
+                    self.t
+                ),
+            ));
+        }
         self.complete()?;
         y.copy_from_slice(&self.y);
         yp.copy_from_slice(&self.yp);
