@@ -100,8 +100,10 @@ fn the_noise_set_has_the_lowest_controller_noise() {
 #[test]
 fn the_optimized_sets_settle_within_the_run() {
     // 3.1: the three optimizations "show a local Pareto-optimum", their responses
-    // settling. Reproduced in the paper's 10 % band only: each ends in a limit cycle of
-    // about +-0.3 mm (6 % of the step) at 51-58 Hz, inside the band (docs/eha.md).
+    // settling. Reproduced in the paper's 10 % band; in a 2 % band only the inertia's
+    // overshoot and the spring's noise set settle (48 and 65 ms), the ITSE and rise-time
+    // sets end in a limit cycle of about +-0.3 mm at 58 Hz that the torque limit
+    // sustains (docs/eha.md).
     for set in [
         "inertia-itse",
         "inertia-rise",
@@ -116,8 +118,9 @@ fn the_optimized_sets_settle_within_the_run() {
 }
 
 #[test]
-#[ignore = "not reproduced: mean position over 0.2-0.5 s is 4.999 mm (spring ZN) and \
-            4.993 mm (spring rise time), as close to 5 mm as the other sets; see docs/eha.md"]
+#[ignore = "not reproduced: mean position over 0.2-0.5 s is 4.996 mm (spring ZN) and \
+            4.958 mm (spring rise time), within the 58 Hz limit cycle's asymmetry, as the \
+            spring ITSE set's 4.944 mm; see docs/eha.md"]
 fn spring_zn_and_rise_time_sets_keep_a_permanent_deviation() {
     // 3.1 / 4.1: "a permanent deviation occurs due to the constant force of the
     // compressed spring" (small integral part).
@@ -132,8 +135,8 @@ fn spring_zn_and_rise_time_sets_keep_a_permanent_deviation() {
 }
 
 #[test]
-#[ignore = "not reproduced: every set of a load rises in the same 25.1 ms (inertia) / \
-            25.6 ms (spring), limited by the 3000 rpm speed demand; see docs/eha.md"]
+#[ignore = "not reproduced: every set of a load rises in the same 23.8 ms (inertia) / \
+            24.2 ms (spring), limited by the 3000 rpm speed demand; see docs/eha.md"]
 fn the_rise_time_sets_rise_fastest() {
     for (rise_set, sets) in [("inertia-rise", INERTIA), ("spring-rise", SPRING)] {
         let rise = response(rise_set).rise;
@@ -147,14 +150,15 @@ fn the_rise_time_sets_rise_fastest() {
 #[test]
 fn the_published_sets_track_the_step() {
     // Whatever the limit cycle, every set reaches the 5 mm setpoint on average and
-    // its ITSE stays within a factor of two of the best set of its load: the
-    // comparisons above are between working loops.
+    // its ITSE stays within a factor of three of the best set of its load (the sets
+    // that settle, inertia overshoot and spring noise, have about half the ITSE of
+    // those in the limit cycle): the comparisons above are between working loops.
     for sets in [INERTIA, SPRING] {
         let all: Vec<Response> = sets.iter().map(|s| response(s)).collect();
         let best = all.iter().map(|r| r.itse).fold(f64::MAX, f64::min);
         for (set, r) in sets.iter().zip(&all) {
             assert!((r.late_mean - 0.005).abs() < 0.1e-3, "{set}: mean {} m", r.late_mean);
-            assert!(r.itse < 2.0 * best, "{set}: ITSE {} vs best {best}", r.itse);
+            assert!(r.itse < 3.0 * best, "{set}: ITSE {} vs best {best}", r.itse);
         }
     }
 }
@@ -162,10 +166,11 @@ fn the_published_sets_track_the_step() {
 #[test]
 fn the_calibration_experiment_measures_the_oscillation_it_targets() {
     // examples/eha/calibration.toml: P-only at the paper's Ku = 23 000 rpm/mm, a
-    // 0.1 mm step. The study's criteria read the period and growth of the oscillation;
-    // at the shipped readings the loop is beyond the model's small-signal ultimate gain
-    // (about 6 900, docs/eha.md), so the swing grows, at a period far longer than the
-    // paper's Tu: the gap the calibration is to close.
+    // 0.1 mm step. The study's criteria read the period and growth of the oscillation.
+    // Kp = 23 000 is three times the linear loop's ultimate gain (8 030, eha_loop.rs):
+    // the swing grows until the torque limit bounds it, and the study sees a steady
+    // cycle (growth near 0) at a period three times the paper's Tu. That is why this
+    // closed-loop experiment cannot calibrate the linear loop (docs/eha.md).
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/eha");
     let study = ehac_optimize::Study::load(&dir.join("calibration.toml")).unwrap_or_else(|e| panic!("{e}"));
     let m = Model::compile_file(&study.model, &study.compile).unwrap_or_else(|e| panic!("{}", e.render()));
@@ -175,6 +180,6 @@ fn the_calibration_experiment_measures_the_oscillation_it_targets() {
         v[study.criteria.index("period").unwrap()],
         v[study.criteria.index("growth").unwrap()],
     );
-    assert!(growth > 0.0 && growth < 0.2, "growth per cycle {growth}");
+    assert!(growth.abs() < 0.05, "growth per cycle {growth}");
     assert!(period > 2.0 * 5.797e-3 && period < 0.05, "period {period} s");
 }
