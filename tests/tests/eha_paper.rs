@@ -20,15 +20,25 @@ struct Response {
     noise: f64,
     /// Mean position over 0.2–0.5 s (m).
     late_mean: f64,
+    /// Largest distance from the setpoint over 0.2–0.5 s (m).
+    late_swing: f64,
 }
 
 fn response(set: &str) -> Response {
+    response_with(set, &[])
+}
+
+/// A published set with some parameters of the model changed.
+fn response_with(set: &str, changes: &[(&str, f64)]) -> Response {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/eha");
     let load = set.split('-').next().unwrap();
     let mut m = Model::compile_file(&dir.join(format!("{load}.eham")), &CompileOptions::default())
         .unwrap_or_else(|e| panic!("{}", e.render()));
     m.set_file(&dir.join(format!("pid/{set}.params")))
         .unwrap_or_else(|e| panic!("{}", e.render()));
+    for (name, value) in changes {
+        m.set(name, *value).unwrap_or_else(|e| panic!("{}", e.render()));
+    }
     let r = m
         .simulate(&SimOptions {
             interval: Some(0.5e-3),
@@ -63,6 +73,7 @@ fn response(set: &str) -> Response {
         overshoot: v[3],
         noise: v[4],
         late_mean: late.iter().sum::<f64>() / late.len() as f64,
+        late_swing: late.iter().map(|x| (x - 0.005).abs()).fold(0.0, f64::max),
     }
 }
 
@@ -182,4 +193,35 @@ fn the_calibration_experiment_measures_the_oscillation_it_targets() {
     );
     assert!(growth.abs() < 0.05, "growth per cycle {growth}");
     assert!(period > 2.0 * 5.797e-3 && period < 0.05, "period {period} s");
+}
+
+#[test]
+fn only_the_sets_well_below_the_ultimate_gain_settle_in_a_narrow_band() {
+    // The linear loop's Ku is 8 013 (inertia) and 9 495 rpm/mm (spring, eha_loop.rs).
+    // The inertia overshoot (Kp 6 168) and spring noise (6 441) sets stay within 2 % of
+    // the step after 0.2 s; the ITSE and rise-time sets (0.8-1.2 Ku) keep the 58 Hz
+    // cycle of about +-0.3 mm.
+    for set in ["inertia-overshoot", "spring-noise"] {
+        let swing = response(set).late_swing;
+        assert!(swing < 0.1e-3, "{set}: {swing} m from the setpoint after 0.2 s");
+    }
+    for set in ["inertia-itse", "inertia-rise", "spring-itse", "spring-rise"] {
+        let swing = response(set).late_swing;
+        assert!(swing > 0.2e-3, "{set}: only {swing} m from the setpoint after 0.2 s");
+    }
+}
+
+#[test]
+fn the_torque_limit_sustains_the_limit_cycle() {
+    // The inertia ITSE set (Kp 7 828, just below Ku) is linearly stable: with the
+    // torque, current and voltage limits lifted it settles within 2 % of the step; with
+    // the Appendix's limits (the test above) it keeps the cycle the 5 mm step excites.
+    let lifted = [("eha.pe.M_max", 2000.0), ("eha.pe.i_max", 2000.0), ("eha.pe.v_dc", 1e5)];
+    for set in ["inertia-itse", "spring-itse"] {
+        let swing = response_with(set, &lifted).late_swing;
+        assert!(
+            swing < 0.1e-3,
+            "{set}, limits lifted: {swing} m from the setpoint after 0.2 s"
+        );
+    }
 }
