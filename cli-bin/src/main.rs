@@ -97,6 +97,9 @@ enum Command {
     Check {
         #[command(flatten)]
         source: Source,
+        /// Set a parameter: NAME=VALUE; a structural one compiles the model with it
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
     },
     /// List the library components with their nodes, ports and parameters (Markdown)
     Doc {
@@ -213,7 +216,68 @@ fn options(source: &Source) -> CompileOptions {
         libraries: source.libraries.clone(),
         model: source.model.clone(),
         interpreter: source.interpreter,
+        structural: Vec::new(),
     }
+}
+
+/// Compiles the model and applies the parameter files, then the `--param`s. A
+/// `--param` on a structural parameter compiles the model again with that value,
+/// saying so on stderr, instead of being refused as `Model::set` refuses it.
+fn compile_with_params(source: &Source, param_files: &[PathBuf], params: &[String]) -> Result<Model, Failure> {
+    let mut model = Model::compile_file(&source.file, &options(source))?;
+    eprint!("{}", model.warnings());
+    let refuse = |d: Diagnostic, model: &Model| {
+        Failure::Diagnostics(Error {
+            diagnostics: d.into(),
+            sources: model.sources().clone(),
+            partial: None,
+        })
+    };
+    let mut pairs: Vec<(&str, &str)> = Vec::new();
+    for p in params {
+        let Some((name, value)) = p.split_once('=') else {
+            let d = Diagnostic::error(
+                "E0604",
+                format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm"),
+            );
+            return Err(refuse(d, &model));
+        };
+        let name = name.trim();
+        if pairs.iter().any(|(n, _)| *n == name) {
+            let d = Diagnostic::error("E0607", format!("`{name}` is set twice by --param"))
+                .with_help("give each parameter once");
+            return Err(refuse(d, &model));
+        }
+        pairs.push((name, value));
+    }
+    let mut structural = Vec::new();
+    for &(name, value) in &pairs {
+        if let Some(si) = model.structural_value(name, value) {
+            structural.push((name.to_string(), si?));
+        }
+    }
+    if !structural.is_empty() {
+        let list: Vec<String> = structural.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+        eprintln!(
+            "compiling {} again with the structural parameter{} {}",
+            source.file.display(),
+            if list.len() == 1 { "" } else { "s" },
+            list.join(", ")
+        );
+        let mut with = options(source);
+        with.structural = structural;
+        model = Model::compile_file(&source.file, &with)?;
+        eprint!("{}", model.warnings());
+    }
+    for file in param_files {
+        model.set_file(file)?;
+    }
+    for (name, value) in pairs {
+        if model.structural_value(name, value).is_none() {
+            model.set_text(name, value)?;
+        }
+    }
+    Ok(model)
 }
 
 fn run(command: Command) -> Result<(), Failure> {
@@ -239,38 +303,8 @@ fn run(command: Command) -> Result<(), Failure> {
                 ehac::plot::check_format(path).map_err(Failure::Message)?;
             }
             let started = Instant::now();
-            let mut model = Model::compile_file(&source.file, &options(&source))?;
-            eprint!("{}", model.warnings());
+            let model = compile_with_params(&source, &param_files, &params)?;
             let compiled_in = started.elapsed();
-            for file in &param_files {
-                model.set_file(file)?;
-            }
-            for (k, p) in params.iter().enumerate() {
-                let Some((name, value)) = p.split_once('=') else {
-                    let d = Diagnostic::error(
-                        "E0604",
-                        format!("bad --param `{p}`: expected NAME=VALUE, e.g. --param r.R=2kOhm"),
-                    );
-                    return Err(Failure::Diagnostics(Error {
-                        diagnostics: d.into(),
-                        sources: model.sources().clone(),
-                        partial: None,
-                    }));
-                };
-                if params[..k]
-                    .iter()
-                    .any(|q| q.split_once('=').is_some_and(|(n, _)| n.trim() == name.trim()))
-                {
-                    let d = Diagnostic::error("E0607", format!("`{}` is set twice by --param", name.trim()))
-                        .with_help("give each parameter once");
-                    return Err(Failure::Diagnostics(Error {
-                        diagnostics: d.into(),
-                        sources: model.sources().clone(),
-                        partial: None,
-                    }));
-                }
-                model.set_text(name.trim(), value)?;
-            }
             let sim = SimOptions {
                 stop: stop.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
                 interval: interval.as_deref().map(seconds).transpose().map_err(Failure::Message)?,
@@ -317,9 +351,8 @@ fn run(command: Command) -> Result<(), Failure> {
             );
             Ok(())
         }
-        Command::Check { source } => {
-            let model = Model::compile_file(&source.file, &options(&source))?;
-            eprint!("{}", model.warnings());
+        Command::Check { source, params } => {
+            let model = compile_with_params(&source, &[], &params)?;
             emit(&ehac::dump::summary(model.compiled()));
             match model.solvers() {
                 Ok(()) => emit("solvers: ida (default), dopri5, erk:<TABLE>, esdirk, cvode-bdf, cvode-adams\n"),

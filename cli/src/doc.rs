@@ -55,7 +55,11 @@ fn component(library: &Library, sources: &SourceMap, c: &ComponentDecl, out: &mu
     let mut all = Vec::new();
     elements(library, c, 0, &mut all);
     let doc = |d: &Option<String>| d.as_deref().map(|d| format!(" — {d}")).unwrap_or_default();
-    for e in &all {
+    for &e in &all {
+        let (e, size) = match e {
+            Element::Array(a) => (&*a.element, format!(" (an array of `{}`)", sources.snippet(a.size.span))),
+            e => (e, String::new()),
+        };
         let line = match e {
             Element::Node(n) => format!("- node `{}`: {}{}", n.name.name, n.domain.name, doc(&n.doc)),
             Element::Port(p) => {
@@ -86,9 +90,9 @@ fn component(library: &Library, sources: &SourceMap, c: &ComponentDecl, out: &mu
             }
             Element::Table(t) => format!("- table `{}`{}", t.name.name, doc(&t.doc)),
             Element::Instance(i) => format!("- part `{}`: {}{}", i.name.name, i.component.name, doc(&i.doc)),
-            Element::Variable(_) => continue,
+            Element::Variable(_) | Element::Array(_) => continue,
         };
-        let _ = writeln!(out, "{line}");
+        let _ = writeln!(out, "{line}{size}");
     }
     out.push('\n');
 }

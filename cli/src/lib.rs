@@ -97,6 +97,9 @@ pub struct CompileOptions {
     /// Evaluate with the tape interpreter instead of generating native code (for
     /// comparison; both give the same bits).
     pub interpreter: bool,
+    /// Structural parameters with values (SI) other than the text's, by full name:
+    /// the model compiles as if its text said so (`--param N=1000`).
+    pub structural: Vec<(String, f64)>,
 }
 
 /// A compiled model and the parameter values of the next simulation.
@@ -127,7 +130,8 @@ impl Model {
         options: &CompileOptions,
     ) -> Result<Model, Error> {
         COMPILATIONS.fetch_add(1, Ordering::Relaxed);
-        let compiled = ehac_compiler::compile(library, name).map_err(|d| Error::new(d, sources.clone()))?;
+        let compiled = ehac_compiler::compile_with(library, name, &options.structural)
+            .map_err(|d| Error::new(d, sources.clone()))?;
         // A host Cranelift cannot generate code for runs on the interpreter instead.
         let native = (!options.interpreter)
             .then(|| Native::compile(&compiled).ok())
@@ -174,6 +178,16 @@ impl Model {
         let index = params::lookup(&self.compiled, name).map_err(|d| self.error(d))?;
         self.overrides[index] = Some(value);
         Ok(())
+    }
+
+    /// The value of `text` (SI, its unit checked) for `name` if that is a
+    /// structural parameter, which only a new compile can change
+    /// ([`CompileOptions::structural`]); `None` for any other name.
+    pub fn structural_value(&self, name: &str, text: &str) -> Option<Result<f64, Error>> {
+        let p = self.compiled.param_index(name)?;
+        let info = &self.compiled.params[p.0 as usize];
+        info.structural
+            .then(|| params::parse_value(info, text).map_err(|d| self.error(d)))
     }
 
     /// Sets a parameter from text with an optional unit (`2 kOhm`, `0.5`), checking

@@ -28,7 +28,12 @@ pub use lower::CompiledModel;
 /// Every stage from the library to a compiled model. The library is dropped once
 /// flattened: the later stages need only the flat model, and reuse its memory.
 pub fn compile(library: Library, model: &str) -> Result<CompiledModel, Diagnostics> {
-    let flat = flatten::flatten(&library, model)?;
+    compile_with(library, model, &[])
+}
+
+/// [`compile`] with structural parameters given new values (full names, SI).
+pub fn compile_with(library: Library, model: &str, structural: &[(String, f64)]) -> Result<CompiledModel, Diagnostics> {
+    let flat = flatten::flatten_with(&library, model, structural)?;
     drop(library);
     reference::check(&flat).into_result(())?;
     let simplified = alias::eliminate(flat);

@@ -11,17 +11,52 @@ pub struct Ident {
     pub span: Span,
 }
 
-/// A dotted reference such as `r.p.v` or `c.v.start`.
+/// A dotted reference such as `r.p.v` or `c.v.start`, its parts optionally
+/// subscripted: `x[i + 1]`, `seg[2].p.v`, `x[2:N]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Path {
     pub parts: Vec<Ident>,
+    /// The subscripts, in part order; empty for a plain path.
+    pub subscripts: Vec<Subscript>,
+    pub span: Span,
+}
+
+/// `[i]`, `[2:N]` or `[:]` after part `part` of a path.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Subscript {
+    pub part: usize,
+    pub kind: SubscriptKind,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum SubscriptKind {
+    /// One element, counted from 1.
+    Index(Expr),
+    /// The elements `from` to `to`, both included.
+    Range(Expr, Expr),
+    /// Every element.
+    All,
+}
+
+/// `for i in 1:N`: the head of a for-equation, a for-connection or a generator.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForHead {
+    pub var: Ident,
+    pub from: Expr,
+    pub to: Expr,
     pub span: Span,
 }
 
 impl Path {
-    /// The dotted text, `a.b.c`.
+    /// The dotted text, `a.b.c` (without subscripts).
     pub fn dotted(&self) -> String {
         self.parts.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(".")
+    }
+
+    /// The subscript on part `part`, if any.
+    pub fn subscript(&self, part: usize) -> Option<&Subscript> {
+        self.subscripts.iter().find(|s| s.part == part)
     }
 }
 
@@ -86,6 +121,8 @@ pub struct ComponentDecl {
     pub equations: Vec<Equation>,
     pub initial_equations: Vec<Equation>,
     pub connections: Vec<Connect>,
+    /// `for` blocks of the connections section.
+    pub connect_loops: Vec<ConnectFor>,
     pub experiment: Option<Experiment>,
     pub span: Span,
 }
@@ -106,6 +143,17 @@ pub enum Element {
     Port(PortDecl),
     Instance(InstanceDecl),
     Table(TableDecl),
+    /// `variable x[N]: Length`, `seg[N] = Segment()`: an array of the element inside.
+    Array(ArrayDecl),
+}
+
+/// An array declaration: `size` elements named `name[1]` .. `name[size]`, each
+/// declared as `element` is. The size must be a structural integer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArrayDecl {
+    pub size: Expr,
+    pub element: Box<Element>,
+    pub span: Span,
 }
 
 /// `table torque([rpm], [bar]) -> [N*m] = akima file("pump.csv")`: a lookup table
@@ -212,12 +260,23 @@ pub enum EquationKind {
     When { branches: Vec<WhenBranch> },
     /// `reinit(x, value)`, only inside `when`.
     Reinit { target: Path, value: Expr },
+    /// `for i in 1:N ... end`: the equations once per value of `i`.
+    For { head: ForHead, equations: Vec<Equation> },
 }
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct WhenBranch {
     pub condition: Expr,
     pub equations: Vec<Equation>,
+    pub span: Span,
+}
+
+/// `for i in 1:N ... end` in a connections section; loops nest.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConnectFor {
+    pub head: ForHead,
+    pub connects: Vec<Connect>,
+    pub loops: Vec<ConnectFor>,
     pub span: Span,
 }
 
@@ -278,6 +337,10 @@ pub enum ExprKind {
         branches: Vec<(Expr, Expr)>,
         otherwise: Box<Expr>,
     },
+    /// `{1 kg, 2 kg, 3 kg}`: an array of values.
+    Array(Vec<Expr>),
+    /// `x[i]^2 for i in 1:N`, the argument of a reduction (`sum(...)`).
+    Generator { body: Box<Expr>, head: Box<ForHead> },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

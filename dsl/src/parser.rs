@@ -146,6 +146,8 @@ struct Parts {
     default: Option<Expr>,
     modifiers: Vec<Modifier>,
     doc: Option<String>,
+    /// Array sizes: one per name of the name list, or the instance's.
+    sizes: Vec<Option<Expr>>,
 }
 
 /// Which sections a component has seen so far, by their head's span.
@@ -337,12 +339,64 @@ impl<'t> Lower<'t> {
         }
     }
 
-    fn path(&self, pair: P<'_>) -> Path {
+    fn path(&mut self, pair: P<'_>) -> Path {
         let span = self.span(&pair);
+        let mut parts = Vec::new();
+        let mut subscripts = Vec::new();
+        for kid in pair.into_inner() {
+            if kid.as_rule() == Rule::ident {
+                parts.push(self.ident(kid));
+                continue;
+            }
+            let span = self.span(&kid);
+            let mut exprs = kids(kid).filter(|k| k.as_rule() == Rule::expr);
+            let kind = match (exprs.next(), exprs.next()) {
+                (Some(from), Some(to)) => SubscriptKind::Range(self.expr(from), self.expr(to)),
+                (Some(index), None) => SubscriptKind::Index(self.expr(index)),
+                _ => SubscriptKind::All,
+            };
+            subscripts.push(Subscript {
+                part: parts.len() - 1,
+                kind,
+                span,
+            });
+        }
         Path {
-            parts: pair.into_inner().map(|p| self.ident(p)).collect(),
+            parts,
+            subscripts,
             span,
         }
+    }
+
+    /// `for i in 1:N`.
+    fn for_head(&mut self, pair: P<'_>) -> ForHead {
+        let span = self.span(&pair);
+        let mut kids = kids(pair).filter(|k| matches!(k.as_rule(), Rule::ident | Rule::expr));
+        let var = self.ident(kids.next().expect(GRAMMAR));
+        let from = self.expr(kids.next().expect(GRAMMAR));
+        let to = self.expr(kids.next().expect(GRAMMAR));
+        ForHead { var, from, to, span }
+    }
+
+    /// A `for` block of a connections section.
+    fn connect_for(&mut self, pair: P<'_>) -> ConnectFor {
+        let span = self.span(&pair);
+        let mut kids = kids(pair);
+        let head = self.for_head(kids.next().expect(GRAMMAR));
+        let mut out = ConnectFor {
+            head,
+            connects: Vec::new(),
+            loops: Vec::new(),
+            span,
+        };
+        for kid in kids {
+            match kid.as_rule() {
+                Rule::connect_stmt => out.connects.push(self.connect(kid)),
+                Rule::connect_for => out.loops.push(self.connect_for(kid)),
+                _ => {}
+            }
+        }
+        out
     }
 
     /// `file`: items separated by line ends, blank lines around them.
@@ -442,6 +496,7 @@ impl<'t> Lower<'t> {
             equations: Vec::new(),
             initial_equations: Vec::new(),
             connections: Vec::new(),
+            connect_loops: Vec::new(),
             experiment: None,
             span: start,
         };
@@ -472,15 +527,28 @@ impl<'t> Lower<'t> {
             elements.push(Element::Table(self.table(decl, span)));
             return;
         }
-        let parts = self.parts(decl);
-        match rule {
-            Rule::extends_decl => extended.push(extends(parts, span)),
-            Rule::param_decl => elements.extend(self.params(parts, span)),
-            Rule::var_decl => elements.extend(variables(parts, span)),
-            Rule::node_decl => elements.extend(nodes(parts, span)),
-            Rule::port_decl => elements.extend(ports(parts, span)),
-            _ => elements.push(instance(parts, span)),
-        }
+        let mut parts = self.parts(decl);
+        let sizes = std::mem::take(&mut parts.sizes);
+        let made = match rule {
+            Rule::extends_decl => {
+                extended.push(extends(parts, span));
+                return;
+            }
+            Rule::param_decl => self.params(parts, span),
+            Rule::var_decl => variables(parts, span),
+            Rule::node_decl => nodes(parts, span),
+            Rule::port_decl => ports(parts, span),
+            _ => vec![instance(parts, span)],
+        };
+        let sizes = sizes.into_iter().chain(std::iter::repeat_with(|| None));
+        elements.extend(made.into_iter().zip(sizes).map(|(element, size)| match size {
+            Some(size) => Element::Array(ArrayDecl {
+                size,
+                element: Box::new(element),
+                span,
+            }),
+            None => element,
+        }));
     }
 
     fn parts(&mut self, decl: P<'_>) -> Parts {
@@ -488,8 +556,16 @@ impl<'t> Lower<'t> {
         for kid in kids(decl) {
             match kid.as_rule() {
                 Rule::name_list => {
-                    parts.names = kids(kid).map(|p| self.ident(p)).collect();
+                    for name in kids(kid) {
+                        if name.as_rule() == Rule::ident {
+                            parts.names.push(self.ident(name));
+                            parts.sizes.push(None);
+                        } else if let Some(last) = parts.sizes.last_mut() {
+                            *last = Some(self.array_size(name));
+                        }
+                    }
                 }
+                Rule::array_size => parts.sizes = vec![Some(self.array_size(kid))],
                 Rule::ident => parts.idents.push(self.ident(kid)),
                 Rule::type_ref => parts.ty = Some(self.type_ref(kid)),
                 Rule::expr => parts.default = Some(self.expr(kid)),
@@ -499,6 +575,11 @@ impl<'t> Lower<'t> {
             }
         }
         parts
+    }
+
+    fn array_size(&mut self, pair: P<'_>) -> Expr {
+        let size = kids(pair).find(|k| k.as_rule() == Rule::expr).expect(GRAMMAR);
+        self.expr(size)
     }
 
     /// One [`ParamDecl`] per name; a default value needs a single name, since
@@ -653,12 +734,23 @@ impl<'t> Lower<'t> {
                     }
                     _ => {
                         self.note_section(&mut seen.connections, "connections", span);
+                        let mut connections = (std::mem::take(&mut c.connections), Vec::new());
                         self.run(
                             Rule::connect_lines,
-                            &mut c.connections,
-                            &|l: &mut Self, p, out: &mut Vec<Connect>| out.push(l.connect(p)),
-                            |all, more| all.extend(more),
+                            &mut connections,
+                            &|l: &mut Self, p, out: &mut (Vec<Connect>, Vec<ConnectFor>)| {
+                                if p.as_rule() == Rule::connect_for {
+                                    out.1.push(l.connect_for(p));
+                                } else {
+                                    out.0.push(l.connect(p));
+                                }
+                            },
+                            |all, more| {
+                                all.0.extend(more.0);
+                                all.1.extend(more.1);
+                            },
                         );
+                        (c.connections, c.connect_loops) = connections;
                     }
                 }
             } else if let Some(item) = self.next(Rule::experiment_item) {
@@ -754,6 +846,11 @@ impl<'t> Lower<'t> {
                 EquationKind::Simple { lhs, rhs }
             }
             Rule::reinit_eq => self.reinit(eq, span, in_when),
+            Rule::for_eq => {
+                let head = self.for_head(kids(eq.clone()).next().expect(GRAMMAR));
+                let equations = self.equations(eq, in_when);
+                EquationKind::For { head, equations }
+            }
             _ => self.when(eq, span, in_when),
         };
         Equation { kind, span }
@@ -856,9 +953,23 @@ impl<'t> Lower<'t> {
             Rule::call => {
                 let mut kids = kids(pair);
                 let function = self.ident(kids.next().expect(GRAMMAR));
-                let args = kids.map(|a| self.expr(a)).collect();
+                let mut args: Vec<Expr> = Vec::new();
+                for kid in kids {
+                    if kid.as_rule() != Rule::for_head {
+                        args.push(self.expr(kid));
+                        continue;
+                    }
+                    let head = Box::new(self.for_head(kid));
+                    let body = Box::new(args.pop().expect(GRAMMAR));
+                    let span = body.span.to(head.span);
+                    args.push(Expr {
+                        kind: ExprKind::Generator { body, head },
+                        span,
+                    });
+                }
                 ExprKind::Call { function, args }
             }
+            Rule::array_lit => ExprKind::Array(kids(pair).filter(|k| k.as_rule() == Rule::expr).map(|e| self.expr(e)).collect()),
             Rule::paren => {
                 // The parenthesised expression keeps the span with its parentheses.
                 let inner = kids(pair).next().expect(GRAMMAR);
@@ -1098,6 +1209,7 @@ const KEYWORDS: &[&str] = &[
     "false",
     "across",
     "through",
+    "for",
 ];
 
 /// What a rule is called in "expected ..." messages; empty for rules never worth
@@ -1123,6 +1235,11 @@ fn expected_names(rule: Rule) -> &'static [&'static str] {
         when_eq | when_branch | kw_when => &["`when`"],
         elsewhen_branch | kw_elsewhen => &["`elsewhen`"],
         reinit_eq | kw_reinit => &["`reinit`"],
+        for_eq | connect_for | for_head | kw_for => &["`for`"],
+        kw_in => &["`in`"],
+        array_size | subscript => &["`[`"],
+        array_lit | lbrace => &["`{`"],
+        rbrace => &["`}`"],
         expr | if_expr | or_expr | and_expr | not_expr | cmp_expr | sum | product | unary | power | paren | call
         | neg_op => &["an expression"],
         number | num_lit => &["a number"],
@@ -1373,9 +1490,10 @@ mod tests {
         assert_eq!(pieces_accept(text), whole, "the `file` rule says {whole} for {text:?}");
     }
 
-    const VALID: [&str; 2] = [
+    const VALID: [&str; 3] = [
         include_str!("../tests/data/reference.eham"),
         include_str!("../tests/data/bouncing.eham"),
+        include_str!("../tests/data/arrays.eham"),
     ];
 
     #[test]
@@ -1441,6 +1559,9 @@ mod tests {
             "+",
             "when x > 0 then",
             "stop = 1",
+            "for i in 1:N",
+            "end for",
+            "x[i] = y[i + 1]",
         ];
         // Sections longer than one piece, so edits fall on every place in a piece.
         let long: String = std::iter::once("model Long".to_string())

@@ -78,7 +78,12 @@ fn sexpr(e: &Expr) -> String {
         ExprKind::Number { value, unit: None } => format!("{value}"),
         ExprKind::Number { value, unit: Some(u) } => format!("{value}[{}]", u.text),
         ExprKind::Bool(b) => b.to_string(),
-        ExprKind::Path(p) => p.dotted(),
+        ExprKind::Path(p) => path_sexpr(p),
+        ExprKind::Array(items) => {
+            let items: Vec<String> = items.iter().map(sexpr).collect();
+            format!("{{{}}}", items.join(", "))
+        }
+        ExprKind::Generator { body, head } => format!("({} {})", sexpr(body), for_sexpr(head)),
         ExprKind::Unary { op, operand } => {
             let op = match op {
                 UnaryOp::Neg => "neg",
@@ -118,8 +123,31 @@ fn sexpr(e: &Expr) -> String {
     }
 }
 
+/// `x[(+ i 1)].v`, `x[1:N]`, `x[:]`.
+fn path_sexpr(p: &Path) -> String {
+    let mut parts = Vec::new();
+    for (i, part) in p.parts.iter().enumerate() {
+        let sub = match p.subscript(i).map(|s| &s.kind) {
+            None => String::new(),
+            Some(SubscriptKind::Index(e)) => format!("[{}]", sexpr(e)),
+            Some(SubscriptKind::Range(a, b)) => format!("[{}:{}]", sexpr(a), sexpr(b)),
+            Some(SubscriptKind::All) => "[:]".to_string(),
+        };
+        parts.push(format!("{}{sub}", part.name));
+    }
+    parts.join(".")
+}
+
+fn for_sexpr(head: &ForHead) -> String {
+    format!("for {} in {}:{}", head.var.name, sexpr(&head.from), sexpr(&head.to))
+}
+
 fn eq_sexpr(eq: &Equation) -> String {
     match &eq.kind {
+        EquationKind::For { head, equations } => {
+            let eqs: Vec<String> = equations.iter().map(eq_sexpr).collect();
+            format!("{} [{}]", for_sexpr(head), eqs.join("; "))
+        }
         EquationKind::Simple { lhs, rhs } => format!("{} = {}", sexpr(lhs), sexpr(rhs)),
         EquationKind::Reinit { target, value } => {
             format!("reinit {} {}", target.dotted(), sexpr(value))
@@ -191,6 +219,7 @@ fn reference_example_has_the_expected_structure() {
             Element::Port(p) => p.name.name.as_str(),
             Element::Instance(i) => i.name.name.as_str(),
             Element::Table(t) => t.name.name.as_str(),
+            Element::Array(_) => "array",
         })
         .collect();
     assert_eq!(names, ["R", "G", "n", "v", "u", "p", "n", "u_in", "y", "sub"]);
@@ -804,15 +833,15 @@ fn declaration_errors() {
     let d = error("component A\n  parameter R Resistance\nend\n");
     assert_eq!(
         d.message,
-        "expected `,`, `:`, `=`, a doc string or end of line, found `Resistance`"
+        "expected `[`, `,`, `:`, `=`, a doc string or end of line, found `Resistance`"
     );
     assert_eq!(at(&d), (26, 36));
     let d = error("component A\n  node p\nend\n");
-    assert_eq!(d.message, "expected `,` or `:`, found end of line");
+    assert_eq!(d.message, "expected `[`, `,` or `:`, found end of line");
     let d = error("component A\n  r = \nend\n");
     assert_eq!(d.message, "expected a name, found end of line");
     let d = error("component A\n  foo bar\nend\n");
-    assert_eq!(d.message, "expected `=`, found `bar`");
+    assert_eq!(d.message, "expected `[` or `=`, found `bar`");
     let d = error("domain D\n  across v\nend\n");
     assert_eq!(d.message, "expected `:`, found end of line");
     let d = error("domain D\n  foo\nend\n");
@@ -914,4 +943,59 @@ fn table_declarations() {
     assert_eq!(map.inputs.len(), 2);
     assert_eq!(map.doc.as_deref(), Some("torque map"));
     assert!(matches!(&map.data, ehac_dsl::ast::TableData::File { path, .. } if path == "map.csv"));
+}
+
+/// Array declarations wrap the element they repeat, with their size.
+#[test]
+fn arrays_declare_their_size_on_the_name() {
+    let f = parse(include_str!("data/arrays.eham"));
+    let c = component(&f, 0);
+    let arrays: Vec<(String, String)> = c
+        .elements
+        .iter()
+        .filter_map(|e| match e {
+            Element::Array(a) => Some((format!("{:?}", std::mem::discriminant(&*a.element)), sexpr(&a.size))),
+            _ => None,
+        })
+        .collect();
+    let sizes: Vec<&str> = arrays.iter().map(|(_, s)| s.as_str()).collect();
+    assert_eq!(sizes, ["N", "N", "N", "(+ N 1)", "N"], "R, x, y, p, seg");
+    let Element::Parameter(n) = &c.elements[0] else { panic!("N is a scalar") };
+    assert!(n.structural);
+    let Element::Array(r) = &c.elements[1] else { panic!("R is an array") };
+    let Element::Parameter(r) = &*r.element else { panic!("of parameters") };
+    assert_eq!(sexpr(r.default.as_ref().unwrap()), "{1[Ohm], 2[Ohm], 3[Ohm], 4[Ohm]}");
+}
+
+/// Subscripts, slices, generators and nested `for` loops, in equations and connections.
+#[test]
+fn for_loops_nest_and_subscripts_take_expressions() {
+    let f = parse(include_str!("data/arrays.eham"));
+    let c = component(&f, 0);
+    let eqs: Vec<String> = c.equations.iter().map(eq_sexpr).collect();
+    assert_eq!(
+        eqs,
+        [
+            "der(x) = y",
+            "for i in 1:N [y[i] = (+ (/ (* x[i] 2) 1[s]) (/ sum((x[j] for j in 1:i)) 1[s])); \
+             for j in 1:2 [seg[i].v[j] = 0[V]]]",
+            "x[(- N 1)] = (+ max(x[1:(- N 1)]) sum(x[:]))",
+        ]
+    );
+    assert_eq!(c.connections.len(), 1, "connect(p[1], ground.p)");
+    assert_eq!(c.connect_loops.len(), 1);
+    let lp = &c.connect_loops[0];
+    assert_eq!(for_sexpr(&lp.head), "for i in 1:N");
+    let ends: Vec<String> = lp.connects[0].ends.iter().map(path_sexpr).collect();
+    assert_eq!(ends, ["seg[i].p", "p[i]"]);
+    assert_eq!(lp.loops.len(), 1);
+    let inner: Vec<String> = lp.loops[0].connects[0].ends.iter().map(path_sexpr).collect();
+    assert_eq!(inner, ["seg[i].n", "p[(+ i j)]"]);
+}
+
+/// `for` is reserved (never a name or a unit); `in` is not.
+#[test]
+fn for_is_a_keyword_and_in_is_a_name() {
+    errors("model M\n  parameter for = 1\nend\n");
+    parse("model M\n  parameter in = 1\n  variable x\nequations\n  x = in\nend\n");
 }

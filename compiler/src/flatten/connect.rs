@@ -74,18 +74,20 @@ impl UnionFind {
 impl<'a> Flattener<'a> {
     fn resolve_end(&mut self, scope: InstId, path: &Path) -> Option<End> {
         let parts = &path.parts;
-        let lookup = |this: &Self, inst: InstId, name: &str| this.inst(inst).members.get(name);
-        let (member, side) = match parts.len() {
-            1 => (lookup(self, scope, &parts[0].name), Side::Inside),
-            2 => match lookup(self, scope, &parts[0].name) {
-                Some(Member::Instance(child)) => (lookup(self, child, &parts[1].name), Side::Outside),
-                _ => (None, Side::Outside),
-            },
-            _ => (None, Side::Outside),
+        // A part's member, its subscript applied (`seg[i].p`).
+        let lookup = |this: &mut Self, inst: InstId, part: usize| match this.inst(inst).members.get(&parts[part].name) {
+            Some(m) => this.pick(scope, m, path, part).map(Some),
+            None => Some(None),
         };
-        if parts.len() <= 2 && matches!(lookup(self, scope, &parts[0].name), Some(Member::Broken)) {
+        let first = lookup(self, scope, 0)?;
+        if parts.len() <= 2 && matches!(first, Some(Member::Broken)) {
             return None;
         }
+        let (member, side) = match (parts.len(), first) {
+            (1, m) => (m, Side::Inside),
+            (2, Some(Member::Instance(child))) => (lookup(self, child, 1)?, Side::Outside),
+            _ => (None, Side::Outside),
+        };
         match member {
             Some(Member::Node(n)) => Some(End::Node(n, side)),
             Some(Member::Var(v, role)) if role != Role::Local => Some(End::Signal(v, side, role)),
@@ -110,7 +112,8 @@ impl<'a> Flattener<'a> {
         let n_vars = self.vars.len();
         let mut signals: Option<(UnionFind, SignalSpans)> = None;
         let connects = std::mem::take(&mut self.connects);
-        for &(c, scope) in &connects {
+        for &(c, scope, set) in &connects {
+            self.bindings.clone_from(&self.binding_sets[set as usize]);
             let ends: Vec<End> = c.ends.iter().filter_map(|p| self.resolve_end(scope, p)).collect();
             if ends.len() != c.ends.len() {
                 continue;

@@ -60,7 +60,7 @@ impl<'a> Flattener<'a> {
             .unwrap_or_default()
     }
 
-    pub(super) fn lower(&mut self, scope: InstId, e: &Expr, ctx: Ctx) -> Option<(ExprId, Ty)> {
+    pub(super) fn lower(&mut self, scope: InstId, e: &'a Expr, ctx: Ctx) -> Option<(ExprId, Ty)> {
         match &e.kind {
             ExprKind::Number { value, unit } => match unit {
                 None => Some((self.pool.constant(*value), Ty::Num(None))),
@@ -107,6 +107,16 @@ impl<'a> Flattener<'a> {
                 }
                 Some((acc, acc_ty))
             }
+            ExprKind::Array(items) => match self.element {
+                Some((k, n)) if items.len() == n => self.lower(scope, &items[k], ctx),
+                _ => self.fail(e.span, "E0241", "an array of values is not a value", "an array"),
+            },
+            ExprKind::Generator { .. } => self.fail(
+                e.span,
+                "E0241",
+                "a generator is the argument of `sum`, `product`, `min` or `max`",
+                "a generator",
+            ),
         }
     }
 
@@ -140,8 +150,8 @@ impl<'a> Flattener<'a> {
         &mut self,
         scope: InstId,
         op: BinaryOp,
-        lhs: &Expr,
-        rhs: &Expr,
+        lhs: &'a Expr,
+        rhs: &'a Expr,
         span: Span,
         ctx: Ctx,
     ) -> Option<(ExprId, Ty)> {
@@ -268,10 +278,13 @@ impl<'a> Flattener<'a> {
         scope: InstId,
         name: &str,
         name_span: Span,
-        args: &[Expr],
+        args: &'a [Expr],
         span: Span,
         ctx: Ctx,
     ) -> Option<(ExprId, Ty)> {
+        if let Some(reduced) = self.reduction(scope, name, args, span, ctx) {
+            return reduced;
+        }
         let arity = |n: usize, this: &mut Self| -> Option<()> {
             if args.len() == n {
                 Some(())

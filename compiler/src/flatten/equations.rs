@@ -18,6 +18,25 @@ impl<'a> Flattener<'a> {
         };
         match &eq.kind {
             EquationKind::Simple { lhs, rhs } => {
+                if self.element.is_none() {
+                    match (self.shape(scope, lhs), self.shape(scope, rhs)) {
+                        (Err(()), _) | (_, Err(())) => return,
+                        (Ok(Some(n)), Ok(m)) | (Ok(m), Ok(Some(n))) => {
+                            if m.is_some_and(|m| m != n) {
+                                let m = m.unwrap_or(n);
+                                self.report(
+                                    Diagnostic::error("E0244", format!("the sides of this equation have {} and {} elements", m.min(n), m.max(n)))
+                                        .at(eq.span, "arrays of different lengths")
+                                        .with_label(lhs.span, "left side")
+                                        .with_label(rhs.span, "right side"),
+                                );
+                                return;
+                            }
+                            return self.array_equation(eq, scope, initial, n);
+                        }
+                        _ => {}
+                    }
+                }
                 let (Some((l, lt)), Some((r, rt))) = (self.lower(scope, lhs, ctx), self.lower(scope, rhs, ctx)) else {
                     return;
                 };
@@ -65,6 +84,7 @@ impl<'a> Flattener<'a> {
             EquationKind::Reinit { .. } => self.report(
                 Diagnostic::error("E0214", "`reinit` is only allowed inside `when`").at(eq.span, "outside a `when`"),
             ),
+            EquationKind::For { head, equations } => self.for_equations(head, equations, scope, initial),
         }
     }
 
@@ -149,6 +169,11 @@ impl<'a> Flattener<'a> {
                     }
                     EquationKind::When { .. } => self.report(
                         Diagnostic::error("E0214", "`when` statements cannot be nested").at(inner.span, "nested here"),
+                    ),
+                    EquationKind::For { .. } => self.report(
+                        Diagnostic::error("E0214", "a `for` loop cannot be inside a `when`")
+                            .at(inner.span, "inside a `when`")
+                            .with_help("put the `when` inside the loop: one `when` per value"),
                     ),
                 }
             }

@@ -5,7 +5,7 @@
 
 use rustc_hash::FxHashMap as HashMap;
 
-use ehac_dsl::ast::{ComponentDecl, Connect, Element, Equation, Modifier, TypeRef};
+use ehac_dsl::ast::{ComponentDecl, Connect, ConnectFor, Element, Equation, Modifier, TypeRef};
 use ehac_dsl::units::{self, Dim};
 use ehac_dsl::{Diagnostic, Span};
 
@@ -47,7 +47,10 @@ impl Census {
         open.push(key);
         let mut c = Census {
             instances: 1,
-            statements: decl.equations.len() + decl.initial_equations.len() + decl.connections.len(),
+            statements: decl.equations.len()
+                + decl.initial_equations.len()
+                + decl.connections.len()
+                + decl.connect_loops.len(),
             ..Census::default()
         };
         let bases = decl.extends.iter().filter_map(|e| library.component(&e.base.name));
@@ -59,7 +62,12 @@ impl Census {
                 ..b
             });
         }
-        for element in &decl.elements {
+        // An array counts as one element here; instantiating it reserves the rest.
+        let elements = decl.elements.iter().map(|e| match e {
+            Element::Array(a) => &*a.element,
+            e => e,
+        });
+        for element in elements {
             match element {
                 Element::Parameter(_) => c.params += 1,
                 Element::Variable(_) | Element::Port(_) => c.vars += 1,
@@ -74,12 +82,23 @@ impl Census {
                         c.add(Census::of(library, child, memo, open));
                     }
                 }
-                Element::Table(_) => {}
+                Element::Table(_) | Element::Array(_) => {}
             }
         }
         open.pop();
         memo.insert(key, c);
         c
+    }
+
+    /// `n` copies: what an array of `n` elements of this component adds.
+    pub(super) fn times(self, n: usize) -> Census {
+        Census {
+            instances: self.instances.saturating_mul(n),
+            params: self.params.saturating_mul(n),
+            vars: self.vars.saturating_mul(n),
+            nodes: self.nodes.saturating_mul(n),
+            statements: self.statements.saturating_mul(n),
+        }
     }
 
     /// Saturating: a deep tree's count must not wrap around below the limit.
@@ -99,6 +118,7 @@ struct Parts<'a> {
     equations: Vec<&'a Equation>,
     initial_equations: Vec<&'a Equation>,
     connections: Vec<&'a Connect>,
+    connect_loops: Vec<&'a ConnectFor>,
     extends_mods: Vec<&'a Modifier>,
 }
 
@@ -135,6 +155,7 @@ impl<'a> Flattener<'a> {
         parts.equations.extend(decl.equations.iter());
         parts.initial_equations.extend(decl.initial_equations.iter());
         parts.connections.extend(decl.connections.iter());
+        parts.connect_loops.extend(decl.connect_loops.iter());
     }
 
     pub(super) fn instantiate(
@@ -211,6 +232,9 @@ impl<'a> Flattener<'a> {
         for c in parts.connections {
             self.jobs.push(Job::Connect { connect: c, scope: id });
         }
+        for lp in parts.connect_loops {
+            self.jobs.push(Job::ConnectFor { lp, scope: id });
+        }
         id
     }
 
@@ -226,7 +250,7 @@ impl<'a> Flattener<'a> {
         false
     }
 
-    fn declare(&mut self, id: InstId, name: &'a str, span: Span, member: Member) {
+    pub(super) fn declare(&mut self, id: InstId, name: &'a str, span: Span, member: Member) {
         if !self.inst_mut(id).members.insert(name, member) {
             self.report(
                 Diagnostic::error(
@@ -239,7 +263,37 @@ impl<'a> Flattener<'a> {
     }
 
     fn add_element(&mut self, id: InstId, element: &'a Element, mods: &[PendingMod<'a>], used: &mut [bool]) {
+        if let Element::Array(array) = element {
+            return self.add_array(id, array, mods, used);
+        }
+        let name = super::arrays::element_ident(element);
+        let member = self.new_element(id, element, None, mods, used);
+        self.declare(id, &name.name, name.span, member.unwrap_or(Member::Broken));
+    }
+
+    /// Makes one element: the declaration itself, or (with `index`) element
+    /// `index` of an array, named `x[index]`. The caller declares its member.
+    pub(super) fn new_element(
+        &mut self,
+        id: InstId,
+        element: &'a Element,
+        index: Option<usize>,
+        mods: &[PendingMod<'a>],
+        used: &mut [bool],
+    ) -> Option<Member> {
+        let ident = super::arrays::element_ident(element);
+        let label = match index {
+            Some(k) => std::borrow::Cow::Owned(format!("{}[{k}]", ident.name)),
+            None => std::borrow::Cow::Borrowed(ident.name.as_str()),
+        };
         match element {
+            Element::Array(_) => {
+                self.report(
+                    Diagnostic::error("E0240", "arrays of arrays are not supported")
+                        .at(ident.span, "an array of arrays"),
+                );
+                None
+            }
             Element::Parameter(p) => {
                 let name = &p.name.name;
                 let mine = Self::take_mods(mods, used, name);
@@ -247,7 +301,7 @@ impl<'a> Flattener<'a> {
                 let param = ParamId(self.params.len() as u32);
                 let nan = self.pool.constant(f64::NAN);
                 let boolean = matches!(&p.ty, Some(TypeRef::Quantity(q)) if q.name == "Boolean");
-                let full = self.full_name(id, name);
+                let full = self.full_name(id, &label);
                 self.params.push(FlatParam {
                     name: full,
                     dim,
@@ -256,13 +310,21 @@ impl<'a> Flattener<'a> {
                     boolean,
                     span: p.name.span,
                 });
-                self.declare(id, name, p.name.span, Member::Param(param));
-                let mut value = p.default.as_ref().map(|e| (e, id));
+                let mut value = p.default.as_ref().map(|e| (self.element_value(e), id));
                 for m in mine.iter().rev() {
                     if m.rest() == 1 {
-                        value = Some((&m.modifier.value, m.scope));
+                        value = Some((self.element_value(&m.modifier.value), m.scope));
                     } else {
                         self.attribute_error(m, "a parameter has no attributes");
+                    }
+                }
+                if p.structural {
+                    let full = &self.params[param.0 as usize].name;
+                    if let Some(given) = self.structural_override(&full.clone()) {
+                        value = Some((given, id));
+                    }
+                    if let Some(source) = value {
+                        self.structural_sources.insert(param, source);
                     }
                 }
                 match value {
@@ -280,21 +342,22 @@ impl<'a> Flattener<'a> {
                         );
                     }
                 }
+                Some(Member::Param(param))
             }
             Element::Variable(v) => {
-                let var = self.new_var(id, &v.name.name, v.ty.as_ref(), v.name.span);
+                let var = self.new_var(id, &label, v.ty.as_ref(), v.name.span);
                 self.vars[var.0 as usize].discrete = v.discrete;
-                self.declare(id, &v.name.name, v.name.span, Member::Var(var, Role::Local));
                 self.attributes(id, var, &v.attributes, mods, used, &v.name.name);
+                Some(Member::Var(var, Role::Local))
             }
             Element::Port(port) => {
-                let var = self.new_var(id, &port.name.name, port.ty.as_ref(), port.name.span);
+                let var = self.new_var(id, &label, port.ty.as_ref(), port.name.span);
                 let role = match port.direction {
                     ehac_dsl::ast::Direction::Input => Role::Input,
                     ehac_dsl::ast::Direction::Output => Role::Output,
                 };
-                self.declare(id, &port.name.name, port.name.span, Member::Var(var, role));
                 self.attributes(id, var, &port.attributes, mods, used, &port.name.name);
+                Some(Member::Var(var, role))
             }
             Element::Node(n) => {
                 for m in Self::take_mods(mods, used, &n.name.name) {
@@ -305,14 +368,14 @@ impl<'a> Flattener<'a> {
                         Diagnostic::error("E0202", format!("unknown domain `{}`", n.domain.name))
                             .at(n.domain.span, "not found in any library"),
                     );
-                    return;
+                    return None;
                 };
                 let node = NodeId(self.nodes.len() as u32);
                 let mut across = Vec::new();
                 let mut through = Vec::new();
                 for (list, out) in [(&domain.across, &mut across), (&domain.through, &mut through)] {
                     for dv in list {
-                        let full = [n.name.name.as_str(), ".", dv.name.name.as_str()].concat();
+                        let full = [&label, ".", dv.name.name.as_str()].concat();
                         let dim = self.type_dim(Some(&dv.ty));
                         out.push(self.push_var(id, &full, dim, n.name.span));
                     }
@@ -324,17 +387,13 @@ impl<'a> Flattener<'a> {
                     domain: &domain.name.name,
                     span: n.name.span,
                 });
-                self.declare(id, &n.name.name, n.name.span, Member::Node(node));
+                Some(Member::Node(node))
             }
             Element::Table(t) => {
                 for m in Self::take_mods(mods, used, &t.name.name) {
                     self.attribute_error(&m, "a table cannot be modified");
                 }
-                if let Some(f) = self.table_fn(t) {
-                    self.declare(id, &t.name.name, t.name.span, Member::Table(f));
-                } else {
-                    self.declare(id, &t.name.name, t.name.span, Member::Broken);
-                }
+                self.table_fn(t).map(Member::Table)
             }
             Element::Instance(inst) => {
                 let name = &inst.name.name;
@@ -359,8 +418,7 @@ impl<'a> Flattener<'a> {
                 }));
                 let Some(decl) = self.library.component(&inst.component.name) else {
                     self.report(self.unknown_component(&inst.component.name, inst.component.span));
-                    self.declare(id, name, inst.name.span, Member::Broken);
-                    return;
+                    return None;
                 };
                 if self.is_inside(id, decl) {
                     self.report(
@@ -368,12 +426,11 @@ impl<'a> Flattener<'a> {
                             .at(inst.component.span, "instantiated inside itself")
                             .with_help("a component cannot contain itself, directly or through its parts"),
                     );
-                    self.declare(id, name, inst.name.span, Member::Broken);
-                    return;
+                    return None;
                 }
-                let prefix = [&self.full_name(id, name), "."].concat();
+                let prefix = [&self.full_name(id, &label), "."].concat();
                 let child = self.instantiate(decl, prefix, Some(id), inst.name.span, child_mods);
-                self.declare(id, name, inst.name.span, Member::Instance(child));
+                Some(Member::Instance(child))
             }
         }
     }

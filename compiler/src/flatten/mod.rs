@@ -16,8 +16,11 @@
 //! - `dimensions`: expressions lowered with their dimensions inferred and checked;
 //! - `equations`: equations, `when` statements and the experiment section;
 //! - `connect`: connection sets turned into equations;
-//! - `balance`: equations counted against unknowns, per component.
+//! - `balance`: equations counted against unknowns, per component;
+//! - `arrays`: array declarations, subscripts, array equations, reductions and
+//!   `for` loops, expanded element by element.
 
+mod arrays;
 mod balance;
 mod connect;
 mod dimensions;
@@ -30,7 +33,7 @@ use std::sync::Arc;
 
 use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
-use ehac_dsl::ast::{ComponentDecl, Connect};
+use ehac_dsl::ast::{ComponentDecl, Connect, Expr, ExprKind};
 use ehac_dsl::units::Dim;
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
@@ -45,6 +48,14 @@ use resolve::Members;
 
 /// Flattens the component or model `name` of `library`.
 pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> {
+    flatten_with(library, name, &[])
+}
+
+/// Flattens `name` with the structural parameters named in `structural` (full
+/// names, `N` or `line.N`) given new values in SI units: the model as if its
+/// text said so, compiled again (`ehac run --param N=1000`).
+pub fn flatten_with(library: &Library, name: &str, structural: &[(String, f64)]) -> Result<FlatModel, Diagnostics> {
+
     let Some(decl) = library.component(name) else {
         let mut d = Diagnostic::error("E0202", format!("no model or component named `{name}`"));
         let similar = library.similar_components(name);
@@ -53,6 +64,16 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
         }
         return Err(d.into());
     };
+    let overrides: Vec<(String, Expr)> = structural
+        .iter()
+        .map(|(name, value)| {
+            let kind = ExprKind::Number {
+                value: *value,
+                unit: None,
+            };
+            (name.clone(), Expr { kind, span: decl.name.span })
+        })
+        .collect();
     let census = Census::of(library, decl, &mut HashMap::default(), &mut Vec::new());
     let limit = max_instances();
     if census.instances > limit {
@@ -68,9 +89,10 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
         .with_help(format!("set {MAX_INSTANCES_VAR} to raise the limit"))
         .into());
     }
-    let mut f = Flattener::new(library);
+    let mut f = Flattener::new(library, &overrides);
     f.reserve(census);
     let top = f.instantiate(decl, String::new(), None, decl.name.span, Vec::new());
+    f.unused_overrides();
     f.run_jobs();
     f.connect_all();
     let experiment = f.experiment(decl, top);
@@ -132,6 +154,8 @@ enum Member {
     Broken,
     /// A lookup table, called like a function.
     Table(usize),
+    /// An array: its elements are `Flattener::arrays[i]`.
+    Array(u32),
 }
 
 /// A table as a function: its pool table and the dimensions of inputs and output.
@@ -196,7 +220,26 @@ struct Flattener<'a> {
     /// Tables already built, by declaration, shared by every instance.
     table_by_span: HashMap<Span, usize>,
     jobs: Vec<Job<'a>>,
-    connects: Vec<(&'a Connect, InstId)>,
+    /// Each `connect` with its scope and the loop variables' values it is read
+    /// with (an index into `binding_sets`; 0 for none).
+    connects: Vec<(&'a Connect, InstId, u32)>,
+    binding_sets: Vec<Vec<(&'a str, i64)>>,
+    /// The elements of every array member.
+    arrays: Vec<Vec<Member>>,
+    /// The values of the enclosing `for` loops' variables, innermost last.
+    bindings: Vec<(&'a str, i64)>,
+    /// In an array equation or reduction: the element being lowered and the
+    /// number of elements, which every unsubscripted array stands for.
+    element: Option<(usize, usize)>,
+    /// The element of an array being declared (from 1): its value in an array literal.
+    declaring: Option<usize>,
+    /// Where each structural parameter's value comes from, and the values
+    /// evaluated so far (for array sizes and loop bounds).
+    structural_sources: HashMap<ParamId, (&'a Expr, InstId)>,
+    structural_values: HashMap<ParamId, f64>,
+    /// Structural parameters set from outside, by full name, and whether each was found.
+    overrides: &'a [(String, Expr)],
+    overrides_used: Vec<bool>,
     diags: Diagnostics,
     /// Code, primary span and message of every error collected, to report each once.
     reported: HashSet<(&'static str, Option<Span>, String)>,
@@ -218,7 +261,7 @@ fn max_instances() -> usize {
 }
 
 impl<'a> Flattener<'a> {
-    fn new(library: &'a Library) -> Self {
+    fn new(library: &'a Library, overrides: &'a [(String, Expr)]) -> Self {
         Flattener {
             library,
             pool: ExprPool::new(),
@@ -236,8 +279,33 @@ impl<'a> Flattener<'a> {
             table_by_span: HashMap::default(),
             jobs: Vec::new(),
             connects: Vec::new(),
+            binding_sets: vec![Vec::new()],
+            arrays: Vec::new(),
+            bindings: Vec::new(),
+            element: None,
+            declaring: None,
+            structural_sources: HashMap::default(),
+            structural_values: HashMap::default(),
+            overrides,
+            overrides_used: vec![false; overrides.len()],
             diags: Diagnostics::new(),
             reported: HashSet::default(),
+        }
+    }
+
+    /// An override for the structural parameter named `full`, marked used.
+    fn structural_override(&mut self, full: &str) -> Option<&'a Expr> {
+        let i = self.overrides.iter().position(|(name, _)| name == full)?;
+        self.overrides_used[i] = true;
+        Some(&self.overrides[i].1)
+    }
+
+    /// Reports structural overrides that named no structural parameter.
+    fn unused_overrides(&mut self) {
+        for (i, (name, _)) in self.overrides.iter().enumerate() {
+            if !self.overrides_used[i] {
+                self.report(Diagnostic::error("E0602", format!("the model has no structural parameter `{name}`")));
+            }
         }
     }
 

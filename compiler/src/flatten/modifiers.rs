@@ -3,7 +3,7 @@
 //! `stateSelect`) are sorted out, and the values they bind are kept as jobs, run once
 //! every name of the tree exists.
 
-use ehac_dsl::ast::{Connect, Equation, Expr, ExprKind, Modifier};
+use ehac_dsl::ast::{Connect, ConnectFor, Equation, Expr, ExprKind, Modifier};
 use ehac_dsl::Diagnostic;
 
 use super::{Ctx, Flattener, InstId, Ty};
@@ -56,6 +56,10 @@ pub(super) enum Job<'a> {
     },
     Connect {
         connect: &'a Connect,
+        scope: InstId,
+    },
+    ConnectFor {
+        lp: &'a ConnectFor,
         scope: InstId,
     },
 }
@@ -112,9 +116,9 @@ impl<'a> Flattener<'a> {
                 continue;
             }
             match m.head() {
-                Some("start") => start = Some((&m.modifier.value, m.scope)),
-                Some("fixed") => fixed = Some((&m.modifier.value, m.scope)),
-                Some("nominal") => nominal = Some((&m.modifier.value, m.scope)),
+                Some("start") => start = Some((self.element_value(&m.modifier.value), m.scope)),
+                Some("fixed") => fixed = Some((self.element_value(&m.modifier.value), m.scope)),
+                Some("nominal") => nominal = Some((self.element_value(&m.modifier.value), m.scope)),
                 Some("stateSelect") => self.state_select(var, &m.modifier.value),
                 _ => self.attribute_error(
                     &m,
@@ -204,7 +208,8 @@ impl<'a> Flattener<'a> {
                     }
                 }
                 Job::Equation { eq, scope, initial } => self.equation(eq, scope, initial),
-                Job::Connect { connect, scope } => self.connects.push((connect, scope)),
+                Job::Connect { connect, scope } => self.connects.push((connect, scope, 0)),
+                Job::ConnectFor { lp, scope } => self.connect_loop(lp, scope),
             }
         }
     }

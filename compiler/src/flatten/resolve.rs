@@ -86,11 +86,17 @@ impl<'a> Flattener<'a> {
     }
 
     pub(super) fn lower_path(&mut self, scope: InstId, path: &Path, ctx: Ctx) -> Option<(ExprId, Ty)> {
+        if let Some(v) = self.loop_value(path) {
+            return Some((self.pool.constant(v as f64), Ty::Num(None)));
+        }
         let mut cur = scope;
         let parts = &path.parts;
         for (i, part) in parts.iter().enumerate() {
             let last = i + 1 == parts.len();
-            let member = self.inst(cur).members.get(part.name.as_str());
+            let member = match self.inst(cur).members.get(part.name.as_str()) {
+                Some(m) => Some(self.pick(scope, m, path, i)?),
+                None => None,
+            };
             match member {
                 None if i == 0 && last && part.name == "time" => {
                     if ctx.params_only {
