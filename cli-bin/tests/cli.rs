@@ -639,3 +639,31 @@ fn run_records_at_the_given_times_with_the_given_absolute_tolerance() {
     assert_eq!(bad.code, Some(1), "{}", bad.stderr);
     assert!(bad.stderr.contains("E0701"), "{}", bad.stderr);
 }
+
+/// The chain example at N = 10: the structural `--param` compiles the model
+/// again (said on stderr), and `x_end` is the position of the tenth mass.
+#[test]
+fn a_structural_param_flag_compiles_again() {
+    let dir = Scratch::new("structural-param");
+    let chain = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scaling/chain.eham");
+    let chain = chain.to_string_lossy();
+    let out = ehac(
+        &dir.0,
+        &["run", &chain, "--param", "N=10", "--vars", "x_end", "--out", "chain.csv"],
+    );
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("again with the structural parameter N = 10"),
+        "{}",
+        out.stderr
+    );
+    let csv = std::fs::read_to_string(dir.0.join("chain.csv")).expect("results");
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("time [s],x_end [m]"));
+    assert_eq!(lines.count(), 1001, "1 s every 1 ms");
+    let check = ehac(&dir.0, &["check", &chain, "--param", "N=3"]);
+    assert_eq!(check.code, Some(0), "{}", check.stderr);
+    assert!(check.stdout.contains("6 unknowns (6 states"), "{}", check.stdout);
+    let bad = ehac(&dir.0, &["check", &chain, "--param", "N=2.5"]);
+    assert_failed(&bad, "E0247");
+}

@@ -14,7 +14,7 @@
 //! - `for` equations and connections are run once per value of their variable,
 //!   which names a plain number in their body.
 
-use ehac_dsl::ast::{ArrayDecl, BinaryOp, ConnectFor, Element, Expr, ExprKind, ForHead, Path, SubscriptKind, UnaryOp};
+use ehac_dsl::ast::{ArrayDecl, BinaryOp, ConnectFor, Element, Equation, Expr, ExprKind, ForHead, Path, SubscriptKind, UnaryOp};
 use ehac_dsl::units::Dim;
 use ehac_dsl::{Diagnostic, Span};
 
@@ -138,7 +138,8 @@ impl<'a> Flattener<'a> {
         let subscript = path.subscript(part);
         let name = &path.parts[part].name;
         let Member::Array(a) = member else {
-            if let Some(s) = subscript {
+            // A broken declaration was reported already; its uses stay silent.
+            if let (Some(s), false) = (subscript, matches!(member, Member::Broken)) {
                 return self.fail(s.span, "E0240", &format!("`{name}` is not an array"), "subscripted here");
             }
             return Some(member);
@@ -307,8 +308,35 @@ impl<'a> Flattener<'a> {
         self.bindings.iter().rev().find(|(n, _)| *n == name).map(|&(_, v)| v)
     }
 
+    /// The number of elements of an equation `lhs = rhs`: `None` for a scalar
+    /// equation. Both sides are arrays of one length, or one side is a number
+    /// that every element equals (`x = 0`).
+    pub(super) fn equation_shape(&mut self, eq: &Equation, scope: InstId, lhs: &Expr, rhs: &Expr) -> Result<Option<usize>, ()> {
+        let (l, r) = (self.shape(scope, lhs)?, self.shape(scope, rhs)?);
+        match (l, r) {
+            (Some(a), Some(b)) if a != b => {
+                self.report(
+                    Diagnostic::error("E0244", format!("the left side of this equation has {a} elements, the right side {b}"))
+                        .at(eq.span, "arrays of different lengths")
+                        .with_label(lhs.span, format!("{a} elements"))
+                        .with_label(rhs.span, format!("{b} elements")),
+                );
+                Err(())
+            }
+            (Some(n), None) | (None, Some(n)) if !is_number(lhs) && !is_number(rhs) => {
+                self.report(
+                    Diagnostic::error("E0244", format!("one side of this equation is an array of {n} elements, the other a single value"))
+                        .at(eq.span, "an array and a value")
+                        .with_help("write an equation per element in a `for` loop, or reduce the array with `sum`, `min` or `max`"),
+                );
+                Err(())
+            }
+            _ => Ok(l.or(r)),
+        }
+    }
+
     /// An array equation, `n` equations: one per element of its arrays.
-    pub(super) fn array_equation(&mut self, eq: &'a ehac_dsl::ast::Equation, scope: InstId, initial: bool, n: usize) {
+    pub(super) fn array_equation(&mut self, eq: &'a Equation, scope: InstId, initial: bool, n: usize) {
         let errors = self.diags.0.len();
         for k in 0..n {
             self.element = Some((k, n));
@@ -322,7 +350,7 @@ impl<'a> Flattener<'a> {
 
     /// `for i in a:b` over equations: the body once per value, the first error
     /// ending the loop (a wrong line in a loop of a million would say so once).
-    pub(super) fn for_equations(&mut self, head: &'a ForHead, body: &'a [ehac_dsl::ast::Equation], scope: InstId, initial: bool) {
+    pub(super) fn for_equations(&mut self, head: &'a ForHead, body: &'a [Equation], scope: InstId, initial: bool) {
         let Some((from, to)) = self.range(scope, head) else { return };
         let errors = self.diags.0.len();
         for value in from..=to {
@@ -414,17 +442,23 @@ impl<'a> Flattener<'a> {
                 if let Some(v) = self.loop_value(path) {
                     return Some(v as f64);
                 }
-                let params = Ctx {
-                    params_only: true,
+                let anything = Ctx {
+                    params_only: false,
                     no_event: true,
                 };
                 let saved = self.element.take();
-                let found = self.lower_path(scope, path, params);
+                let found = self.lower_path(scope, path, anything);
                 self.element = saved;
                 let (node, _) = found?;
                 match self.pool.node(node) {
                     Node::Param(p) => self.structural_param(p, path.span, depth),
                     Node::Const(_) => self.pool.as_const(node),
+                    Node::Var(_) => self.fail(
+                        path.span,
+                        "E0245",
+                        &format!("`{}` is a variable: sizes, indices and loop bounds are fixed at compile time", path.dotted()),
+                        "a variable",
+                    ),
                     _ => not_fixed(self, e.span),
                 }
             }
@@ -567,6 +601,16 @@ impl<'a> Flattener<'a> {
             level = next;
         }
         Some((level[0], Ty::Num(dim)))
+    }
+}
+
+/// A number (`0`, `-1 m`): the one single value an array equation may set every
+/// element to.
+fn is_number(e: &Expr) -> bool {
+    match &e.kind {
+        ExprKind::Number { .. } => true,
+        ExprKind::Unary { operand, .. } => is_number(operand),
+        _ => false,
     }
 }
 

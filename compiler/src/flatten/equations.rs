@@ -19,22 +19,10 @@ impl<'a> Flattener<'a> {
         match &eq.kind {
             EquationKind::Simple { lhs, rhs } => {
                 if self.element.is_none() {
-                    match (self.shape(scope, lhs), self.shape(scope, rhs)) {
-                        (Err(()), _) | (_, Err(())) => return,
-                        (Ok(Some(n)), Ok(m)) | (Ok(m), Ok(Some(n))) => {
-                            if m.is_some_and(|m| m != n) {
-                                let m = m.unwrap_or(n);
-                                self.report(
-                                    Diagnostic::error("E0244", format!("the sides of this equation have {} and {} elements", m.min(n), m.max(n)))
-                                        .at(eq.span, "arrays of different lengths")
-                                        .with_label(lhs.span, "left side")
-                                        .with_label(rhs.span, "right side"),
-                                );
-                                return;
-                            }
-                            return self.array_equation(eq, scope, initial, n);
-                        }
-                        _ => {}
+                    match self.equation_shape(eq, scope, lhs, rhs) {
+                        Err(()) => return,
+                        Ok(Some(n)) => return self.array_equation(eq, scope, initial, n),
+                        Ok(None) => {}
                     }
                 }
                 let (Some((l, lt)), Some((r, rt))) = (self.lower(scope, lhs, ctx), self.lower(scope, rhs, ctx)) else {
@@ -312,3 +300,4 @@ impl<'a> Flattener<'a> {
         exp
     }
 }
+
