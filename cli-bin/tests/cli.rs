@@ -649,7 +649,16 @@ fn a_structural_param_flag_compiles_again() {
     let chain = chain.to_string_lossy();
     let out = ehac(
         &dir.0,
-        &["run", &chain, "--param", "N=10", "--vars", "x_end", "--out", "chain.csv"],
+        &[
+            "run",
+            &chain,
+            "--param",
+            "N=10",
+            "--vars",
+            "x_end",
+            "--out",
+            "chain.csv",
+        ],
     );
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     assert!(

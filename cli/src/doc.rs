@@ -57,7 +57,10 @@ fn component(library: &Library, sources: &SourceMap, c: &ComponentDecl, out: &mu
     let doc = |d: &Option<String>| d.as_deref().map(|d| format!(" — {d}")).unwrap_or_default();
     for &e in &all {
         let (e, size) = match e {
-            Element::Array(a) => (&*a.element, format!(" (an array of `{}`)", sources.snippet(a.size.span))),
+            Element::Array(a) => (
+                &*a.element,
+                format!(" (an array of `{}`)", sources.snippet(a.size.span)),
+            ),
             e => (e, String::new()),
         };
         let line = match e {

@@ -340,7 +340,10 @@ pub enum ExprKind {
     /// `{1 kg, 2 kg, 3 kg}`: an array of values.
     Array(Vec<Expr>),
     /// `x[i]^2 for i in 1:N`, the argument of a reduction (`sum(...)`).
-    Generator { body: Box<Expr>, head: Box<ForHead> },
+    Generator {
+        body: Box<Expr>,
+        head: Box<ForHead>,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

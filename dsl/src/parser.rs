@@ -969,7 +969,12 @@ impl<'t> Lower<'t> {
                 }
                 ExprKind::Call { function, args }
             }
-            Rule::array_lit => ExprKind::Array(kids(pair).filter(|k| k.as_rule() == Rule::expr).map(|e| self.expr(e)).collect()),
+            Rule::array_lit => ExprKind::Array(
+                kids(pair)
+                    .filter(|k| k.as_rule() == Rule::expr)
+                    .map(|e| self.expr(e))
+                    .collect(),
+            ),
             Rule::paren => {
                 // The parenthesised expression keeps the span with its parentheses.
                 let inner = kids(pair).next().expect(GRAMMAR);

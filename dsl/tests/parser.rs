@@ -960,10 +960,16 @@ fn arrays_declare_their_size_on_the_name() {
         .collect();
     let sizes: Vec<&str> = arrays.iter().map(|(_, s)| s.as_str()).collect();
     assert_eq!(sizes, ["N", "N", "N", "(+ N 1)", "N"], "R, x, y, p, seg");
-    let Element::Parameter(n) = &c.elements[0] else { panic!("N is a scalar") };
+    let Element::Parameter(n) = &c.elements[0] else {
+        panic!("N is a scalar")
+    };
     assert!(n.structural);
-    let Element::Array(r) = &c.elements[1] else { panic!("R is an array") };
-    let Element::Parameter(r) = &*r.element else { panic!("of parameters") };
+    let Element::Array(r) = &c.elements[1] else {
+        panic!("R is an array")
+    };
+    let Element::Parameter(r) = &*r.element else {
+        panic!("of parameters")
+    };
     assert_eq!(sexpr(r.default.as_ref().unwrap()), "{1[Ohm], 2[Ohm], 3[Ohm], 4[Ohm]}");
 }
 

@@ -99,7 +99,10 @@ fn array_equations_and_reductions_follow_the_exponentials() {
     let t = 1.0;
     let close = |name: &str, want: f64| {
         let got = r.final_value(name).unwrap_or_else(|| panic!("no {name}"));
-        assert!((got - want).abs() < 1e-6 * want.abs().max(1.0), "{name}: {got}, want {want}");
+        assert!(
+            (got - want).abs() < 1e-6 * want.abs().max(1.0),
+            "{name}: {got}, want {want}"
+        );
     };
     for i in 1..=5 {
         close(&format!("x[{i}]"), x(i, t));
@@ -145,7 +148,9 @@ fn a_structural_size_is_refused_by_set_and_taken_by_a_new_compile() {
         structural: vec![("gain".into(), 3.0)],
         ..CompileOptions::default()
     };
-    let err = Model::compile_str("decays.eham", &three, &options).err().expect("gain is not structural");
+    let err = Model::compile_str("decays.eham", &three, &options)
+        .err()
+        .expect("gain is not structural");
     assert!(err.codes().contains(&"E0602"), "{}", err.render());
 }
 
@@ -165,11 +170,107 @@ fn the_transmission_line_delays_the_step_by_n_segment_times() {
         .find(|(_, &v)| v > dc / 2.0)
         .map(|(&t, _)| t)
         .expect("the step arrives");
-    assert!((crossing - delay).abs() < 0.1 * delay, "half value at {crossing}, delay {delay}");
+    assert!(
+        (crossing - delay).abs() < 0.1 * delay,
+        "half value at {crossing}, delay {delay}"
+    );
     let early = r.value_at("v_out", 0.7 * delay).expect("v_out");
     assert!(early.abs() < 1e-3 * dc, "nothing arrives before the delay: {early}");
-    let late: Vec<f64> = r.time.iter().zip(&v).filter(|(&t, _)| t > 2.4 * delay).map(|(_, &v)| v).collect();
+    let late: Vec<f64> = r
+        .time
+        .iter()
+        .zip(&v)
+        .filter(|(&t, _)| t > 2.4 * delay)
+        .map(|(_, &v)| v)
+        .collect();
     let mean = late.iter().sum::<f64>() / late.len() as f64;
     assert!((mean - dc).abs() < 1e-2 * dc, "settles at {mean}, DC {dc}");
-    assert_eq!(model.compiled().report.states.len(), 100, "an inductor and a capacitor per segment");
+    assert_eq!(
+        model.compiled().report.states.len(),
+        100,
+        "an inductor and a capacitor per segment"
+    );
+}
+
+/// A `when` inside a loop is one `when` per value: clock `i` ticks every
+/// `i * 0.1 s` from 0, so by 0.95 s counter `i` has counted 1 + floor(9.5 / i) ticks.
+#[test]
+fn a_when_in_a_loop_is_one_clock_per_element() {
+    let model = compile(
+        r#"
+model Clocks
+  structural parameter N: Integer = 5
+  discrete variable c[N]: Real(start = 0)
+  variable x: Real(start = 1)
+equations
+  der(x) = -x / 1 s
+  for i in 1:N
+    when sample(0 s, i * 0.1 s) then
+      c[i] = pre(c[i]) + 1
+    end
+  end
+experiment
+  stop = 0.95 s, interval = 0.05 s
+end
+"#,
+    );
+    let r = simulate(&model);
+    for i in 1..=5usize {
+        let want = 1.0 + (9.5 / i as f64).floor();
+        assert_eq!(r.final_value(&format!("c[{i}]")), Some(want), "clock {i}");
+    }
+}
+
+/// Arrays of nodes and parameters with units, connected in a loop: a divider of
+/// resistors R[k] in series from 1 V to ground, each node at the share of the
+/// resistance below it.
+#[test]
+fn a_node_array_divides_the_voltage() {
+    let mut model = compile(
+        r#"
+component Divider "resistors r[k] in series from p[1] to p[N + 1]"
+  structural parameter N: Integer = 4
+  parameter R[N]: Resistance = {1 Ohm, 2 Ohm, 3 Ohm, 4 Ohm}
+  node p[N + 1]: Electrical
+  r[N] = Resistor(R = R) "r[k] takes R[k]"
+connections
+  for k in 1:N
+    connect(p[k], r[k].p)
+    connect(r[k].n, p[k + 1])
+  end
+end
+
+model Ladder
+  d = Divider()
+  source = ConstantVoltage(V = 1 V)
+  gnd = Ground()
+  variable v[5]: Voltage
+equations
+  for k in 1:5
+    v[k] = d.p[k].v
+  end
+connections
+  connect(source.p, d.p[1])
+  connect(source.n, d.p[5], gnd.p)
+experiment
+  stop = 1 s, interval = 0.5 s
+end
+"#,
+    );
+    let check = |model: &Model, r: [f64; 4]| {
+        let result = simulate(model);
+        let total: f64 = r.iter().sum();
+        for k in 1..=5 {
+            let below: f64 = r[k - 1..].iter().sum();
+            let got = result.final_value(&format!("v[{k}]")).expect("v[k]");
+            assert!(
+                (got - below / total).abs() < 1e-9,
+                "v[{k}] = {got}, want {}",
+                below / total
+            );
+        }
+    };
+    check(&model, [1.0, 2.0, 3.0, 4.0]);
+    model.set("d.R[3]", 13.0).expect("an element of an array parameter");
+    check(&model, [1.0, 2.0, 13.0, 4.0]);
 }

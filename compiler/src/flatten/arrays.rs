@@ -14,7 +14,9 @@
 //! - `for` equations and connections are run once per value of their variable,
 //!   which names a plain number in their body.
 
-use ehac_dsl::ast::{ArrayDecl, BinaryOp, ConnectFor, Element, Equation, Expr, ExprKind, ForHead, Path, SubscriptKind, UnaryOp};
+use ehac_dsl::ast::{
+    ArrayDecl, BinaryOp, ConnectFor, Element, Equation, Expr, ExprKind, ForHead, Path, SubscriptKind, UnaryOp,
+};
 use ehac_dsl::units::Dim;
 use ehac_dsl::{Diagnostic, Span};
 
@@ -50,7 +52,11 @@ impl<'a> Flattener<'a> {
                     self.report(
                         Diagnostic::error(
                             "E0230",
-                            format!("the array `{}` makes {total} component instances, more than the limit of {}", name.name, max_instances()),
+                            format!(
+                                "the array `{}` makes {total} component instances, more than the limit of {}",
+                                name.name,
+                                max_instances()
+                            ),
                         )
                         .at(array.size.span, format!("{size} elements"))
                         .with_help(format!("set {MAX_INSTANCES_VAR} to raise the limit")),
@@ -66,11 +72,8 @@ impl<'a> Flattener<'a> {
             return;
         }
         let mut elements = Vec::with_capacity(size);
-        // Array literals give one value per element, to the elements' own values
-        // (not through an instance to its parts).
-        let literal_values = !matches!(&*array.element, Element::Instance(_));
         for k in 1..=size {
-            self.declaring = literal_values.then_some(k);
+            self.declaring = Some((k - 1, size));
             let member = self.new_element(id, &array.element, Some(k), mods, used);
             elements.push(member.unwrap_or(Member::Broken));
         }
@@ -85,13 +88,21 @@ impl<'a> Flattener<'a> {
     fn array_size(&mut self, id: InstId, array: &'a ArrayDecl) -> Option<usize> {
         let size = self.integer(id, &array.size, "an array size")?;
         if size < 0 {
-            return self.fail(array.size.span, "E0247", &format!("an array size cannot be negative, this one is {size}"), "negative");
+            return self.fail(
+                array.size.span,
+                "E0247",
+                &format!("an array size cannot be negative, this one is {size}"),
+                "negative",
+            );
         }
         if size as u64 > max_instances() as u64 {
             return self.fail(
                 array.size.span,
                 "E0230",
-                &format!("an array of {size} elements is more than the limit of {}", max_instances()),
+                &format!(
+                    "an array of {size} elements is more than the limit of {}",
+                    max_instances()
+                ),
                 &format!("set {MAX_INSTANCES_VAR} to raise the limit"),
             );
         }
@@ -106,30 +117,27 @@ impl<'a> Flattener<'a> {
             Element::Parameter(p) => p.default.as_ref(),
             _ => None,
         };
-        let given = mods.iter().filter(|m| m.head() == Some(name.as_str()) && m.rest() == 1).map(|m| &m.modifier.value);
+        let given = mods
+            .iter()
+            .filter(|m| m.head() == Some(name.as_str()) && m.rest() == 1)
+            .map(|m| &m.modifier.value);
         let mut fit = true;
         for value in default.into_iter().chain(given) {
             if let ExprKind::Array(items) = &value.kind {
                 if items.len() != size {
                     self.report(
-                        Diagnostic::error("E0242", format!("`{name}` has {size} elements, this array has {} values", items.len()))
-                            .at(value.span, format!("{} values", items.len()))
-                            .with_label(array.size.span, format!("{size} elements")),
+                        Diagnostic::error(
+                            "E0242",
+                            format!("`{name}` has {size} elements, this array has {} values", items.len()),
+                        )
+                        .at(value.span, format!("{} values", items.len()))
+                        .with_label(array.size.span, format!("{size} elements")),
                     );
                     fit = false;
                 }
             }
         }
         fit
-    }
-
-    /// The value of an array literal for the element being declared, or `value`
-    /// itself (one value for every element).
-    pub(super) fn element_value(&self, value: &'a Expr) -> &'a Expr {
-        match (&value.kind, self.declaring) {
-            (ExprKind::Array(items), Some(k)) if k <= items.len() => &items[k - 1],
-            _ => value,
-        }
     }
 
     /// `member`, found as part `part` of `path`, with that part's subscript applied:
@@ -140,7 +148,12 @@ impl<'a> Flattener<'a> {
         let Member::Array(a) = member else {
             // A broken declaration was reported already; its uses stay silent.
             if let (Some(s), false) = (subscript, matches!(member, Member::Broken)) {
-                return self.fail(s.span, "E0240", &format!("`{name}` is not an array"), "subscripted here");
+                return self.fail(
+                    s.span,
+                    "E0240",
+                    &format!("`{name}` is not an array"),
+                    "subscripted here",
+                );
             }
             return Some(member);
         };
@@ -170,7 +183,9 @@ impl<'a> Flattener<'a> {
                 self.report(
                     Diagnostic::error("E0241", format!("`{name}` is an array of {n} elements, not a value"))
                         .at(span, "an array")
-                        .with_help(format!("pick an element, as `{name}[1]`, or reduce the array, as `sum({name})`")),
+                        .with_help(format!(
+                            "pick an element, as `{name}[1]`, or reduce the array, as `sum({name})`"
+                        )),
                 );
                 None
             }
@@ -198,7 +213,12 @@ impl<'a> Flattener<'a> {
                         );
                         Err(())
                     }
-                    (Some(_), None) | (None, Some(_)) if !matches!(op, BinaryOp::Add | BinaryOp::Sub | BinaryOp::Mul | BinaryOp::Div | BinaryOp::Pow) => {
+                    (Some(_), None) | (None, Some(_))
+                        if !matches!(
+                            op,
+                            BinaryOp::Add | BinaryOp::Sub | BinaryOp::Mul | BinaryOp::Div | BinaryOp::Pow
+                        ) =>
+                    {
                         self.report(
                             Diagnostic::error("E0244", "an array cannot be compared or combined with a condition")
                                 .at(e.span, "an array here")
@@ -210,7 +230,9 @@ impl<'a> Flattener<'a> {
                 }
             }
             ExprKind::Call { function, args } => {
-                if matches!(function.name.as_str(), "sum" | "product") || (matches!(function.name.as_str(), "min" | "max") && args.len() == 1) {
+                if matches!(function.name.as_str(), "sum" | "product")
+                    || (matches!(function.name.as_str(), "min" | "max") && args.len() == 1)
+                {
                     return Ok(None);
                 }
                 let mut shape = None;
@@ -229,8 +251,11 @@ impl<'a> Flattener<'a> {
                 for (condition, value) in branches {
                     if let Some(n) = self.shape(scope, condition)? {
                         self.report(
-                            Diagnostic::error("E0244", format!("an `if` condition is one condition, this one is an array of {n}"))
-                                .at(condition.span, "an array"),
+                            Diagnostic::error(
+                                "E0244",
+                                format!("an `if` condition is one condition, this one is an array of {n}"),
+                            )
+                            .at(condition.span, "an array"),
                         );
                         return Err(());
                     }
@@ -242,7 +267,13 @@ impl<'a> Flattener<'a> {
         }
     }
 
-    fn same_shape(&mut self, a: Option<usize>, b: Option<usize>, a_span: Span, b_span: Span) -> Result<Option<usize>, ()> {
+    fn same_shape(
+        &mut self,
+        a: Option<usize>,
+        b: Option<usize>,
+        a_span: Span,
+        b_span: Span,
+    ) -> Result<Option<usize>, ()> {
         match (a, b) {
             (Some(x), Some(y)) if x != y => {
                 self.report(
@@ -273,7 +304,10 @@ impl<'a> Flattener<'a> {
                 let n = match path.subscript(i).map(|s| &s.kind) {
                     Some(SubscriptKind::Index(_)) => None,
                     Some(SubscriptKind::Range(from, to)) => {
-                        let (Some(from), Some(to)) = (self.index(scope, from, &part.name, len), self.index(scope, to, &part.name, len)) else {
+                        let (Some(from), Some(to)) = (
+                            self.index(scope, from, &part.name, len),
+                            self.index(scope, to, &part.name, len),
+                        ) else {
                             return Err(());
                         };
                         Some((to + 1).saturating_sub(from))
@@ -282,7 +316,14 @@ impl<'a> Flattener<'a> {
                 };
                 if let Some(n) = n {
                     if shape.is_some() {
-                        return self.fail(path.span, "E0244", "a name can leave only one of its arrays unsubscripted", "two arrays").ok_or(());
+                        return self
+                            .fail(
+                                path.span,
+                                "E0244",
+                                "a name can leave only one of its arrays unsubscripted",
+                                "two arrays",
+                            )
+                            .ok_or(());
                     }
                     shape = Some(n);
                 }
@@ -311,23 +352,37 @@ impl<'a> Flattener<'a> {
     /// The number of elements of an equation `lhs = rhs`: `None` for a scalar
     /// equation. Both sides are arrays of one length, or one side is a number
     /// that every element equals (`x = 0`).
-    pub(super) fn equation_shape(&mut self, eq: &Equation, scope: InstId, lhs: &Expr, rhs: &Expr) -> Result<Option<usize>, ()> {
+    pub(super) fn equation_shape(
+        &mut self,
+        eq: &Equation,
+        scope: InstId,
+        lhs: &Expr,
+        rhs: &Expr,
+    ) -> Result<Option<usize>, ()> {
         let (l, r) = (self.shape(scope, lhs)?, self.shape(scope, rhs)?);
         match (l, r) {
             (Some(a), Some(b)) if a != b => {
                 self.report(
-                    Diagnostic::error("E0244", format!("the left side of this equation has {a} elements, the right side {b}"))
-                        .at(eq.span, "arrays of different lengths")
-                        .with_label(lhs.span, format!("{a} elements"))
-                        .with_label(rhs.span, format!("{b} elements")),
+                    Diagnostic::error(
+                        "E0244",
+                        format!("the left side of this equation has {a} elements, the right side {b}"),
+                    )
+                    .at(eq.span, "arrays of different lengths")
+                    .with_label(lhs.span, format!("{a} elements"))
+                    .with_label(rhs.span, format!("{b} elements")),
                 );
                 Err(())
             }
             (Some(n), None) | (None, Some(n)) if !is_number(lhs) && !is_number(rhs) => {
                 self.report(
-                    Diagnostic::error("E0244", format!("one side of this equation is an array of {n} elements, the other a single value"))
-                        .at(eq.span, "an array and a value")
-                        .with_help("write an equation per element in a `for` loop, or reduce the array with `sum`, `min` or `max`"),
+                    Diagnostic::error(
+                        "E0244",
+                        format!("one side of this equation is an array of {n} elements, the other a single value"),
+                    )
+                    .at(eq.span, "an array and a value")
+                    .with_help(
+                        "write an equation per element in a `for` loop, or reduce the array with `sum`, `min` or `max`",
+                    ),
                 );
                 Err(())
             }
@@ -351,7 +406,9 @@ impl<'a> Flattener<'a> {
     /// `for i in a:b` over equations: the body once per value, the first error
     /// ending the loop (a wrong line in a loop of a million would say so once).
     pub(super) fn for_equations(&mut self, head: &'a ForHead, body: &'a [Equation], scope: InstId, initial: bool) {
-        let Some((from, to)) = self.range(scope, head) else { return };
+        let Some((from, to)) = self.range(scope, head) else {
+            return;
+        };
         let errors = self.diags.0.len();
         for value in from..=to {
             self.bindings.push((&head.var.name, value));
@@ -368,7 +425,9 @@ impl<'a> Flattener<'a> {
     /// `for i in a:b` over connections: each `connect` of the body is kept with
     /// the loop variables' values of its iteration, for `connect_all`.
     pub(super) fn connect_loop(&mut self, lp: &'a ConnectFor, scope: InstId) {
-        let Some((from, to)) = self.range(scope, &lp.head) else { return };
+        let Some((from, to)) = self.range(scope, &lp.head) else {
+            return;
+        };
         let errors = self.diags.0.len();
         for value in from..=to {
             self.bindings.push((&lp.head.var.name, value));
@@ -396,7 +455,10 @@ impl<'a> Flattener<'a> {
             return self.fail(
                 head.span,
                 "E0230",
-                &format!("this loop runs {count} times, more than the limit of {}", max_instances()),
+                &format!(
+                    "this loop runs {count} times, more than the limit of {}",
+                    max_instances()
+                ),
                 &format!("set {MAX_INSTANCES_VAR} to raise the limit"),
             );
         }
@@ -408,9 +470,16 @@ impl<'a> Flattener<'a> {
         let k = self.integer(scope, e, "an index")?;
         if k < 1 || k as u64 > len as u64 {
             self.report(
-                Diagnostic::error("E0248", format!("index {k} is out of range: `{name}` has {len} elements"))
-                    .at(e.span, format!("index {k}"))
-                    .with_help(if len == 0 { "the array is empty".to_string() } else { format!("the indices of `{name}` run from 1 to {len}") }),
+                Diagnostic::error(
+                    "E0248",
+                    format!("index {k} is out of range: `{name}` has {len} elements"),
+                )
+                .at(e.span, format!("index {k}"))
+                .with_help(if len == 0 {
+                    "the array is empty".to_string()
+                } else {
+                    format!("the indices of `{name}` run from 1 to {len}")
+                }),
             );
             return None;
         }
@@ -421,7 +490,12 @@ impl<'a> Flattener<'a> {
     pub(super) fn integer(&mut self, scope: InstId, e: &Expr, what: &str) -> Option<i64> {
         let v = self.structural_value(scope, e, 0)?;
         if !v.is_finite() || v.fract() != 0.0 || v.abs() > 9.0e15 {
-            return self.fail(e.span, "E0247", &format!("{what} must be an integer, this is {v}"), "not an integer");
+            return self.fail(
+                e.span,
+                "E0247",
+                &format!("{what} must be an integer, this is {v}"),
+                "not an integer",
+            );
         }
         Some(v as i64)
     }
@@ -431,13 +505,21 @@ impl<'a> Flattener<'a> {
     /// is built, before the parameters' values are lowered.
     fn structural_value(&mut self, scope: InstId, e: &Expr, depth: usize) -> Option<f64> {
         let not_fixed = |this: &mut Self, span: Span| {
-            this.fail(span, "E0245", "this is not known at compile time", "sizes, indices and loop bounds are numbers, loop variables and structural parameters")
+            this.fail(
+                span,
+                "E0245",
+                "this is not known at compile time",
+                "sizes, indices and loop bounds are numbers, loop variables and structural parameters",
+            )
         };
         match &e.kind {
             ExprKind::Number { value, unit: None } => Some(*value),
-            ExprKind::Number { unit: Some(u), .. } => {
-                self.fail(u.span, "E0245", "sizes, indices and loop bounds are plain numbers", "a unit here")
-            }
+            ExprKind::Number { unit: Some(u), .. } => self.fail(
+                u.span,
+                "E0245",
+                "sizes, indices and loop bounds are plain numbers",
+                "a unit here",
+            ),
             ExprKind::Path(path) => {
                 if let Some(v) = self.loop_value(path) {
                     return Some(v as f64);
@@ -456,13 +538,19 @@ impl<'a> Flattener<'a> {
                     Node::Var(_) => self.fail(
                         path.span,
                         "E0245",
-                        &format!("`{}` is a variable: sizes, indices and loop bounds are fixed at compile time", path.dotted()),
+                        &format!(
+                            "`{}` is a variable: sizes, indices and loop bounds are fixed at compile time",
+                            path.dotted()
+                        ),
                         "a variable",
                     ),
                     _ => not_fixed(self, e.span),
                 }
             }
-            ExprKind::Unary { op: UnaryOp::Neg, operand } => Some(-self.structural_value(scope, operand, depth)?),
+            ExprKind::Unary {
+                op: UnaryOp::Neg,
+                operand,
+            } => Some(-self.structural_value(scope, operand, depth)?),
             ExprKind::Binary { op, lhs, rhs } => {
                 let a = self.structural_value(scope, lhs, depth)?;
                 let b = self.structural_value(scope, rhs, depth)?;
@@ -501,7 +589,12 @@ impl<'a> Flattener<'a> {
             return None;
         }
         if depth > MAX_STRUCTURAL_DEPTH {
-            return self.fail(used_at, "E0245", "structural parameters refer to each other too deeply (or in a cycle)", "here");
+            return self.fail(
+                used_at,
+                "E0245",
+                "structural parameters refer to each other too deeply (or in a cycle)",
+                "here",
+            );
         }
         let (expr, scope) = *self.structural_sources.get(&p)?;
         let v = self.structural_value(scope, expr, depth + 1)?;
@@ -511,7 +604,14 @@ impl<'a> Flattener<'a> {
 
     /// `sum`, `product`, `min` and `max` of one array or generator; `None` for any
     /// other call.
-    pub(super) fn reduction(&mut self, scope: InstId, name: &str, args: &'a [Expr], span: Span, ctx: Ctx) -> Option<Option<(ExprId, Ty)>> {
+    pub(super) fn reduction(
+        &mut self,
+        scope: InstId,
+        name: &str,
+        args: &'a [Expr],
+        span: Span,
+        ctx: Ctx,
+    ) -> Option<Option<(ExprId, Ty)>> {
         let reduction = match (name, args.len()) {
             ("sum", _) => Reduction::Sum,
             ("product", _) => Reduction::Product,
@@ -520,7 +620,12 @@ impl<'a> Flattener<'a> {
             _ => return None,
         };
         if args.len() != 1 {
-            return Some(self.fail(span, "E0215", &format!("`{name}` takes 1 argument, an array, found {}", args.len()), "here"));
+            return Some(self.fail(
+                span,
+                "E0215",
+                &format!("`{name}` takes 1 argument, an array, found {}", args.len()),
+                "here",
+            ));
         }
         let saved = self.element.take();
         let terms = self.terms(scope, name, &args[0], ctx);
@@ -555,12 +660,23 @@ impl<'a> Flattener<'a> {
 
     /// Combines the terms pairwise, so that a sum of a million terms is an
     /// expression of depth 20, not a million.
-    fn combine(&mut self, reduction: Reduction, name: &str, terms: Vec<(ExprId, Ty, Span)>, span: Span) -> Option<(ExprId, Ty)> {
+    fn combine(
+        &mut self,
+        reduction: Reduction,
+        name: &str,
+        terms: Vec<(ExprId, Ty, Span)>,
+        span: Span,
+    ) -> Option<(ExprId, Ty)> {
         let Some(&(_, first, first_span)) = terms.first() else {
             return match reduction {
                 Reduction::Sum => Some((self.pool.constant(0.0), Ty::Num(None))),
                 Reduction::Product => Some((self.pool.constant(1.0), Ty::Num(None))),
-                _ => self.fail(span, "E0241", &format!("`{name}` of an empty array has no value"), "empty"),
+                _ => self.fail(
+                    span,
+                    "E0241",
+                    &format!("`{name}` of an empty array has no value"),
+                    "empty",
+                ),
             };
         };
         if first == Ty::Bool {

@@ -109,7 +109,13 @@ impl<'a> Flattener<'a> {
             }
             ExprKind::Array(items) => match self.element {
                 Some((k, n)) if items.len() == n => self.lower(scope, &items[k], ctx),
-                _ => self.fail(e.span, "E0241", "an array of values is not a value", "an array"),
+                Some((_, n)) => self.fail(
+                    e.span,
+                    "E0242",
+                    &format!("this array has {} values, for {n} elements", items.len()),
+                    &format!("{} values", items.len()),
+                ),
+                None => self.fail(e.span, "E0241", "an array of values is not a value", "an array"),
             },
             ExprKind::Generator { .. } => self.fail(
                 e.span,

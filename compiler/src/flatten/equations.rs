@@ -300,4 +300,3 @@ impl<'a> Flattener<'a> {
         exp
     }
 }
-

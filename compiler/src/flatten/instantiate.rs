@@ -185,6 +185,7 @@ impl<'a> Flattener<'a> {
             modifier: m,
             depth: 0,
             scope: id,
+            element: None,
         }));
         let mut used = vec![false; mods.len()];
         for &element in &parts.elements {
@@ -310,10 +311,12 @@ impl<'a> Flattener<'a> {
                     boolean,
                     span: p.name.span,
                 });
-                let mut value = p.default.as_ref().map(|e| (self.element_value(e), id));
+                let mut value = p.default.as_ref().map(|e| (e, id));
+                let mut element = self.declaring;
                 for m in mine.iter().rev() {
                     if m.rest() == 1 {
-                        value = Some((self.element_value(&m.modifier.value), m.scope));
+                        value = Some((&m.modifier.value, m.scope));
+                        element = self.declaring.or(m.element);
                     } else {
                         self.attribute_error(m, "a parameter has no attributes");
                     }
@@ -322,13 +325,14 @@ impl<'a> Flattener<'a> {
                     let full = &self.params[param.0 as usize].name;
                     if let Some(given) = self.structural_override(&full.clone()) {
                         value = Some((given, id));
+                        element = None;
                     }
                     if let Some(source) = value {
                         self.structural_sources.insert(param, source);
                     }
                 }
                 match value {
-                    Some((expr, scope)) => self.jobs.push(Job::ParamValue { param, expr, scope }),
+                    Some((expr, scope)) => self.push_job(Job::ParamValue { param, expr, scope }, element),
                     None => {
                         let at = self.inst(id).span;
                         self.report(
@@ -396,6 +400,9 @@ impl<'a> Flattener<'a> {
                 self.table_fn(t).map(Member::Table)
             }
             Element::Instance(inst) => {
+                // The element of an instance array goes to its own modifiers, not
+                // to the declarations inside it.
+                let element = self.declaring.take();
                 let name = &inst.name.name;
                 let mut child_mods: Vec<PendingMod<'a>> = Self::take_mods(mods, used, name)
                     .into_iter()
@@ -415,6 +422,7 @@ impl<'a> Flattener<'a> {
                     modifier: m,
                     depth: 0,
                     scope: id,
+                    element,
                 }));
                 let Some(decl) = self.library.component(&inst.component.name) else {
                     self.report(self.unknown_component(&inst.component.name, inst.component.span));

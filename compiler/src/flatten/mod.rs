@@ -55,7 +55,6 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
 /// names, `N` or `line.N`) given new values in SI units: the model as if its
 /// text said so, compiled again (`ehac run --param N=1000`).
 pub fn flatten_with(library: &Library, name: &str, structural: &[(String, f64)]) -> Result<FlatModel, Diagnostics> {
-
     let Some(decl) = library.component(name) else {
         let mut d = Diagnostic::error("E0202", format!("no model or component named `{name}`"));
         let similar = library.similar_components(name);
@@ -71,7 +70,13 @@ pub fn flatten_with(library: &Library, name: &str, structural: &[(String, f64)])
                 value: *value,
                 unit: None,
             };
-            (name.clone(), Expr { kind, span: decl.name.span })
+            (
+                name.clone(),
+                Expr {
+                    kind,
+                    span: decl.name.span,
+                },
+            )
         })
         .collect();
     let census = Census::of(library, decl, &mut HashMap::default(), &mut Vec::new());
@@ -231,8 +236,10 @@ struct Flattener<'a> {
     /// In an array equation or reduction: the element being lowered and the
     /// number of elements, which every unsubscripted array stands for.
     element: Option<(usize, usize)>,
-    /// The element of an array being declared (from 1): its value in an array literal.
-    declaring: Option<usize>,
+    /// The element of an array being declared (from 0) and the array's size:
+    /// its values are lowered for that element (`{1, 2, 3}` gives element k its
+    /// k-th value, an array parameter its k-th element).
+    declaring: Option<(usize, usize)>,
     /// Where each structural parameter's value comes from, and the values
     /// evaluated so far (for array sizes and loop bounds).
     structural_sources: HashMap<ParamId, (&'a Expr, InstId)>,
@@ -304,7 +311,10 @@ impl<'a> Flattener<'a> {
     fn unused_overrides(&mut self) {
         for (i, (name, _)) in self.overrides.iter().enumerate() {
             if !self.overrides_used[i] {
-                self.report(Diagnostic::error("E0602", format!("the model has no structural parameter `{name}`")));
+                self.report(Diagnostic::error(
+                    "E0602",
+                    format!("the model has no structural parameter `{name}`"),
+                ));
             }
         }
     }

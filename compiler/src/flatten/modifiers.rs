@@ -16,6 +16,9 @@ pub(super) struct PendingMod<'a> {
     pub(super) modifier: &'a Modifier,
     pub(super) depth: usize,
     pub(super) scope: InstId,
+    /// Written on an array of instances: the element (from 0) and the number of
+    /// elements, for which an array in the value stands for its element.
+    pub(super) element: Option<(usize, usize)>,
 }
 
 impl PendingMod<'_> {
@@ -58,6 +61,12 @@ pub(super) enum Job<'a> {
         connect: &'a Connect,
         scope: InstId,
     },
+    /// A value for one element of an array (`x[k]`, `seg[k].R`): `job` lowered
+    /// with arrays standing for their element (0-based) of that many.
+    InElement {
+        element: (usize, usize),
+        job: Box<Job<'a>>,
+    },
     ConnectFor {
         lp: &'a ConnectFor,
         scope: InstId,
@@ -93,13 +102,13 @@ impl<'a> Flattener<'a> {
         used: &mut [bool],
         name: &str,
     ) {
-        let mut start: Option<(&'a Expr, InstId)> = None;
-        let mut fixed: Option<(&'a Expr, InstId)> = None;
-        let mut nominal: Option<(&'a Expr, InstId)> = None;
+        type Value<'e> = Option<(&'e Expr, InstId, Option<(usize, usize)>)>;
+        let (mut start, mut fixed, mut nominal): (Value<'a>, Value<'a>, Value<'a>) = (None, None, None);
         let local = attrs.iter().map(|m| PendingMod {
             modifier: m,
             depth: 0,
             scope: id,
+            element: None,
         });
         let outer = Self::take_mods(mods, used, name).into_iter().map(|m| PendingMod {
             depth: m.depth + 1,
@@ -116,9 +125,9 @@ impl<'a> Flattener<'a> {
                 continue;
             }
             match m.head() {
-                Some("start") => start = Some((self.element_value(&m.modifier.value), m.scope)),
-                Some("fixed") => fixed = Some((self.element_value(&m.modifier.value), m.scope)),
-                Some("nominal") => nominal = Some((self.element_value(&m.modifier.value), m.scope)),
+                Some("start") => start = Some((&m.modifier.value, m.scope, self.declaring.or(m.element))),
+                Some("fixed") => fixed = Some((&m.modifier.value, m.scope, self.declaring.or(m.element))),
+                Some("nominal") => nominal = Some((&m.modifier.value, m.scope, self.declaring.or(m.element))),
                 Some("stateSelect") => self.state_select(var, &m.modifier.value),
                 _ => self.attribute_error(
                     &m,
@@ -126,14 +135,25 @@ impl<'a> Flattener<'a> {
                 ),
             }
         }
-        if let Some((expr, scope)) = start {
-            self.jobs.push(Job::Start { var, expr, scope });
+        if let Some((expr, scope, element)) = start {
+            self.push_job(Job::Start { var, expr, scope }, element);
         }
-        if let Some((expr, scope)) = fixed {
-            self.jobs.push(Job::Fixed { var, expr, scope });
+        if let Some((expr, scope, element)) = fixed {
+            self.push_job(Job::Fixed { var, expr, scope }, element);
         }
-        if let Some((expr, scope)) = nominal {
-            self.jobs.push(Job::Nominal { var, expr, scope });
+        if let Some((expr, scope, element)) = nominal {
+            self.push_job(Job::Nominal { var, expr, scope }, element);
+        }
+    }
+
+    /// Queues a job, for one element of an array when `element` says which.
+    pub(super) fn push_job(&mut self, job: Job<'a>, element: Option<(usize, usize)>) {
+        match element {
+            Some(element) => self.jobs.push(Job::InElement {
+                element,
+                job: Box::new(job),
+            }),
+            None => self.jobs.push(job),
         }
     }
 
@@ -156,15 +176,26 @@ impl<'a> Flattener<'a> {
 
     pub(super) fn run_jobs(&mut self) {
         let jobs = std::mem::take(&mut self.jobs);
+        for job in &jobs {
+            self.run_job(job);
+        }
+    }
+
+    fn run_job(&mut self, job: &Job<'a>) {
         let params_ctx = Ctx {
             params_only: true,
             no_event: true,
         };
-        for job in &jobs {
+        {
             match *job {
+                Job::InElement { element, ref job } => {
+                    self.element = Some(element);
+                    self.run_job(job);
+                    self.element = None;
+                }
                 Job::ParamValue { param, expr, scope } => {
                     let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
-                        continue;
+                        return;
                     };
                     let (dim, span) = (self.params[param.0 as usize].dim, self.params[param.0 as usize].span);
                     match (self.params[param.0 as usize].boolean, ty) {
@@ -180,7 +211,7 @@ impl<'a> Flattener<'a> {
                 }
                 Job::Start { var, expr, scope } => {
                     let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
-                        continue;
+                        return;
                     };
                     let (dim, span) = (self.vars[var.0 as usize].dim, self.vars[var.0 as usize].span);
                     self.expect_dim(ty, dim, expr.span, span, "start value of");
@@ -189,7 +220,7 @@ impl<'a> Flattener<'a> {
                 }
                 Job::Nominal { var, expr, scope } => {
                     let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
-                        continue;
+                        return;
                     };
                     let (dim, span) = (self.vars[var.0 as usize].dim, self.vars[var.0 as usize].span);
                     self.expect_dim(ty, dim, expr.span, span, "nominal value of");
@@ -197,7 +228,7 @@ impl<'a> Flattener<'a> {
                 }
                 Job::Fixed { var, expr, scope } => {
                     let Some((value, ty)) = self.lower(scope, expr, params_ctx) else {
-                        continue;
+                        return;
                     };
                     match (ty, self.pool.as_const(value)) {
                         (Ty::Bool, Some(v)) => self.vars[var.0 as usize].fixed = Some(v != 0.0),
