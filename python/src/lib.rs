@@ -32,6 +32,7 @@ fn compile_options(model: Option<String>, libraries: Vec<PathBuf>, interpreter: 
         libraries,
         model,
         interpreter,
+        ..CompileOptions::default()
     }
 }
 
