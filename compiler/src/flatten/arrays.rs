@@ -67,6 +67,20 @@ impl<'a> Flattener<'a> {
                 self.reserve(each.times(size));
             }
         }
+        // An element of an array of instances weighs its instances and variables
+        // (arrays inside it sized by numbers included), so that nested arrays
+        // are refused before they are built.
+        let each = match &*array.element {
+            Element::Instance(inst) => self.library.component(&inst.component.name).map_or(1, |decl| {
+                let c = Census::of(self.library, decl, &mut Default::default(), &mut Vec::new());
+                c.instances.saturating_add(c.vars)
+            }),
+            _ => 1,
+        };
+        if !self.expand(size.saturating_mul(each), array.size.span) {
+            self.declare(id, &name.name, name.span, Member::Broken);
+            return;
+        }
         if !self.array_values_fit(array, mods, size) {
             self.declare(id, &name.name, name.span, Member::Broken);
             return;
@@ -451,6 +465,9 @@ impl<'a> Flattener<'a> {
         let from = self.integer(scope, &head.from, "a loop bound")?;
         let to = self.integer(scope, &head.to, "a loop bound")?;
         let count = to.saturating_sub(from).saturating_add(1);
+        if count > 0 && !self.expand(count as usize, head.span) {
+            return None;
+        }
         if count > max_instances() as i64 {
             return self.fail(
                 head.span,
@@ -463,6 +480,29 @@ impl<'a> Flattener<'a> {
             );
         }
         Some((from, to))
+    }
+
+    /// Counts `n` more array elements or loop iterations; `false` (reported)
+    /// when the total passes ten times the instance limit (an instance array's
+    /// element counts its instances and variables).
+    fn expand(&mut self, n: usize, span: Span) -> bool {
+        self.expanded = self.expanded.saturating_add(n);
+        let limit = max_instances().saturating_mul(10);
+        if self.expanded <= limit {
+            return true;
+        }
+        self.report(
+            Diagnostic::error(
+                "E0230",
+                format!("the model's arrays and loops expand to more than the limit of {limit} elements"),
+            )
+            .at(span, "passes the limit here")
+            .with_note("nested arrays and loops multiply")
+            .with_help(format!(
+                "the limit is ten times {MAX_INSTANCES_VAR}; set it to raise the limit"
+            )),
+        );
+        false
     }
 
     /// An index into an array of `len` elements: an integer from 1 to `len`.
@@ -630,7 +670,8 @@ impl<'a> Flattener<'a> {
         let saved = self.element.take();
         let terms = self.terms(scope, name, &args[0], ctx);
         self.element = saved;
-        Some(self.combine(reduction, name, terms?, span))
+        let Some(terms) = terms else { return Some(None) };
+        Some(self.combine(reduction, name, terms, span))
     }
 
     /// The values a reduction combines, each lowered with its type.

@@ -113,6 +113,7 @@ impl<'a> Flattener<'a> {
         let mut signals: Option<(UnionFind, SignalSpans)> = None;
         let connects = std::mem::take(&mut self.connects);
         for &(c, scope, set) in &connects {
+            // The loop variables' values this `connect` was written with.
             self.bindings.clone_from(&self.binding_sets[set as usize]);
             let ends: Vec<End> = c.ends.iter().filter_map(|p| self.resolve_end(scope, p)).collect();
             if ends.len() != c.ends.len() {
@@ -173,6 +174,7 @@ impl<'a> Flattener<'a> {
                 }
             }
         }
+        self.bindings.clear();
         self.node_equations(&mut node_sets, &node_span);
         if let Some((sets, spans)) = &mut signals {
             self.signal_equations(sets, spans);

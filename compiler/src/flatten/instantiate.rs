@@ -22,7 +22,7 @@ use crate::library::Library;
 pub(super) struct Census {
     pub(super) instances: usize,
     params: usize,
-    vars: usize,
+    pub(super) vars: usize,
     nodes: usize,
     /// Equations and connections as written, one job each.
     statements: usize,
@@ -62,28 +62,31 @@ impl Census {
                 ..b
             });
         }
-        // An array counts as one element here; instantiating it reserves the rest.
-        let elements = decl.elements.iter().map(|e| match e {
-            Element::Array(a) => &*a.element,
-            e => e,
-        });
-        for element in elements {
+        // An array sized by a number counts its elements; one sized by a
+        // structural parameter counts one here, and instantiating it checks the rest.
+        for element in &decl.elements {
+            let (element, times) = match element {
+                Element::Array(a) => (&*a.element, literal_size(&a.size)),
+                e => (e, 1),
+            };
+            let mut e = Census::default();
             match element {
-                Element::Parameter(_) => c.params += 1,
-                Element::Variable(_) | Element::Port(_) => c.vars += 1,
+                Element::Parameter(_) => e.params += 1,
+                Element::Variable(_) | Element::Port(_) => e.vars += 1,
                 Element::Node(n) => {
-                    c.nodes += 1;
-                    c.vars += library
+                    e.nodes += 1;
+                    e.vars += library
                         .domain(&n.domain.name)
                         .map_or(0, |d| d.across.len() + d.through.len());
                 }
                 Element::Instance(i) => {
                     if let Some(child) = library.component(&i.component.name) {
-                        c.add(Census::of(library, child, memo, open));
+                        e.add(Census::of(library, child, memo, open));
                     }
                 }
                 Element::Table(_) | Element::Array(_) => {}
             }
+            c.add(e.times(times));
         }
         open.pop();
         memo.insert(key, c);
@@ -108,6 +111,16 @@ impl Census {
         self.vars = self.vars.saturating_add(other.vars);
         self.nodes = self.nodes.saturating_add(other.nodes);
         self.statements = self.statements.saturating_add(other.statements);
+    }
+}
+
+/// The size of an array written as a plain number (`x[100]`), else 1.
+fn literal_size(size: &ehac_dsl::ast::Expr) -> usize {
+    match size.kind {
+        ehac_dsl::ast::ExprKind::Number { value, unit: None } if value >= 0.0 && value.is_finite() => {
+            value.min(usize::MAX as f64) as usize
+        }
+        _ => 1,
     }
 }
 

@@ -233,6 +233,10 @@ struct Flattener<'a> {
     arrays: Vec<Vec<Member>>,
     /// The values of the enclosing `for` loops' variables, innermost last.
     bindings: Vec<(&'a str, i64)>,
+    /// Array elements declared and loop bodies run so far, in all: bounded by
+    /// ten times the instance limit, so that nested arrays and loops cannot
+    /// multiply beyond it.
+    expanded: usize,
     /// In an array equation or reduction: the element being lowered and the
     /// number of elements, which every unsubscripted array stands for.
     element: Option<(usize, usize)>,
@@ -289,6 +293,7 @@ impl<'a> Flattener<'a> {
             binding_sets: vec![Vec::new()],
             arrays: Vec::new(),
             bindings: Vec::new(),
+            expanded: 0,
             element: None,
             declaring: None,
             structural_sources: HashMap::default(),
