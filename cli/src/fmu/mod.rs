@@ -70,6 +70,7 @@ impl Manifest {
             libraries: self.libraries.iter().map(|l| resources.join(l)).collect(),
             model: Some(self.model.clone()),
             interpreter: false,
+            ..CompileOptions::default()
         };
         let mut model = Model::compile_file(&resources.join(&self.file), &options)?;
         if let Some(p) = &self.params {

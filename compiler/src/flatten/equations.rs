@@ -18,6 +18,13 @@ impl<'a> Flattener<'a> {
         };
         match &eq.kind {
             EquationKind::Simple { lhs, rhs } => {
+                if self.element.is_none() {
+                    match self.equation_shape(eq, scope, lhs, rhs) {
+                        Err(()) => return,
+                        Ok(Some(n)) => return self.array_equation(eq, scope, initial, n),
+                        Ok(None) => {}
+                    }
+                }
                 let (Some((l, lt)), Some((r, rt))) = (self.lower(scope, lhs, ctx), self.lower(scope, rhs, ctx)) else {
                     return;
                 };
@@ -65,6 +72,7 @@ impl<'a> Flattener<'a> {
             EquationKind::Reinit { .. } => self.report(
                 Diagnostic::error("E0214", "`reinit` is only allowed inside `when`").at(eq.span, "outside a `when`"),
             ),
+            EquationKind::For { head, equations } => self.for_equations(head, equations, scope, initial),
         }
     }
 
@@ -149,6 +157,11 @@ impl<'a> Flattener<'a> {
                     }
                     EquationKind::When { .. } => self.report(
                         Diagnostic::error("E0214", "`when` statements cannot be nested").at(inner.span, "nested here"),
+                    ),
+                    EquationKind::For { .. } => self.report(
+                        Diagnostic::error("E0214", "a `for` loop cannot be inside a `when`")
+                            .at(inner.span, "inside a `when`")
+                            .with_help("put the `when` inside the loop: one `when` per value"),
                     ),
                 }
             }

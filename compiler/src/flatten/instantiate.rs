@@ -5,7 +5,7 @@
 
 use rustc_hash::FxHashMap as HashMap;
 
-use ehac_dsl::ast::{ComponentDecl, Connect, Element, Equation, Modifier, TypeRef};
+use ehac_dsl::ast::{ComponentDecl, Connect, ConnectFor, Element, Equation, Modifier, TypeRef};
 use ehac_dsl::units::{self, Dim};
 use ehac_dsl::{Diagnostic, Span};
 
@@ -22,7 +22,7 @@ use crate::library::Library;
 pub(super) struct Census {
     pub(super) instances: usize,
     params: usize,
-    vars: usize,
+    pub(super) vars: usize,
     nodes: usize,
     /// Equations and connections as written, one job each.
     statements: usize,
@@ -47,7 +47,10 @@ impl Census {
         open.push(key);
         let mut c = Census {
             instances: 1,
-            statements: decl.equations.len() + decl.initial_equations.len() + decl.connections.len(),
+            statements: decl.equations.len()
+                + decl.initial_equations.len()
+                + decl.connections.len()
+                + decl.connect_loops.len(),
             ..Census::default()
         };
         let bases = decl.extends.iter().filter_map(|e| library.component(&e.base.name));
@@ -59,27 +62,46 @@ impl Census {
                 ..b
             });
         }
+        // An array sized by a number counts its elements; one sized by a
+        // structural parameter counts one here, and instantiating it checks the rest.
         for element in &decl.elements {
+            let (element, times) = match element {
+                Element::Array(a) => (&*a.element, literal_size(&a.size)),
+                e => (e, 1),
+            };
+            let mut e = Census::default();
             match element {
-                Element::Parameter(_) => c.params += 1,
-                Element::Variable(_) | Element::Port(_) => c.vars += 1,
+                Element::Parameter(_) => e.params += 1,
+                Element::Variable(_) | Element::Port(_) => e.vars += 1,
                 Element::Node(n) => {
-                    c.nodes += 1;
-                    c.vars += library
+                    e.nodes += 1;
+                    e.vars += library
                         .domain(&n.domain.name)
                         .map_or(0, |d| d.across.len() + d.through.len());
                 }
                 Element::Instance(i) => {
                     if let Some(child) = library.component(&i.component.name) {
-                        c.add(Census::of(library, child, memo, open));
+                        e.add(Census::of(library, child, memo, open));
                     }
                 }
-                Element::Table(_) => {}
+                Element::Table(_) | Element::Array(_) => {}
             }
+            c.add(e.times(times));
         }
         open.pop();
         memo.insert(key, c);
         c
+    }
+
+    /// `n` copies: what an array of `n` elements of this component adds.
+    pub(super) fn times(self, n: usize) -> Census {
+        Census {
+            instances: self.instances.saturating_mul(n),
+            params: self.params.saturating_mul(n),
+            vars: self.vars.saturating_mul(n),
+            nodes: self.nodes.saturating_mul(n),
+            statements: self.statements.saturating_mul(n),
+        }
     }
 
     /// Saturating: a deep tree's count must not wrap around below the limit.
@@ -92,6 +114,16 @@ impl Census {
     }
 }
 
+/// The size of an array written as a plain number (`x[100]`), else 1.
+fn literal_size(size: &ehac_dsl::ast::Expr) -> usize {
+    match size.kind {
+        ehac_dsl::ast::ExprKind::Number { value, unit: None } if value >= 0.0 && value.is_finite() => {
+            value.min(usize::MAX as f64) as usize
+        }
+        _ => 1,
+    }
+}
+
 /// Parts of a component gathered through its `extends` chain, bases first.
 #[derive(Default)]
 struct Parts<'a> {
@@ -99,6 +131,7 @@ struct Parts<'a> {
     equations: Vec<&'a Equation>,
     initial_equations: Vec<&'a Equation>,
     connections: Vec<&'a Connect>,
+    connect_loops: Vec<&'a ConnectFor>,
     extends_mods: Vec<&'a Modifier>,
 }
 
@@ -135,6 +168,7 @@ impl<'a> Flattener<'a> {
         parts.equations.extend(decl.equations.iter());
         parts.initial_equations.extend(decl.initial_equations.iter());
         parts.connections.extend(decl.connections.iter());
+        parts.connect_loops.extend(decl.connect_loops.iter());
     }
 
     pub(super) fn instantiate(
@@ -164,6 +198,7 @@ impl<'a> Flattener<'a> {
             modifier: m,
             depth: 0,
             scope: id,
+            element: None,
         }));
         let mut used = vec![false; mods.len()];
         for &element in &parts.elements {
@@ -211,6 +246,9 @@ impl<'a> Flattener<'a> {
         for c in parts.connections {
             self.jobs.push(Job::Connect { connect: c, scope: id });
         }
+        for lp in parts.connect_loops {
+            self.jobs.push(Job::ConnectFor { lp, scope: id });
+        }
         id
     }
 
@@ -226,7 +264,7 @@ impl<'a> Flattener<'a> {
         false
     }
 
-    fn declare(&mut self, id: InstId, name: &'a str, span: Span, member: Member) {
+    pub(super) fn declare(&mut self, id: InstId, name: &'a str, span: Span, member: Member) {
         if !self.inst_mut(id).members.insert(name, member) {
             self.report(
                 Diagnostic::error(
@@ -239,7 +277,37 @@ impl<'a> Flattener<'a> {
     }
 
     fn add_element(&mut self, id: InstId, element: &'a Element, mods: &[PendingMod<'a>], used: &mut [bool]) {
+        if let Element::Array(array) = element {
+            return self.add_array(id, array, mods, used);
+        }
+        let name = super::arrays::element_ident(element);
+        let member = self.new_element(id, element, None, mods, used);
+        self.declare(id, &name.name, name.span, member.unwrap_or(Member::Broken));
+    }
+
+    /// Makes one element: the declaration itself, or (with `index`) element
+    /// `index` of an array, named `x[index]`. The caller declares its member.
+    pub(super) fn new_element(
+        &mut self,
+        id: InstId,
+        element: &'a Element,
+        index: Option<usize>,
+        mods: &[PendingMod<'a>],
+        used: &mut [bool],
+    ) -> Option<Member> {
+        let ident = super::arrays::element_ident(element);
+        let label = match index {
+            Some(k) => std::borrow::Cow::Owned(format!("{}[{k}]", ident.name)),
+            None => std::borrow::Cow::Borrowed(ident.name.as_str()),
+        };
         match element {
+            Element::Array(_) => {
+                self.report(
+                    Diagnostic::error("E0240", "arrays of arrays are not supported")
+                        .at(ident.span, "an array of arrays"),
+                );
+                None
+            }
             Element::Parameter(p) => {
                 let name = &p.name.name;
                 let mine = Self::take_mods(mods, used, name);
@@ -247,7 +315,7 @@ impl<'a> Flattener<'a> {
                 let param = ParamId(self.params.len() as u32);
                 let nan = self.pool.constant(f64::NAN);
                 let boolean = matches!(&p.ty, Some(TypeRef::Quantity(q)) if q.name == "Boolean");
-                let full = self.full_name(id, name);
+                let full = self.full_name(id, &label);
                 self.params.push(FlatParam {
                     name: full,
                     dim,
@@ -256,17 +324,28 @@ impl<'a> Flattener<'a> {
                     boolean,
                     span: p.name.span,
                 });
-                self.declare(id, name, p.name.span, Member::Param(param));
                 let mut value = p.default.as_ref().map(|e| (e, id));
+                let mut element = self.declaring;
                 for m in mine.iter().rev() {
                     if m.rest() == 1 {
                         value = Some((&m.modifier.value, m.scope));
+                        element = self.declaring.or(m.element);
                     } else {
                         self.attribute_error(m, "a parameter has no attributes");
                     }
                 }
+                if p.structural {
+                    let full = &self.params[param.0 as usize].name;
+                    if let Some(given) = self.structural_override(&full.clone()) {
+                        value = Some((given, id));
+                        element = None;
+                    }
+                    if let Some(source) = value {
+                        self.structural_sources.insert(param, source);
+                    }
+                }
                 match value {
-                    Some((expr, scope)) => self.jobs.push(Job::ParamValue { param, expr, scope }),
+                    Some((expr, scope)) => self.push_job(Job::ParamValue { param, expr, scope }, element),
                     None => {
                         let at = self.inst(id).span;
                         self.report(
@@ -280,21 +359,22 @@ impl<'a> Flattener<'a> {
                         );
                     }
                 }
+                Some(Member::Param(param))
             }
             Element::Variable(v) => {
-                let var = self.new_var(id, &v.name.name, v.ty.as_ref(), v.name.span);
+                let var = self.new_var(id, &label, v.ty.as_ref(), v.name.span);
                 self.vars[var.0 as usize].discrete = v.discrete;
-                self.declare(id, &v.name.name, v.name.span, Member::Var(var, Role::Local));
                 self.attributes(id, var, &v.attributes, mods, used, &v.name.name);
+                Some(Member::Var(var, Role::Local))
             }
             Element::Port(port) => {
-                let var = self.new_var(id, &port.name.name, port.ty.as_ref(), port.name.span);
+                let var = self.new_var(id, &label, port.ty.as_ref(), port.name.span);
                 let role = match port.direction {
                     ehac_dsl::ast::Direction::Input => Role::Input,
                     ehac_dsl::ast::Direction::Output => Role::Output,
                 };
-                self.declare(id, &port.name.name, port.name.span, Member::Var(var, role));
                 self.attributes(id, var, &port.attributes, mods, used, &port.name.name);
+                Some(Member::Var(var, role))
             }
             Element::Node(n) => {
                 for m in Self::take_mods(mods, used, &n.name.name) {
@@ -305,14 +385,14 @@ impl<'a> Flattener<'a> {
                         Diagnostic::error("E0202", format!("unknown domain `{}`", n.domain.name))
                             .at(n.domain.span, "not found in any library"),
                     );
-                    return;
+                    return None;
                 };
                 let node = NodeId(self.nodes.len() as u32);
                 let mut across = Vec::new();
                 let mut through = Vec::new();
                 for (list, out) in [(&domain.across, &mut across), (&domain.through, &mut through)] {
                     for dv in list {
-                        let full = [n.name.name.as_str(), ".", dv.name.name.as_str()].concat();
+                        let full = [&label, ".", dv.name.name.as_str()].concat();
                         let dim = self.type_dim(Some(&dv.ty));
                         out.push(self.push_var(id, &full, dim, n.name.span));
                     }
@@ -324,19 +404,18 @@ impl<'a> Flattener<'a> {
                     domain: &domain.name.name,
                     span: n.name.span,
                 });
-                self.declare(id, &n.name.name, n.name.span, Member::Node(node));
+                Some(Member::Node(node))
             }
             Element::Table(t) => {
                 for m in Self::take_mods(mods, used, &t.name.name) {
                     self.attribute_error(&m, "a table cannot be modified");
                 }
-                if let Some(f) = self.table_fn(t) {
-                    self.declare(id, &t.name.name, t.name.span, Member::Table(f));
-                } else {
-                    self.declare(id, &t.name.name, t.name.span, Member::Broken);
-                }
+                self.table_fn(t).map(Member::Table)
             }
             Element::Instance(inst) => {
+                // The element of an instance array goes to its own modifiers, not
+                // to the declarations inside it.
+                let element = self.declaring.take();
                 let name = &inst.name.name;
                 let mut child_mods: Vec<PendingMod<'a>> = Self::take_mods(mods, used, name)
                     .into_iter()
@@ -356,11 +435,11 @@ impl<'a> Flattener<'a> {
                     modifier: m,
                     depth: 0,
                     scope: id,
+                    element,
                 }));
                 let Some(decl) = self.library.component(&inst.component.name) else {
                     self.report(self.unknown_component(&inst.component.name, inst.component.span));
-                    self.declare(id, name, inst.name.span, Member::Broken);
-                    return;
+                    return None;
                 };
                 if self.is_inside(id, decl) {
                     self.report(
@@ -368,12 +447,11 @@ impl<'a> Flattener<'a> {
                             .at(inst.component.span, "instantiated inside itself")
                             .with_help("a component cannot contain itself, directly or through its parts"),
                     );
-                    self.declare(id, name, inst.name.span, Member::Broken);
-                    return;
+                    return None;
                 }
-                let prefix = [&self.full_name(id, name), "."].concat();
+                let prefix = [&self.full_name(id, &label), "."].concat();
                 let child = self.instantiate(decl, prefix, Some(id), inst.name.span, child_mods);
-                self.declare(id, name, inst.name.span, Member::Instance(child));
+                Some(Member::Instance(child))
             }
         }
     }
