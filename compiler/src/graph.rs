@@ -107,40 +107,15 @@ impl Augmenter {
 pub fn match_all(adj: &[Vec<usize>], cols: usize, allowed: &dyn Fn(usize) -> bool) -> (Matching, Vec<usize>) {
     let mut m = Matching::new(adj.len(), cols);
     match_forced(adj, allowed, &mut m);
-    let unmatched = complete(adj, allowed, &mut m);
-    (m, unmatched)
-}
-
-/// Extends `m` to a maximum matching by augmenting paths from the rows it leaves
-/// unmatched; returns the rows that stay so.
-pub fn complete(adj: &[Vec<usize>], allowed: &dyn Fn(usize) -> bool, m: &mut Matching) -> Vec<usize> {
-    let mut aug = Augmenter::new(m.row_of_col.len());
+    let mut aug = Augmenter::new(cols);
     let mut visited = Visited::default();
     let mut unmatched = Vec::new();
     for row in 0..adj.len() {
-        if m.col_of_row[row].is_none() && !aug.augment(row, adj, allowed, m, &mut visited) {
+        if m.col_of_row[row].is_none() && !aug.augment(row, adj, allowed, &mut m, &mut visited) {
             unmatched.push(row);
         }
     }
-    unmatched
-}
-
-/// A matching found without searching, in linear time: the degree-one rule, then
-/// each row still unmatched to its first free column. Not maximum in general; a
-/// start for [`complete`].
-pub fn match_greedy(adj: &[Vec<usize>], cols: usize, allowed: &dyn Fn(usize) -> bool) -> Matching {
-    let mut m = Matching::new(adj.len(), cols);
-    match_forced(adj, allowed, &mut m);
-    for (r, row) in adj.iter().enumerate() {
-        if m.col_of_row[r].is_some() {
-            continue;
-        }
-        if let Some(c) = row.iter().copied().find(|&c| allowed(c) && m.row_of_col[c].is_none()) {
-            m.col_of_row[r] = Some(c);
-            m.row_of_col[c] = Some(r);
-        }
-    }
-    m
+    (m, unmatched)
 }
 
 /// Matches every row left with one free column to it, as long as there are such
@@ -252,20 +227,6 @@ mod tests {
         let (m, unmatched) = match_all(&adj, 2, &|_| true);
         assert!(unmatched.is_empty());
         assert_eq!(m.col_of_row, vec![Some(1), Some(0)]);
-    }
-
-    #[test]
-    fn a_greedy_start_is_completed_to_a_maximum_matching() {
-        // Every row has two columns, so no row is forced; first free columns give
-        // r0 c0, r1 c1, r2 c3 and leave r3, which completing reaches along r0, r1 to c2.
-        let adj = vec![vec![0, 1], vec![1, 2], vec![0, 3], vec![0, 1]];
-        let mut m = match_greedy(&adj, 4, &|_| true);
-        assert_eq!(m.col_of_row, vec![Some(0), Some(1), Some(3), None]);
-        assert!(complete(&adj, &|_| true, &mut m).is_empty());
-        assert_eq!(m.col_of_row, vec![Some(1), Some(2), Some(3), Some(0)]);
-        // Without c2 three columns are left for four rows: one row stays unmatched.
-        let mut m = match_greedy(&adj, 4, &|c| c != 2);
-        assert_eq!(complete(&adj, &|c| c != 2, &mut m).len(), 1);
     }
 
     #[test]

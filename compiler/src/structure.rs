@@ -232,11 +232,7 @@ fn check_regular(vars: &[SVar], equations: &[SEquation], adj: &[Vec<usize>]) -> 
             b
         })
         .collect();
-    let unknown = |c: usize| vars[c].kept && vars[c].integral.is_none();
-    if seeded_by_derivatives(vars, adj, &base_adj, &unknown) {
-        return Ok(());
-    }
-    let (m, unmatched) = graph::match_all(&base_adj, vars.len(), &unknown);
+    let (m, unmatched) = graph::match_all(&base_adj, vars.len(), &|c| vars[c].kept && vars[c].integral.is_none());
     if unmatched.is_empty() {
         return Ok(());
     }
@@ -298,34 +294,6 @@ fn check_regular(vars: &[SVar], equations: &[SEquation], adj: &[Vec<usize>]) -> 
         d = d.with_note(format!("no equation is left for: {}", shown.join(", ")));
     }
     Err(d.into())
-}
-
-/// `true` if the base graph has a perfect matching, found from a matching of the
-/// equations to highest derivatives and algebraic unknowns (where `der(x)` stands
-/// for `x`, so it is one of the base graph too). In a mesh (an RC grid) the base
-/// graph, whose columns include the states, has no row of degree one, and
-/// augmenting paths from declaration order grow with the mesh; the derivative
-/// graph of an index-1 model matches by the degree-one rule and first free
-/// columns. What is left is completed by augmenting paths; a model this leaves
-/// unmatched is judged (and its error reported) by the plain matching.
-fn seeded_by_derivatives(
-    vars: &[SVar],
-    adj: &[Vec<usize>],
-    base_adj: &[Vec<usize>],
-    unknown: &dyn Fn(usize) -> bool,
-) -> bool {
-    let highest = |c: usize| vars[c].kept && vars[c].derivative.is_none() && unknown(base(vars, c));
-    let seed = graph::match_greedy(adj, vars.len(), &highest);
-    let mut m = Matching::new(adj.len(), vars.len());
-    for (r, c) in seed.col_of_row.iter().enumerate() {
-        if let Some(c) = *c {
-            // Only the highest derivative of a variable is a column, so `base` is one to one.
-            let b = base(vars, c);
-            m.col_of_row[r] = Some(b);
-            m.row_of_col[b] = Some(r);
-        }
-    }
-    graph::complete(base_adj, unknown, &mut m).is_empty()
 }
 
 /// ` of `r1`` for an equation of instance `r1`, nothing for the model's own.
