@@ -596,7 +596,9 @@ pub fn simulate(
     let mut rec = Recorder {
         model,
         selected: selected.clone(),
-        regs: native_outputs.as_ref().map_or_else(|| tape.scratch(), NativeTape::scratch),
+        regs: native_outputs
+            .as_ref()
+            .map_or_else(|| tape.scratch(), NativeTape::scratch),
         values: vec![0.0; selected.len()],
         tape,
         native: native_outputs,

@@ -423,18 +423,6 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         }
         let derived = b.finish();
 
-        let outputs = s
-            .simplified
-            .flat
-            .vars
-            .iter()
-            .map(|v| OutputInfo {
-                name: v.name.clone(),
-                dim: v.dim,
-                span: v.span,
-            })
-            .collect();
-
         let mut clocks: Vec<Clock> = Vec::new();
         let mut b = TapeBuilder::new(pool, &leaves);
         let mut whens = Vec::new();
@@ -556,7 +544,8 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
             row_index,
             relations,
             roots,
-            outputs,
+            // Moved in below, with the names.
+            outputs: Vec::new(),
             output_tape,
             initial,
             initial_jac_tape,
@@ -572,6 +561,16 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
         })
     })?;
     compiled.pool = std::mem::take(&mut s.simplified.flat.pool);
+    // The flat variables' names move into the outputs once nothing reads them:
+    // a copy of a million names is memory at the compile's peak.
+    compiled.outputs = std::mem::take(&mut s.simplified.flat.vars)
+        .into_iter()
+        .map(|v| OutputInfo {
+            name: v.name,
+            dim: v.dim,
+            span: v.span,
+        })
+        .collect();
     Ok(compiled)
 }
 
