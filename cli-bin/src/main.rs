@@ -580,6 +580,9 @@ fn summary(model: &Model, result: &ehac::SimResult, out: &Path, compile_s: f64, 
         s.jacobian_evals,
         result.events
     );
+    if let Some(end) = &result.terminated {
+        println!("terminated at t = {} s: {}", end.time, end.message);
+    }
     let shown = result.names.len().min(8);
     for (j, name) in result.names.iter().enumerate().take(shown) {
         let v = result.rows.last().map_or(f64::NAN, |r| r[j]);

@@ -1,5 +1,6 @@
 //! `ehac doc`: the components of the loaded libraries with their nodes, signal
-//! ports and parameters (inherited ones included), as Markdown.
+//! ports and parameters (inherited ones included) and its documented equations,
+//! as Markdown.
 
 use std::fmt::Write;
 
@@ -89,6 +90,13 @@ fn component(library: &Library, sources: &SourceMap, c: &ComponentDecl, out: &mu
             Element::Variable(_) => continue,
         };
         let _ = writeln!(out, "{line}");
+    }
+    // Equations with a doc string, as written: the laws a component states.
+    for eq in c.equations.iter().filter(|eq| eq.doc.is_some()) {
+        if let ehac_dsl::ast::EquationKind::Simple { lhs, rhs } = &eq.kind {
+            let text = sources.snippet(lhs.span.to(rhs.span));
+            let _ = writeln!(out, "- equation `{text}`{}", doc(&eq.doc));
+        }
     }
     out.push('\n');
 }

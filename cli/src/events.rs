@@ -11,6 +11,9 @@ use crate::driver::Driver;
 use crate::params;
 use crate::sim::{compare, Recorder, System};
 
+/// The code of the error a failed `assert` stops the run with.
+pub const ASSERTION_FAILED: &str = "E0720";
+
 /// More rounds than this at one instant means the model's events never settle.
 const MAX_EVENT_ITERATIONS: usize = 20;
 /// This many state events in a row, each closer than `CHATTER_SPAN` of the time
@@ -65,7 +68,18 @@ pub(crate) struct Events {
     firings: Vec<Firings>,
     /// Branches whose `reinit` must take the solution out of their condition.
     exits: Vec<Exit>,
+    assert_regs: Vec<f64>,
+    assert_out: Vec<f64>,
+    /// Set by a `terminate` that fired: the run ends after this event.
+    pub terminated: Option<Terminated>,
     pub count: usize,
+}
+
+/// A run ended by `terminate("message")` in a `when` that fired at `time`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Terminated {
+    pub message: String,
+    pub time: f64,
 }
 
 impl Events {
@@ -124,6 +138,9 @@ impl Events {
             last_state_event: f64::NEG_INFINITY,
             firings: vec![Firings::default(); model.whens.iter().flatten().count()],
             exits: Vec::new(),
+            assert_regs: model.asserts.scratch(),
+            assert_out: vec![0.0; model.asserts.outputs.len()],
+            terminated: None,
             count: 0,
         })
     }
@@ -222,14 +239,65 @@ impl Events {
     /// conditions are compared with at the start of a run, so that one which
     /// becomes true right after the start fires there and one already true at
     /// the start does not, as in Modelica.
+    /// `initial()` is false there: before the start nothing is initial, so a
+    /// `when initial()` fires at the initial event.
     pub fn literal_conditions<'m>(&mut self, ida: &mut impl Driver<'m>, t: f64) -> Vec<bool> {
         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
         let sys = ida.system_mut();
         let literal = sys.evaluate_relations(t, &y, &yp);
         let after = std::mem::replace(&mut sys.state.relations, literal);
+        let flag = sys.model.initial_flag.map(|k| (k as usize, sys.state.d[k as usize]));
+        if let Some((k, _)) = flag {
+            sys.state.d[k] = 0.0;
+        }
         let conditions = self.evaluate_conditions(ida, t);
-        ida.system_mut().state.relations = after;
+        let sys = ida.system_mut();
+        sys.state.relations = after;
+        if let Some((k, value)) = flag {
+            sys.state.d[k] = value;
+        }
         conditions
+    }
+
+    /// The first `assert` that fails at `(t, y, y')`, if any.
+    fn failing(&mut self, sys: &System, t: f64, y: &[f64], yp: &[f64]) -> Option<usize> {
+        let asserts = &sys.model.asserts;
+        asserts.eval(&sys.inputs(t, y, yp), &mut self.assert_regs, &mut self.assert_out);
+        self.assert_out.iter().position(|&c| c == 0.0 || c.is_nan())
+    }
+
+    /// An `assert` that fails at the solver's current point (after a step from
+    /// `since`, or an event, `since` its time): the time it first fails, found
+    /// by bisection on the step's interpolating polynomial, and the error.
+    pub fn failed_assert<'m>(
+        &mut self,
+        ida: &mut impl Driver<'m>,
+        since: f64,
+    ) -> Result<Option<(f64, Diagnostic)>, Diagnostic> {
+        let model = ida.system().model;
+        if model.assert_info.is_empty() {
+            return Ok(None);
+        }
+        let (mut lo, mut hi) = (since, ida.t());
+        let Some(mut k) = self.failing(ida.system(), hi, ida.y(), ida.yp()) else {
+            return Ok(None);
+        };
+        let (mut y, mut yp) = (vec![0.0; model.size()], vec![0.0; model.size()]);
+        while hi - lo > 4.0 * f64::EPSILON * hi.abs().max(lo.abs()).max(f64::MIN_POSITIVE) {
+            let mid = 0.5 * (lo + hi);
+            ida.solution_at(mid, &mut y, &mut yp)?;
+            match self.failing(ida.system(), mid, &y, &yp) {
+                Some(j) => (hi, k) = (mid, j),
+                None => lo = mid,
+            }
+        }
+        let info = &model.assert_info[k];
+        let d = Diagnostic::error(
+            ASSERTION_FAILED,
+            format!("assertion failed at t = {hi} s: {}", info.message),
+        )
+        .at(info.span, "this assertion");
+        Ok(Some((hi, d)))
     }
 
     /// Notes that condition branch `branch` fired at `t`; the accumulation point
@@ -538,6 +606,12 @@ fn fire_branches<'m>(
             acted = true;
             if matches!(branch.trigger, BranchTrigger::Condition(_)) {
                 condition_branches.push(k);
+            }
+            if let Some((message, _)) = &branch.terminate {
+                events.terminated.get_or_insert(Terminated {
+                    message: message.clone(),
+                    time: t,
+                });
             }
             let sys = ida.system_mut();
             branch.tape.eval(

@@ -40,7 +40,7 @@ pub use ehac_compiler::dump;
 pub use ehac_solver::{LinearSolverKind, SolverStats};
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;
-pub use sim::{Native, SimOptions, SimResult, System, INTERRUPTED};
+pub use sim::{Native, SimOptions, SimResult, System, Terminated, INTERRUPTED};
 
 static COMPILATIONS: AtomicUsize = AtomicUsize::new(0);
 

@@ -168,6 +168,7 @@ mod tests {
             rows: vec![vec![0.0, 1.0], vec![0.25, 0.5], vec![0.3, 0.4], vec![0.75, 0.125]],
             stats: Default::default(),
             events: 1,
+            terminated: None,
         };
         let constants = [Constant {
             name: "r.R".into(),

@@ -13,6 +13,7 @@ use ehac_jit::NativeTape;
 use ehac_solver::{DaeSystem, Ida, IdaOptions, LinearSolverKind, SolverError, SolverStats, Sparsity, StepOutcome};
 
 use crate::driver::{Driver, Solver};
+pub use crate::events::Terminated;
 use crate::events::{handle_event, Events, Moment};
 pub(crate) use crate::relations::compare;
 use crate::{driver, init, params};
@@ -53,6 +54,8 @@ pub struct SimResult {
     pub rows: Vec<Vec<f64>>,
     pub stats: SolverStats,
     pub events: usize,
+    /// Set when a `terminate` ended the run before its stop time.
+    pub terminated: Option<Terminated>,
 }
 
 impl SimResult {
@@ -68,6 +71,7 @@ impl SimResult {
             rows,
             stats: SolverStats::default(),
             events: 0,
+            terminated: None,
         }
     }
 
@@ -571,7 +575,11 @@ pub fn simulate(
     let mut settings = Settings::new(model, options).map_err(early)?;
     let selected: Vec<usize> = (0..model.outputs.len())
         .filter(|&j| {
-            options.outputs.is_empty() || options.outputs.iter().any(|pat| matches(pat, &model.outputs[j].name))
+            let out = &model.outputs[j];
+            match out.hidden {
+                false => options.outputs.is_empty() || options.outputs.iter().any(|pat| matches(pat, &out.name)),
+                true => options.outputs.iter().any(|pat| *pat == out.name),
+            }
         })
         .collect();
     if selected.is_empty() {
@@ -596,6 +604,7 @@ pub fn simulate(
     };
     let mut stats = SolverStats::default();
     let mut events_count = 0;
+    let mut terminated = None;
     let outcome = run(
         model,
         native,
@@ -604,7 +613,7 @@ pub fn simulate(
         options.interrupt.as_deref(),
         &mut rec,
         &mut stats,
-        &mut events_count,
+        (&mut events_count, &mut terminated),
     );
     let result = SimResult {
         names: selected.iter().map(|&j| model.outputs[j].name.clone()).collect(),
@@ -613,6 +622,7 @@ pub fn simulate(
         rows: rec.rows,
         stats,
         events: events_count,
+        terminated,
     };
     match outcome {
         Ok(()) => Ok(result),
@@ -632,8 +642,9 @@ const SLIDING_STEPS: f64 = 10.0;
 const MAX_STALLED_STEPS: u64 = 10_000;
 const STALL: f64 = 1e-12;
 
-/// Initializes and integrates to the stop time, recording into `rec`; `stats` and
-/// `event_count` are kept current so that a failed run still reports them.
+/// Initializes and integrates to the stop time (or a `terminate`), recording
+/// into `rec`; `stats`, the event count and the termination are kept current so
+/// that a failed run still reports them.
 #[allow(clippy::too_many_arguments)]
 fn run(
     model: &CompiledModel,
@@ -643,7 +654,7 @@ fn run(
     interrupt: Option<&AtomicBool>,
     rec: &mut Recorder,
     stats: &mut SolverStats,
-    event_count: &mut usize,
+    (event_count, terminated): (&mut usize, &mut Option<Terminated>),
 ) -> Result<(), Diagnostic> {
     let (t0, t_end) = (settings.t0, settings.t_end);
     let scale = t_end - t0;
@@ -680,6 +691,7 @@ fn run(
         }
     };
     *event_count = events.count;
+    *terminated = events.terminated.take();
     result
 }
 
@@ -721,6 +733,10 @@ fn integrate<'m>(
         }
     }
     record_through(ida, rec, grid, t0, true)?;
+    checked(ida, events, rec, grid, t0)?;
+    if events.terminated.is_some() {
+        return Ok(());
+    }
     let mut stalled = 0;
     let mut last_event: Option<f64> = None;
     // The point the current step starts from, and the last such point the run
@@ -817,10 +833,18 @@ fn integrate<'m>(
             }
             let before = event_rows && rec.last_time() != Some(start.t);
             handle_event(ida, rec, events, &at, before, event_rows)?;
+            checked(ida, events, rec, grid, start.t)?;
+            if events.terminated.is_some() {
+                return Ok(());
+            }
             last_event = Some(start.t);
             start = Point::of(ida, start.step);
             continue;
         }
+        // A failed `assert` stops the run where it first fails, with the rows
+        // before; one the event makes fail, at the event.
+        checked(ida, events, rec, grid, start.t)?;
+        let at_event = event.is_some();
         match event {
             None => {
                 record_through(ida, rec, grid, t, true)?;
@@ -862,7 +886,10 @@ fn integrate<'m>(
                 }
             }
         }
-        if reached(t, t_end) {
+        if at_event {
+            checked(ida, events, rec, grid, t)?;
+        }
+        if reached(t, t_end) || events.terminated.is_some() {
             return Ok(());
         }
         let h = t - start.t;
@@ -913,6 +940,24 @@ fn sliding(model: &CompiledModel, t: f64, wrong: &[(usize, bool)]) -> Diagnostic
         d = d.at(span, "this condition keeps switching");
     }
     d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase")
+}
+
+/// Stops the run where an `assert` fails after the step from `since` (or the
+/// event at `since`), with the rows recorded before that time.
+fn checked<'m>(
+    ida: &mut impl Driver<'m>,
+    events: &mut Events,
+    rec: &mut Recorder,
+    grid: &mut Grid,
+    since: f64,
+) -> Result<(), Diagnostic> {
+    match events.failed_assert(ida, since)? {
+        None => Ok(()),
+        Some((t, failed)) => {
+            record_through(ida, rec, grid, t, false)?;
+            Err(failed)
+        }
+    }
 }
 
 /// Records every output time up to the solver's time `t` (through it when

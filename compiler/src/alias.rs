@@ -158,6 +158,9 @@ pub fn eliminate(mut flat: FlatModel) -> Simplified {
             }
         }
     }
+    for a in &mut flat.asserts {
+        a.condition = flat.pool.substitute(a.condition, &mut rewrite, &mut memo);
+    }
     Simplified { flat, alias, removed }
 }
 
@@ -236,6 +239,9 @@ fn fold_structural(flat: &mut FlatModel) {
                 a.1 = flat.pool.substitute(a.1, &mut fold, &mut memo);
             }
         }
+    }
+    for a in &mut flat.asserts {
+        a.condition = flat.pool.substitute(a.condition, &mut fold, &mut memo);
     }
 }
 

@@ -41,6 +41,9 @@ pub enum Func1 {
     Sqrt,
     Abs,
     Sign,
+    /// The largest integer not above the argument, evaluated directly; the
+    /// front end holds it between events where events are wanted.
+    Floor,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -55,7 +58,7 @@ pub enum Func2 {
 
 impl Func1 {
     /// Every function once, so native code can name one by its position.
-    pub const ALL: [Func1; 15] = [
+    pub const ALL: [Func1; 16] = [
         Func1::Sin,
         Func1::Cos,
         Func1::Tan,
@@ -71,6 +74,7 @@ impl Func1 {
         Func1::Sqrt,
         Func1::Abs,
         Func1::Sign,
+        Func1::Floor,
     ];
 }
 
@@ -894,7 +898,7 @@ impl ExprPool {
                 self.div(one, den)
             }
             Func1::Abs => self.f1(Func1::Sign, a),
-            Func1::Sign => self.constant(0.0),
+            Func1::Sign | Func1::Floor => self.constant(0.0),
         }
     }
 
@@ -974,6 +978,7 @@ pub fn eval_f1(f: Func1, x: f64) -> f64 {
         Func1::Log10 => x.log10(),
         Func1::Sqrt => x.sqrt(),
         Func1::Abs => x.abs(),
+        Func1::Floor => x.floor(),
         Func1::Sign => {
             if x > 0.0 {
                 1.0

@@ -26,6 +26,9 @@ pub struct FlatVar {
     pub nominal: Option<ExprId>,
     /// Assigned in `when` clauses (or declared `discrete`): constant between events.
     pub discrete: bool,
+    /// Made by the compiler (the held value of `floor`, the flag of `initial()`),
+    /// not declared: left out of the results unless asked for by name.
+    pub hidden: bool,
     pub span: Span,
 }
 
@@ -147,6 +150,17 @@ pub struct WhenBranch {
     pub assignments: Vec<(VarId, ExprId, Span)>,
     /// `reinit(x, expr)`: a new value for state `x`.
     pub reinits: Vec<(VarId, ExprId, Span)>,
+    /// `terminate("message")`: the run ends successfully once this branch fired.
+    pub terminate: Option<(String, Span)>,
+    pub span: Span,
+}
+
+/// `assert(condition, "message")`: a condition the run checks after every step
+/// and event, evaluated directly (it generates no events of its own).
+#[derive(Clone, Debug)]
+pub struct FlatAssert {
+    pub condition: ExprId,
+    pub message: String,
     pub span: Span,
 }
 
@@ -166,6 +180,10 @@ pub struct FlatModel {
     pub equations: Vec<FlatEquation>,
     pub initial_equations: Vec<FlatEquation>,
     pub whens: Vec<FlatWhen>,
+    pub asserts: Vec<FlatAssert>,
+    /// The hidden discrete variable that is 1 during initialization and at the
+    /// initial event, 0 after: what `initial()` reads.
+    pub initial_flag: Option<VarId>,
     /// Where each event-generating relation was written, for chattering reports.
     pub relation_spans: Vec<(crate::expr::RelationId, Span)>,
     /// Every node's across variables, for the check that each has a reference.

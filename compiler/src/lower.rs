@@ -29,6 +29,8 @@ pub struct OutputInfo {
     pub dim: Dim,
     /// Where the variable is declared.
     pub span: Span,
+    /// Made by the compiler: recorded only when asked for by its exact name.
+    pub hidden: bool,
 }
 
 /// An event-generating relation of the model.
@@ -111,6 +113,11 @@ pub struct CompiledModel {
     /// Trigger conditions of `when` branches, one tape output each.
     pub conditions: Tape,
     pub whens: Vec<Vec<Branch>>,
+    /// The `assert` conditions, one output each (1 holds, 0 fails).
+    pub asserts: Tape,
+    pub assert_info: Vec<AssertInfo>,
+    /// The discrete slot `initial()` reads: 1 until the initial event clears it.
+    pub initial_flag: Option<u32>,
     /// Where each relation was written (by relation index).
     pub relation_spans: Vec<Option<Span>>,
     pub report: StructureReport,
@@ -142,6 +149,15 @@ pub struct Branch {
     pub assigns: Vec<u32>,
     /// Column and sign of each `reinit` target, for the remaining outputs.
     pub reinits: Vec<(u32, f64)>,
+    /// `terminate("message")`: the run ends once this branch fired.
+    pub terminate: Option<(String, Span)>,
+    pub span: Span,
+}
+
+/// An `assert`: its condition is an output of [`CompiledModel::asserts`].
+#[derive(Clone, Debug)]
+pub struct AssertInfo {
+    pub message: String,
     pub span: Span,
 }
 
@@ -432,6 +448,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
                 name: v.name.clone(),
                 dim: v.dim,
                 span: v.span,
+                hidden: v.hidden,
             })
             .collect();
 
@@ -486,12 +503,32 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
                     tape: tb.finish(),
                     assigns,
                     reinits,
+                    terminate: pb.terminate.clone(),
                     span: pb.span,
                 });
             }
             whens.push(out);
         }
         let conditions = b.finish();
+        let mut b = TapeBuilder::new(pool, &leaves);
+        for a in &s.simplified.flat.asserts {
+            b.output(a.condition);
+        }
+        let asserts = b.finish();
+        let assert_info = s
+            .simplified
+            .flat
+            .asserts
+            .iter()
+            .map(|a| AssertInfo {
+                message: a.message.clone(),
+                span: a.span,
+            })
+            .collect();
+        let initial_flag = s.simplified.flat.initial_flag.and_then(|v| match s.slot[v.0 as usize] {
+            Some(Slot::D(k)) => Some(k),
+            _ => None,
+        });
         let discrete = s
             .vars
             .iter()
@@ -566,6 +603,9 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
             clocks,
             conditions,
             whens,
+            asserts,
+            assert_info,
+            initial_flag,
             relation_spans,
             report,
             warnings,
@@ -724,7 +764,8 @@ fn fixed_algebraic(s: &Structured) -> Diagnostics {
     out
 }
 
-/// Rewrites initial equations and `when` branches in terms of the unknowns IDA keeps.
+/// Rewrites initial equations, `when` branches and `assert`s in terms of the
+/// unknowns IDA keeps.
 fn substitute_solved_everywhere(s: &mut Structured) {
     let flat = &mut s.simplified.flat;
     let mut memo: HashMap<ExprId, ExprId> = HashMap::default();
@@ -749,9 +790,12 @@ fn substitute_solved_everywhere(s: &mut Structured) {
             }
         }
     }
+    for a in &mut flat.asserts {
+        a.condition = sub(&mut flat.pool, a.condition);
+    }
 }
 
-/// Relations the residuals, outputs and `when` clauses read, directly or inside
+/// Relations the residuals, outputs, `when` clauses and `assert`s read, directly or inside
 /// other relations, numbered densely.
 fn reachable_relations(s: &Structured, outputs: &[ExprId]) -> Vec<RelationId> {
     let pool = s.pool();
@@ -768,6 +812,7 @@ fn reachable_relations(s: &Structured, outputs: &[ExprId]) -> Vec<RelationId> {
             pending.extend(b.assignments.iter().chain(&b.reinits).map(|a| a.1));
         }
     }
+    pending.extend(s.simplified.flat.asserts.iter().map(|a| a.condition));
     // One traversal over all roots, then one over the operands of the relations it
     // found: outputs that share a long chain of solved variables walk it once.
     while !pending.is_empty() {
@@ -817,6 +862,7 @@ struct PendingBranch {
     trigger: crate::flat::Trigger,
     assignments: Vec<(VarId, ExprId)>,
     reinits: Vec<(VarId, f64, ExprId, Span)>,
+    terminate: Option<(String, Span)>,
     span: Span,
 }
 
@@ -869,6 +915,7 @@ fn when_branches(
                 trigger: b.trigger,
                 assignments: ordered,
                 reinits,
+                terminate: b.terminate.clone(),
                 span: b.span,
             });
         }

@@ -201,6 +201,8 @@ pub struct Modifier {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Equation {
     pub kind: EquationKind,
+    /// The doc string at the end of a plain equation: `v = R * i "Ohm's law"`.
+    pub doc: Option<String>,
     pub span: Span,
 }
 
@@ -212,6 +214,11 @@ pub enum EquationKind {
     When { branches: Vec<WhenBranch> },
     /// `reinit(x, value)`, only inside `when`.
     Reinit { target: Path, value: Expr },
+    /// `assert(condition, "message")`: the run stops with the message where the
+    /// condition is false.
+    Assert { condition: Expr, message: String },
+    /// `terminate("message")`, only inside `when`: the run ends there.
+    Terminate { message: String },
 }
 
 #[derive(Clone, Debug, PartialEq)]

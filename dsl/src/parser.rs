@@ -746,17 +746,38 @@ impl<'t> Lower<'t> {
     fn equation(&mut self, pair: P<'_>, in_when: bool) -> Equation {
         let eq = pair.into_inner().next().expect(GRAMMAR);
         let span = self.span(&eq);
+        let mut doc = None;
         let kind = match eq.as_rule() {
             Rule::simple_eq => {
                 let mut kids = kids(eq);
                 let lhs = self.expr(kids.next().expect(GRAMMAR));
                 let rhs = self.expr(kids.next().expect(GRAMMAR));
+                doc = kids.next().map(|d| doc_text(&d));
                 EquationKind::Simple { lhs, rhs }
             }
             Rule::reinit_eq => self.reinit(eq, span, in_when),
+            Rule::assert_eq => {
+                if in_when {
+                    self.error("`assert` is not allowed inside `when`", span, "inside a `when` equation");
+                }
+                let mut kids = kids(eq).skip(1);
+                let condition = self.expr(kids.next().expect(GRAMMAR));
+                let message = doc_text(&kids.next().expect(GRAMMAR));
+                EquationKind::Assert { condition, message }
+            }
+            Rule::terminate_eq => {
+                if !in_when {
+                    let d = Diagnostic::error(SYNTAX, "`terminate` is only allowed inside `when`")
+                        .at(span, "not inside a `when` equation")
+                        .with_help("write it as `when CONDITION then terminate(\"why\") end`");
+                    self.diags.push(d);
+                }
+                let message = doc_text(&kids(eq).nth(1).expect(GRAMMAR));
+                EquationKind::Terminate { message }
+            }
             _ => self.when(eq, span, in_when),
         };
-        Equation { kind, span }
+        Equation { kind, doc, span }
     }
 
     fn reinit(&mut self, eq: P<'_>, span: Span, in_when: bool) -> EquationKind {
@@ -853,6 +874,17 @@ impl<'t> Lower<'t> {
             Rule::number => self.number(pair),
             Rule::kw_true => ExprKind::Bool(true),
             Rule::kw_false => ExprKind::Bool(false),
+            Rule::initial_call => {
+                let keyword = kids(pair).next().expect(GRAMMAR);
+                let function = Ident {
+                    name: "initial".to_string(),
+                    span: self.span(&keyword),
+                };
+                ExprKind::Call {
+                    function,
+                    args: Vec::new(),
+                }
+            }
             Rule::call => {
                 let mut kids = kids(pair);
                 let function = self.ident(kids.next().expect(GRAMMAR));

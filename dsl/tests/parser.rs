@@ -134,6 +134,8 @@ fn eq_sexpr(eq: &Equation) -> String {
                 .collect();
             format!("when {}", parts.join(" | "))
         }
+        EquationKind::Assert { condition, message } => format!("assert {} {message:?}", sexpr(condition)),
+        EquationKind::Terminate { message } => format!("terminate {message:?}"),
     }
 }
 
@@ -701,6 +703,40 @@ fn reinit_outside_when_is_an_error() {
 }
 
 #[test]
+fn assert_terminate_initial_and_equation_doc_strings() {
+    let eqs = equations(
+        "  assert(x > 0,\n    \"x must stay positive\")\n  v = R * i \"Ohm's law\"\n  y = if initial() then 1 else 2\n  when initial() then\n    terminate(\"at once\")\n  end",
+    );
+    let shown: Vec<String> = eqs.iter().map(eq_sexpr).collect();
+    assert_eq!(
+        shown,
+        [
+            "assert (> x 0) \"x must stay positive\"",
+            "v = (* R i)",
+            "y = (if initial() 1 else 2)",
+            "when initial() => [terminate \"at once\"]",
+        ]
+    );
+    assert_eq!(eqs[1].doc.as_deref(), Some("Ohm's law"));
+    assert_eq!(eqs[0].doc, None);
+    // Neither word is reserved: as plain names they are fine.
+    assert_eq!(eq_sexpr(&equations("  assert = terminate")[0]), "assert = terminate");
+}
+
+#[test]
+fn terminate_outside_when_and_assert_inside_are_errors() {
+    let src = wrap("equations\n  terminate(\"now\")");
+    let d = error(&src);
+    assert_eq!(d.message, "`terminate` is only allowed inside `when`");
+    assert_eq!(text(&src, d.primary.as_ref().expect("primary").span), "terminate(\"now\")");
+    let d = error(&wrap("equations\n  when c then\n    assert(x > 0, \"m\")\n  end"));
+    assert_eq!(d.message, "`assert` is not allowed inside `when`");
+    // The message is a string literal.
+    let d = error(&wrap("equations\n  assert(x > 0, 3)"));
+    assert_eq!(d.code, "E0101");
+}
+
+#[test]
 fn nested_when_is_an_error() {
     let d = error(&wrap("equations\n  when a then\n    when b then\n    end\n  end"));
     assert_eq!(d.message, "`when` equations cannot be nested");
@@ -783,7 +819,8 @@ fn missing_expression() {
 #[test]
 fn junk_after_an_expression() {
     let d = error("component A\nequations\n  x = y z\nend\n");
-    assert_eq!(d.message, "expected an operator, `(` or end of line, found `z`");
+    // An equation may end with its doc string.
+    assert_eq!(d.message, "expected an operator, `(`, a doc string or end of line, found `z`");
     assert_eq!(at(&d), (30, 31));
 }
 

@@ -649,6 +649,7 @@ mod tests {
             rows: y.iter().map(|&v| vec![v]).collect(),
             stats: Default::default(),
             events: 0,
+            terminated: None,
         };
         let mut c = Criteria::standard(
             STEP,

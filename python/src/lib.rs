@@ -367,6 +367,7 @@ fn samples(names: Vec<String>, units: Vec<String>, data: &[u8], events: usize) -
         rows: values.chunks(width).map(|row| row[1..].to_vec()).collect(),
         stats: Default::default(),
         events,
+        terminated: None,
     })
 }
 

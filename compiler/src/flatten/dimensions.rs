@@ -310,25 +310,68 @@ impl<'a> Flattener<'a> {
             if ctx.params_only {
                 return self.fail(span, "E0207", "a parameter cannot depend on a derivative", "here");
             }
-            let ExprKind::Path(path) = &args[0].kind else {
-                return self.fail(args[0].span, "E0216", "`der` takes a variable", "not a variable");
-            };
-            let (v, ty) = self.lower_path(scope, path, ctx)?;
-            let crate::expr::Node::Var(var) = self.pool.node(v) else {
-                return self.fail(
-                    args[0].span,
-                    "E0216",
-                    "`der` takes a variable",
-                    "a parameter or constant",
-                );
-            };
+            let (v, ty) = self.lower(scope, &args[0], ctx)?;
             let dim = match ty {
                 Ty::Num(d) => d
                     .unwrap_or(Dim::NONE)
                     .div(units::parse_unit("s").map(|u| u.dim).unwrap_or(Dim::NONE)),
                 Ty::Bool => return self.fail(args[0].span, "E0303", "`der` of a condition", "boolean"),
             };
-            return Some((self.pool.der(var), Ty::Num(Some(dim))));
+            if let Node::Var(var) = self.pool.node(v) {
+                return Some((self.pool.der(var), Ty::Num(Some(dim))));
+            }
+            if let ExprKind::Path(_) = &args[0].kind {
+                return self.fail(
+                    args[0].span,
+                    "E0216",
+                    "`der` takes a variable or an expression of variables",
+                    "a parameter or constant",
+                );
+            }
+            let Some(d) = self.der_of(v) else {
+                return self.fail(
+                    args[0].span,
+                    "E0216",
+                    "`der` of an expression that reads a derivative",
+                    "already reads `der`",
+                );
+            };
+            return Some((d, Ty::Num(Some(dim))));
+        }
+        if name == "initial" {
+            arity(0, self)?;
+            if ctx.params_only {
+                return self.fail(span, "E0207", "a parameter cannot depend on `initial()`", "here");
+            }
+            return Some((self.initial_flag(span), Ty::Bool));
+        }
+        if matches!(name, "floor" | "ceil" | "integer" | "sign") {
+            arity(1, self)?;
+            let (a, ty) = self.lower(scope, &args[0], ctx)?;
+            let direct = ctx.no_event || ctx.params_only;
+            return match ty {
+                Ty::Num(_) if name == "sign" => Some((self.sign(a, direct, span), Ty::Num(Some(Dim::NONE)))),
+                Ty::Num(Some(d)) if !d.is_none() => self.fail(
+                    args[0].span,
+                    "E0301",
+                    &format!("`{name}` needs a dimensionless argument, this is in {d}"),
+                    "its integer part depends on the unit: divide by one",
+                ),
+                Ty::Num(_) => Some((self.integer_function(name, &[a], direct, span), Ty::Num(Some(Dim::NONE)))),
+                Ty::Bool => self.fail(args[0].span, "E0303", &format!("`{name}` takes a number"), "a condition"),
+            };
+        }
+        if matches!(name, "div" | "mod" | "rem") {
+            arity(2, self)?;
+            let (a, at) = self.lower(scope, &args[0], ctx)?;
+            let (b, bt) = self.lower(scope, &args[1], ctx)?;
+            let ty = self.unify(at, bt, args[0].span, args[1].span, &format!("the arguments of `{name}`"))?;
+            if ty == Ty::Bool {
+                return self.fail(span, "E0303", &format!("`{name}` takes numbers"), "conditions here");
+            }
+            let direct = ctx.no_event || ctx.params_only;
+            let out = if name == "div" { Ty::Num(Some(Dim::NONE)) } else { ty };
+            return Some((self.integer_function(name, &[a, b], direct, span), out));
         }
         if name == "pre" {
             arity(1, self)?;
@@ -374,7 +417,6 @@ impl<'a> Flattener<'a> {
             "log10" => Some(Func1::Log10),
             "sqrt" => Some(Func1::Sqrt),
             "abs" => Some(Func1::Abs),
-            "sign" => Some(Func1::Sign),
             _ => None,
         };
         if let Some(f) = f1 {
@@ -390,7 +432,6 @@ impl<'a> Flattener<'a> {
             };
             let out = match f {
                 Func1::Abs => d,
-                Func1::Sign => Some(Dim::NONE),
                 Func1::Sqrt => match d.map(|d| (d, d.sqrt())) {
                     Some((d, None)) => {
                         return self.fail(

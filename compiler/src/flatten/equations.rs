@@ -8,7 +8,7 @@ use ehac_dsl::Diagnostic;
 
 use super::{Ctx, Flattener, InstId, Ty};
 use crate::expr::{Node, VarId};
-use crate::flat::{Experiment, FlatEquation, FlatWhen, Trigger, WhenBranch};
+use crate::flat::{Experiment, FlatAssert, FlatEquation, FlatWhen, Trigger, WhenBranch};
 
 impl<'a> Flattener<'a> {
     pub(super) fn equation(&mut self, eq: &'a Equation, scope: InstId, initial: bool) {
@@ -65,7 +65,37 @@ impl<'a> Flattener<'a> {
             EquationKind::Reinit { .. } => self.report(
                 Diagnostic::error("E0214", "`reinit` is only allowed inside `when`").at(eq.span, "outside a `when`"),
             ),
+            EquationKind::Terminate { .. } => self.report(
+                Diagnostic::error("E0214", "`terminate` is only allowed inside `when`")
+                    .at(eq.span, "outside a `when`"),
+            ),
+            EquationKind::Assert { condition, message } => self.assert(scope, condition, message, eq.span),
         }
+    }
+
+    /// `assert(condition, "message")`: checked directly after every step and
+    /// event, so its comparisons generate no events.
+    fn assert(&mut self, scope: InstId, condition: &'a Expr, message: &str, span: ehac_dsl::Span) {
+        let ctx = Ctx {
+            params_only: false,
+            no_event: true,
+        };
+        let Some((c, ty)) = self.lower(scope, condition, ctx) else {
+            return;
+        };
+        if ty != Ty::Bool {
+            self.report(
+                Diagnostic::error("E0303", "an `assert` needs a condition")
+                    .at(condition.span, "a number here")
+                    .with_help("write a comparison, e.g. `assert(p > 0 Pa, \"pressure must stay positive\")`"),
+            );
+            return;
+        }
+        self.asserts.push(FlatAssert {
+            condition: c,
+            message: message.to_string(),
+            span,
+        });
     }
 
     /// Lowers a `when` statement: each branch's trigger, assignments to discrete
@@ -90,6 +120,7 @@ impl<'a> Flattener<'a> {
                 trigger,
                 assignments: Vec::new(),
                 reinits: Vec::new(),
+                terminate: None,
                 span: branch.span,
             };
             for inner in &branch.equations {
@@ -149,6 +180,11 @@ impl<'a> Flattener<'a> {
                     }
                     EquationKind::When { .. } => self.report(
                         Diagnostic::error("E0214", "`when` statements cannot be nested").at(inner.span, "nested here"),
+                    ),
+                    EquationKind::Terminate { message } => out.terminate = Some((message.clone(), inner.span)),
+                    EquationKind::Assert { .. } => self.report(
+                        Diagnostic::error("E0214", "`assert` belongs in `equations`, not inside `when`")
+                            .at(inner.span, "inside a `when`"),
                     ),
                 }
             }

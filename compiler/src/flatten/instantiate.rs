@@ -490,6 +490,7 @@ impl<'a> Flattener<'a> {
             state_select: StateSelect::Default,
             nominal: None,
             discrete: false,
+            hidden: false,
             span,
         });
         var

@@ -14,11 +14,14 @@
 //!   second pass;
 //! - `resolve`: names looked up in the instance tree;
 //! - `dimensions`: expressions lowered with their dimensions inferred and checked;
-//! - `equations`: equations, `when` statements and the experiment section;
+//! - `equations`: equations, `when` statements, `assert`s and the experiment section;
+//! - `builtins`: `initial()`, the integer functions held between events, `sign`
+//!   with events and `der` of an expression;
 //! - `connect`: connection sets turned into equations;
 //! - `balance`: equations counted against unknowns, per component.
 
 mod balance;
+mod builtins;
 mod connect;
 mod dimensions;
 mod equations;
@@ -34,8 +37,8 @@ use ehac_dsl::ast::{ComponentDecl, Connect};
 use ehac_dsl::units::Dim;
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
-use crate::expr::{ExprPool, ParamId, RelationId, VarId};
-use crate::flat::{FlatEquation, FlatModel, FlatNode, FlatParam, FlatVar, FlatWhen};
+use crate::expr::{ExprId, ExprPool, ParamId, RelationId, VarId};
+use crate::flat::{FlatAssert, FlatEquation, FlatModel, FlatNode, FlatParam, FlatVar, FlatWhen};
 use crate::library::Library;
 
 pub(crate) use connect::UnionFind;
@@ -74,6 +77,7 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
     f.run_jobs();
     f.connect_all();
     let experiment = f.experiment(decl, top);
+    f.finish_initial();
     f.check_balance(top);
     let nodes: Vec<FlatNode> = f
         .nodes
@@ -90,6 +94,8 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
         equations,
         initial_equations,
         whens,
+        asserts,
+        initial_flag,
         relation_spans,
         diags,
         ..
@@ -102,6 +108,8 @@ pub fn flatten(library: &Library, name: &str) -> Result<FlatModel, Diagnostics> 
         equations,
         initial_equations,
         whens,
+        asserts,
+        initial_flag,
         relation_spans,
         nodes,
         experiment,
@@ -186,6 +194,11 @@ struct Flattener<'a> {
     equations: Vec<FlatEquation>,
     initial_equations: Vec<FlatEquation>,
     whens: Vec<FlatWhen>,
+    asserts: Vec<FlatAssert>,
+    /// What `initial()` reads, created where it is first used.
+    initial_flag: Option<VarId>,
+    /// The held value of each jumping function's argument (`floor(u)` by `u`).
+    held: HashMap<ExprId, ExprId>,
     /// Variables assigned in `when` clauses: each counts as one equation.
     when_assigned: Vec<bool>,
     relation_spans: Vec<(RelationId, Span)>,
@@ -227,6 +240,9 @@ impl<'a> Flattener<'a> {
             equations: Vec::new(),
             initial_equations: Vec::new(),
             whens: Vec::new(),
+            asserts: Vec::new(),
+            initial_flag: None,
+            held: HashMap::default(),
             when_assigned: Vec::new(),
             relation_spans: Vec::new(),
             instances: Vec::new(),
