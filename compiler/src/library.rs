@@ -3,15 +3,17 @@
 
 use rustc_hash::FxHashMap as HashMap;
 
-use ehac_dsl::ast::{ComponentDecl, DomainDecl, File, Item};
+use ehac_dsl::ast::{ComponentDecl, DomainDecl, File, FunctionDecl, Item};
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
 #[derive(Debug, Default)]
 pub struct Library {
     domains: Vec<DomainDecl>,
     components: Vec<ComponentDecl>,
+    functions: Vec<FunctionDecl>,
     domain_index: HashMap<String, usize>,
     component_index: HashMap<String, usize>,
+    function_index: HashMap<String, usize>,
 }
 
 impl Library {
@@ -62,6 +64,14 @@ impl Library {
                     self.component_index.insert(c.name.name.clone(), self.components.len());
                     self.components.push(c);
                 }
+                Item::Function(f) => {
+                    if let Some(prev) = self.previous(&f.name.name) {
+                        diags.push(duplicate(&f.name.name, f.name.span, prev));
+                        continue;
+                    }
+                    self.function_index.insert(f.name.name.clone(), self.functions.len());
+                    self.functions.push(f);
+                }
             }
         }
         diags.into_result(())
@@ -71,6 +81,24 @@ impl Library {
         self.domain(name)
             .map(|d| d.name.span)
             .or_else(|| self.component(name).map(|c| c.name.span))
+            .or_else(|| self.function(name).map(|f| f.name.span))
+    }
+
+    pub fn function(&self, name: &str) -> Option<&FunctionDecl> {
+        self.function_index.get(name).map(|&i| &self.functions[i])
+    }
+
+    /// Function names close to `name`, for "did you mean" help.
+    pub fn similar_functions(&self, name: &str) -> Vec<&str> {
+        let mut out: Vec<&str> = self
+            .functions
+            .iter()
+            .map(|f| f.name.name.as_str())
+            .filter(|f| within_edits(f, name, 2))
+            .collect();
+        out.sort_unstable();
+        out.truncate(5);
+        out
     }
 
     pub fn domain(&self, name: &str) -> Option<&DomainDecl> {

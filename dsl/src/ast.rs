@@ -34,6 +34,57 @@ pub struct File {
 pub enum Item {
     Domain(DomainDecl),
     Component(ComponentDecl),
+    Function(FunctionDecl),
+}
+
+/// `function f "doc"`: a pure function of its inputs, computed by an algorithm.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FunctionDecl {
+    pub name: Ident,
+    pub doc: Option<String>,
+    pub inputs: Vec<FunctionVar>,
+    pub outputs: Vec<FunctionVar>,
+    /// Local variables of the algorithm.
+    pub locals: Vec<FunctionVar>,
+    pub body: Vec<Statement>,
+    pub span: Span,
+}
+
+/// `input v: Voltage "doc"`, `output i: Current`, `variable x: Real`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FunctionVar {
+    pub name: Ident,
+    pub ty: Option<TypeRef>,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Statement {
+    pub kind: StatementKind,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum StatementKind {
+    /// `x := expr`
+    Assign { target: Ident, value: Expr },
+    /// `if c then ... elseif c then ... else ... end`
+    If {
+        branches: Vec<(Expr, Vec<Statement>)>,
+        otherwise: Vec<Statement>,
+    },
+    /// `for i in first:last loop ... end`
+    For {
+        index: Ident,
+        first: Expr,
+        last: Expr,
+        body: Vec<Statement>,
+    },
+    /// `while c loop ... end`
+    While { condition: Expr, body: Vec<Statement> },
+    /// `return`: the outputs keep the values they have.
+    Return,
 }
 
 /// `domain Electrical  across v: Voltage  through i: Current  end`

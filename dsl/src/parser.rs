@@ -353,10 +353,13 @@ impl<'t> Lower<'t> {
             if !items.is_empty() {
                 self.next(Rule::item_gap)?;
             }
-            items.push(match self.next(Rule::domain_item) {
-                Some(domain) => Item::Domain(self.domain(kids(domain).next().expect(GRAMMAR))),
-                None => Item::Component(self.component()?),
-            });
+            if let Some(domain) = self.next(Rule::domain_item) {
+                items.push(Item::Domain(self.domain(kids(domain).next().expect(GRAMMAR))));
+            } else if let Some(function) = self.next(Rule::function_item) {
+                items.push(Item::Function(self.function(kids(function).next().expect(GRAMMAR))));
+            } else {
+                items.push(Item::Component(self.component()?));
+            }
         }
         Some(items)
     }
@@ -419,6 +422,127 @@ impl<'t> Lower<'t> {
             .with_label(name.span, format!("`{head}` declared here"));
             self.diags.push(d);
         }
+    }
+
+    // -------------------------------------------------------------- functions
+
+    fn function(&mut self, pair: P<'_>) -> FunctionDecl {
+        let span = self.span(&pair);
+        let mut kids = kids(pair);
+        kids.next(); // `function`
+        let name = self.ident(kids.next().expect(GRAMMAR));
+        let mut f = FunctionDecl {
+            name,
+            doc: None,
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            locals: Vec::new(),
+            body: Vec::new(),
+            span,
+        };
+        for kid in kids {
+            match kid.as_rule() {
+                Rule::doc => f.doc = Some(doc_text(&kid)),
+                Rule::function_var => self.function_var(kid, &mut f),
+                Rule::algorithm_section => {
+                    let statements = kid.into_inner().find(|p| p.as_rule() == Rule::statements);
+                    f.body = self.statements(statements.expect(GRAMMAR));
+                }
+                Rule::end_clause => self.check_end(kid, &f.name, "function"),
+                _ => {}
+            }
+        }
+        f
+    }
+
+    /// `input a, b: Voltage "doc"`: one [`FunctionVar`] per name.
+    fn function_var(&mut self, pair: P<'_>, f: &mut FunctionDecl) {
+        let span = self.span(&pair);
+        let mut kids = kids(pair);
+        let list = match kids.next().expect(GRAMMAR).as_rule() {
+            Rule::kw_input => &mut f.inputs,
+            Rule::kw_output => &mut f.outputs,
+            _ => &mut f.locals,
+        };
+        let names = kids.next().expect(GRAMMAR);
+        let (mut ty, mut doc) = (None, None);
+        for kid in kids {
+            match kid.as_rule() {
+                Rule::type_ref => ty = Some(self.type_ref(kid)),
+                Rule::doc => doc = Some(doc_text(&kid)),
+                _ => {}
+            }
+        }
+        for name in names.into_inner() {
+            list.push(FunctionVar {
+                name: self.ident(name),
+                ty: ty.clone(),
+                doc: doc.clone(),
+                span,
+            });
+        }
+    }
+
+    fn statements(&mut self, pair: P<'_>) -> Vec<Statement> {
+        pair.into_inner()
+            .filter(|p| p.as_rule() == Rule::statement)
+            .map(|s| self.statement(s))
+            .collect()
+    }
+
+    fn statement(&mut self, pair: P<'_>) -> Statement {
+        let stmt = pair.into_inner().next().expect(GRAMMAR);
+        let span = self.span(&stmt);
+        let rule = stmt.as_rule();
+        let mut kids = kids(stmt);
+        let kind = match rule {
+            Rule::assign_stmt => {
+                let target = self.ident(kids.next().expect(GRAMMAR));
+                kids.next(); // `:=`
+                let value = self.expr(kids.next().expect(GRAMMAR));
+                StatementKind::Assign { target, value }
+            }
+            Rule::if_stmt => {
+                let (mut branches, mut otherwise) = (Vec::new(), Vec::new());
+                let mut condition = None;
+                let mut after_else = false;
+                for kid in kids {
+                    match kid.as_rule() {
+                        Rule::kw_else => after_else = true,
+                        Rule::statements if after_else => otherwise = self.statements(kid),
+                        Rule::statements => {
+                            let c = condition.take().expect(GRAMMAR);
+                            branches.push((c, self.statements(kid)));
+                        }
+                        Rule::expr => condition = Some(self.expr(kid)),
+                        _ => {}
+                    }
+                }
+                StatementKind::If { branches, otherwise }
+            }
+            Rule::for_stmt => {
+                kids.next(); // `for`
+                let index = self.ident(kids.next().expect(GRAMMAR));
+                let mut rest = kids.filter(|k| matches!(k.as_rule(), Rule::expr | Rule::statements));
+                let first = self.expr(rest.next().expect(GRAMMAR));
+                let last = self.expr(rest.next().expect(GRAMMAR));
+                let body = self.statements(rest.next().expect(GRAMMAR));
+                StatementKind::For {
+                    index,
+                    first,
+                    last,
+                    body,
+                }
+            }
+            Rule::while_stmt => {
+                let mut rest = kids.filter(|k| matches!(k.as_rule(), Rule::expr | Rule::statements));
+                let condition = self.expr(rest.next().expect(GRAMMAR));
+                let body = self.statements(rest.next().expect(GRAMMAR));
+                StatementKind::While { condition, body }
+            }
+            _ => StatementKind::Return,
+        };
+        Statement { kind, span }
     }
 
     // -------------------------------------------------------------- components

@@ -288,10 +288,14 @@ impl<'a> Flattener<'a> {
                 )
             }
         };
-        if let Some(Member::Broken) = self.inst(scope).members.get(name) {
+        let in_function = !self.frames.is_empty();
+        if in_function && matches!(name, "der" | "pre" | "initial" | "sample") {
+            return self.refuse_in_function(name, name_span);
+        }
+        if let (false, Some(Member::Broken)) = (in_function, self.inst(scope).members.get(name)) {
             return None;
         }
-        if let Some(Member::Table(f)) = self.inst(scope).members.get(name) {
+        if let (false, Some(Member::Table(f))) = (in_function, self.inst(scope).members.get(name)) {
             let n = self.table_fns[f].inputs.len();
             arity(n, self)?;
             let mut lowered = Vec::new();
@@ -483,11 +487,21 @@ impl<'a> Flattener<'a> {
             };
             return Some((self.pool.f2(f, a, b), ty));
         }
-        self.fail(
-            name_span,
-            "E0217",
-            &format!("unknown function `{name}`"),
-            "not a built-in function",
-        )
+        if let Some(decl) = self.library.function(name) {
+            let mut outputs = self.call_function(scope, decl, args, span, ctx)?;
+            if outputs.is_empty() {
+                let message = format!("`{name}` has no output to use in an expression");
+                return self.fail(span, "E0225", &message, "this call");
+            }
+            return Some(outputs.swap_remove(0));
+        }
+        let similar = self.library.similar_functions(name);
+        let mut d = Diagnostic::error("E0217", format!("unknown function `{name}`"))
+            .at(name_span, "not a built-in or user function");
+        if !similar.is_empty() {
+            d = d.with_help(format!("did you mean {}?", similar.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")));
+        }
+        self.report(d);
+        None
     }
 }

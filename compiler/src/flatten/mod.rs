@@ -15,6 +15,7 @@
 //! - `resolve`: names looked up in the instance tree;
 //! - `dimensions`: expressions lowered with their dimensions inferred and checked;
 //! - `equations`: equations, `when` statements, `assert`s and the experiment section;
+//! - `functions`: calls of user functions, inlined;
 //! - `builtins`: `initial()`, the integer functions held between events, `sign`
 //!   with events and `der` of an expression;
 //! - `connect`: connection sets turned into equations;
@@ -25,6 +26,7 @@ mod builtins;
 mod connect;
 mod dimensions;
 mod equations;
+mod functions;
 mod instantiate;
 mod modifiers;
 mod resolve;
@@ -199,6 +201,8 @@ struct Flattener<'a> {
     initial_flag: Option<VarId>,
     /// The held value of each jumping function's argument (`floor(u)` by `u`).
     held: HashMap<ExprId, ExprId>,
+    /// The user-function calls being inlined, innermost last.
+    frames: Vec<functions::Frame<'a>>,
     /// Variables assigned in `when` clauses: each counts as one equation.
     when_assigned: Vec<bool>,
     relation_spans: Vec<(RelationId, Span)>,
@@ -243,6 +247,7 @@ impl<'a> Flattener<'a> {
             asserts: Vec::new(),
             initial_flag: None,
             held: HashMap::default(),
+            frames: Vec::new(),
             when_assigned: Vec::new(),
             relation_spans: Vec::new(),
             instances: Vec::new(),

@@ -86,6 +86,9 @@ impl<'a> Flattener<'a> {
     }
 
     pub(super) fn lower_path(&mut self, scope: InstId, path: &Path, ctx: Ctx) -> Option<(ExprId, Ty)> {
+        if !self.frames.is_empty() {
+            return self.function_path(path);
+        }
         let mut cur = scope;
         let parts = &path.parts;
         for (i, part) in parts.iter().enumerate() {
