@@ -13,6 +13,10 @@ pub fn expr(pool: &ExprPool, e: ExprId, var: &dyn Fn(u32) -> String, param: &dyn
     out
 }
 
+/// The longest text of one expression: printed as a tree, a DAG that shares its
+/// subexpressions (an inlined loop) would be exponentially long.
+const MAX_EXPR_TEXT: usize = 4096;
+
 fn write_expr(
     pool: &ExprPool,
     e: ExprId,
@@ -21,6 +25,12 @@ fn write_expr(
     out: &mut String,
     parent: u8,
 ) {
+    if out.len() >= MAX_EXPR_TEXT {
+        if !out.ends_with('…') {
+            out.push('…');
+        }
+        return;
+    }
     let prec = |n: Node| match n {
         Node::Add(..) | Node::Sub(..) => 1,
         Node::Mul(..) | Node::Div(..) => 2,

@@ -270,6 +270,8 @@ pub enum EquationKind {
     Assert { condition: Expr, message: String },
     /// `terminate("message")`, only inside `when`: the run ends there.
     Terminate { message: String },
+    /// `(a, b) = f(x)`: the first outputs of a function, one equation each.
+    Tuple { targets: Vec<Path>, call: Expr },
 }
 
 #[derive(Clone, Debug, PartialEq)]

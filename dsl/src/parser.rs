@@ -880,6 +880,22 @@ impl<'t> Lower<'t> {
                 EquationKind::Simple { lhs, rhs }
             }
             Rule::reinit_eq => self.reinit(eq, span, in_when),
+            Rule::tuple_eq => {
+                let (mut targets, mut call, mut d) = (Vec::new(), None, None);
+                for kid in kids(eq) {
+                    match kid.as_rule() {
+                        Rule::path => targets.push(self.path(kid)),
+                        Rule::call => call = Some(self.expr(kid)),
+                        Rule::doc => d = Some(doc_text(&kid)),
+                        _ => {}
+                    }
+                }
+                doc = d;
+                EquationKind::Tuple {
+                    targets,
+                    call: call.expect(GRAMMAR),
+                }
+            }
             Rule::assert_eq => {
                 if in_when {
                     self.error("`assert` is not allowed inside `when`", span, "inside a `when` equation");

@@ -136,6 +136,10 @@ fn eq_sexpr(eq: &Equation) -> String {
         }
         EquationKind::Assert { condition, message } => format!("assert {} {message:?}", sexpr(condition)),
         EquationKind::Terminate { message } => format!("terminate {message:?}"),
+        EquationKind::Tuple { targets, call } => {
+            let targets: Vec<String> = targets.iter().map(|t| t.dotted()).collect();
+            format!("({}) = {}", targets.join(", "), sexpr(call))
+        }
     }
 }
 

@@ -2,9 +2,9 @@
 //! statements become triggers with assignments and `reinit`s, and the experiment
 //! section becomes the run settings.
 
-use ehac_dsl::ast::{ComponentDecl, Equation, EquationKind, Expr, ExprKind};
+use ehac_dsl::ast::{ComponentDecl, Equation, EquationKind, Expr, ExprKind, Path};
 use ehac_dsl::units::{self, Dim};
-use ehac_dsl::Diagnostic;
+use ehac_dsl::{Diagnostic, Span};
 
 use super::{Ctx, Flattener, InstId, Ty};
 use crate::expr::{Node, VarId};
@@ -44,19 +44,9 @@ impl<'a> Flattener<'a> {
                     _ => {}
                 }
                 let residual = self.pool.sub(l, r);
-                let origin = self.inst(scope).origin.clone();
-                let flat = FlatEquation {
-                    residual,
-                    span: eq.span,
-                    origin,
-                };
-                if initial {
-                    self.initial_equations.push(flat);
-                } else {
-                    self.equations.push(flat);
-                    self.inst_mut(scope).equations += 1;
-                }
+                self.push_equation(residual, eq.span, scope, initial);
             }
+            EquationKind::Tuple { targets, call } => self.tuple(scope, targets, call, eq.span, (initial, ctx)),
             EquationKind::When { branches } if !initial => self.when(eq, branches, scope),
             EquationKind::When { .. } => self.report(
                 Diagnostic::error("E0214", "`when` cannot appear in initial equations")
@@ -73,9 +63,55 @@ impl<'a> Flattener<'a> {
         }
     }
 
+    fn push_equation(&mut self, residual: crate::expr::ExprId, span: Span, scope: InstId, initial: bool) {
+        let origin = self.inst(scope).origin.clone();
+        let flat = FlatEquation { residual, span, origin };
+        if initial {
+            self.initial_equations.push(flat);
+        } else {
+            self.equations.push(flat);
+            self.inst_mut(scope).equations += 1;
+        }
+    }
+
+    /// `(a, b) = f(x)`: one equation per target, with the function's outputs
+    /// in order.
+    fn tuple(&mut self, scope: InstId, targets: &'a [Path], call: &'a Expr, span: Span, (initial, ctx): (bool, Ctx)) {
+        let ExprKind::Call { function, args } = &call.kind else { return };
+        let Some(decl) = self.library.function(&function.name) else {
+            self.report(
+                Diagnostic::error("E0217", format!("unknown function `{}`", function.name))
+                    .at(function.span, "not a user function")
+                    .with_help("several outputs come from a `function` with several `output`s"),
+            );
+            return;
+        };
+        let Some(outputs) = self.call_function(scope, decl, args, call.span, ctx) else {
+            return;
+        };
+        if targets.len() > outputs.len() {
+            let message = format!(
+                "`{}` has {} output{}, the equation names {}",
+                function.name,
+                outputs.len(),
+                if outputs.len() == 1 { "" } else { "s" },
+                targets.len()
+            );
+            self.report(Diagnostic::error("E0215", message).at(span, "too many names on the left"));
+            return;
+        }
+        for (target, (value, ty)) in targets.iter().zip(outputs) {
+            let Some((t, tt)) = self.lower_path(scope, target, ctx) else { continue };
+            if self.unify(tt, ty, target.span, call.span, "a variable and the output it is given").is_some() {
+                let residual = self.pool.sub(t, value);
+                self.push_equation(residual, span, scope, initial);
+            }
+        }
+    }
+
     /// `assert(condition, "message")`: checked directly after every step and
     /// event, so its comparisons generate no events.
-    fn assert(&mut self, scope: InstId, condition: &'a Expr, message: &str, span: ehac_dsl::Span) {
+    fn assert(&mut self, scope: InstId, condition: &'a Expr, message: &str, span: Span) {
         let ctx = Ctx {
             params_only: false,
             no_event: true,
@@ -182,6 +218,10 @@ impl<'a> Flattener<'a> {
                         Diagnostic::error("E0214", "`when` statements cannot be nested").at(inner.span, "nested here"),
                     ),
                     EquationKind::Terminate { message } => out.terminate = Some((message.clone(), inner.span)),
+                    EquationKind::Tuple { .. } => self.report(
+                        Diagnostic::error("E0214", "an equation of several outputs cannot be inside `when`")
+                            .at(inner.span, "inside a `when`"),
+                    ),
                     EquationKind::Assert { .. } => self.report(
                         Diagnostic::error("E0214", "`assert` belongs in `equations`, not inside `when`")
                             .at(inner.span, "inside a `when`"),
