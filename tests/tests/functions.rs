@@ -291,3 +291,109 @@ end
     let (e, _) = max_error(&r, "i", 1.0, |t| diode(2.0 * t));
     assert!(e < 1e-9);
 }
+
+#[test]
+fn the_library_functions_against_their_formulas() {
+    // x sweeps from -2 to 2.
+    let text = "model T
+  variable x: Real(start = -2, fixed = true)
+  variable lim: Real
+  variable dz: Real
+  variable line: Real
+  variable step: Real
+  variable volts: Voltage
+equations
+  der(x) = 4 1/s
+  lim = limit(x, -1, 1, 0.2)
+  dz = deadZone(x, -0.5, 0.5)
+  line = interpolate(x, 0, 1, 2, 5)
+  step = smoothStep(x, -1, 1)
+  volts = limit(x * 1 V, -1 V, 1 V, 0.2 V)
+experiment
+  stop = 1 s, interval = 0.01 s, tolerance = 1e-10
+end
+";
+    let r = simulate(&compile(text));
+    let limit = |u: f64| {
+        let (lo, hi, w) = (-1.0, 1.0, 0.2);
+        if u > hi + w {
+            hi
+        } else if u > hi - w {
+            u - (u - hi + w).powi(2) / (4.0 * w)
+        } else if u < lo - w {
+            lo
+        } else if u < lo + w {
+            u + (lo + w - u).powi(2) / (4.0 * w)
+        } else {
+            u
+        }
+    };
+    let x = |t: f64| 4.0 * t - 2.0;
+    let smooth = |t: f64| {
+        let s = ((x(t) + 1.0) / 2.0).clamp(0.0, 1.0);
+        s * s * (3.0 - 2.0 * s)
+    };
+    let dead = |t: f64| {
+        let u = x(t);
+        if u > 0.5 {
+            u - 0.5
+        } else if u < -0.5 {
+            u + 0.5
+        } else {
+            0.0
+        }
+    };
+    let checks: [(&str, &dyn Fn(f64) -> f64); 5] = [
+        ("lim", &|t| limit(x(t))),
+        ("dz", &dead),
+        ("line", &|t| 1.0 + 2.0 * x(t)),
+        ("step", &smooth),
+        ("volts", &|t| limit(x(t))),
+    ];
+    for (name, exact) in checks {
+        let (e, t) = max_error(&r, name, 1.0, exact);
+        assert!(e < 1e-8, "{name} off by {e} at {t}");
+    }
+    // The smooth limit has a continuous slope: its steepest change between
+    // rows is the ramp's own.
+    let lim = r.column("lim").unwrap();
+    let worst = lim.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
+    assert!(worst <= 0.04 + 1e-9, "{worst}");
+    let e = compile_error(&text.replace("limit(x * 1 V, -1 V, 1 V, 0.2 V)", "limit(x * 1 V, -1 V, 1 A, 0.2 V)"));
+    assert_eq!(e.codes()[0], "E0301", "{}", e.render());
+}
+
+#[test]
+fn the_rectifier_example_follows_its_diode_law() {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/rectifier.eham");
+    let m = ehac::Model::compile_file(&path, &Default::default()).unwrap_or_else(|e| panic!("{}", e.render()));
+    let r = simulate(&m);
+    // Where a diode conducts, its drop is the law's inverse at its current,
+    // v = nVt ln(1 + i / Is), to a millivolt (rows between steps are
+    // interpolated, each unknown on its own).
+    for d in ["d1", "d2", "d3", "d4"] {
+        let (v, i) = (r.column(&format!("{d}.v")).unwrap(), r.column(&format!("{d}.i")).unwrap());
+        let mut conducting = 0;
+        for (v, i) in v.iter().zip(&i).filter(|(_, &i)| i > 1e-3) {
+            let drop = 0.04 * (1.0 + (i - 1e-8 * v) / 1e-9).ln();
+            assert!((v - drop).abs() < 1e-3, "{d}: {v} V at {i} A, the law says {drop} V");
+            conducting += 1;
+        }
+        assert!(conducting > 50, "{d} conducts in {conducting} rows");
+    }
+    // In the steady state the capacitor peaks at the source's 10 V less two
+    // diode drops, each nVt ln(i / Is) at a few mA: between 0.55 V and 0.75 V.
+    let late: Vec<f64> = r
+        .time
+        .iter()
+        .zip(r.column("c.v").unwrap())
+        .filter(|(&t, _)| t > 0.06)
+        .map(|(_, v)| v)
+        .collect();
+    let peak = late.iter().copied().fold(f64::MIN, f64::max);
+    assert!((10.0 - 2.0 * 0.75..10.0 - 2.0 * 0.55).contains(&peak), "peak {peak} V");
+    // Between peaks the load discharges it: the ripple is about the drop of
+    // an RC discharge over a half period, 8.7 V * 10 ms / 0.1 s.
+    let trough = late.iter().copied().fold(f64::MAX, f64::min);
+    assert!((0.4..0.9).contains(&(peak - trough)), "ripple {} V", peak - trough);
+}

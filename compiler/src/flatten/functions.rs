@@ -53,6 +53,9 @@ enum Role {
 struct Value {
     role: Role,
     ty: Ty,
+    /// Declared without a type: takes the unit of its argument (an input) or
+    /// of the first value assigned to it.
+    generic: bool,
     value: Option<ExprId>,
 }
 
@@ -97,14 +100,31 @@ impl<'a> Flattener<'a> {
         let mut values = HashMap::default();
         for (input, arg) in decl.inputs.iter().zip(args) {
             let (e, ty) = self.lower(scope, arg, ctx)?;
-            let want = self.declared(input);
-            self.unify(ty, want, arg.span, input.name.span, &format!("an argument of `{name}` and its input"))?;
-            values.insert(input.name.name.as_str(), Value { role: Role::Input, ty: want, value: Some(e) });
+            let want = match self.declared(input) {
+                Some(want) => {
+                    let what = format!("an argument of `{name}` and its input");
+                    self.unify(ty, want, arg.span, input.name.span, &what)?
+                }
+                None => ty,
+            };
+            let value = Value {
+                role: Role::Input,
+                ty: want,
+                generic: false,
+                value: Some(e),
+            };
+            values.insert(input.name.name.as_str(), value);
         }
         for (role, list) in [(Role::Output, &decl.outputs), (Role::Local, &decl.locals)] {
             for v in list {
-                let ty = self.declared(v);
-                values.insert(v.name.name.as_str(), Value { role, ty, value: None });
+                let declared = self.declared(v);
+                let value = Value {
+                    role,
+                    ty: declared.unwrap_or(Ty::Num(None)),
+                    generic: declared.is_none(),
+                    value: None,
+                };
+                values.insert(v.name.name.as_str(), value);
             }
         }
         let (zero, one) = (self.pool.constant(0.0), self.pool.constant(1.0));
@@ -142,11 +162,13 @@ impl<'a> Flattener<'a> {
         None
     }
 
-    /// The type of a function's input, output or local variable.
-    fn declared(&mut self, v: &FunctionVar) -> Ty {
+    /// The declared type of a function's input, output or local variable;
+    /// `None` without one.
+    fn declared(&mut self, v: &FunctionVar) -> Option<Ty> {
         match &v.ty {
-            Some(TypeRef::Quantity(q)) if q.name == "Boolean" => Ty::Bool,
-            ty => Ty::Num(Some(self.type_dim(ty.as_ref()))),
+            None => None,
+            Some(TypeRef::Quantity(q)) if q.name == "Boolean" => Some(Ty::Bool),
+            ty => Some(Ty::Num(Some(self.type_dim(ty.as_ref())))),
         }
     }
 
@@ -264,7 +286,7 @@ impl<'a> Flattener<'a> {
             return self.fail(target.span, BODY, &message, "assign a local `variable` instead");
         }
         let (v, ty) = self.lower(scope, value, Self::function_ctx())?;
-        self.unify(ty, slot.ty, value.span, target.span, "the two sides of this assignment")?;
+        let common = self.unify(ty, slot.ty, value.span, target.span, "the two sides of this assignment")?;
         let old = match slot.value {
             Some(old) => old,
             None => self.pool.constant(f64::NAN),
@@ -272,6 +294,9 @@ impl<'a> Flattener<'a> {
         let new = self.pool.select(g, v, old);
         if let Some(s) = self.frame().values.get_mut(target.name.as_str()) {
             s.value = Some(new);
+            if s.generic {
+                s.ty = common;
+            }
         }
         Some(())
     }
@@ -312,6 +337,7 @@ impl<'a> Flattener<'a> {
             let value = Value {
                 role: Role::Index,
                 ty: Ty::Num(Some(Dim::NONE)),
+                generic: false,
                 value: Some(i),
             };
             self.frame().values.insert(name, value);
