@@ -144,7 +144,12 @@ impl<'a> Flattener<'a> {
             let v = frame.values[out.name.name.as_str()];
             let Some(value) = v.value else {
                 let message = format!("output `{}` of `{name}` is never assigned", out.name.name);
-                return self.fail(out.name.span, BODY, &message, "give it a value in the algorithm");
+                self.report(
+                    Diagnostic::error(BODY, message)
+                        .at(out.name.span, "give it a value in the algorithm")
+                        .with_label(span, "called here"),
+                );
+                return None;
             };
             outputs.push((self.pool.select(frame.overrun, nan, value), v.ty));
         }
