@@ -1545,9 +1545,10 @@ mod tests {
         assert_eq!(pieces_accept(text), whole, "the `file` rule says {whole} for {text:?}");
     }
 
-    const VALID: [&str; 2] = [
+    const VALID: [&str; 3] = [
         include_str!("../tests/data/reference.eham"),
         include_str!("../tests/data/bouncing.eham"),
+        include_str!("../tests/data/functions.eham"),
     ];
 
     #[test]
