@@ -1,17 +1,25 @@
-//! `ehac doc`: the components of the loaded libraries with their nodes, signal
+//! `ehac doc`: the functions and components of the loaded libraries with their nodes, signal
 //! ports and parameters (inherited ones included) and its documented equations,
 //! as Markdown.
 
 use std::fmt::Write;
 
 use ehac_compiler::Library;
-use ehac_dsl::ast::{ComponentDecl, Element, TypeRef};
+use ehac_dsl::ast::{ComponentDecl, Element, FunctionDecl, TypeRef};
 use ehac_dsl::SourceMap;
 
 /// Markdown for every component whose name contains `filter` (all when empty).
 pub fn render(library: &Library, sources: &SourceMap, filter: &str) -> String {
     let mut out = String::new();
     let mut current_file = None;
+    for f in library.functions().iter().filter(|f| f.name.name.contains(filter)) {
+        let file = sources.get(f.name.span.file).name.display().to_string();
+        if current_file.as_deref() != Some(file.as_str()) {
+            let _ = writeln!(out, "\n## {file}\n");
+            current_file = Some(file);
+        }
+        function(f, &mut out);
+    }
     for c in library.components().iter().filter(|c| c.name.name.contains(filter)) {
         let file = sources.get(c.name.span.file).name.display().to_string();
         if current_file.as_deref() != Some(file.as_str()) {
@@ -21,6 +29,22 @@ pub fn render(library: &Library, sources: &SourceMap, filter: &str) -> String {
         component(library, sources, c, &mut out);
     }
     out
+}
+
+/// A function's signature: its inputs and outputs with their types.
+fn function(f: &FunctionDecl, out: &mut String) {
+    let _ = writeln!(out, "### `{}` (function)\n", f.name.name);
+    if let Some(doc) = &f.doc {
+        let _ = writeln!(out, "{doc}\n");
+    }
+    for (kind, list) in [("input", &f.inputs), ("output", &f.outputs)] {
+        for v in list {
+            let ty = v.ty.as_ref().map_or("any unit".to_string(), |t| type_text(Some(t)));
+            let doc = v.doc.as_deref().map(|d| format!(" — {d}")).unwrap_or_default();
+            let _ = writeln!(out, "- {kind} `{}`: {ty}{doc}", v.name.name);
+        }
+    }
+    out.push('\n');
 }
 
 fn type_text(ty: Option<&TypeRef>) -> String {

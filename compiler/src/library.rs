@@ -84,6 +84,11 @@ impl Library {
             .or_else(|| self.function(name).map(|f| f.name.span))
     }
 
+    /// Every function in declaration order, for `ehac doc`.
+    pub fn functions(&self) -> &[FunctionDecl] {
+        &self.functions
+    }
+
     pub fn function(&self, name: &str) -> Option<&FunctionDecl> {
         self.function_index.get(name).map(|&i| &self.functions[i])
     }

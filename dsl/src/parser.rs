@@ -473,7 +473,7 @@ impl<'t> Lower<'t> {
                 _ => {}
             }
         }
-        for name in names.into_inner() {
+        for name in names.into_inner().filter(|p| p.as_rule() == Rule::ident) {
             list.push(FunctionVar {
                 name: self.ident(name),
                 ty: ty.clone(),
@@ -898,7 +898,11 @@ impl<'t> Lower<'t> {
             }
             Rule::assert_eq => {
                 if in_when {
-                    self.error("`assert` is not allowed inside `when`", span, "inside a `when` equation");
+                    self.error(
+                        "`assert` is not allowed inside `when`",
+                        span,
+                        "inside a `when` equation",
+                    );
                 }
                 let mut kids = kids(eq).skip(1);
                 let condition = self.expr(kids.next().expect(GRAMMAR));

@@ -728,11 +728,61 @@ fn assert_terminate_initial_and_equation_doc_strings() {
 }
 
 #[test]
+fn functions_declare_inputs_outputs_locals_and_statements() {
+    let file = parse(include_str!("data/functions.eham"));
+    let Item::Function(f) = &file.items[0] else {
+        panic!("{:?}", file.items[0])
+    };
+    let names = |list: &[FunctionVar]| list.iter().map(|v| v.name.name.clone()).collect::<Vec<_>>();
+    assert_eq!(f.name.name, "clip");
+    assert_eq!(f.doc.as_deref(), Some("u within [lo, hi]"));
+    assert_eq!(names(&f.inputs), ["u", "lo", "hi"]);
+    assert_eq!(names(&f.outputs), ["y", "clipped"]);
+    assert_eq!(names(&f.locals), ["k"]);
+    let kinds: Vec<&str> = f
+        .body
+        .iter()
+        .map(|s| match &s.kind {
+            StatementKind::Assign { .. } => "assign",
+            StatementKind::If { .. } => "if",
+            StatementKind::For { .. } => "for",
+            StatementKind::While { .. } => "while",
+            StatementKind::Return => "return",
+        })
+        .collect();
+    assert_eq!(kinds, ["assign", "assign", "if", "for", "while", "return"]);
+    let StatementKind::If { branches, otherwise } = &f.body[2].kind else {
+        unreachable!()
+    };
+    assert_eq!((branches.len(), branches[0].1.len(), otherwise.len()), (2, 2, 1));
+    let StatementKind::For {
+        index,
+        first,
+        last,
+        body,
+    } = &f.body[3].kind
+    else {
+        unreachable!()
+    };
+    assert_eq!(
+        (index.name.as_str(), sexpr(first), sexpr(last), body.len()),
+        ("i", "1".into(), "3".into(), 1)
+    );
+    let Item::Component(model) = &file.items[1] else {
+        panic!("{:?}", file.items[1])
+    };
+    assert_eq!(eq_sexpr(&model.equations[1]), "(a, b) = clip(x, 0, 1)");
+}
+
+#[test]
 fn terminate_outside_when_and_assert_inside_are_errors() {
     let src = wrap("equations\n  terminate(\"now\")");
     let d = error(&src);
     assert_eq!(d.message, "`terminate` is only allowed inside `when`");
-    assert_eq!(text(&src, d.primary.as_ref().expect("primary").span), "terminate(\"now\")");
+    assert_eq!(
+        text(&src, d.primary.as_ref().expect("primary").span),
+        "terminate(\"now\")"
+    );
     let d = error(&wrap("equations\n  when c then\n    assert(x > 0, \"m\")\n  end"));
     assert_eq!(d.message, "`assert` is not allowed inside `when`");
     // The message is a string literal.
@@ -824,7 +874,10 @@ fn missing_expression() {
 fn junk_after_an_expression() {
     let d = error("component A\nequations\n  x = y z\nend\n");
     // An equation may end with its doc string.
-    assert_eq!(d.message, "expected an operator, `(`, a doc string or end of line, found `z`");
+    assert_eq!(
+        d.message,
+        "expected an operator, `(`, a doc string or end of line, found `z`"
+    );
     assert_eq!(at(&d), (30, 31));
 }
 

@@ -16,7 +16,9 @@ fn ramp(declarations: &str, equations: &str, stop: f64) -> String {
 #[test]
 fn a_failed_assert_stops_the_run_with_its_message_time_and_the_rows_so_far() {
     let m = compile(&ramp("", "  assert(x < 0.75, \"x must stay below 0.75\")", 1.0));
-    let e = m.simulate(&SimOptions::default()).expect_err("the assertion fails at t = 0.75 s");
+    let e = m
+        .simulate(&SimOptions::default())
+        .expect_err("the assertion fails at t = 0.75 s");
     assert_eq!(e.codes(), ["E0720"]);
     let text = e.render();
     assert!(text.contains("x must stay below 0.75"), "{text}");
@@ -150,7 +152,10 @@ fn mod_div_and_rem_hold_their_value_between_events_located_at_each_jump() {
     for (jump, before, after) in [(0.3, 0.3, 0.0), (0.6, 0.3, 0.0), (0.9, 0.3, 0.0)] {
         let rows = around(&r, "m", jump, 1e-7);
         assert_eq!(rows.len(), 2, "rows at {jump}: {rows:?}");
-        assert!((rows[0] - before).abs() < 1e-6 && (rows[1] - after).abs() < 1e-6, "{rows:?}");
+        assert!(
+            (rows[0] - before).abs() < 1e-6 && (rows[1] - after).abs() < 1e-6,
+            "{rows:?}"
+        );
     }
     // div truncates toward zero: -1 up to t = 0.2, 0 to 0.8, then 1.
     assert_eq!(around(&r, "d", 0.2, 1e-7), [-1.0, 0.0]);
@@ -178,7 +183,11 @@ fn sign_switches_at_a_located_crossing_and_abs_is_continuous_without_events() {
     // One event, at x = cos t = 0: t = pi / 2, with sign 1 before and -1 after.
     assert_eq!(r.events, 1);
     let pi_2 = std::f64::consts::FRAC_PI_2;
-    let k = r.time.iter().position(|&t| (t - pi_2).abs() < 1e-6).expect("a row at pi / 2");
+    let k = r
+        .time
+        .iter()
+        .position(|&t| (t - pi_2).abs() < 1e-6)
+        .expect("a row at pi / 2");
     assert_eq!(r.time[k], r.time[k + 1]);
     let s = r.column("s").unwrap();
     assert_eq!((s[k], s[k + 1]), (1.0, -1.0));
@@ -192,11 +201,36 @@ fn sign_switches_at_a_located_crossing_and_abs_is_continuous_without_events() {
 #[test]
 fn builtin_errors_name_the_argument() {
     let cases = [
-        ("  variable y: Real", "  y = floor(x * 1 s)", "E0301", "`floor` needs a dimensionless argument"),
-        ("  variable y: [1/s]", "  y = der(der(x) * 1 s + x)", "E0216", "`der` of an expression that reads a derivative"),
-        ("  parameter p: Boolean = initial()", "", "E0207", "a parameter cannot depend on `initial()`"),
-        ("", "  assert(x, \"not a condition\")", "E0303", "an `assert` needs a condition"),
-        ("", "  terminate(\"too early\")", "E0101", "`terminate` is only allowed inside `when`"),
+        (
+            "  variable y: Real",
+            "  y = floor(x * 1 s)",
+            "E0301",
+            "`floor` needs a dimensionless argument",
+        ),
+        (
+            "  variable y: [1/s]",
+            "  y = der(der(x) * 1 s + x)",
+            "E0216",
+            "`der` of an expression that reads a derivative",
+        ),
+        (
+            "  parameter p: Boolean = initial()",
+            "",
+            "E0207",
+            "a parameter cannot depend on `initial()`",
+        ),
+        (
+            "",
+            "  assert(x, \"not a condition\")",
+            "E0303",
+            "an `assert` needs a condition",
+        ),
+        (
+            "",
+            "  terminate(\"too early\")",
+            "E0101",
+            "`terminate` is only allowed inside `when`",
+        ),
         ("  variable y: Real", "  y = mod(x, 2 s)", "E0301", "unit mismatch"),
     ];
     for (declarations, equations, code, message) in cases {
@@ -223,6 +257,10 @@ fn ehac_doc_lists_documented_equations() {
     std::fs::remove_dir_all(&dir).ok();
     assert!(doc.contains("- equation `u = 2 * i` — Ohm's law at 2 Ohm"), "{doc}");
     assert!(!doc.contains("`i = 1`"), "{doc}");
+    // Functions are listed with their signature.
+    let doc = ehac::library_doc(&CompileOptions::default(), "limit").expect("doc");
+    assert!(doc.contains("### `limit` (function)"), "{doc}");
+    assert!(doc.contains("- input `u`: any unit"), "{doc}");
 }
 
 #[test]

@@ -197,8 +197,14 @@ experiment
 end
 ";
     let m = compile(text);
-    let e = m.simulate(&Default::default()).expect_err("n is NaN beyond 64 halvings");
-    assert!(e.codes().iter().any(|c| ["E0714", "E0703"].contains(c)), "{}", e.render());
+    let e = m
+        .simulate(&Default::default())
+        .expect_err("n is NaN beyond 64 halvings");
+    assert!(
+        e.codes().iter().any(|c| ["E0714", "E0703"].contains(c)),
+        "{}",
+        e.render()
+    );
     let partial = e.partial.expect("rows before");
     // Up to 64 halvings the count is exact: ceil(20 x) with x = e^t.
     for (&t, &n) in partial.time.iter().zip(&partial.column("n").unwrap()) {
@@ -372,7 +378,10 @@ fn the_rectifier_example_follows_its_diode_law() {
     // v = nVt ln(1 + i / Is), to a millivolt (rows between steps are
     // interpolated, each unknown on its own).
     for d in ["d1", "d2", "d3", "d4"] {
-        let (v, i) = (r.column(&format!("{d}.v")).unwrap(), r.column(&format!("{d}.i")).unwrap());
+        let (v, i) = (
+            r.column(&format!("{d}.v")).unwrap(),
+            r.column(&format!("{d}.i")).unwrap(),
+        );
         let mut conducting = 0;
         for (v, i) in v.iter().zip(&i).filter(|(_, &i)| i > 1e-3) {
             let drop = 0.04 * (1.0 + (i - 1e-8 * v) / 1e-9).ln();

@@ -195,7 +195,8 @@ impl Flattener<'_> {
     /// Discrete variables are constant between events: their derivative is 0.
     pub(super) fn der_of(&mut self, e: ExprId) -> Option<ExprId> {
         let mut nested = false;
-        self.pool.postorder(&[e], |id| nested |= matches!(self.pool.node(id), Node::Der(_)));
+        self.pool
+            .postorder(&[e], |id| nested |= matches!(self.pool.node(id), Node::Der(_)));
         if nested {
             return None;
         }

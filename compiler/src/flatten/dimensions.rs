@@ -361,15 +361,29 @@ impl<'a> Flattener<'a> {
                     &format!("`{name}` needs a dimensionless argument, this is in {d}"),
                     "its integer part depends on the unit: divide by one",
                 ),
-                Ty::Num(_) => Some((self.integer_function(name, &[a], direct, span), Ty::Num(Some(Dim::NONE)))),
-                Ty::Bool => self.fail(args[0].span, "E0303", &format!("`{name}` takes a number"), "a condition"),
+                Ty::Num(_) => Some((
+                    self.integer_function(name, &[a], direct, span),
+                    Ty::Num(Some(Dim::NONE)),
+                )),
+                Ty::Bool => self.fail(
+                    args[0].span,
+                    "E0303",
+                    &format!("`{name}` takes a number"),
+                    "a condition",
+                ),
             };
         }
         if matches!(name, "div" | "mod" | "rem") {
             arity(2, self)?;
             let (a, at) = self.lower(scope, &args[0], ctx)?;
             let (b, bt) = self.lower(scope, &args[1], ctx)?;
-            let ty = self.unify(at, bt, args[0].span, args[1].span, &format!("the arguments of `{name}`"))?;
+            let ty = self.unify(
+                at,
+                bt,
+                args[0].span,
+                args[1].span,
+                &format!("the arguments of `{name}`"),
+            )?;
             if ty == Ty::Bool {
                 return self.fail(span, "E0303", &format!("`{name}` takes numbers"), "conditions here");
             }
@@ -499,7 +513,10 @@ impl<'a> Flattener<'a> {
         let mut d = Diagnostic::error("E0217", format!("unknown function `{name}`"))
             .at(name_span, "not a built-in or user function");
         if !similar.is_empty() {
-            d = d.with_help(format!("did you mean {}?", similar.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")));
+            d = d.with_help(format!(
+                "did you mean {}?",
+                similar.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+            ));
         }
         self.report(d);
         None

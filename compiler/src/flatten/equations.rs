@@ -56,8 +56,7 @@ impl<'a> Flattener<'a> {
                 Diagnostic::error("E0214", "`reinit` is only allowed inside `when`").at(eq.span, "outside a `when`"),
             ),
             EquationKind::Terminate { .. } => self.report(
-                Diagnostic::error("E0214", "`terminate` is only allowed inside `when`")
-                    .at(eq.span, "outside a `when`"),
+                Diagnostic::error("E0214", "`terminate` is only allowed inside `when`").at(eq.span, "outside a `when`"),
             ),
             EquationKind::Assert { condition, message } => self.assert(scope, condition, message, eq.span),
         }
@@ -77,7 +76,9 @@ impl<'a> Flattener<'a> {
     /// `(a, b) = f(x)`: one equation per target, with the function's outputs
     /// in order.
     fn tuple(&mut self, scope: InstId, targets: &'a [Path], call: &'a Expr, span: Span, (initial, ctx): (bool, Ctx)) {
-        let ExprKind::Call { function, args } = &call.kind else { return };
+        let ExprKind::Call { function, args } = &call.kind else {
+            return;
+        };
         let Some(decl) = self.library.function(&function.name) else {
             self.report(
                 Diagnostic::error("E0217", format!("unknown function `{}`", function.name))
@@ -101,8 +102,13 @@ impl<'a> Flattener<'a> {
             return;
         }
         for (target, (value, ty)) in targets.iter().zip(outputs) {
-            let Some((t, tt)) = self.lower_path(scope, target, ctx) else { continue };
-            if self.unify(tt, ty, target.span, call.span, "a variable and the output it is given").is_some() {
+            let Some((t, tt)) = self.lower_path(scope, target, ctx) else {
+                continue;
+            };
+            if self
+                .unify(tt, ty, target.span, call.span, "a variable and the output it is given")
+                .is_some()
+            {
                 let residual = self.pool.sub(t, value);
                 self.push_equation(residual, span, scope, initial);
             }

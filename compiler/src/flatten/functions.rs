@@ -216,7 +216,12 @@ impl<'a> Flattener<'a> {
     pub(super) fn refuse_in_function<T>(&mut self, name: &str, span: Span) -> Option<T> {
         let fname = self.frames.last().map(|f| f.decl.name.name.clone()).unwrap_or_default();
         let message = format!("`{name}` cannot be used inside function `{fname}`");
-        self.fail(span, IN_FUNCTION, &message, "a function only computes outputs from its inputs")
+        self.fail(
+            span,
+            IN_FUNCTION,
+            &message,
+            "a function only computes outputs from its inputs",
+        )
     }
 
     fn execute(&mut self, scope: InstId, body: &'a [Statement], guard: ExprId) -> Option<()> {
@@ -274,7 +279,12 @@ impl<'a> Flattener<'a> {
     fn condition(&mut self, scope: InstId, e: &Expr) -> Option<ExprId> {
         let (c, ty) = self.lower(scope, e, Self::function_ctx())?;
         if ty != Ty::Bool {
-            return self.fail(e.span, "E0303", "a condition must be a comparison or boolean", "a number here");
+            return self.fail(
+                e.span,
+                "E0303",
+                "a condition must be a comparison or boolean",
+                "a number here",
+            );
         }
         Some(c)
     }
@@ -286,7 +296,11 @@ impl<'a> Flattener<'a> {
             return self.fail(target.span, BODY, &message, "declare it as an `output` or a `variable`");
         };
         if matches!(slot.role, Role::Input | Role::Index) {
-            let what = if slot.role == Role::Input { "an input" } else { "a loop index" };
+            let what = if slot.role == Role::Input {
+                "an input"
+            } else {
+                "a loop index"
+            };
             let message = format!("`{}` is {what} and cannot be assigned", target.name);
             return self.fail(target.span, BODY, &message, "assign a local `variable` instead");
         }
@@ -356,7 +370,14 @@ impl<'a> Flattener<'a> {
         Some(())
     }
 
-    fn unroll_while(&mut self, scope: InstId, condition: &Expr, body: &'a [Statement], g: ExprId, span: Span) -> Option<()> {
+    fn unroll_while(
+        &mut self,
+        scope: InstId,
+        condition: &Expr,
+        body: &'a [Statement],
+        g: ExprId,
+        span: Span,
+    ) -> Option<()> {
         for _ in 0..MAX_WHILE_ITERATIONS {
             let c = self.condition(scope, condition)?;
             let active = self.all(g, c);
