@@ -53,6 +53,7 @@ impl Table {
             rows,
             stats: crate::SolverStats::default(),
             events: 0,
+            terminated: None,
         }
     }
 

@@ -32,7 +32,7 @@ use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
 pub use ehac_compiler::dump;
 use ehac_runtime::params;
 pub use ehac_runtime::{
-    limits, LinearSolverKind, Native, SimOptions, SimResult, Solver, SolverStats, System, INTERRUPTED,
+    limits, LinearSolverKind, Native, SimOptions, SimResult, Solver, SolverStats, System, Terminated, INTERRUPTED,
 };
 /// The dense linear algebra of [`Linearization`]'s matrices.
 pub use ehac_runtime::faer;

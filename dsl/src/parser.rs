@@ -407,10 +407,13 @@ impl<'t> Lower<'t> {
             if !items.is_empty() {
                 self.next(Rule::item_gap)?;
             }
-            items.push(match self.next(Rule::domain_item) {
-                Some(domain) => Item::Domain(self.domain(kids(domain).next().expect(GRAMMAR))),
-                None => Item::Component(self.component()?),
-            });
+            if let Some(domain) = self.next(Rule::domain_item) {
+                items.push(Item::Domain(self.domain(kids(domain).next().expect(GRAMMAR))));
+            } else if let Some(function) = self.next(Rule::function_item) {
+                items.push(Item::Function(self.function(kids(function).next().expect(GRAMMAR))));
+            } else {
+                items.push(Item::Component(self.component()?));
+            }
         }
         Some(items)
     }
@@ -473,6 +476,127 @@ impl<'t> Lower<'t> {
             .with_label(name.span, format!("`{head}` declared here"));
             self.diags.push(d);
         }
+    }
+
+    // -------------------------------------------------------------- functions
+
+    fn function(&mut self, pair: P<'_>) -> FunctionDecl {
+        let span = self.span(&pair);
+        let mut kids = kids(pair);
+        kids.next(); // `function`
+        let name = self.ident(kids.next().expect(GRAMMAR));
+        let mut f = FunctionDecl {
+            name,
+            doc: None,
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            locals: Vec::new(),
+            body: Vec::new(),
+            span,
+        };
+        for kid in kids {
+            match kid.as_rule() {
+                Rule::doc => f.doc = Some(doc_text(&kid)),
+                Rule::function_var => self.function_var(kid, &mut f),
+                Rule::algorithm_section => {
+                    let statements = kid.into_inner().find(|p| p.as_rule() == Rule::statements);
+                    f.body = self.statements(statements.expect(GRAMMAR));
+                }
+                Rule::end_clause => self.check_end(kid, &f.name, "function"),
+                _ => {}
+            }
+        }
+        f
+    }
+
+    /// `input a, b: Voltage "doc"`: one [`FunctionVar`] per name.
+    fn function_var(&mut self, pair: P<'_>, f: &mut FunctionDecl) {
+        let span = self.span(&pair);
+        let mut kids = kids(pair);
+        let list = match kids.next().expect(GRAMMAR).as_rule() {
+            Rule::kw_input => &mut f.inputs,
+            Rule::kw_output => &mut f.outputs,
+            _ => &mut f.locals,
+        };
+        let names = kids.next().expect(GRAMMAR);
+        let (mut ty, mut doc) = (None, None);
+        for kid in kids {
+            match kid.as_rule() {
+                Rule::type_ref => ty = Some(self.type_ref(kid)),
+                Rule::doc => doc = Some(doc_text(&kid)),
+                _ => {}
+            }
+        }
+        for name in names.into_inner().filter(|p| p.as_rule() == Rule::ident) {
+            list.push(FunctionVar {
+                name: self.ident(name),
+                ty: ty.clone(),
+                doc: doc.clone(),
+                span,
+            });
+        }
+    }
+
+    fn statements(&mut self, pair: P<'_>) -> Vec<Statement> {
+        pair.into_inner()
+            .filter(|p| p.as_rule() == Rule::statement)
+            .map(|s| self.statement(s))
+            .collect()
+    }
+
+    fn statement(&mut self, pair: P<'_>) -> Statement {
+        let stmt = pair.into_inner().next().expect(GRAMMAR);
+        let span = self.span(&stmt);
+        let rule = stmt.as_rule();
+        let mut kids = kids(stmt);
+        let kind = match rule {
+            Rule::assign_stmt => {
+                let target = self.ident(kids.next().expect(GRAMMAR));
+                kids.next(); // `:=`
+                let value = self.expr(kids.next().expect(GRAMMAR));
+                StatementKind::Assign { target, value }
+            }
+            Rule::if_stmt => {
+                let (mut branches, mut otherwise) = (Vec::new(), Vec::new());
+                let mut condition = None;
+                let mut after_else = false;
+                for kid in kids {
+                    match kid.as_rule() {
+                        Rule::kw_else => after_else = true,
+                        Rule::statements if after_else => otherwise = self.statements(kid),
+                        Rule::statements => {
+                            let c = condition.take().expect(GRAMMAR);
+                            branches.push((c, self.statements(kid)));
+                        }
+                        Rule::expr => condition = Some(self.expr(kid)),
+                        _ => {}
+                    }
+                }
+                StatementKind::If { branches, otherwise }
+            }
+            Rule::for_stmt => {
+                kids.next(); // `for`
+                let index = self.ident(kids.next().expect(GRAMMAR));
+                let mut rest = kids.filter(|k| matches!(k.as_rule(), Rule::expr | Rule::statements));
+                let first = self.expr(rest.next().expect(GRAMMAR));
+                let last = self.expr(rest.next().expect(GRAMMAR));
+                let body = self.statements(rest.next().expect(GRAMMAR));
+                StatementKind::For {
+                    index,
+                    first,
+                    last,
+                    body,
+                }
+            }
+            Rule::while_stmt => {
+                let mut rest = kids.filter(|k| matches!(k.as_rule(), Rule::expr | Rule::statements));
+                let condition = self.expr(rest.next().expect(GRAMMAR));
+                let body = self.statements(rest.next().expect(GRAMMAR));
+                StatementKind::While { condition, body }
+            }
+            _ => StatementKind::Return,
+        };
+        Statement { kind, span }
     }
 
     // -------------------------------------------------------------- components
@@ -838,11 +962,13 @@ impl<'t> Lower<'t> {
     fn equation(&mut self, pair: P<'_>, in_when: bool) -> Equation {
         let eq = pair.into_inner().next().expect(GRAMMAR);
         let span = self.span(&eq);
+        let mut doc = None;
         let kind = match eq.as_rule() {
             Rule::simple_eq => {
                 let mut kids = kids(eq);
                 let lhs = self.expr(kids.next().expect(GRAMMAR));
                 let rhs = self.expr(kids.next().expect(GRAMMAR));
+                doc = kids.next().map(|d| doc_text(&d));
                 EquationKind::Simple { lhs, rhs }
             }
             Rule::reinit_eq => self.reinit(eq, span, in_when),
@@ -851,9 +977,48 @@ impl<'t> Lower<'t> {
                 let equations = self.equations(eq, in_when);
                 EquationKind::For { head, equations }
             }
+            Rule::tuple_eq => {
+                let (mut targets, mut call, mut d) = (Vec::new(), None, None);
+                for kid in kids(eq) {
+                    match kid.as_rule() {
+                        Rule::path => targets.push(self.path(kid)),
+                        Rule::call => call = Some(self.expr(kid)),
+                        Rule::doc => d = Some(doc_text(&kid)),
+                        _ => {}
+                    }
+                }
+                doc = d;
+                EquationKind::Tuple {
+                    targets,
+                    call: call.expect(GRAMMAR),
+                }
+            }
+            Rule::assert_eq => {
+                if in_when {
+                    self.error(
+                        "`assert` is not allowed inside `when`",
+                        span,
+                        "inside a `when` equation",
+                    );
+                }
+                let mut kids = kids(eq).skip(1);
+                let condition = self.expr(kids.next().expect(GRAMMAR));
+                let message = doc_text(&kids.next().expect(GRAMMAR));
+                EquationKind::Assert { condition, message }
+            }
+            Rule::terminate_eq => {
+                if !in_when {
+                    let d = Diagnostic::error(SYNTAX, "`terminate` is only allowed inside `when`")
+                        .at(span, "not inside a `when` equation")
+                        .with_help("write it as `when CONDITION then terminate(\"why\") end`");
+                    self.diags.push(d);
+                }
+                let message = doc_text(&kids(eq).nth(1).expect(GRAMMAR));
+                EquationKind::Terminate { message }
+            }
             _ => self.when(eq, span, in_when),
         };
-        Equation { kind, span }
+        Equation { kind, doc, span }
     }
 
     fn reinit(&mut self, eq: P<'_>, span: Span, in_when: bool) -> EquationKind {
@@ -950,6 +1115,17 @@ impl<'t> Lower<'t> {
             Rule::number => self.number(pair),
             Rule::kw_true => ExprKind::Bool(true),
             Rule::kw_false => ExprKind::Bool(false),
+            Rule::initial_call => {
+                let keyword = kids(pair).next().expect(GRAMMAR);
+                let function = Ident {
+                    name: "initial".to_string(),
+                    span: self.span(&keyword),
+                };
+                ExprKind::Call {
+                    function,
+                    args: Vec::new(),
+                }
+            }
             Rule::call => {
                 let mut kids = kids(pair);
                 let function = self.ident(kids.next().expect(GRAMMAR));
@@ -1495,10 +1671,11 @@ mod tests {
         assert_eq!(pieces_accept(text), whole, "the `file` rule says {whole} for {text:?}");
     }
 
-    const VALID: [&str; 3] = [
+    const VALID: [&str; 4] = [
         include_str!("../tests/data/reference.eham"),
         include_str!("../tests/data/bouncing.eham"),
         include_str!("../tests/data/arrays.eham"),
+        include_str!("../tests/data/functions.eham"),
     ];
 
     #[test]

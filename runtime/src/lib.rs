@@ -24,5 +24,5 @@ pub use faer;
 pub use linearize::{linearize, Linearization, Mode, OperatingPoint};
 pub use ehac_solver::{LinearSolverKind, SolverStats};
 pub use ode_form::admits;
-pub use sim::{matches, solver_error, Native, SimOptions, SimResult, System};
+pub use sim::{matches, solver_error, Native, SimOptions, SimResult, System, Terminated};
 pub use simulation::{simulate, Simulation, Stopped, INTERRUPTED};

@@ -13,6 +13,7 @@ use ehac_jit::NativeTape;
 use ehac_solver::{DaeSystem, LinearSolverKind, SolverError, SolverStats, Sparsity};
 
 use crate::driver::{Driver, Solver};
+pub use crate::events::Terminated;
 use crate::params;
 pub(crate) use crate::relations::compare;
 
@@ -52,6 +53,8 @@ pub struct SimResult {
     pub rows: Vec<Vec<f64>>,
     pub stats: SolverStats,
     pub events: usize,
+    /// Set when a `terminate` ended the run before its stop time.
+    pub terminated: Option<Terminated>,
 }
 
 impl SimResult {
@@ -355,6 +358,7 @@ impl<'r> Recorder<'r> {
             rows,
             stats,
             events,
+            terminated: None,
         }
     }
 

@@ -13,7 +13,7 @@ use ehac_dsl::Diagnostic;
 use ehac_solver::{Ida, IdaOptions, StepOutcome};
 
 use crate::driver::{self, Driver, HostDriver};
-use crate::events::{handle_event, Events, Moment};
+use crate::events::{handle_event, Events, Moment, Terminated};
 use crate::sim::{
     compare, matches, not_a_number, reached, resolution, solver_error, Grid, Native, Recorder, Settings, SimOptions,
     SimResult, System,
@@ -121,7 +121,11 @@ impl<'m> Simulation<'m> {
         let settings = Settings::new(model, options).map_err(early)?;
         let selected: Vec<usize> = (0..model.outputs.len())
             .filter(|&j| {
-                options.outputs.is_empty() || options.outputs.iter().any(|pat| matches(pat, &model.outputs[j].name))
+                let out = &model.outputs[j];
+                match out.hidden {
+                    false => options.outputs.is_empty() || options.outputs.iter().any(|pat| matches(pat, &out.name)),
+                    true => options.outputs.iter().any(|pat| *pat == out.name),
+                }
             })
             .collect();
         if selected.is_empty() {
@@ -185,11 +189,23 @@ impl<'m> Simulation<'m> {
 
     /// The rows recorded so far, with the solver's statistics.
     pub fn result(&self) -> SimResult {
-        self.rec.result(self.driver.stats(), self.events.count)
+        SimResult {
+            terminated: self.events.terminated.clone(),
+            ..self.rec.result(self.driver.stats(), self.events.count)
+        }
     }
 
-    fn into_result(self) -> SimResult {
-        self.rec.into_result(self.driver.stats(), self.events.count)
+    /// Set once a `terminate` ended the run: it advances no further.
+    pub fn terminated(&self) -> Option<&Terminated> {
+        self.events.terminated.as_ref()
+    }
+
+    fn into_result(mut self) -> SimResult {
+        let terminated = self.events.terminated.take();
+        SimResult {
+            terminated,
+            ..self.rec.into_result(self.driver.stats(), self.events.count)
+        }
     }
 
     fn stopped(&self, diagnostic: Diagnostic) -> Stopped {
@@ -372,6 +388,7 @@ impl<'m> Simulation<'m> {
             }
         }
         record_through(ida, rec, grid, t0, true)?;
+        checked(ida, events, rec, grid, t0)?;
         self.start = Point::of(&self.driver, resolution(scale));
         Ok(())
     }
@@ -381,7 +398,7 @@ impl<'m> Simulation<'m> {
     pub fn advance_to(&mut self, until: f64) -> Result<(), Diagnostic> {
         let (t0, t_end) = (self.settings.t0, self.settings.t_end);
         let now = self.driver.t();
-        if reached(now, until) {
+        if reached(now, until) || self.events.terminated.is_some() {
             return Ok(());
         }
         if !(until > now && (until <= t_end || reached(until, t_end))) {
@@ -489,10 +506,18 @@ impl<'m> Simulation<'m> {
                 }
                 let before = event_rows && rec.last_time() != Some(start.t);
                 handle_event(ida, rec, events, &at, before, event_rows)?;
+                checked(ida, events, rec, grid, start.t)?;
                 *last_event = Some(start.t);
                 *start = Point::of(ida, start.step);
+                if events.terminated.is_some() {
+                    return Ok(());
+                }
                 continue;
             }
+            // A failed `assert` stops the run where it first fails, with the rows
+            // before; one the event makes fail, at the event.
+            checked(ida, events, rec, grid, start.t)?;
+            let at_event = event.is_some();
             match event {
                 None => {
                     record_through(ida, rec, grid, t, true)?;
@@ -534,8 +559,11 @@ impl<'m> Simulation<'m> {
                     }
                 }
             }
+            if at_event {
+                checked(ida, events, rec, grid, t)?;
+            }
             let h = t - start.t;
-            if reached(t, until) {
+            if reached(t, until) || events.terminated.is_some() {
                 *start = Point::of(ida, h.min(resolution(scale)));
                 return Ok(());
             }
@@ -632,6 +660,24 @@ fn sliding(model: &CompiledModel, t: f64, wrong: &[(usize, bool)]) -> Diagnostic
         d = d.at(span, "this condition keeps switching");
     }
     d.with_help("the model has no consistent state on either side of this condition (a sliding mode): add hysteresis or a stick phase")
+}
+
+/// Stops the run where an `assert` fails after the step from `since` (or the
+/// event at `since`), with the rows recorded before that time.
+fn checked<'m>(
+    ida: &mut impl Driver<'m>,
+    events: &mut Events,
+    rec: &mut Recorder,
+    grid: &mut Grid,
+    since: f64,
+) -> Result<(), Diagnostic> {
+    match events.failed_assert(ida, since)? {
+        None => Ok(()),
+        Some((t, failed)) => {
+            record_through(ida, rec, grid, t, false)?;
+            Err(failed)
+        }
+    }
 }
 
 /// Records every output time up to the solver's time `t` (through it when

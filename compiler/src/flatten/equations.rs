@@ -2,13 +2,13 @@
 //! statements become triggers with assignments and `reinit`s, and the experiment
 //! section becomes the run settings.
 
-use ehac_dsl::ast::{ComponentDecl, Equation, EquationKind, Expr, ExprKind};
+use ehac_dsl::ast::{ComponentDecl, Equation, EquationKind, Expr, ExprKind, Path};
 use ehac_dsl::units::{self, Dim};
-use ehac_dsl::Diagnostic;
+use ehac_dsl::{Diagnostic, Span};
 
 use super::{Ctx, Flattener, InstId, Ty};
 use crate::expr::{Node, VarId};
-use crate::flat::{Experiment, FlatEquation, FlatWhen, Trigger, WhenBranch};
+use crate::flat::{Experiment, FlatAssert, FlatEquation, FlatWhen, Trigger, WhenBranch};
 
 impl<'a> Flattener<'a> {
     pub(super) fn equation(&mut self, eq: &'a Equation, scope: InstId, initial: bool) {
@@ -51,19 +51,9 @@ impl<'a> Flattener<'a> {
                     _ => {}
                 }
                 let residual = self.pool.sub(l, r);
-                let origin = self.inst(scope).origin.clone();
-                let flat = FlatEquation {
-                    residual,
-                    span: eq.span,
-                    origin,
-                };
-                if initial {
-                    self.initial_equations.push(flat);
-                } else {
-                    self.equations.push(flat);
-                    self.inst_mut(scope).equations += 1;
-                }
+                self.push_equation(residual, eq.span, scope, initial);
             }
+            EquationKind::Tuple { targets, call } => self.tuple(scope, targets, call, eq.span, (initial, ctx)),
             EquationKind::When { branches } if !initial => self.when(eq, branches, scope),
             EquationKind::When { .. } => self.report(
                 Diagnostic::error("E0214", "`when` cannot appear in initial equations")
@@ -73,7 +63,89 @@ impl<'a> Flattener<'a> {
                 Diagnostic::error("E0214", "`reinit` is only allowed inside `when`").at(eq.span, "outside a `when`"),
             ),
             EquationKind::For { head, equations } => self.for_equations(head, equations, scope, initial),
+            EquationKind::Terminate { .. } => self.report(
+                Diagnostic::error("E0214", "`terminate` is only allowed inside `when`").at(eq.span, "outside a `when`"),
+            ),
+            EquationKind::Assert { condition, message } => self.assert(scope, condition, message, eq.span),
         }
+    }
+
+    fn push_equation(&mut self, residual: crate::expr::ExprId, span: Span, scope: InstId, initial: bool) {
+        let origin = self.inst(scope).origin.clone();
+        let flat = FlatEquation { residual, span, origin };
+        if initial {
+            self.initial_equations.push(flat);
+        } else {
+            self.equations.push(flat);
+            self.inst_mut(scope).equations += 1;
+        }
+    }
+
+    /// `(a, b) = f(x)`: one equation per target, with the function's outputs
+    /// in order.
+    fn tuple(&mut self, scope: InstId, targets: &'a [Path], call: &'a Expr, span: Span, (initial, ctx): (bool, Ctx)) {
+        let ExprKind::Call { function, args } = &call.kind else {
+            return;
+        };
+        let Some(decl) = self.library.function(&function.name) else {
+            self.report(
+                Diagnostic::error("E0217", format!("unknown function `{}`", function.name))
+                    .at(function.span, "not a user function")
+                    .with_help("several outputs come from a `function` with several `output`s"),
+            );
+            return;
+        };
+        let Some(outputs) = self.call_function(scope, decl, args, call.span, ctx) else {
+            return;
+        };
+        if targets.len() > outputs.len() {
+            let message = format!(
+                "`{}` has {} output{}, the equation names {}",
+                function.name,
+                outputs.len(),
+                if outputs.len() == 1 { "" } else { "s" },
+                targets.len()
+            );
+            self.report(Diagnostic::error("E0215", message).at(span, "too many names on the left"));
+            return;
+        }
+        for (target, (value, ty)) in targets.iter().zip(outputs) {
+            let Some((t, tt)) = self.lower_path(scope, target, ctx) else {
+                continue;
+            };
+            if self
+                .unify(tt, ty, target.span, call.span, "a variable and the output it is given")
+                .is_some()
+            {
+                let residual = self.pool.sub(t, value);
+                self.push_equation(residual, span, scope, initial);
+            }
+        }
+    }
+
+    /// `assert(condition, "message")`: checked directly after every step and
+    /// event, so its comparisons generate no events.
+    fn assert(&mut self, scope: InstId, condition: &'a Expr, message: &str, span: Span) {
+        let ctx = Ctx {
+            params_only: false,
+            no_event: true,
+        };
+        let Some((c, ty)) = self.lower(scope, condition, ctx) else {
+            return;
+        };
+        if ty != Ty::Bool {
+            self.report(
+                Diagnostic::error("E0303", "an `assert` needs a condition")
+                    .at(condition.span, "a number here")
+                    .with_help("write a comparison, e.g. `assert(p > 0 Pa, \"pressure must stay positive\")`"),
+            );
+            return;
+        }
+        self.asserts.push(FlatAssert {
+            condition: c,
+            message: message.to_string(),
+            span,
+        });
     }
 
     /// Lowers a `when` statement: each branch's trigger, assignments to discrete
@@ -98,6 +170,7 @@ impl<'a> Flattener<'a> {
                 trigger,
                 assignments: Vec::new(),
                 reinits: Vec::new(),
+                terminate: None,
                 span: branch.span,
             };
             for inner in &branch.equations {
@@ -162,6 +235,15 @@ impl<'a> Flattener<'a> {
                         Diagnostic::error("E0214", "a `for` loop cannot be inside a `when`")
                             .at(inner.span, "inside a `when`")
                             .with_help("put the `when` inside the loop: one `when` per value"),
+                    ),
+                    EquationKind::Terminate { message } => out.terminate = Some((message.clone(), inner.span)),
+                    EquationKind::Tuple { .. } => self.report(
+                        Diagnostic::error("E0214", "an equation of several outputs cannot be inside `when`")
+                            .at(inner.span, "inside a `when`"),
+                    ),
+                    EquationKind::Assert { .. } => self.report(
+                        Diagnostic::error("E0214", "`assert` belongs in `equations`, not inside `when`")
+                            .at(inner.span, "inside a `when`"),
                     ),
                 }
             }

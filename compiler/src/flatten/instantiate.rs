@@ -568,6 +568,7 @@ impl<'a> Flattener<'a> {
             state_select: StateSelect::Default,
             nominal: None,
             discrete: false,
+            hidden: false,
             span,
         });
         var

@@ -14,7 +14,10 @@
 //!   second pass;
 //! - `resolve`: names looked up in the instance tree;
 //! - `dimensions`: expressions lowered with their dimensions inferred and checked;
-//! - `equations`: equations, `when` statements and the experiment section;
+//! - `equations`: equations, `when` statements, `assert`s and the experiment section;
+//! - `functions`: calls of user functions, inlined;
+//! - `builtins`: `initial()`, the integer functions held between events, `sign`
+//!   with events and `der` of an expression;
 //! - `connect`: connection sets turned into equations;
 //! - `balance`: equations counted against unknowns, per component;
 //! - `arrays`: array declarations, subscripts, array equations, reductions and
@@ -22,9 +25,11 @@
 
 mod arrays;
 mod balance;
+mod builtins;
 mod connect;
 mod dimensions;
 mod equations;
+mod functions;
 mod instantiate;
 mod modifiers;
 mod resolve;
@@ -37,8 +42,8 @@ use ehac_dsl::ast::{ComponentDecl, Connect, Expr, ExprKind};
 use ehac_dsl::units::Dim;
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
-use crate::expr::{ExprPool, ParamId, RelationId, VarId};
-use crate::flat::{FlatEquation, FlatModel, FlatNode, FlatParam, FlatVar, FlatWhen};
+use crate::expr::{ExprId, ExprPool, ParamId, RelationId, VarId};
+use crate::flat::{FlatAssert, FlatEquation, FlatModel, FlatNode, FlatParam, FlatVar, FlatWhen};
 use crate::library::Library;
 
 pub(crate) use connect::UnionFind;
@@ -101,6 +106,7 @@ pub fn flatten_with(library: &Library, name: &str, structural: &[(String, f64)])
     f.run_jobs();
     f.connect_all();
     let experiment = f.experiment(decl, top);
+    f.finish_initial();
     f.check_balance(top);
     let (inputs, outputs) = f.interface(top);
     let nodes: Vec<FlatNode> = f
@@ -118,6 +124,8 @@ pub fn flatten_with(library: &Library, name: &str, structural: &[(String, f64)])
         equations,
         initial_equations,
         whens,
+        asserts,
+        initial_flag,
         relation_spans,
         diags,
         ..
@@ -130,6 +138,8 @@ pub fn flatten_with(library: &Library, name: &str, structural: &[(String, f64)])
         equations,
         initial_equations,
         whens,
+        asserts,
+        initial_flag,
         relation_spans,
         nodes,
         experiment,
@@ -218,6 +228,13 @@ struct Flattener<'a> {
     equations: Vec<FlatEquation>,
     initial_equations: Vec<FlatEquation>,
     whens: Vec<FlatWhen>,
+    asserts: Vec<FlatAssert>,
+    /// What `initial()` reads, created where it is first used.
+    initial_flag: Option<VarId>,
+    /// The held value of each jumping function's argument (`floor(u)` by `u`).
+    held: HashMap<ExprId, ExprId>,
+    /// The user-function calls being inlined, innermost last.
+    frames: Vec<functions::Frame<'a>>,
     /// Variables assigned in `when` clauses: each counts as one equation.
     when_assigned: Vec<bool>,
     relation_spans: Vec<(RelationId, Span)>,
@@ -284,6 +301,10 @@ impl<'a> Flattener<'a> {
             equations: Vec::new(),
             initial_equations: Vec::new(),
             whens: Vec::new(),
+            asserts: Vec::new(),
+            initial_flag: None,
+            held: HashMap::default(),
+            frames: Vec::new(),
             when_assigned: Vec::new(),
             relation_spans: Vec::new(),
             instances: Vec::new(),

@@ -86,6 +86,9 @@ impl<'a> Flattener<'a> {
     }
 
     pub(super) fn lower_path(&mut self, scope: InstId, path: &Path, ctx: Ctx) -> Option<(ExprId, Ty)> {
+        if !self.frames.is_empty() {
+            return self.function_path(path);
+        }
         if let Some(v) = self.loop_value(path) {
             return Some((self.pool.constant(v as f64), Ty::Num(None)));
         }
