@@ -18,7 +18,12 @@ fn render(d: &ehac_dsl::Diagnostics, sources: &SourceMap) -> String {
     ehac::render::to_string(d, sources)
 }
 
-fn add(sources: &mut SourceMap, library: &mut Library, name: PathBuf, text: String) -> Result<Option<String>, String> {
+fn add(
+    sources: &mut SourceMap,
+    library: &mut Library,
+    (name, package): (PathBuf, &str),
+    text: String,
+) -> Result<Option<String>, String> {
     let dir = name.parent().map(Path::to_path_buf).unwrap_or_default();
     let id = sources.add(name, text);
     let mut file = ehac_dsl::parse_file(id, &sources.get(id).text).map_err(|d| render(&d, sources))?;
@@ -27,7 +32,7 @@ fn add(sources: &mut SourceMap, library: &mut Library, name: PathBuf, text: Stri
         Item::Component(c) if c.kind == ComponentKind::Model => Some(c.name.name.clone()),
         _ => None,
     });
-    library.add_file(file).map_err(|d| render(&d, sources))?;
+    library.add_file_in(file, package).map_err(|d| render(&d, sources))?;
     Ok(model)
 }
 
@@ -79,24 +84,26 @@ pub fn run_text(name: &str, text: &str, lib: Option<&Path>, r: &mut Report) -> R
         let mut sources = SourceMap::new();
         let mut library = Library::new();
         for (path, text) in ehac_stdlib::files() {
+            let package = ehac_compiler::library::package_of(Path::new(path))?;
             add(
                 &mut sources,
                 &mut library,
-                PathBuf::from(format!("std/{path}")),
+                (PathBuf::from(format!("std/{path}")), &package),
                 text.to_string(),
             )?;
         }
+        library.set_prelude(ehac_stdlib::packages().into_iter().map(String::from).collect());
         if let Some(dir) = lib {
             let mut files = Vec::new();
             library_files(dir, &mut files)?;
             files.sort();
             for f in files {
                 let text = std::fs::read_to_string(&f).map_err(|e| format!("{}: {e}", f.display()))?;
-                add(&mut sources, &mut library, f, text)?;
+                add(&mut sources, &mut library, (f, ""), text)?;
             }
         }
         let model =
-            add(&mut sources, &mut library, PathBuf::from(name), text.to_string())?.ok_or("no model declared")?;
+            add(&mut sources, &mut library, (PathBuf::from(name), ""), text.to_string())?.ok_or("no model declared")?;
         Ok((library, model, sources))
     });
     let (library, model, sources) = loaded?;

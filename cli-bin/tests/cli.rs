@@ -224,7 +224,7 @@ fn over_determined_by_two_grounds_names_the_instance() {
         "model Over\n  source = ConstantVoltage(V = 1 V)\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\n  gnd2 = Ground()\n\
          connections\n  connect(source.p, r.p, gnd2.p)\n  connect(r.n, source.n, gnd.p)\nend\n",
     );
-    assert_located(&out, "E0501", "std/electrical/analog.eham:");
+    assert_located(&out, "E0501", "std/Electrical/analog.eham:");
     assert!(
         out.stderr.contains("`source`"),
         "the message names the instance:\n{}",
@@ -239,7 +239,7 @@ fn over_determined_by_parallel_sources_names_the_instances() {
         "model Over\n  source = ConstantVoltage(V = 1 V)\n  src2 = ConstantVoltage(V = 2 V)\n  r = Resistor(R = 1 kOhm)\n  gnd = Ground()\n\
          connections\n  connect(source.p, r.p, src2.p)\n  connect(r.n, source.n, gnd.p, src2.n)\nend\n",
     );
-    assert_located(&out, "E0502", "std/electrical/analog.eham:");
+    assert_located(&out, "E0502", "std/Electrical/analog.eham:");
     assert!(
         out.stderr.contains("`source`") && out.stderr.contains("`src2`"),
         "the message names the instances:\n{}",

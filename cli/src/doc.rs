@@ -14,7 +14,15 @@ pub fn render(library: &Library, sources: &SourceMap, filter: &str) -> String {
     for c in library.components().iter().filter(|c| c.name.name.contains(filter)) {
         let file = sources.get(c.name.span.file).name.display().to_string();
         if current_file.as_deref() != Some(file.as_str()) {
-            let _ = writeln!(out, "\n## {file}\n");
+            let qualified = library.qualified(c);
+            match qualified.rsplit_once('.') {
+                Some((package, _)) => {
+                    let _ = writeln!(out, "\n## {file} (package `{package}`)\n");
+                }
+                None => {
+                    let _ = writeln!(out, "\n## {file}\n");
+                }
+            }
             current_file = Some(file);
         }
         component(library, sources, c, &mut out);
@@ -36,7 +44,7 @@ fn elements<'a>(library: &'a Library, c: &'a ComponentDecl, depth: usize, out: &
         return;
     }
     for e in &c.extends {
-        if let Some(base) = library.component(&e.base.name) {
+        if let ehac_compiler::library::Found::Decl(base) = library.find_component(&e.base) {
             elements(library, base, depth + 1, out);
         }
     }

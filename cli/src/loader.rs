@@ -1,5 +1,7 @@
 //! Finding and parsing sources: the embedded standard library, user library
-//! directories (`--lib`, `EHAC_LIBRARY_PATH`) and the model file itself.
+//! directories (`--lib`, `EHAC_LIBRARY_PATH`) and the model file itself. A
+//! library directory's subdirectories are packages (`ehac_compiler::library`); the
+//! standard library's top-level packages are the prelude of the root package.
 
 use std::path::{Path, PathBuf};
 
@@ -32,9 +34,10 @@ pub fn load_text(name: &str, text: &str, options: &CompileOptions) -> Result<(So
         Ok(mut file) => {
             load_tables(&mut file, &dir, &mut diags);
             let model = pick_model(&file, options.model.as_deref());
-            if let Err(d) = library.add_user_file(file) {
+            if let Err(d) = library.add_file(file) {
                 diags.extend(d);
             }
+            diags.extend(library.check_imports());
             model
         }
         Err(d) => {
@@ -62,14 +65,16 @@ fn load_libraries(options: &CompileOptions, extra: Option<PathBuf>) -> (SourceMa
     let mut library = Library::new();
     let mut diags = Diagnostics::new();
     for (path, text) in ehac_stdlib::files() {
+        let package = ehac_compiler::library::package_of(Path::new(path)).unwrap_or_default();
         add(
             &mut sources,
             &mut library,
             &mut diags,
-            PathBuf::from(format!("std/{path}")),
+            (PathBuf::from(format!("std/{path}")), package),
             text.to_string(),
         );
     }
+    library.set_prelude(ehac_stdlib::packages().into_iter().map(String::from).collect());
     let mut dirs = options.libraries.clone();
     dirs.extend(extra.filter(|d| !options.libraries.contains(d)));
     if let Some(var) = std::env::var_os(LIBRARY_PATH_VAR) {
@@ -79,8 +84,20 @@ fn load_libraries(options: &CompileOptions, extra: Option<PathBuf>) -> (SourceMa
         match library_files(dir) {
             Ok(files) => {
                 for file in files {
+                    let relative = file.strip_prefix(dir).unwrap_or(&file);
+                    let package = match ehac_compiler::library::package_of(relative) {
+                        Ok(package) => package,
+                        Err(e) => {
+                            diags.push(
+                                Diagnostic::error("E0254", format!("`{}`: {e}", file.display())).with_help(
+                                    "a library directory's subdirectories are packages, named like components",
+                                ),
+                            );
+                            continue;
+                        }
+                    };
                     match crate::files::read_text(&file) {
-                        Ok(text) => add(&mut sources, &mut library, &mut diags, file, text),
+                        Ok(text) => add(&mut sources, &mut library, &mut diags, (file, package), text),
                         Err(e) => diags.push(Diagnostic::error(
                             "E0001",
                             format!("cannot read `{}`: {e}", file.display()),
@@ -99,7 +116,8 @@ fn load_libraries(options: &CompileOptions, extra: Option<PathBuf>) -> (SourceMa
 
 /// Every library the options name, for `ehac doc`.
 pub fn load_library(options: &CompileOptions) -> Result<(SourceMap, Library), Error> {
-    let (sources, library, diags) = load_libraries(options, None);
+    let (sources, library, mut diags) = load_libraries(options, None);
+    diags.extend(library.check_imports());
     if diags.is_empty() {
         Ok((sources, library))
     } else {
@@ -107,13 +125,20 @@ pub fn load_library(options: &CompileOptions) -> Result<(SourceMap, Library), Er
     }
 }
 
-fn add(sources: &mut SourceMap, library: &mut Library, diags: &mut Diagnostics, name: PathBuf, text: String) {
+/// Parses the file `name` of package `package` into `library`.
+fn add(
+    sources: &mut SourceMap,
+    library: &mut Library,
+    diags: &mut Diagnostics,
+    (name, package): (PathBuf, String),
+    text: String,
+) {
     let dir = name.parent().map(Path::to_path_buf).unwrap_or_default();
     let id = sources.add(name, text);
     match ehac_dsl::parse_file(id, &sources.get(id).text) {
         Ok(mut file) => {
             load_tables(&mut file, &dir, diags);
-            if let Err(d) = library.add_file(file) {
+            if let Err(d) = library.add_file_in(file, &package) {
                 diags.extend(d);
             }
         }
@@ -165,11 +190,16 @@ fn csv_rows(text: &str) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// `.eham` files under `dir`, recursively, in a stable order.
+/// `.eham` files under `dir`, recursively, in a stable order. A directory reached
+/// again through a link (a cycle of links) is read once.
 fn library_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     let mut out = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
     let mut pending = vec![dir.to_path_buf()];
     while let Some(d) = pending.pop() {
+        if !seen.insert(std::fs::canonicalize(&d)?) {
+            continue;
+        }
         for entry in std::fs::read_dir(&d)? {
             let path = entry?.path();
             if path.is_dir() {

@@ -28,6 +28,30 @@ impl Path {
 #[derive(Clone, Debug, PartialEq)]
 pub struct File {
     pub items: Vec<Item>,
+    /// The file's `import` lines, wherever they stand: they apply to all its declarations.
+    pub imports: Vec<Import>,
+}
+
+/// `import Electrical.Resistor`, `import Electrical.*` or `import R = Electrical.Resistor`.
+/// The path is absolute: it starts at a top-level package.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Import {
+    /// `R` of `import R = ...`.
+    pub alias: Option<Ident>,
+    pub path: Path,
+    /// `.*`: every declaration of the package `path`.
+    pub wildcard: bool,
+    pub span: Span,
+}
+
+impl Import {
+    /// The name the import brings in; `None` for a wildcard.
+    pub fn name(&self) -> Option<&Ident> {
+        if self.wildcard {
+            return None;
+        }
+        self.alias.as_ref().or(self.path.parts.last())
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -90,7 +114,8 @@ pub struct ComponentDecl {
     pub span: Span,
 }
 
-/// `extends TwoPin(v.start = 0 V)`
+/// `extends TwoPin(v.start = 0 V)`; the base's name may be qualified
+/// (`Electrical.OnePort`), its text then kept whole in `base`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Extends {
     pub base: Ident,
@@ -154,7 +179,8 @@ pub struct VarDecl {
     pub span: Span,
 }
 
-/// `node p, n: Electrical` is lowered to one `NodeDecl` per name.
+/// `node p, n: Electrical` is lowered to one `NodeDecl` per name; the domain's
+/// name may be qualified (`Electrical.Electrical`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct NodeDecl {
     pub name: Ident,
@@ -180,12 +206,15 @@ pub struct PortDecl {
     pub span: Span,
 }
 
-/// `r = Resistor(R = 1 kOhm) "load resistor"`
+/// `r = Resistor(R = 1 kOhm) "load resistor"`; `d = Damper() if useDamper`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct InstanceDecl {
     pub name: Ident,
+    /// The component's name as written, qualified or not (`Electrical.Resistor`).
     pub component: Ident,
     pub modifiers: Vec<Modifier>,
+    /// The structural Boolean condition of a conditional instance.
+    pub condition: Option<Expr>,
     pub doc: Option<String>,
     pub span: Span,
 }

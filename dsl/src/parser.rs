@@ -38,7 +38,10 @@ const SPLIT_BYTES: usize = 1 << 18;
 pub fn parse_file(file: FileId, text: &str) -> Result<File, Diagnostics> {
     let mut lower = Lower::new(file, text);
     match lower.items() {
-        Some(items) => lower.diags.into_result(File { items }),
+        Some(items) => {
+            let imports = std::mem::take(&mut lower.imports);
+            lower.diags.into_result(File { items, imports })
+        }
         None => Err(Diagnostics::from(file_syntax_error(file, text, lower.pos))),
     }
 }
@@ -132,6 +135,8 @@ struct Lower<'t> {
     /// Whether pest stopped a piece at its stack or call limit rather than at
     /// the text: how far it gets then depends on the thread.
     hit_limit: bool,
+    /// The file's `import` lines so far.
+    imports: Vec<Import>,
 }
 
 /// What the declaration rules have in common, gathered in one pass over the children.
@@ -145,6 +150,8 @@ struct Parts {
     ty: Option<TypeRef>,
     default: Option<Expr>,
     modifiers: Vec<Modifier>,
+    /// The condition of a conditional instance.
+    condition: Option<Expr>,
     doc: Option<String>,
 }
 
@@ -169,6 +176,7 @@ impl<'t> Lower<'t> {
             too_deep: None,
             split_bytes: SPLIT_BYTES,
             hit_limit: false,
+            imports: Vec::new(),
         }
     }
 
@@ -345,13 +353,20 @@ impl<'t> Lower<'t> {
         }
     }
 
-    /// `file`: items separated by line ends, blank lines around them.
+    /// `file`: items separated by line ends, blank lines around them; `import`
+    /// lines go to [`Lower::imports`].
     fn items(&mut self) -> Option<Vec<Item>> {
         let mut items = Vec::new();
+        let mut first = true;
         self.next(Rule::file_start)?;
         while self.next(Rule::file_end).is_none() {
-            if !items.is_empty() {
+            if !std::mem::take(&mut first) {
                 self.next(Rule::item_gap)?;
+            }
+            if let Some(import) = self.next(Rule::import_item) {
+                let import = self.import(kids(import).next().expect(GRAMMAR));
+                self.imports.push(import);
+                continue;
             }
             items.push(match self.next(Rule::domain_item) {
                 Some(domain) => Item::Domain(self.domain(kids(domain).next().expect(GRAMMAR))),
@@ -359,6 +374,29 @@ impl<'t> Lower<'t> {
             });
         }
         Some(items)
+    }
+
+    /// `import [alias =] A.B.C [.*]`.
+    fn import(&mut self, pair: P<'_>) -> Import {
+        let span = self.span(&pair);
+        let mut import = Import {
+            alias: None,
+            path: Path {
+                parts: Vec::new(),
+                span,
+            },
+            wildcard: false,
+            span,
+        };
+        for kid in kids(pair) {
+            match kid.as_rule() {
+                Rule::ident => import.alias = Some(self.ident(kid)),
+                Rule::path => import.path = self.path(kid),
+                Rule::import_all => import.wildcard = true,
+                _ => {}
+            }
+        }
+        import
     }
 
     // -------------------------------------------------------------- domains
@@ -491,6 +529,16 @@ impl<'t> Lower<'t> {
                     parts.names = kids(kid).map(|p| self.ident(p)).collect();
                 }
                 Rule::ident => parts.idents.push(self.ident(kid)),
+                // A qualified name stays one identifier of dotted text, so
+                // later stages see where the name was written as one span.
+                Rule::type_name => parts.idents.push(Ident {
+                    name: kid.as_str().to_string(),
+                    span: self.span(&kid),
+                }),
+                Rule::instance_if => {
+                    let cond = kids(kid).nth(1).expect(GRAMMAR);
+                    parts.condition = Some(self.expr(cond));
+                }
                 Rule::type_ref => parts.ty = Some(self.type_ref(kid)),
                 Rule::expr => parts.default = Some(self.expr(kid)),
                 Rule::modifiers => parts.modifiers = self.modifiers(kid),
@@ -1059,6 +1107,7 @@ fn instance(parts: Parts, span: Span) -> Element {
         name,
         component,
         modifiers: parts.modifiers,
+        condition: parts.condition,
         doc: parts.doc,
         span,
     })
@@ -1079,6 +1128,7 @@ const KEYWORDS: &[&str] = &[
     "discrete",
     "node",
     "input",
+    "import",
     "output",
     "equations",
     "initial",
@@ -1107,7 +1157,9 @@ fn expected_names(rule: Rule) -> &'static [&'static str] {
     match rule {
         EOI => &["end of file"],
         eol => &["end of line"],
-        item => &["`domain`", "`component`", "`model`"],
+        item => &["`import`", "`domain`", "`component`", "`model`"],
+        kw_import => &["`import`"],
+        import_decl | type_name => &["a name"],
         ident | path | name_list => &["a name"],
         doc => &["a doc string"],
         declaration => &["a declaration"],
@@ -1373,9 +1425,10 @@ mod tests {
         assert_eq!(pieces_accept(text), whole, "the `file` rule says {whole} for {text:?}");
     }
 
-    const VALID: [&str; 2] = [
+    const VALID: [&str; 3] = [
         include_str!("../tests/data/reference.eham"),
         include_str!("../tests/data/bouncing.eham"),
+        include_str!("../tests/data/packages.eham"),
     ];
 
     #[test]

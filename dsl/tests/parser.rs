@@ -824,13 +824,13 @@ fn top_level_errors() {
     let d = error("component A\nend\ngarbage\n");
     assert_eq!(
         d.message,
-        "expected `domain`, `component`, `model` or end of file, found `garbage`"
+        "expected `import`, `domain`, `component`, `model` or end of file, found `garbage`"
     );
     assert_eq!(at(&d), (16, 23));
     let d = error("  x = 1");
     assert_eq!(
         d.message,
-        "expected `domain`, `component`, `model` or end of file, found `x`"
+        "expected `import`, `domain`, `component`, `model` or end of file, found `x`"
     );
     let d = error("component\n");
     assert_eq!(d.message, "expected a name, found end of line");
@@ -914,4 +914,64 @@ fn table_declarations() {
     assert_eq!(map.inputs.len(), 2);
     assert_eq!(map.doc.as_deref(), Some("torque map"));
     assert!(matches!(&map.data, ehac_dsl::ast::TableData::File { path, .. } if path == "map.csv"));
+}
+
+// ------------------------------------------------------------------ packages
+
+#[test]
+fn imports_qualified_names_and_conditions_are_read() {
+    let src = include_str!("data/packages.eham");
+    let file = parse(src);
+    assert_eq!(file.items.len(), 1);
+    let imports: Vec<(Option<&str>, String, bool)> = file
+        .imports
+        .iter()
+        .map(|i| (i.alias.as_ref().map(|a| a.name.as_str()), i.path.dotted(), i.wildcard))
+        .collect();
+    assert_eq!(
+        imports,
+        [
+            (None, "Electrical".to_string(), true),
+            (None, "Rotational.Inertia".to_string(), false),
+            (Some("Damp"), "Translational.TranslationalDamper".to_string(), false),
+            (None, "Signals.Constant".to_string(), false),
+        ]
+    );
+    assert_eq!(text(src, file.imports[0].span), "import Electrical.*");
+    assert_eq!(file.imports[0].name(), None);
+    assert_eq!(file.imports[1].name().map(|n| n.name.as_str()), Some("Inertia"));
+    assert_eq!(file.imports[2].name().map(|n| n.name.as_str()), Some("Damp"));
+
+    let c = component(&file, 0);
+    assert_eq!(c.extends[0].base.name, "Electrical.OnePort");
+    assert_eq!(text(src, c.extends[0].base.span), "Electrical.OnePort");
+    let Element::Node(n) = &c.elements[1] else { panic!() };
+    assert_eq!(n.domain.name, "Rotational.Rotational");
+    let Element::Instance(motor) = &c.elements[2] else {
+        panic!()
+    };
+    assert_eq!(motor.component.name, "Electrical.DCMotor");
+    assert!(motor.condition.is_none());
+    let Element::Instance(d) = &c.elements[3] else { panic!() };
+    assert_eq!(d.component.name, "Damp");
+    assert_eq!(text(src, d.condition.as_ref().unwrap().span), "useDamper");
+    assert_eq!(d.doc.as_deref(), Some("only with a damper"));
+    let Element::Instance(j) = &c.elements[4] else { panic!() };
+    assert_eq!(text(src, j.condition.as_ref().unwrap().span), "not useDamper and true");
+}
+
+#[test]
+fn a_bad_import_is_a_syntax_error() {
+    for src in [
+        "import\n",
+        "import Electrical.\n",
+        "import A = \n",
+        "import A.*.B\n",
+        "import 3\n",
+    ] {
+        let d = error(src);
+        assert_eq!(d.code, "E0101", "{src:?}");
+    }
+    // `import` is reserved.
+    assert_eq!(error("component import\nend\n").code, "E0101");
 }

@@ -19,7 +19,11 @@ fn check(src: &str) {
     }
 }
 
-const VALID: [&str; 2] = [include_str!("data/reference.eham"), include_str!("data/bouncing.eham")];
+const VALID: [&str; 3] = [
+    include_str!("data/reference.eham"),
+    include_str!("data/bouncing.eham"),
+    include_str!("data/packages.eham"),
+];
 
 #[test]
 fn every_prefix_of_valid_files() {

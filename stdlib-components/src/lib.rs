@@ -13,6 +13,14 @@ pub fn files() -> Vec<(&'static str, &'static str)> {
     out
 }
 
+/// The top-level packages (directories) of the library, sorted: the prelude that
+/// files of the root package see without an import.
+pub fn packages() -> Vec<&'static str> {
+    let mut out: Vec<&str> = LIBRARY.dirs().filter_map(|d| d.path().to_str()).collect();
+    out.sort_unstable();
+    out
+}
+
 fn collect(dir: &'static Dir<'static>, out: &mut Vec<(&'static str, &'static str)>) {
     for file in dir.files() {
         if file.path().extension().is_some_and(|e| e == "eham") {

@@ -111,8 +111,15 @@ impl<'a> Flattener<'a> {
         let mut signals: Option<(UnionFind, SignalSpans)> = None;
         let connects = std::mem::take(&mut self.connects);
         for &(c, scope) in &connects {
-            let ends: Vec<End> = c.ends.iter().filter_map(|p| self.resolve_end(scope, p)).collect();
-            if ends.len() != c.ends.len() {
+            // The ends at absent conditional parts are dropped, and with them a
+            // connection left with one end.
+            let absent = |p: &&Path| matches!(self.inst(scope).members.get(&p.parts[0].name), Some(Member::Absent(_)));
+            let present: Vec<&Path> = c.ends.iter().filter(|p| !absent(p)).collect();
+            if present.len() < c.ends.len() && present.len() < 2 {
+                continue;
+            }
+            let ends: Vec<End> = present.iter().filter_map(|p| self.resolve_end(scope, p)).collect();
+            if ends.len() != present.len() {
                 continue;
             }
             if ends.len() < 2 {
@@ -124,24 +131,25 @@ impl<'a> Flattener<'a> {
                 End::Signal(v, s, _) => (false, 2 * v.0 as usize + usize::from(s == Side::Inside)),
             };
             let first = key(&ends[0]);
-            for (end, path) in ends.iter().zip(&c.ends) {
+            for (end, path) in ends.iter().zip(present.iter().copied()) {
                 let k = key(end);
                 if k.0 != first.0 {
                     self.report(
                         Diagnostic::error("E0209", "cannot connect a node with a signal port")
                             .at(path.span, "this end")
-                            .with_label(c.ends[0].span, "is not the same kind as this one"),
+                            .with_label(present[0].span, "is not the same kind as this one"),
                     );
                     break;
                 }
                 match end {
                     End::Node(n, _) => {
-                        let (a, b) = (&self.nodes[n.0 as usize].domain, &self.nodes[first.1 / 2].domain);
-                        if a != b {
+                        let (a, b) = (self.nodes[n.0 as usize].domain, self.nodes[first.1 / 2].domain);
+                        if !std::ptr::eq(a, b) {
+                            let (a, b) = (&a.name.name, &b.name.name);
                             self.report(
                                 Diagnostic::error("E0209", format!("cannot connect a {a} node with a {b} node"))
                                     .at(path.span, format!("{a}"))
-                                    .with_label(c.ends[0].span, format!("{b}")),
+                                    .with_label(present[0].span, format!("{b}")),
                             );
                             break;
                         }
@@ -158,7 +166,7 @@ impl<'a> Flattener<'a> {
                                     format!("unit mismatch: cannot connect a signal in {a} with a signal in {b}"),
                                 )
                                 .at(path.span, format!("in {a}"))
-                                .with_label(c.ends[0].span, format!("in {b}")),
+                                .with_label(present[0].span, format!("in {b}")),
                             );
                             break;
                         }

@@ -5,7 +5,7 @@
 
 use rustc_hash::FxHashMap as HashMap;
 
-use ehac_dsl::ast::{ComponentDecl, Connect, Element, Equation, Modifier, TypeRef};
+use ehac_dsl::ast::{ComponentDecl, Connect, DomainDecl, Element, Equation, Ident, Modifier, TypeRef};
 use ehac_dsl::units::{self, Dim};
 use ehac_dsl::{Diagnostic, Span};
 
@@ -13,7 +13,16 @@ use super::modifiers::{Job, PendingMod};
 use super::{Flattener, InstId, Instance, Member, Members, NodeId, NodeInst, Role, TableFn};
 use crate::expr::{ParamId, VarId};
 use crate::flat::{FlatParam, FlatVar, StateSelect};
-use crate::library::Library;
+use crate::library::{Found, Library};
+
+/// The component `name` names where it is written, if it names one (errors are
+/// reported when instantiating).
+fn found<T>(found: Found<'_, T>) -> Option<&T> {
+    match found {
+        Found::Decl(d) => Some(d),
+        Found::Missing | Found::Error(_) => None,
+    }
+}
 
 /// The size of a component's instance tree, counted on the declarations before
 /// instantiating, so that the flat arrays are allocated once at their final size:
@@ -50,7 +59,10 @@ impl Census {
             statements: decl.equations.len() + decl.initial_equations.len() + decl.connections.len(),
             ..Census::default()
         };
-        let bases = decl.extends.iter().filter_map(|e| library.component(&e.base.name));
+        let bases = decl
+            .extends
+            .iter()
+            .filter_map(|e| found(library.find_component(&e.base)));
         for base in bases {
             // A base adds its parts and elements, not an instance of its own.
             let b = Census::of(library, base, memo, open);
@@ -65,12 +77,10 @@ impl Census {
                 Element::Variable(_) | Element::Port(_) => c.vars += 1,
                 Element::Node(n) => {
                     c.nodes += 1;
-                    c.vars += library
-                        .domain(&n.domain.name)
-                        .map_or(0, |d| d.across.len() + d.through.len());
+                    c.vars += found(library.find_domain(&n.domain)).map_or(0, |d| d.across.len() + d.through.len());
                 }
                 Element::Instance(i) => {
-                    if let Some(child) = library.component(&i.component.name) {
+                    if let Some(child) = found(library.find_component(&i.component)) {
                         c.add(Census::of(library, child, memo, open));
                     }
                 }
@@ -113,15 +123,40 @@ impl<'a> Flattener<'a> {
         self.equations.reserve(c.vars);
     }
 
-    fn collect_parts(&mut self, decl: &'a ComponentDecl, parts: &mut Parts<'a>, stack: &mut Vec<&'a str>) {
-        stack.push(&decl.name.name);
+    /// The component `name` names where it is written; `None` when it names none
+    /// (reported).
+    fn component_named(&mut self, name: &Ident) -> Option<&'a ComponentDecl> {
+        match self.library.find_component(name) {
+            Found::Decl(c) => Some(c),
+            Found::Missing => self.report_none(self.unknown_component(&name.name, name.span)),
+            Found::Error(d) => self.report_none(d),
+        }
+    }
+
+    fn domain_named(&mut self, name: &Ident) -> Option<&'a DomainDecl> {
+        match self.library.find_domain(name) {
+            Found::Decl(d) => Some(d),
+            Found::Missing => self.report_none(
+                Diagnostic::error("E0202", format!("unknown domain `{}`", name.name))
+                    .at(name.span, "not found in any library"),
+            ),
+            Found::Error(d) => self.report_none(d),
+        }
+    }
+
+    fn report_none<T>(&mut self, d: Diagnostic) -> Option<T> {
+        self.report(d);
+        None
+    }
+
+    fn collect_parts(&mut self, decl: &'a ComponentDecl, parts: &mut Parts<'a>, stack: &mut Vec<*const ComponentDecl>) {
+        stack.push(decl);
         for ext in &decl.extends {
             parts.extends_mods.extend(ext.modifiers.iter());
-            let Some(base) = self.library.component(&ext.base.name) else {
-                self.report(self.unknown_component(&ext.base.name, ext.base.span));
+            let Some(base) = self.component_named(&ext.base) else {
                 continue;
             };
-            if stack.contains(&base.name.name.as_str()) {
+            if stack.contains(&(base as *const ComponentDecl)) {
                 self.report(
                     Diagnostic::error("E0212", format!("`{}` extends itself", decl.name.name))
                         .at(ext.base.span, "this `extends` closes a cycle"),
@@ -166,7 +201,13 @@ impl<'a> Flattener<'a> {
             scope: id,
         }));
         let mut used = vec![false; mods.len()];
-        for &element in &parts.elements {
+        // Conditional parts last, so that their conditions can read every
+        // parameter of the component.
+        let conditional = |e: &&&Element| matches!(e, Element::Instance(i) if i.condition.is_some());
+        for &element in parts.elements.iter().filter(|e| !conditional(e)) {
+            self.add_element(id, element, &mods, &mut used);
+        }
+        for &element in parts.elements.iter().filter(conditional) {
             self.add_element(id, element, &mods, &mut used);
         }
         for (m, used) in mods.iter().zip(&used).take(outer_count) {
@@ -266,7 +307,12 @@ impl<'a> Flattener<'a> {
                     }
                 }
                 match value {
-                    Some((expr, scope)) => self.jobs.push(Job::ParamValue { param, expr, scope }),
+                    Some((expr, scope)) => {
+                        if p.structural {
+                            self.structural_values.insert(param, (expr, scope));
+                        }
+                        self.jobs.push(Job::ParamValue { param, expr, scope })
+                    }
                     None => {
                         let at = self.inst(id).span;
                         self.report(
@@ -300,11 +346,7 @@ impl<'a> Flattener<'a> {
                 for m in Self::take_mods(mods, used, &n.name.name) {
                     self.attribute_error(&m, "a node cannot be modified");
                 }
-                let Some(domain) = self.library.domain(&n.domain.name) else {
-                    self.report(
-                        Diagnostic::error("E0202", format!("unknown domain `{}`", n.domain.name))
-                            .at(n.domain.span, "not found in any library"),
-                    );
+                let Some(domain) = self.domain_named(&n.domain) else {
                     return;
                 };
                 let node = NodeId(self.nodes.len() as u32);
@@ -321,7 +363,7 @@ impl<'a> Flattener<'a> {
                     owner: id,
                     across,
                     through,
-                    domain: &domain.name.name,
+                    domain,
                     span: n.name.span,
                 });
                 self.declare(id, &n.name.name, n.name.span, Member::Node(node));
@@ -357,11 +399,17 @@ impl<'a> Flattener<'a> {
                     depth: 0,
                     scope: id,
                 }));
-                let Some(decl) = self.library.component(&inst.component.name) else {
-                    self.report(self.unknown_component(&inst.component.name, inst.component.span));
+                let Some(decl) = self.component_named(&inst.component) else {
                     self.declare(id, name, inst.name.span, Member::Broken);
                     return;
                 };
+                if let Some(cond) = &inst.condition {
+                    match self.condition_holds(id, cond) {
+                        Some(true) => {}
+                        Some(false) => return self.declare(id, name, inst.name.span, Member::Absent(cond.span)),
+                        None => return self.declare(id, name, inst.name.span, Member::Broken),
+                    }
+                }
                 if self.is_inside(id, decl) {
                     self.report(
                         Diagnostic::error("E0213", format!("`{}` contains an instance of itself", decl.name.name))

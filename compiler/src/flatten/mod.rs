@@ -9,6 +9,7 @@
 //! One `Flattener` carries the state of both passes; its methods are spread over a
 //! module per stage:
 //! - `instantiate`: the instance tree, its census and `extends`;
+//! - `conditions`: the conditions of conditional parts, from structural parameters;
 //! - `modifiers`: modifiers and attributes on their way down the tree, and the
 //!   deferred jobs (parameter bindings, `start`/`fixed`/`nominal`, equations) of the
 //!   second pass;
@@ -19,6 +20,7 @@
 //! - `balance`: equations counted against unknowns, per component.
 
 mod balance;
+mod conditions;
 mod connect;
 mod dimensions;
 mod equations;
@@ -30,7 +32,7 @@ use std::sync::Arc;
 
 use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
-use ehac_dsl::ast::{ComponentDecl, Connect};
+use ehac_dsl::ast::{ComponentDecl, Connect, DomainDecl};
 use ehac_dsl::units::Dim;
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
@@ -132,6 +134,8 @@ enum Member {
     Broken,
     /// A lookup table, called like a function.
     Table(usize),
+    /// A conditional part whose condition (its span here) is false.
+    Absent(Span),
 }
 
 /// A table as a function: its pool table and the dimensions of inputs and output.
@@ -157,7 +161,7 @@ struct NodeInst<'a> {
     owner: InstId,
     across: Vec<VarId>,
     through: Vec<VarId>,
-    domain: &'a str,
+    domain: &'a DomainDecl,
     span: Span,
 }
 
@@ -200,6 +204,9 @@ struct Flattener<'a> {
     diags: Diagnostics,
     /// Code, primary span and message of every error collected, to report each once.
     reported: HashSet<(&'static str, Option<Span>, String)>,
+    /// The value of each structural parameter and the instance it is written in,
+    /// for the conditions of conditional parts.
+    structural_values: HashMap<ParamId, (&'a ehac_dsl::ast::Expr, InstId)>,
 }
 
 /// The most component instances a model may have; [`MAX_INSTANCES_VAR`] overrides it.
@@ -238,6 +245,7 @@ impl<'a> Flattener<'a> {
             connects: Vec::new(),
             diags: Diagnostics::new(),
             reported: HashSet::default(),
+            structural_values: HashMap::default(),
         }
     }
 

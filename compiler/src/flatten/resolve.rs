@@ -143,17 +143,15 @@ impl<'a> Flattener<'a> {
                 Some(Member::Node(n)) if i + 2 == parts.len() => {
                     let field = &parts[i + 1];
                     let node = &self.nodes[n.0 as usize];
-                    let domain = self.library.domain(&node.domain);
-                    let found = domain.and_then(|d| {
-                        let names = d.across.iter().chain(&d.through).map(|v| v.name.name.as_str());
-                        let vars = node.across.iter().chain(&node.through);
-                        names.zip(vars).find(|(nm, _)| *nm == field.name).map(|(_, &v)| v)
-                    });
+                    let d = node.domain;
+                    let names = d.across.iter().chain(&d.through).map(|v| v.name.name.as_str());
+                    let vars = node.across.iter().chain(&node.through);
+                    let found = names.zip(vars).find(|(nm, _)| *nm == field.name).map(|(_, &v)| v);
                     let Some(v) = found else {
                         return self.fail(
                             field.span,
                             "E0201",
-                            &format!("a {} node has no variable `{}`", node.domain, field.name),
+                            &format!("a {} node has no variable `{}`", d.name.name, field.name),
                             "unknown",
                         );
                     };
@@ -170,6 +168,15 @@ impl<'a> Flattener<'a> {
                 }
                 Some(Member::Instance(child)) if !last => cur = child,
                 Some(Member::Broken) => return None,
+                Some(Member::Absent(cond)) => {
+                    self.report(
+                        Diagnostic::error("E0262", format!("`{}` is a conditional part that is absent", part.name))
+                            .at(part.span, "read here")
+                            .with_label(cond, "its condition is false")
+                            .with_help("only `connect` may name an absent part; its connections are dropped"),
+                    );
+                    return None;
+                }
                 Some(_) => {
                     let what = match member {
                         Some(Member::Node(_)) => "a node; name one of its variables, like `p.v`",
