@@ -93,7 +93,20 @@ fn component(library: &Library, sources: &SourceMap, c: &ComponentDecl, out: &mu
                 )
             }
             Element::Table(t) => format!("- table `{}`{}", t.name.name, doc(&t.doc)),
-            Element::Instance(i) => format!("- part `{}`: {}{}", i.name.name, i.component.name, doc(&i.doc)),
+            Element::Instance(i) => {
+                let kind = if i.replaceable { "replaceable part" } else { "part" };
+                let condition = i
+                    .condition
+                    .as_ref()
+                    .map(|c| format!(" if `{}`", sources.snippet(c.span)))
+                    .unwrap_or_default();
+                format!(
+                    "- {kind} `{}`: {}{condition}{}",
+                    i.name.name,
+                    i.component.name,
+                    doc(&i.doc)
+                )
+            }
             Element::Variable(_) => continue,
         };
         let _ = writeln!(out, "{line}");

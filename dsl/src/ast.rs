@@ -215,7 +215,23 @@ pub struct InstanceDecl {
     pub modifiers: Vec<Modifier>,
     /// The structural Boolean condition of a conditional instance.
     pub condition: Option<Expr>,
+    /// `replaceable`: a `redeclare` in the containing part's modifiers may swap
+    /// the component for another with the same nodes and ports.
+    pub replaceable: bool,
+    /// `redeclare` modifiers: other components for replaceable parts of this one.
+    pub redeclares: Vec<Redeclare>,
     pub doc: Option<String>,
+    pub span: Span,
+}
+
+/// `redeclare friction = Coulomb(tau = 1 N*m)`: `friction`, a replaceable part of
+/// the component being instantiated, becomes a `Coulomb`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Redeclare {
+    pub target: Ident,
+    /// The new component's name, qualified or not.
+    pub component: Ident,
+    pub modifiers: Vec<Modifier>,
     pub span: Span,
 }
 

@@ -152,6 +152,7 @@ struct Parts {
     modifiers: Vec<Modifier>,
     /// The condition of a conditional instance.
     condition: Option<Expr>,
+    redeclares: Vec<Redeclare>,
     doc: Option<String>,
 }
 
@@ -511,6 +512,14 @@ impl<'t> Lower<'t> {
             return;
         }
         let parts = self.parts(decl);
+        if rule != Rule::instance_decl && !parts.redeclares.is_empty() {
+            let at = parts.redeclares[0].span;
+            self.error(
+                "`redeclare` belongs in the modifiers of a part",
+                at,
+                "not a part's modifier",
+            );
+        }
         match rule {
             Rule::extends_decl => extended.push(extends(parts, span)),
             Rule::param_decl => elements.extend(self.params(parts, span)),
@@ -541,7 +550,10 @@ impl<'t> Lower<'t> {
                 }
                 Rule::type_ref => parts.ty = Some(self.type_ref(kid)),
                 Rule::expr => parts.default = Some(self.expr(kid)),
-                Rule::modifiers => parts.modifiers = self.modifiers(kid),
+                Rule::modifiers => {
+                    parts.redeclares = self.redeclares(kid.clone());
+                    parts.modifiers = self.modifiers(kid);
+                }
                 Rule::doc => parts.doc = Some(doc_text(&kid)),
                 kw => parts.keywords.push(kw),
             }
@@ -658,6 +670,39 @@ impl<'t> Lower<'t> {
             self.diags.push(d.with_help(units::UNIT_ATOM_HELP));
         }
         unit
+    }
+
+    /// `redeclare` modifiers, which only a part's own modifiers may hold.
+    fn redeclares(&mut self, pair: P<'_>) -> Vec<Redeclare> {
+        self.each(pair, Rule::redeclare_mod, |s, r| {
+            let span = s.span(&r);
+            let mut kids = kids(r).skip(1);
+            let target = s.ident(kids.next().expect(GRAMMAR));
+            let name = kids.next().expect(GRAMMAR);
+            let component = Ident {
+                name: name.as_str().to_string(),
+                span: s.span(&name),
+            };
+            let modifiers = match kids.next() {
+                Some(m) => {
+                    if !s.redeclares(m.clone()).is_empty() {
+                        s.error(
+                            "a `redeclare` cannot hold another `redeclare`",
+                            span,
+                            "give the inner one in the replacement's own declaration",
+                        );
+                    }
+                    s.modifiers(m)
+                }
+                None => Vec::new(),
+            };
+            Redeclare {
+                target,
+                component,
+                modifiers,
+                span,
+            }
+        })
     }
 
     fn modifiers(&mut self, pair: P<'_>) -> Vec<Modifier> {
@@ -1108,6 +1153,8 @@ fn instance(parts: Parts, span: Span) -> Element {
         component,
         modifiers: parts.modifiers,
         condition: parts.condition,
+        replaceable: parts.keywords.contains(&Rule::kw_replaceable),
+        redeclares: parts.redeclares,
         doc: parts.doc,
         span,
     })
@@ -1130,6 +1177,8 @@ const KEYWORDS: &[&str] = &[
     "input",
     "import",
     "output",
+    "replaceable",
+    "redeclare",
     "equations",
     "initial",
     "connections",
@@ -1159,6 +1208,8 @@ fn expected_names(rule: Rule) -> &'static [&'static str] {
         eol => &["end of line"],
         item => &["`import`", "`domain`", "`component`", "`model`"],
         kw_import => &["`import`"],
+        redeclare_mod | kw_redeclare => &["`redeclare`"],
+        kw_replaceable => &["`replaceable`"],
         import_decl | type_name => &["a name"],
         ident | path | name_list => &["a name"],
         doc => &["a doc string"],

@@ -958,6 +958,48 @@ fn imports_qualified_names_and_conditions_are_read() {
     assert_eq!(d.doc.as_deref(), Some("only with a damper"));
     let Element::Instance(j) = &c.elements[4] else { panic!() };
     assert_eq!(text(src, j.condition.as_ref().unwrap().span), "not useDamper and true");
+    assert!(!j.replaceable && !d.replaceable);
+    let Element::Instance(friction) = &c.elements[5] else {
+        panic!()
+    };
+    assert!(friction.replaceable);
+    assert_eq!(friction.component.name, "Rotational.RotationalDamper");
+    let Element::Instance(axis) = &c.elements[6] else {
+        panic!()
+    };
+    assert_eq!(axis.modifiers.len(), 1);
+    assert_eq!(axis.modifiers[0].target.dotted(), "J");
+    let swaps: Vec<(&str, &str, usize)> = axis
+        .redeclares
+        .iter()
+        .map(|r| (r.target.name.as_str(), r.component.name.as_str(), r.modifiers.len()))
+        .collect();
+    assert_eq!(
+        swaps,
+        [("friction", "Rotational.RotationalFriction", 1), ("load", "Mass", 0)]
+    );
+    assert_eq!(
+        text(src, axis.redeclares[0].span),
+        "redeclare friction = Rotational.RotationalFriction(tau = 1 N*m)"
+    );
+}
+
+#[test]
+fn redeclare_belongs_in_a_parts_modifiers() {
+    let d = error(
+        "component A
+  extends B(redeclare r = C)
+end
+",
+    );
+    assert!(d.message.contains("redeclare"), "{}", d.message);
+    let d = error(
+        "component A
+  a = B(redeclare r = C(redeclare s = D))
+end
+",
+    );
+    assert!(d.message.contains("another `redeclare`"), "{}", d.message);
 }
 
 #[test]

@@ -140,14 +140,15 @@ fn two_wildcard_imports_offering_one_name_are_an_error_naming_both() {
 }
 
 /// A mass on a spring to a wall, with a damper in parallel that `useDamper`
-/// removes: underdamped decay with it, an undamped cosine without.
+/// removes (underdamped decay with it, an undamped cosine without) or a
+/// `redeclare` replaces.
 const MSD: &str = r#"
 component Suspension "spring and optional damper between two flanges"
   node flange_a, flange_b: Translational
   structural parameter useDamper: Boolean = true
   parameter c: TranslationalSpringConstant = 100 N/m
   spring = TranslationalSpring(c = c)
-  damper = TranslationalDamper(d = 2 N*s/m) if useDamper
+  replaceable damper = TranslationalDamper(d = 2 N*s/m) if useDamper
 connections
   connect(flange_a, spring.flange_a, damper.flange_a)
   connect(spring.flange_b, damper.flange_b, flange_b)
@@ -240,4 +241,56 @@ fn the_package_example_settles_at_its_steady_speed() {
             "damped = {damped}: {w} rad/s, expected {speed}"
         );
     }
+}
+
+#[test]
+fn a_redeclared_part_is_built_from_the_replacement() {
+    // A second spring of 300 N/m instead of the damper: undamped at sqrt(400) rad/s.
+    let text = MSD.replace(
+        "Suspension(useDamper = damped and true)",
+        "Suspension(redeclare damper = TranslationalSpring(c = 300 N/m))",
+    );
+    let result = simulate(&compile(&text));
+    let (err, at) = max_error(&result, "mass.s", 0.1, |t| 0.1 * (20.0 * t).cos());
+    assert!(err < 1e-5, "two springs in parallel off by {err:e} at t = {at}");
+    assert_eq!(
+        result.final_value("suspension.damper.c"),
+        None,
+        "parameters are not outputs"
+    );
+    assert!(result.column("suspension.damper.f").is_some());
+    // The declaration's `d = 2 N*s/m` went with the damper; an outer modifier
+    // must name a parameter of the replacement.
+    let outer = text.replace("c = 300 N/m))", "c = 300 N/m), damper.d = 1 N*s/m)");
+    let text = compile_error(&outer).render();
+    assert!(text.contains("E0203") && text.contains("`d`"), "{text}");
+}
+
+#[test]
+fn a_replacement_needs_the_declared_nodes_and_a_replaceable_part() {
+    let redeclare = |with: &str| {
+        MSD.replace(
+            "Suspension(useDamper = damped and true)",
+            &format!("Suspension({with})"),
+        )
+    };
+    let electrical = compile_error(&redeclare("redeclare damper = Resistor()")).render();
+    assert!(
+        electrical.contains("E0264") && electrical.contains("no `flange_a`"),
+        "{electrical}"
+    );
+    let one_flange = compile_error(&redeclare("redeclare damper = TranslationalFixed()")).render();
+    assert!(
+        one_flange.contains("E0264") && one_flange.contains("flange_a"),
+        "{one_flange}"
+    );
+    let fixed = compile_error(&redeclare("redeclare spring = TranslationalDamper()")).render();
+    assert!(fixed.contains("E0263") && fixed.contains("not replaceable"), "{fixed}");
+    let missing = compile_error(&redeclare("redeclare dampr = TranslationalDamper()")).render();
+    assert!(
+        missing.contains("E0263") && missing.contains("no part `dampr`"),
+        "{missing}"
+    );
+    let unknown = compile_error(&redeclare("redeclare damper = Dampr()")).render();
+    assert!(unknown.contains("E0202"), "{unknown}");
 }

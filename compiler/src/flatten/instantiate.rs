@@ -394,12 +394,18 @@ impl<'a> Flattener<'a> {
                         }
                     })
                     .collect();
+                let outer = child_mods.len();
                 child_mods.extend(inst.modifiers.iter().map(|m| PendingMod {
                     modifier: m,
                     depth: 0,
                     scope: id,
                 }));
-                let Some(decl) = self.component_named(&inst.component) else {
+                let Some(declared) = self.component_named(&inst.component) else {
+                    self.redeclares.remove(&(id, name.as_str()));
+                    self.declare(id, name, inst.name.span, Member::Broken);
+                    return;
+                };
+                let Some(decl) = self.variant(id, inst, declared, &mut child_mods, outer) else {
                     self.declare(id, name, inst.name.span, Member::Broken);
                     return;
                 };
@@ -420,7 +426,9 @@ impl<'a> Flattener<'a> {
                     return;
                 }
                 let prefix = [&self.full_name(id, name), "."].concat();
+                self.expect_redeclares(id, inst);
                 let child = self.instantiate(decl, prefix, Some(id), inst.name.span, child_mods);
+                self.unused_redeclares(child, inst);
                 self.declare(id, name, inst.name.span, Member::Instance(child));
             }
         }

@@ -10,6 +10,7 @@
 //! module per stage:
 //! - `instantiate`: the instance tree, its census and `extends`;
 //! - `conditions`: the conditions of conditional parts, from structural parameters;
+//! - `variants`: replaceable parts and the components that redeclare them;
 //! - `modifiers`: modifiers and attributes on their way down the tree, and the
 //!   deferred jobs (parameter bindings, `start`/`fixed`/`nominal`, equations) of the
 //!   second pass;
@@ -27,6 +28,7 @@ mod equations;
 mod instantiate;
 mod modifiers;
 mod resolve;
+mod variants;
 
 use std::sync::Arc;
 
@@ -207,6 +209,9 @@ struct Flattener<'a> {
     /// The value of each structural parameter and the instance it is written in,
     /// for the conditions of conditional parts.
     structural_values: HashMap<ParamId, (&'a ehac_dsl::ast::Expr, InstId)>,
+    /// Redeclares waiting for their part: by the instance and part name they
+    /// replace, with the instance they are written in.
+    redeclares: HashMap<(InstId, &'a str), (&'a ehac_dsl::ast::Redeclare, InstId)>,
 }
 
 /// The most component instances a model may have; [`MAX_INSTANCES_VAR`] overrides it.
@@ -246,6 +251,7 @@ impl<'a> Flattener<'a> {
             diags: Diagnostics::new(),
             reported: HashSet::default(),
             structural_values: HashMap::default(),
+            redeclares: HashMap::default(),
         }
     }
 
