@@ -23,7 +23,15 @@ pub fn render(library: &Library, sources: &SourceMap, filter: &str) -> String {
     for c in library.components().iter().filter(|c| c.name.name.contains(filter)) {
         let file = sources.get(c.name.span.file).name.display().to_string();
         if current_file.as_deref() != Some(file.as_str()) {
-            let _ = writeln!(out, "\n## {file}\n");
+            let qualified = library.qualified(c);
+            match qualified.rsplit_once('.') {
+                Some((package, _)) => {
+                    let _ = writeln!(out, "\n## {file} (package `{package}`)\n");
+                }
+                None => {
+                    let _ = writeln!(out, "\n## {file}\n");
+                }
+            }
             current_file = Some(file);
         }
         component(library, sources, c, &mut out);
@@ -61,7 +69,7 @@ fn elements<'a>(library: &'a Library, c: &'a ComponentDecl, depth: usize, out: &
         return;
     }
     for e in &c.extends {
-        if let Some(base) = library.component(&e.base.name) {
+        if let ehac_compiler::library::Found::Decl(base) = library.find_component(&e.base) {
             elements(library, base, depth + 1, out);
         }
     }
@@ -117,7 +125,20 @@ fn component(library: &Library, sources: &SourceMap, c: &ComponentDecl, out: &mu
                 )
             }
             Element::Table(t) => format!("- table `{}`{}", t.name.name, doc(&t.doc)),
-            Element::Instance(i) => format!("- part `{}`: {}{}", i.name.name, i.component.name, doc(&i.doc)),
+            Element::Instance(i) => {
+                let kind = if i.replaceable { "replaceable part" } else { "part" };
+                let condition = i
+                    .condition
+                    .as_ref()
+                    .map(|c| format!(" if `{}`", sources.snippet(c.span)))
+                    .unwrap_or_default();
+                format!(
+                    "- {kind} `{}`: {}{condition}{}",
+                    i.name.name,
+                    i.component.name,
+                    doc(&i.doc)
+                )
+            }
             Element::Variable(_) | Element::Array(_) => continue,
         };
         let _ = writeln!(out, "{line}{size}");

@@ -38,7 +38,10 @@ const SPLIT_BYTES: usize = 1 << 18;
 pub fn parse_file(file: FileId, text: &str) -> Result<File, Diagnostics> {
     let mut lower = Lower::new(file, text);
     match lower.items() {
-        Some(items) => lower.diags.into_result(File { items }),
+        Some(items) => {
+            let imports = std::mem::take(&mut lower.imports);
+            lower.diags.into_result(File { items, imports })
+        }
         None => Err(Diagnostics::from(file_syntax_error(file, text, lower.pos))),
     }
 }
@@ -132,6 +135,8 @@ struct Lower<'t> {
     /// Whether pest stopped a piece at its stack or call limit rather than at
     /// the text: how far it gets then depends on the thread.
     hit_limit: bool,
+    /// The file's `import` lines so far.
+    imports: Vec<Import>,
 }
 
 /// What the declaration rules have in common, gathered in one pass over the children.
@@ -145,6 +150,9 @@ struct Parts {
     ty: Option<TypeRef>,
     default: Option<Expr>,
     modifiers: Vec<Modifier>,
+    /// The condition of a conditional instance.
+    condition: Option<Expr>,
+    redeclares: Vec<Redeclare>,
     doc: Option<String>,
     /// Array sizes: one per name of the name list, or the instance's.
     sizes: Vec<Option<Expr>>,
@@ -171,6 +179,7 @@ impl<'t> Lower<'t> {
             too_deep: None,
             split_bytes: SPLIT_BYTES,
             hit_limit: false,
+            imports: Vec::new(),
         }
     }
 
@@ -399,13 +408,20 @@ impl<'t> Lower<'t> {
         out
     }
 
-    /// `file`: items separated by line ends, blank lines around them.
+    /// `file`: items separated by line ends, blank lines around them; `import`
+    /// lines go to [`Lower::imports`].
     fn items(&mut self) -> Option<Vec<Item>> {
         let mut items = Vec::new();
+        let mut first = true;
         self.next(Rule::file_start)?;
         while self.next(Rule::file_end).is_none() {
-            if !items.is_empty() {
+            if !std::mem::take(&mut first) {
                 self.next(Rule::item_gap)?;
+            }
+            if let Some(import) = self.next(Rule::import_item) {
+                let import = self.import(kids(import).next().expect(GRAMMAR));
+                self.imports.push(import);
+                continue;
             }
             if let Some(domain) = self.next(Rule::domain_item) {
                 items.push(Item::Domain(self.domain(kids(domain).next().expect(GRAMMAR))));
@@ -416,6 +432,37 @@ impl<'t> Lower<'t> {
             }
         }
         Some(items)
+    }
+
+    /// `import [alias =] A.B.C [.*]`.
+    fn import(&mut self, pair: P<'_>) -> Import {
+        let span = self.span(&pair);
+        let mut import = Import {
+            alias: None,
+            path: Path {
+                parts: Vec::new(),
+                subscripts: Vec::new(),
+                span,
+            },
+            wildcard: false,
+            span,
+        };
+        for kid in kids(pair) {
+            match kid.as_rule() {
+                Rule::ident => import.alias = Some(self.ident(kid)),
+                Rule::path => import.path = self.path(kid),
+                Rule::import_all => import.wildcard = true,
+                _ => {}
+            }
+        }
+        if !import.path.subscripts.is_empty() {
+            self.error(
+                "an import names a package or a declaration, not an element of an array",
+                import.path.span,
+                "a subscript here",
+            );
+        }
+        import
     }
 
     // -------------------------------------------------------------- domains
@@ -652,6 +699,14 @@ impl<'t> Lower<'t> {
             return;
         }
         let mut parts = self.parts(decl);
+        if rule != Rule::instance_decl && !parts.redeclares.is_empty() {
+            let at = parts.redeclares[0].span;
+            self.error(
+                "`redeclare` belongs in the modifiers of a part",
+                at,
+                "not a part's modifier",
+            );
+        }
         let sizes = std::mem::take(&mut parts.sizes);
         let made = match rule {
             Rule::extends_decl => {
@@ -691,9 +746,22 @@ impl<'t> Lower<'t> {
                 }
                 Rule::array_size => parts.sizes = vec![Some(self.array_size(kid))],
                 Rule::ident => parts.idents.push(self.ident(kid)),
+                // A qualified name stays one identifier of dotted text, so
+                // later stages see where the name was written as one span.
+                Rule::type_name => parts.idents.push(Ident {
+                    name: kid.as_str().to_string(),
+                    span: self.span(&kid),
+                }),
+                Rule::instance_if => {
+                    let cond = kids(kid).nth(1).expect(GRAMMAR);
+                    parts.condition = Some(self.expr(cond));
+                }
                 Rule::type_ref => parts.ty = Some(self.type_ref(kid)),
                 Rule::expr => parts.default = Some(self.expr(kid)),
-                Rule::modifiers => parts.modifiers = self.modifiers(kid),
+                Rule::modifiers => {
+                    parts.redeclares = self.redeclares(kid.clone());
+                    parts.modifiers = self.modifiers(kid);
+                }
                 Rule::doc => parts.doc = Some(doc_text(&kid)),
                 kw => parts.keywords.push(kw),
             }
@@ -815,6 +883,39 @@ impl<'t> Lower<'t> {
             self.diags.push(d.with_help(units::UNIT_ATOM_HELP));
         }
         unit
+    }
+
+    /// `redeclare` modifiers, which only a part's own modifiers may hold.
+    fn redeclares(&mut self, pair: P<'_>) -> Vec<Redeclare> {
+        self.each(pair, Rule::redeclare_mod, |s, r| {
+            let span = s.span(&r);
+            let mut kids = kids(r).skip(1);
+            let target = s.ident(kids.next().expect(GRAMMAR));
+            let name = kids.next().expect(GRAMMAR);
+            let component = Ident {
+                name: name.as_str().to_string(),
+                span: s.span(&name),
+            };
+            let modifiers = match kids.next() {
+                Some(m) => {
+                    if !s.redeclares(m.clone()).is_empty() {
+                        s.error(
+                            "a `redeclare` cannot hold another `redeclare`",
+                            span,
+                            "give the inner one in the replacement's own declaration",
+                        );
+                    }
+                    s.modifiers(m)
+                }
+                None => Vec::new(),
+            };
+            Redeclare {
+                target,
+                component,
+                modifiers,
+                span,
+            }
+        })
     }
 
     fn modifiers(&mut self, pair: P<'_>) -> Vec<Modifier> {
@@ -1351,6 +1452,9 @@ fn instance(parts: Parts, span: Span) -> Element {
         name,
         component,
         modifiers: parts.modifiers,
+        condition: parts.condition,
+        replaceable: parts.keywords.contains(&Rule::kw_replaceable),
+        redeclares: parts.redeclares,
         doc: parts.doc,
         span,
     })
@@ -1371,7 +1475,10 @@ const KEYWORDS: &[&str] = &[
     "discrete",
     "node",
     "input",
+    "import",
     "output",
+    "replaceable",
+    "redeclare",
     "equations",
     "initial",
     "connections",
@@ -1400,7 +1507,11 @@ fn expected_names(rule: Rule) -> &'static [&'static str] {
     match rule {
         EOI => &["end of file"],
         eol => &["end of line"],
-        item => &["`domain`", "`component`", "`model`"],
+        item => &["`import`", "`domain`", "`component`", "`model`"],
+        kw_import => &["`import`"],
+        redeclare_mod | kw_redeclare => &["`redeclare`"],
+        kw_replaceable => &["`replaceable`"],
+        import_decl | type_name => &["a name"],
         ident | path | name_list => &["a name"],
         doc => &["a doc string"],
         declaration => &["a declaration"],
@@ -1671,11 +1782,12 @@ mod tests {
         assert_eq!(pieces_accept(text), whole, "the `file` rule says {whole} for {text:?}");
     }
 
-    const VALID: [&str; 4] = [
+    const VALID: [&str; 5] = [
         include_str!("../tests/data/reference.eham"),
         include_str!("../tests/data/bouncing.eham"),
         include_str!("../tests/data/arrays.eham"),
         include_str!("../tests/data/functions.eham"),
+        include_str!("../tests/data/packages.eham"),
     ];
 
     #[test]

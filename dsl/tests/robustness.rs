@@ -19,10 +19,11 @@ fn check(src: &str) {
     }
 }
 
-const VALID: [&str; 3] = [
+const VALID: [&str; 4] = [
     include_str!("data/reference.eham"),
     include_str!("data/bouncing.eham"),
     include_str!("data/functions.eham"),
+    include_str!("data/packages.eham"),
 ];
 
 #[test]

@@ -9,6 +9,8 @@
 //! One `Flattener` carries the state of both passes; its methods are spread over a
 //! module per stage:
 //! - `instantiate`: the instance tree, its census and `extends`;
+//! - `conditions`: the conditions of conditional parts, from structural parameters;
+//! - `variants`: replaceable parts and the components that redeclare them;
 //! - `modifiers`: modifiers and attributes on their way down the tree, and the
 //!   deferred jobs (parameter bindings, `start`/`fixed`/`nominal`, equations) of the
 //!   second pass;
@@ -26,6 +28,7 @@
 mod arrays;
 mod balance;
 mod builtins;
+mod conditions;
 mod connect;
 mod dimensions;
 mod equations;
@@ -33,12 +36,13 @@ mod functions;
 mod instantiate;
 mod modifiers;
 mod resolve;
+mod variants;
 
 use std::sync::Arc;
 
 use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
-use ehac_dsl::ast::{ComponentDecl, Connect, Expr, ExprKind};
+use ehac_dsl::ast::{ComponentDecl, Connect, DomainDecl, Expr, ExprKind};
 use ehac_dsl::units::Dim;
 use ehac_dsl::{Diagnostic, Diagnostics, Span};
 
@@ -174,6 +178,8 @@ enum Member {
     Table(usize),
     /// An array: its elements are `Flattener::arrays[i]`.
     Array(u32),
+    /// A conditional part whose condition (its span here) is false.
+    Absent(Span),
 }
 
 /// A table as a function: its pool table and the dimensions of inputs and output.
@@ -199,7 +205,7 @@ struct NodeInst<'a> {
     owner: InstId,
     across: Vec<VarId>,
     through: Vec<VarId>,
-    domain: &'a str,
+    domain: &'a DomainDecl,
     span: Span,
 }
 
@@ -264,8 +270,9 @@ struct Flattener<'a> {
     /// its values are lowered for that element (`{1, 2, 3}` gives element k its
     /// k-th value, an array parameter its k-th element).
     declaring: Option<(usize, usize)>,
-    /// Where each structural parameter's value comes from, and the values
-    /// evaluated so far (for array sizes and loop bounds).
+    /// Where each structural parameter's value comes from (its text's, or one set
+    /// from outside), and the values evaluated so far (for array sizes and loop
+    /// bounds; the conditions of conditional parts read the sources too).
     structural_sources: HashMap<ParamId, (&'a Expr, InstId)>,
     structural_values: HashMap<ParamId, f64>,
     /// Structural parameters set from outside, by full name, and whether each was found.
@@ -274,6 +281,9 @@ struct Flattener<'a> {
     diags: Diagnostics,
     /// Code, primary span and message of every error collected, to report each once.
     reported: HashSet<(&'static str, Option<Span>, String)>,
+    /// Redeclares waiting for their part: by the instance and part name they
+    /// replace, with the instance they are written in.
+    redeclares: HashMap<(InstId, &'a str), (&'a ehac_dsl::ast::Redeclare, InstId)>,
 }
 
 /// The most component instances a model may have; [`MAX_INSTANCES_VAR`] overrides it.
@@ -326,6 +336,7 @@ impl<'a> Flattener<'a> {
             overrides_used: vec![false; overrides.len()],
             diags: Diagnostics::new(),
             reported: HashSet::default(),
+            redeclares: HashMap::default(),
         }
     }
 
