@@ -4,6 +4,8 @@
 //! ```text
 //! cargo bench -p ehac-optimize                   # examples/pid_loop.toml, and the reduced EHA studies (25 x 5)
 //! cargo bench -p ehac-optimize -- --full         # + the paper's study on both EHA loads (125 x 10)
+//! cargo bench -p ehac-optimize -- --solvers      # only the reduced EHA studies on 2 threads, per solver
+//! cargo bench -p ehac-optimize -- --solvers --full   # the paper's study on both loads, per solver
 //! ```
 //! Output directories are temporary. Every study runs with the same seed on both
 //! thread counts, so their tables must agree; the bench checks that.
@@ -13,10 +15,19 @@ use std::time::Instant;
 
 use ehac_optimize::{run, RunOptions, Study};
 
+/// The solvers `--solvers` times the studies with, as a study's `solver` key names
+/// them (IDA first, the reference).
+const SOLVERS: [&str; 4] = ["ida", "dopri5", "cvode-bdf", "esdirk"];
+
 fn main() {
     let full = std::env::args().any(|a| a == "--full");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = std::env::temp_dir().join(format!("ehac-optimize-bench-{}", std::process::id()));
+    if std::env::args().any(|a| a == "--solvers") {
+        per_solver(&root.join("examples/eha"), full, &dir);
+        let _ = std::fs::remove_dir_all(&dir);
+        return;
+    }
     let pid = load_study(&root.join("examples/pid_loop.toml"));
     let eha = root.join("examples/eha");
     let mut cases: Vec<(String, Study, Vec<usize>)> = vec![("PID loop, 125 x 10".into(), pid, vec![1, 2])];
@@ -56,6 +67,38 @@ fn main() {
         println!("\nthe paper's study on both loads, 2 threads: {paper_wall:.0} s wall");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The EHA studies (reduced, or the paper's with `full`) on 2 threads with each
+/// solver at the study's tolerance: wall time, simulations, and the tuned gains'
+/// final cost, so a faster solver that tunes to other gains shows it.
+fn per_solver(eha: &Path, full: bool, dir: &Path) {
+    println!("| study | solver | simulations | wall time [s] | simulations/s | s per simulation and thread | the last loop's best (name, gains, criteria, ln cost, evaluations, failures, status) |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut totals = vec![0.0; SOLVERS.len()];
+    for load in ["inertia", "spring"] {
+        let file = if full {
+            format!("study-{load}.toml")
+        } else {
+            format!("study-{load}-reduced.toml")
+        };
+        let base = load_study(&eha.join(&file));
+        for (k, solver) in SOLVERS.iter().enumerate() {
+            let mut study = base.clone();
+            study.sim.solver = Some(solver.parse().unwrap_or_else(|e: String| panic!("{e}")));
+            let (simulations, wall, csv) = timed_run(&study, 2, dir.join(format!("{load}-{solver}")));
+            totals[k] += wall;
+            let best = csv.lines().last().unwrap_or("").to_string();
+            println!(
+                "| EHA {load} ({file}) | {solver} | {simulations} | {wall:.1} | {:.2} | {:.3} | {best} |",
+                simulations as f64 / wall,
+                wall * 2.0 / simulations as f64
+            );
+        }
+    }
+    for (solver, total) in SOLVERS.iter().zip(totals) {
+        println!("both loads with {solver}, 2 threads: {total:.0} s wall");
+    }
 }
 
 fn timed_run(study: &Study, threads: usize, output: PathBuf) -> (usize, f64, String) {
