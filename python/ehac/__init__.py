@@ -201,6 +201,31 @@ class Model:
         )
         return Result(self._native.simulate(_ehac.Options(**settings)))
 
+    def linearize(
+        self,
+        at: Optional[float] = None,
+        *,
+        steady: bool = False,
+        tolerance: Optional[float] = None,
+        atol: Optional[float] = None,
+        solver: Optional[str] = None,
+    ) -> Dict[str, Any]:
+        """The linear model `dx' = A dx + B du`, `dy = C dx + D du` of the model's
+        declared inputs and outputs (the states where it declares no outputs) about
+        the time `at` of a run, or with `steady=True` a steady state: a dict with
+        `time`, `states`, `inputs`, `outputs`, the point `x` and `u`, the matrices
+        `a`, `b`, `c`, `d` and the `eigenvalues` of A (numpy arrays). Raises
+        `SimulationError`.
+        """
+        settings = _settings(None, None, tolerance=tolerance, atol=atol, solver=solver)
+        lin = self._native.linearize(_ehac.Options(**settings), at=at, steady=steady)
+        shapes = {"a": ("states", "states"), "b": ("states", "inputs"), "c": ("outputs", "states"), "d": ("outputs", "inputs")}
+        for key, (rows, cols) in shapes.items():
+            lin[key] = np.array(lin[key], dtype=float).reshape(len(lin[rows]), len(lin[cols]))
+        lin["x"], lin["u"] = np.array(lin["x"], dtype=float), np.array(lin["u"], dtype=float)
+        lin["eigenvalues"] = np.array([complex(re, im) for re, im in lin["eigenvalues"]])
+        return lin
+
     def sweep(
         self,
         runs: Iterable[Mapping[str, Value]],

@@ -213,6 +213,47 @@ impl Model {
         }
     }
 
+    /// Linearizes about the time `at` of a run, or with `steady` about a steady state:
+    /// the names, the operating point, the matrices A, B, C, D as lists of rows and
+    /// the eigenvalues of A as (real, imaginary) pairs.
+    #[pyo3(signature = (options, at=None, steady=false))]
+    fn linearize<'py>(
+        &self,
+        py: Python<'py>,
+        options: &Options,
+        at: Option<f64>,
+        steady: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let point = match (at, steady) {
+            (Some(t), false) => ehac::OperatingPoint::At(t),
+            (None, true) => ehac::OperatingPoint::Steady,
+            _ => return Err(PyValueError::new_err("give either `at` (a time) or `steady=True`")),
+        };
+        let model = self.model.clone();
+        let lin = py
+            .detach(|| model.linearize(point, &options.0))
+            .map_err(|e| diagnostics::<SimulationError>(py, &e))?;
+        let modes = lin.modes().map_err(PyValueError::new_err)?;
+        let rows = |m: &ehac::faer::Mat<f64>| -> Vec<Vec<f64>> {
+            (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
+        };
+        let out = PyDict::new(py);
+        out.set_item("time", lin.time)?;
+        out.set_item("states", &lin.states)?;
+        out.set_item("inputs", &lin.inputs)?;
+        out.set_item("outputs", &lin.outputs)?;
+        out.set_item("outputs_are_states", lin.outputs_are_states)?;
+        out.set_item("x", &lin.x)?;
+        out.set_item("u", &lin.u)?;
+        out.set_item("a", rows(&lin.a))?;
+        out.set_item("b", rows(&lin.b))?;
+        out.set_item("c", rows(&lin.c))?;
+        out.set_item("d", rows(&lin.d))?;
+        let eigenvalues: Vec<(f64, f64)> = modes.iter().map(|m| (m.eigenvalue.re, m.eigenvalue.im)).collect();
+        out.set_item("eigenvalues", eigenvalues)?;
+        Ok(out)
+    }
+
     /// Runs one simulation per parameter set on `threads` threads (default: one per
     /// core). A failed run is its `SimulationError` in the list when `keep_errors`,
     /// else the first failure is raised.

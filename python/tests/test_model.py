@@ -144,3 +144,42 @@ def test_times_atol_and_the_ode_solvers_reach_the_run(examples):
     np.testing.assert_allclose(r["c.v"], charged(r.time, 1e-3), atol=1e-6)
     with pytest.raises(ValueError):
         m.simulate(solver="rk99")
+
+
+LOWPASS = """model LowPass
+  input u: Voltage
+  output vc: Voltage
+  source = VoltageSource()
+  r = Resistor(R = 1 kOhm)
+  c = Capacitor(C = 1 uF, v.start = 0 V)
+  gnd = Ground()
+equations
+  u = 1 V
+  vc = c.v
+connections
+  connect(u, source.v_ref)
+  connect(source.p, r.p)
+  connect(r.n, c.p)
+  connect(c.n, source.n, gnd.p)
+experiment
+  stop = 10 ms
+end
+"""
+
+
+def test_linearize_gives_the_rc_low_pass():
+    m = ehac.compile_string(LOWPASS)
+    lin = m.linearize(0.002)
+    rc = 1e3 * 1e-6
+    assert lin["inputs"] == ["u"] and lin["outputs"] == ["vc"]
+    np.testing.assert_allclose(lin["a"], [[-1 / rc]], rtol=1e-12)
+    np.testing.assert_allclose(lin["b"], [[1 / rc]], rtol=1e-12)
+    np.testing.assert_allclose(lin["c"], [[1.0]], rtol=1e-12)
+    assert lin["d"].shape == (1, 1) and lin["d"][0, 0] == 0.0
+    np.testing.assert_allclose(lin["eigenvalues"], [-1 / rc], rtol=1e-12)
+    # The charge at 2 ms: 1 - exp(-2).
+    np.testing.assert_allclose(lin["x"], [1 - np.exp(-2.0)], rtol=1e-4)
+    steady = m.linearize(steady=True)
+    np.testing.assert_allclose(steady["x"], [1.0], rtol=1e-9)
+    with pytest.raises(ValueError):
+        m.linearize()
