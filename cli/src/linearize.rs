@@ -179,6 +179,17 @@ pub fn linearize(
     options: &SimOptions,
 ) -> Result<Linearization, Diagnostic> {
     crate::ode_form::admits(model)?;
+    // The matrices are dense over the unknowns: bounded before any is allocated.
+    if model.size() > crate::ode_form::DENSE_MAX {
+        return Err(Diagnostic::error(
+            "E0750",
+            format!(
+                "linearization forms dense matrices of the model's {} unknowns, at most {}",
+                model.size(),
+                crate::ode_form::DENSE_MAX
+            ),
+        ));
+    }
     let t0 = options.start.unwrap_or(model.experiment.start);
     let (t, y, yp, discrete) = match point {
         OperatingPoint::At(t) if !t.is_finite() || t < t0 => {

@@ -340,3 +340,24 @@ fn an_output_assigned_at_events_is_refused() {
         e.render()
     );
 }
+
+#[test]
+fn a_model_too_large_for_dense_matrices_is_refused_before_allocating() {
+    use std::fmt::Write;
+    // 2 001 independent first-order lags: a diagonal ODE form of any size runs, but
+    // its n x n matrices would not fit.
+    let mut text = String::from("model Lags\n");
+    for k in 0..2001 {
+        let _ = writeln!(text, "  variable x{k}: Real(start = 1, fixed = true)");
+    }
+    text.push_str("equations\n");
+    for k in 0..2001 {
+        let _ = writeln!(text, "  der(x{k}) = -x{k} / 1 s");
+    }
+    text.push_str("end\n");
+    let e = compile(&text)
+        .linearize(OperatingPoint::At(0.0), &SimOptions::default())
+        .expect_err("too large");
+    assert_eq!(e.codes(), ["E0750"]);
+    assert!(e.render().contains("2001 unknowns, at most 2000"), "{}", e.render());
+}
