@@ -30,12 +30,12 @@ use ehac_compiler::CompiledModel;
 use ehac_dsl::{Diagnostic, Diagnostics, SourceMap};
 
 pub use ehac_compiler::dump;
+/// The dense linear algebra of [`Linearization`]'s matrices.
+pub use ehac_runtime::faer;
 use ehac_runtime::params;
 pub use ehac_runtime::{
     limits, LinearSolverKind, Native, SimOptions, SimResult, Solver, SolverStats, System, Terminated, INTERRUPTED,
 };
-/// The dense linear algebra of [`Linearization`]'s matrices.
-pub use ehac_runtime::faer;
 pub use ehac_runtime::{Linearization, Mode, OperatingPoint};
 pub use loader::LIBRARY_PATH_VAR;
 pub use params::quantity;

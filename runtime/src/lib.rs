@@ -19,10 +19,10 @@ mod sim;
 mod simulation;
 
 pub use driver::Solver;
+pub use ehac_solver::{LinearSolverKind, SolverStats};
 /// The dense linear algebra of [`Linearization`]'s matrices.
 pub use faer;
 pub use linearize::{linearize, Linearization, Mode, OperatingPoint};
-pub use ehac_solver::{LinearSolverKind, SolverStats};
 pub use ode_form::admits;
 pub use sim::{matches, solver_error, Native, SimOptions, SimResult, System, Terminated};
 pub use simulation::{simulate, Simulation, Stopped, INTERRUPTED};
