@@ -275,3 +275,51 @@ fn hidden_values_are_recorded_when_named() {
     let held = simulate_with(&m, &options);
     assert_eq!(held.final_value("floor#1"), Some(1.0));
 }
+
+/// Integer functions of a falling and a rising exponential, against their values
+/// computed directly at every row: a crossing the root finder locates exactly on
+/// an integer, and an argument that starts on one and falls (`7 e^-t` from 7, and
+/// `2.5 (1 - e^-t)` from 0 through `ceil`), move the held value on, at tight and
+/// loose tolerances alike.
+#[test]
+fn integer_functions_follow_arguments_that_start_or_land_on_an_integer() {
+    let text = "model Exits
+  variable x: Real(start = 1, fixed = true)
+  variable f: Real
+  variable i: Real
+  variable c: Real
+  variable d: Real
+equations
+  der(x) = -x / 1 s
+  f = floor(2.5 * x)
+  i = integer(7 * x)
+  c = ceil(2.5 * (1 - x))
+  d = div(-7 * x, 3)
+experiment
+  stop = 2 s, interval = 0.01 s
+end
+";
+    for tolerance in [1e-4, 1e-6, 1e-9] {
+        let options = SimOptions {
+            tolerance: Some(tolerance),
+            ..SimOptions::default()
+        };
+        let r = simulate_with(&compile(text), &options);
+        let x = r.column("x").unwrap();
+        for (name, exact) in [
+            ("f", &(|x: f64| (2.5 * x).floor()) as &dyn Fn(f64) -> f64),
+            ("i", &|x: f64| (7.0 * x).floor()),
+            ("c", &|x: f64| (2.5 * (1.0 - x)).ceil()),
+            ("d", &|x: f64| (-7.0 * x / 3.0).trunc()),
+        ] {
+            let v = r.column(name).unwrap();
+            for k in 1..r.time.len() {
+                // Rows at a jump (before and after it) may hold either value.
+                if (exact(x[k]) - exact(x[k] * (1.0 + 1e-6))).abs() > 0.0 || r.time[k] == r.time[k - 1] {
+                    continue;
+                }
+                assert_eq!(v[k], exact(x[k]), "{name} at t = {} (tolerance {tolerance})", r.time[k]);
+            }
+        }
+    }
+}

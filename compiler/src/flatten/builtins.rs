@@ -3,17 +3,18 @@
 //! held between events, `sign` with events, and `der` of an expression.
 //!
 //! A jumping function of a continuous expression `u` reads a hidden discrete
-//! variable `n`, set to `floor(u)` by a hidden `when` that fires wherever `u`
-//! leaves `[pre(n), pre(n) + 1)` (two relations, so IDA locates the crossing) and
-//! at the initial event; during initialization, before any event, the function
-//! is evaluated directly. Inside `noEvent`, parameter expressions, initial
-//! equations and `when` bodies (evaluated once, at an event) it is direct too.
+//! variable `n`, set by a hidden `when` that fires wherever `u` leaves
+//! `[pre(n), pre(n) + 1)` (two relations, so IDA locates the crossing; `n` moves
+//! at least one integer the way `u` left) and at the initial event; during
+//! initialization, before any event, the function is evaluated directly. Inside
+//! `noEvent`, parameter expressions, initial equations and `when` bodies
+//! (evaluated once, at an event) it is direct too.
 
 use ehac_dsl::units::Dim;
 use ehac_dsl::Span;
 
 use super::Flattener;
-use crate::expr::{CmpOp, ExprId, Func1, Node, VarId};
+use crate::expr::{CmpOp, ExprId, Func1, Func2, Node, VarId};
 use crate::flat::{FlatVar, FlatWhen, StateSelect, Trigger, WhenBranch};
 
 impl Flattener<'_> {
@@ -95,18 +96,25 @@ impl Flattener<'_> {
             }
         }
         let flag = self.initial_flag(span);
-        let left = self.pool.or(below, above);
-        // Set at the initial event, then wherever `u` leaves the interval: two
-        // branches, since the second condition may hold from the start on.
-        let branch = |trigger| WhenBranch {
+        // Leaving the interval, `n` moves at least one integer the way `u` left
+        // it: at a crossing located exactly on an integer `floor(u)` is still the
+        // old value, and the relation (on the side the solution moves into) says
+        // where the solution goes.
+        let down = self.pool.sub(pre, one);
+        let down = self.pool.f2(Func2::Min, now, down);
+        let up = self.pool.f2(Func2::Max, now, upper);
+        // A branch per way out, each firing where its relation becomes true, so
+        // that leaving downwards right after leaving upwards (a `u` that starts
+        // on an integer and falls) fires again; then the initial event.
+        let branch = |trigger, value| WhenBranch {
             trigger: Trigger::Condition(trigger),
-            assignments: vec![(n, now, span)],
+            assignments: vec![(n, value, span)],
             reinits: Vec::new(),
             terminate: None,
             span,
         };
         self.whens.push(FlatWhen {
-            branches: vec![branch(flag), branch(left)],
+            branches: vec![branch(below, down), branch(above, up), branch(flag, now)],
             span,
         });
         let value = self.pool.var(n);
