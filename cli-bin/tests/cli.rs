@@ -746,3 +746,59 @@ fn a_structural_param_flag_compiles_again() {
     let bad = ehac(&dir.0, &["check", &chain, "--param", "N=2.5"]);
     assert_failed(&bad, "E0247");
 }
+
+/// A structural Boolean from the command line: `--param flag=false` compiles the
+/// divider again without its conditional resistor, 10 V over 1 kΩ + 1 kΩ gives 5 V
+/// (3.33 V with it); `true`/`false` are refused for a parameter that is no Boolean.
+#[test]
+fn a_structural_boolean_param_flag_compiles_the_conditional_part_away() {
+    let dir = Scratch::new("structural-boolean");
+    dir.write(
+        "divider.eham",
+        "model Divider
+  structural parameter flag: Boolean = true
+  src = ConstantVoltage(V = 10 V)
+  r1 = Resistor(R = 1 kOhm)
+  r2 = Resistor(R = 1 kOhm)
+  r3 = Resistor(R = 1 kOhm) if flag
+  gnd = Ground()
+  variable vout: Voltage
+equations
+  vout = r2.p.v
+connections
+  connect(src.p, r1.p)
+  connect(r1.n, r2.p, r3.p)
+  connect(r2.n, r3.n, src.n, gnd.p)
+experiment
+  stop = 1 ms, interval = 1 ms
+end
+",
+    );
+    for (flag, expected) in [("false", 5.0), ("true", 10.0 / 3.0)] {
+        let arg = format!("flag={flag}");
+        let out = ehac(
+            &dir.0,
+            &[
+                "run",
+                "divider.eham",
+                "--param",
+                &arg,
+                "--vars",
+                "vout",
+                "--out",
+                "d.csv",
+            ],
+        );
+        assert_eq!(out.code, Some(0), "{}", out.stderr);
+        let csv = std::fs::read_to_string(dir.0.join("d.csv")).expect("results");
+        let last: f64 = csv
+            .lines()
+            .last()
+            .and_then(|l| l.split(',').nth(1))
+            .and_then(|v| v.parse().ok())
+            .expect("a value");
+        assert!((last - expected).abs() < 1e-9, "flag={flag}: vout = {last}");
+    }
+    let bad = ehac(&dir.0, &["run", "divider.eham", "--param", "r1.R=true"]);
+    assert_failed(&bad, "E0604");
+}

@@ -18,6 +18,8 @@ pub struct ParamInfo {
     pub name: String,
     pub dim: Dim,
     pub structural: bool,
+    /// Declared `Boolean`: set from text as `true` or `false` (or 1 and 0).
+    pub boolean: bool,
     /// The default: a constant or an expression over other parameters.
     pub default: ExprId,
     pub span: Span,
@@ -572,6 +574,7 @@ pub fn lower(mut s: Structured) -> Result<CompiledModel, Diagnostics> {
                 name: p.name.clone(),
                 dim: p.dim,
                 structural: p.structural,
+                boolean: p.boolean,
                 default: p.value,
                 span: p.span,
             })

@@ -45,9 +45,21 @@ fn quoted(names: &[&str]) -> String {
     }
 }
 
-/// `2 kOhm`, `2kOhm`, `0.5`, `100 1/s`: a number with an optional unit, converted to SI.
+/// `2 kOhm`, `2kOhm`, `0.5`, `100 1/s`: a number with an optional unit, converted to
+/// SI; `true` or `false` for a Boolean parameter.
 pub fn parse_value(info: &ParamInfo, text: &str) -> Result<f64, Diagnostic> {
     let text = text.trim();
+    match text {
+        "true" | "false" if info.boolean => return Ok(f64::from(u8::from(text == "true"))),
+        "true" | "false" => {
+            return Err(
+                Diagnostic::error("E0604", format!("`{}` is not a Boolean parameter", info.name))
+                    .at(info.span, "declared here")
+                    .with_help("give it a number with an optional unit"),
+            )
+        }
+        _ => {}
+    }
     let (value, unit) = split_number(text)
         .map_err(|e| Diagnostic::error("E0604", e).with_help("write e.g. `2.5`, `10 mH`, `2bar` or `100 1/s`"))?;
     if unit.is_empty() {

@@ -377,7 +377,7 @@ impl<'a> Flattener<'a> {
                 }
                 if p.structural {
                     let full = &self.params[param.0 as usize].name;
-                    if let Some(given) = self.structural_override(&full.clone()) {
+                    if let Some(given) = self.structural_override(&full.clone(), boolean) {
                         value = Some((given, id));
                         element = None;
                     }

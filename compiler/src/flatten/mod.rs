@@ -72,19 +72,20 @@ pub fn flatten_with(library: &Library, name: &str, structural: &[(String, f64)])
         }
         return Err(d.into());
     };
-    let overrides: Vec<(String, Expr)> = structural
+    // Each value as a number and as a Boolean (0 is false): a Boolean structural
+    // parameter (the flag of a conditional part) takes the second.
+    let overrides: Vec<(String, [Expr; 2])> = structural
         .iter()
         .map(|(name, value)| {
-            let kind = ExprKind::Number {
+            let span = decl.name.span;
+            let number = ExprKind::Number {
                 value: *value,
                 unit: None,
             };
+            let boolean = ExprKind::Bool(*value != 0.0);
             (
                 name.clone(),
-                Expr {
-                    kind,
-                    span: decl.name.span,
-                },
+                [Expr { kind: number, span }, Expr { kind: boolean, span }],
             )
         })
         .collect();
@@ -276,7 +277,7 @@ struct Flattener<'a> {
     structural_sources: HashMap<ParamId, (&'a Expr, InstId)>,
     structural_values: HashMap<ParamId, f64>,
     /// Structural parameters set from outside, by full name, and whether each was found.
-    overrides: &'a [(String, Expr)],
+    overrides: &'a [(String, [Expr; 2])],
     overrides_used: Vec<bool>,
     diags: Diagnostics,
     /// Code, primary span and message of every error collected, to report each once.
@@ -302,7 +303,7 @@ fn max_instances() -> usize {
 }
 
 impl<'a> Flattener<'a> {
-    fn new(library: &'a Library, overrides: &'a [(String, Expr)]) -> Self {
+    fn new(library: &'a Library, overrides: &'a [(String, [Expr; 2])]) -> Self {
         Flattener {
             library,
             pool: ExprPool::new(),
@@ -341,10 +342,10 @@ impl<'a> Flattener<'a> {
     }
 
     /// An override for the structural parameter named `full`, marked used.
-    fn structural_override(&mut self, full: &str) -> Option<&'a Expr> {
+    fn structural_override(&mut self, full: &str, boolean: bool) -> Option<&'a Expr> {
         let i = self.overrides.iter().position(|(name, _)| name == full)?;
         self.overrides_used[i] = true;
-        Some(&self.overrides[i].1)
+        Some(&self.overrides[i].1[usize::from(boolean)])
     }
 
     /// Reports structural overrides that named no structural parameter.
