@@ -248,6 +248,14 @@ impl From<Error> for Failure {
     }
 }
 
+/// `println!` that ignores a closed stdout (`ehac run ... | head`): whatever
+/// the reader stopped wanting is not an error, and never a panic.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        emit(&format!("{}\n", format_args!($($arg)*)))
+    };
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli.command) {
@@ -394,7 +402,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 };
                 let title = format!("{} ({})", model.compiled().name, source.file.display());
                 ehac::plot::write(&result, &groups, &title, path).map_err(Failure::Message)?;
-                println!("plotted to {}", path.display());
+                say!("plotted to {}", path.display());
             }
             summary(
                 &model,
@@ -417,7 +425,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 None => "Co-Simulation and Model Exchange".to_string(),
                 Some(why) => format!("Co-Simulation only: {why}"),
             };
-            println!(
+            say!(
                 "wrote {} (model identifier {}, {} variables, GUID {}; {interfaces})",
                 out.display(),
                 fmu.identifier,
@@ -586,7 +594,7 @@ fn metrics(
         .evaluate(&result)
         .map_err(|e| Failure::Message(e.to_string()))?;
     for (name, value) in criteria.names().iter().zip(values) {
-        println!("{name:>14} = {value:.6e}");
+        say!("{name:>14} = {value:.6e}");
     }
     Ok(())
 }
@@ -614,12 +622,12 @@ fn optimize(path: &Path, threads: Option<usize>, resume: bool) -> Result<(), Fai
     .map_err(|e| Failure::Message(format!("cannot install the Ctrl-C handler: {e}")))?;
     let report = ehac_optimize::run(&study, &options).map_err(failure)?;
     if !report.stages.is_empty() {
-        print!("{}", report.markdown());
+        emit(&report.markdown());
     }
     let files: Vec<String> = report.files.iter().map(|f| f.display().to_string()).collect();
-    println!("{} simulations in {:.1} s", report.simulations, report.seconds);
+    say!("{} simulations in {:.1} s", report.simulations, report.seconds);
     if !files.is_empty() {
-        println!("wrote {}", files.join(", "));
+        say!("wrote {}", files.join(", "));
     }
     if report.interrupted {
         eprintln!(
@@ -665,7 +673,7 @@ fn compare(result: &Path, reference: &Path, signals: Option<&str>, rel: f64, ban
             ..Options::default()
         },
     );
-    println!("{report}");
+    say!("{report}");
     if report.passed() {
         Ok(())
     } else {
@@ -750,14 +758,14 @@ fn summary(model: &Model, result: &ehac::SimResult, out: &Path, compile_s: f64, 
     let c = model.compiled();
     let s = &result.stats;
     let t_end = result.time.last().copied().unwrap_or_default();
-    println!(
+    say!(
         "{}: {} unknowns ({} states), compiled in {:.1} ms",
         c.name,
         c.size(),
         c.report.states.len(),
         compile_s * 1e3
     );
-    println!(
+    say!(
         "simulated to t = {t_end} s in {:.1} ms: {} steps, {} residual and {} Jacobian evaluations, {} events",
         simulate_s * 1e3,
         s.steps,
@@ -766,17 +774,17 @@ fn summary(model: &Model, result: &ehac::SimResult, out: &Path, compile_s: f64, 
         result.events
     );
     if let Some(end) = &result.terminated {
-        println!("terminated at t = {} s: {}", end.time, end.message);
+        say!("terminated at t = {} s: {}", end.time, end.message);
     }
     let shown = result.names.len().min(8);
     for (j, name) in result.names.iter().enumerate().take(shown) {
         let v = result.rows.last().map_or(f64::NAN, |r| r[j]);
-        println!("  {name} = {v:.6e} {}", result.units[j]);
+        say!("  {name} = {v:.6e} {}", result.units[j]);
     }
     if result.names.len() > shown {
-        println!("  ... and {} more", result.names.len() - shown);
+        say!("  ... and {} more", result.names.len() - shown);
     }
-    println!(
+    say!(
         "wrote {} rows x {} columns to {}",
         result.time.len(),
         result.names.len() + 1,

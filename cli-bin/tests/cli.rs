@@ -802,3 +802,23 @@ end
     let bad = ehac(&dir.0, &["run", "divider.eham", "--param", "r1.R=true"]);
     assert_failed(&bad, "E0604");
 }
+
+/// A reader that stops early (`ehac run rc.eham | head -1`) closes stdout under
+/// the summary: the run still ends normally, never with a panic.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    let dir = Scratch::new("closed-stdout");
+    let rc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/rc.eham");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ehac"))
+        .args(["run", &rc.to_string_lossy(), "--out", "rc.csv"])
+        .current_dir(&dir.0)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("ehac runs");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("ehac ends");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
