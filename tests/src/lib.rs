@@ -50,3 +50,22 @@ pub fn max_error(result: &SimResult, name: &str, scale: f64, exact: impl Fn(f64)
     }
     worst
 }
+
+/// A ball dropped from 1 m, restitution 0.8: its bounces have closed-form times,
+/// for the event tests of every solver.
+pub const BALL: &str = r#"
+model BouncingBall
+  parameter g: Acceleration = 9.81 m/s^2
+  parameter e: Real = 0.8 "coefficient of restitution"
+  variable h: Length(start = 1 m)
+  variable v: Velocity(start = 0 m/s)
+equations
+  der(h) = v
+  der(v) = -g
+  when h < 0 then
+    reinit(v, -e * pre(v))
+  end
+experiment
+  stop = 3 s, tolerance = 1e-10, interval = 1 ms
+end
+"#;

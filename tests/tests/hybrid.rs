@@ -2,24 +2,7 @@
 //! clocks, lookup tables, seeded noise and chattering detection.
 
 use ehac_tests::sampled_pid::{check_pid, PID};
-use ehac_tests::{compile, simulate};
-
-const BALL: &str = r#"
-model BouncingBall
-  parameter g: Acceleration = 9.81 m/s^2
-  parameter e: Real = 0.8 "coefficient of restitution"
-  variable h: Length(start = 1 m)
-  variable v: Velocity(start = 0 m/s)
-equations
-  der(h) = v
-  der(v) = -g
-  when h < 0 then
-    reinit(v, -e * pre(v))
-  end
-experiment
-  stop = 3 s, tolerance = 1e-10, interval = 1 ms
-end
-"#;
+use ehac_tests::{compile, simulate, BALL};
 
 /// Times at which two consecutive output rows share a time stamp: the events.
 fn event_times(result: &ehac::SimResult) -> Vec<f64> {

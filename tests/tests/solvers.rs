@@ -5,7 +5,7 @@
 
 use ehac::{SimOptions, SimResult, Solver};
 use ehac_tests::sampled_pid::{check_pid, PID};
-use ehac_tests::{compile, max_error, simulate_with};
+use ehac_tests::{compile, max_error, simulate_with, BALL};
 
 /// The ODE solvers, adaptive, each run at the model's tolerance.
 const SOLVERS: [&str; 5] = ["dopri5", "erk:VERNER_8_5_6", "esdirk", "cvode-bdf", "cvode-adams"];
@@ -106,23 +106,6 @@ fn every_solver_follows_the_underdamped_oscillation() {
         assert!(err < 1e-5, "{solver}: damper force off by {err:e} at t = {at}");
     }
 }
-
-const BALL: &str = r#"
-model BouncingBall
-  parameter g: Acceleration = 9.81 m/s^2
-  parameter e: Real = 0.8 "coefficient of restitution"
-  variable h: Length(start = 1 m)
-  variable v: Velocity(start = 0 m/s)
-equations
-  der(h) = v
-  der(v) = -g
-  when h < 0 then
-    reinit(v, -e * pre(v))
-  end
-experiment
-  stop = 3 s, tolerance = 1e-10, interval = 1 ms
-end
-"#;
 
 #[test]
 fn every_solver_finds_the_bounces_at_the_analytical_times() {

@@ -5,8 +5,8 @@
 //! those that act only at the start are refused.
 
 use ehac::{SimOptions, Simulation};
-use ehac_tests::compile;
 use ehac_tests::sampled_pid::{check_pid, PID};
+use ehac_tests::{compile, BALL};
 
 const RC: &str = r#"
 model RCStep
@@ -20,23 +20,6 @@ connections
   connect(c.n, source.n, gnd.p)
 experiment
   stop = 10 ms, tolerance = 1e-10, interval = 10 us
-end
-"#;
-
-const BALL: &str = r#"
-model BouncingBall
-  parameter g: Acceleration = 9.81 m/s^2
-  parameter e: Real = 0.8 "coefficient of restitution"
-  variable h: Length(start = 1 m)
-  variable v: Velocity(start = 0 m/s)
-equations
-  der(h) = v
-  der(v) = -g
-  when h < 0 then
-    reinit(v, -e * pre(v))
-  end
-experiment
-  stop = 3 s, tolerance = 1e-10, interval = 1 ms
 end
 "#;
 
